@@ -1,0 +1,42 @@
+"""Typed errors of mcdpr_ompl: one base class, one subclass per kind of failure.
+
+The command line maps them onto exit codes: :class:`InputError` (and its subclasses) → 2,
+:class:`PlanningFailed` → 1.
+"""
+
+from __future__ import annotations
+
+__all__ = ["McdprError", "InputError", "SceneError", "PlanFileError", "PlanningFailed"]
+
+
+class McdprError(Exception):
+    """Base class of every error this package raises on purpose."""
+
+
+class InputError(McdprError, ValueError):
+    """Invalid input: a bad parameter, array shape or value (exit status 2)."""
+
+
+class SceneError(InputError):
+    """A scene file breaks a rule of the scene format; the message names file, key and rule."""
+
+
+class PlanFileError(InputError):
+    """A plan file cannot be read: not JSON, wrong format tag, missing or malformed keys."""
+
+
+class PlanningFailed(McdprError):
+    """No feasible plan was found (exit status 1).
+
+    Attributes
+    ----------
+    segment : int or None
+        Index i of the way-point pair (i, i+1) that failed.
+    reason : str
+        Human-readable reason, e.g. "µ stayed at -3.2 N after 40 iterations".
+    """
+
+    def __init__(self, message: str, *, segment: int | None = None, reason: str = ""):
+        super().__init__(message)
+        self.segment = segment
+        self.reason = reason or message
