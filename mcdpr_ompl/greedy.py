@@ -1,0 +1,220 @@
+"""Greedy base search: Algorithm 1 of Rasheed et al. (2019), section 5.1, vectorised.
+
+For a way-point pair (i, i+1) the platform is put at p_{i+1} and, iteration after iteration,
+every base j picks among its candidate steps on a circular grid of radius d_j: stay, forward,
+backward, and the four diagonals relative to its heading (a differential drive turns by ±45°
+in place and then drives, forward or in reverse, so its heading stays along its motion; no
+sideways steps). Optionally (on by default, not in the paper) a base may also turn in place by
+±``turn_angle``, since the heading changes the footprint and so the tipping limits.
+
+Candidates whose straight move leaves the floor or enters an inflated obstacle are dropped; a base
+left with no free move has its step size halved (down to ``min_step``), as in Fig. 3(b). All
+s_1·s_2·s_3·s_4 combinations are scored by µ (platform at p_{i+1}) in one vectorised call; the
+best one whose simultaneous motion is collision-free (bases against each other, cables and
+platform at the new placement) is taken. Cable collisions at p_{i+1} are not forbidden on the way (the platform is only there at the end),
+but fewer of them always beats a larger µ. The search stops when µ stops increasing (after
+optionally halving every step once µ stalls, ``refine``) or after ``max_iterations``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import CollisionChecker
+from .robot import Robot
+from .statics import capacity_margin
+
+__all__ = ["GreedyParams", "BaseSearchResult", "candidate_steps", "base_search"]
+
+# (direction of motion relative to the heading, change of heading)
+_MOVES = (
+    (0.0, 0.0),                      # forward
+    (math.pi, 0.0),                  # backward
+    (math.pi / 4, math.pi / 4),      # forward-left: turn +45°, drive forward
+    (-math.pi / 4, -math.pi / 4),    # forward-right
+    (3 * math.pi / 4, -math.pi / 4),  # backward-left: turn -45°, drive in reverse
+    (-3 * math.pi / 4, math.pi / 4),  # backward-right
+)
+
+
+@dataclass(frozen=True)
+class GreedyParams:
+    """Parameters of the greedy base search (command line ``--base-step`` etc., or ``[planner.greedy]``).
+
+    base_step [m] : initial grid radius d_j of every base.
+    min_step [m] : floor of the step-size reduction.
+    max_iterations : k_max per segment.
+    turn_in_place : offer in-place turns as candidates.
+    turn_angle [rad] : angle of those turns.
+    refine : when µ stalls, halve every step (down to min_step) before stopping.
+    mu_tol [N] : smallest increase of µ that counts as an improvement.
+    chunk : combinations collision-checked at a time, best µ first.
+    sub_length [m] : a segment whose platform travel exceeds this is searched towards
+        intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
+        after the other (0: the paper's single target). Each intermediate placement must have
+        µ > 0 at its target, which keeps the bases' path feasible for the platform in between.
+    """
+
+    base_step: float = 0.25
+    min_step: float = 0.05
+    max_iterations: int = 60
+    turn_in_place: bool = True
+    turn_angle: float = math.pi / 4
+    refine: bool = True
+    mu_tol: float = 1e-3
+    chunk: int = 64
+    sub_length: float = 0.5
+
+    def __post_init__(self):
+        from .errors import InputError
+        if not (isinstance(self.sub_length, (int, float)) and math.isfinite(self.sub_length) and self.sub_length >= 0):
+            raise InputError(f"greedy.sub_length: must be a finite number >= 0, got {self.sub_length!r}")
+        for name in ("base_step", "min_step", "turn_angle", "mu_tol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+                raise InputError(f"greedy.{name}: must be a finite number > 0, got {v!r}")
+        if self.min_step > self.base_step:
+            raise InputError(f"greedy.min_step ({self.min_step}) must be <= greedy.base_step ({self.base_step})")
+        for name in ("max_iterations", "chunk"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InputError(f"greedy.{name}: must be an integer >= 1, got {v!r}")
+        if not isinstance(self.turn_in_place, bool) or not isinstance(self.refine, bool):
+            raise InputError("greedy.turn_in_place and greedy.refine must be true or false")
+
+
+@dataclass
+class BaseSearchResult:
+    """Output of :func:`base_search` for one segment.
+
+    keyframes : ndarray, shape (K, 4, 3) — base placement at each iteration (K-1 iterations).
+    mu : ndarray, shape (K,) — µ at each iteration with the platform at p_{i+1} [N].
+    step_sizes : ndarray, shape (K, 4) — d_j used at each iteration [m].
+    candidates : list of K-1 lists of 4 arrays (s_j, 3) — each base's free candidates.
+    step_reductions : int — how often a blocked base's step was reduced.
+    refinements : int — how often the whole grid was refined after a stall.
+    """
+
+    keyframes: np.ndarray
+    mu: np.ndarray
+    step_sizes: np.ndarray
+    candidates: list = field(default_factory=list)
+    step_reductions: int = 0
+    refinements: int = 0
+
+    @property
+    def iterations(self) -> int:
+        return int(self.keyframes.shape[0] - 1)
+
+
+def candidate_steps(pose: np.ndarray, step: float, *, turn_in_place: bool = True,
+                    turn_angle: float = math.pi / 4) -> np.ndarray:
+    """Candidate poses of one base for one iteration (stay first).
+
+    Parameters
+    ----------
+    pose : array-like, shape (3,) — x [m], y [m], yaw [rad].
+    step : float — grid radius d_j [m].
+
+    Returns
+    -------
+    ndarray, shape (s, 3): stay, the 6 moves of :data:`_MOVES` (position at distance ``step``
+    along ``yaw + direction``, heading ``yaw + turn``, so the motion is along the new heading),
+    and, with ``turn_in_place``, the two turns ``yaw ± turn_angle`` on the spot.
+    """
+    x, y, th = (float(v) for v in pose)
+    out = [(x, y, th)]
+    for direction, turn in _MOVES:
+        a = th + direction
+        out.append((x + step * math.cos(a), y + step * math.sin(a), th + turn))
+    if turn_in_place:
+        out.append((x, y, th + turn_angle))
+        out.append((x, y, th - turn_angle))
+    arr = np.array(out)
+    arr[:, 2] = (arr[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    return arr
+
+
+def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker,
+                params: GreedyParams = GreedyParams(), robot: Robot | None = None) -> BaseSearchResult:
+    """Run Algorithm 1 for one segment.
+
+    Parameters
+    ----------
+    start : array-like, shape (4, 3) — base placement at the start of the segment.
+    target : array-like, shape (3,) — platform way-point p_{i+1} [m].
+    checker : CollisionChecker of the scene.
+    params : GreedyParams.
+    robot : Robot, default the checker's.
+
+    Returns
+    -------
+    BaseSearchResult (its last keyframe is the best placement found; µ there may still be <= 0,
+    the caller decides).
+    """
+    robot = robot or checker.robot
+    cur = np.array(start, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    steps = np.full(4, float(params.base_step))
+    mu_cur = float(capacity_margin(cur, target, robot))
+    hits_cur = int(_cable_hits(checker, cur, target).sum())
+    keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
+    reductions = refinements = 0
+    for _ in range(params.max_iterations):
+        per_base, per_hits = [], []
+        for j in range(4):
+            while True:
+                c = candidate_steps(cur[j], steps[j], turn_in_place=params.turn_in_place, turn_angle=params.turn_angle)
+                free = checker.swept_free_xy(np.broadcast_to(cur[j, :2], (c.shape[0], 2)), c[:, :2])
+                free[0] = True                     # staying is always allowed
+                moving = np.hypot(c[:, 0] - cur[j, 0], c[:, 1] - cur[j, 1]) > 0
+                if free[moving].any() or steps[j] <= params.min_step * (1 + 1e-9):
+                    break
+                steps[j] = max(params.min_step, 0.5 * steps[j])
+                reductions += 1
+            per_base.append(c[free])
+            per_hits.append(_cable_hits(checker, c[free], target))
+        it_cands = [pb.copy() for pb in per_base]
+        # every combination, scored in one call
+        grids = np.meshgrid(*[np.arange(pb.shape[0]) for pb in per_base], indexing="ij")
+        idx = np.stack([g.ravel() for g in grids], axis=1)                  # (C, 4)
+        combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)   # (C, 4, 3)
+        hits = sum(per_hits[j][idx[:, j]].astype(np.int64) for j in range(4))
+        mu = capacity_margin(combos, target, robot)
+        # fewer cables through obstacles first (the cables at p_{i+1}), then larger µ
+        better = (hits < hits_cur) | ((hits == hits_cur) & (mu > mu_cur + params.mu_tol))
+        order = np.lexsort((-mu, hits))
+        order = order[better[order]]
+        chosen = None
+        for s in range(0, order.size, params.chunk):
+            sel = order[s:s + params.chunk]
+            ok = checker.swept_violations(np.broadcast_to(cur[:, :2], (sel.size, 4, 2)), combos[sel, :, :2]) == 0
+            if ok.any():
+                chosen = sel[int(np.argmax(ok))]
+                break
+        if chosen is None:
+            if params.refine and steps.max() > params.min_step * (1 + 1e-9):
+                steps = np.maximum(params.min_step, 0.5 * steps)
+                refinements += 1
+                continue
+            break
+        cur = combos[chosen].copy()
+        mu_cur = float(mu[chosen])
+        hits_cur = int(hits[chosen])
+        keyframes.append(cur.copy())
+        mus.append(mu_cur)
+        sizes.append(steps.copy())
+        cands.append(it_cands)
+    if hits_cur:
+        mus[-1] = min(mus[-1], -float(hits_cur))   # a cable through an obstacle is not a solution
+    return BaseSearchResult(np.array(keyframes), np.array(mus), np.array(sizes), cands, reductions, refinements)
+
+
+def _cable_hits(checker: CollisionChecker, poses: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """For each pose (s, 3) of one base: does its cable to ``target`` pass through an obstacle? -> bool (s,)."""
+    poses = np.atleast_2d(poses)
+    b = np.repeat(poses[:, None, :], 4, axis=1)
+    return checker.cable_violations(b, np.broadcast_to(target, (poses.shape[0], 3)))[:, 0]

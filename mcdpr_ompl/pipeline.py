@@ -1,0 +1,293 @@
+"""The planning pipeline shared by both planners.
+
+Per way-point pair (i, i+1):
+
+1. base search — the greedy grid search (:mod:`.greedy`, Algorithm 1) or the OMPL sampling
+   planner (:mod:`.sampling`), from the bases' current placement;
+2. smoothing — :mod:`.smoothing` (B-splines, re-checked, repaired);
+3. platform path — :mod:`.platform_path` (Algorithm 2, guaranteed to arrive) for the greedy
+   planner; the sampling planner's own platform path otherwise;
+then the whole plan goes through the validation gate (:mod:`.validation`). A plan that fails the
+gate raises :class:`~mcdpr_ompl.errors.PlanningFailed`; it is never returned as a plan.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from .errors import InputError, PlanningFailed
+from .geometry import CollisionChecker, describe
+from .greedy import BaseSearchResult, GreedyParams, base_search
+from .placement import best_placement
+from .planfile import FORMAT
+from .platform_path import PlatformParams, coordinate, platform_path, samples_needed, straight_curve
+from .scene import Scene
+from .smoothing import RawPath, densify, smooth_path, turn_then_drive
+from .statics import capacity_margin
+from .validation import validate_samples
+
+__all__ = ["PlanOptions", "plan_scene", "initial_placement"]
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Options of one planning run.
+
+    planner : "greedy" or "ompl".
+    greedy : GreedyParams; platform : PlatformParams.
+    smooth : use the B-spline smoothing stage (else the raw paths, still checked).
+    seed : seed of every random choice (numpy Generator, OMPL's RNG).
+    timings : put wall-clock times in the plan (omit them for byte-identical plan files).
+    ompl : keyword options for :func:`mcdpr_ompl.sampling.plan_segment`.
+    mu_min [N] : the plan must keep µ above this.
+    """
+
+    planner: str = "greedy"
+    greedy: GreedyParams = field(default_factory=GreedyParams)
+    platform: PlatformParams = field(default_factory=PlatformParams)
+    smooth: bool = True
+    seed: int = 0
+    timings: bool = True
+    ompl: dict = field(default_factory=dict)
+    mu_min: float = 0.0
+
+
+def initial_placement(scene: Scene, checker: CollisionChecker, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """The scene's ``[start]`` placement, or the best placement found for the first way-point."""
+    p0 = scene.waypoint_array[0]
+    if scene.start is not None:
+        start = np.asarray(scene.start, dtype=np.float64)
+        return start, float(capacity_margin(start, p0, checker.robot))
+    best, mu = best_placement(checker, p0, rng)
+    if best is None or mu <= 0:
+        raise PlanningFailed(
+            f"no wrench-feasible, collision-free initial base placement found for way-point 0 "
+            f"(best µ {mu:.2f} N)", segment=0, reason="initial placement")
+    return best, mu
+
+
+def _path_lengths(bases: np.ndarray, plat: np.ndarray):
+    lb = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0)).sum(axis=0)
+    lp = float(np.linalg.norm(np.diff(plat, axis=0), axis=1).sum())
+    return lb, lp
+
+
+def _greedy_history(res: BaseSearchResult) -> dict:
+    return {
+        "mu": res.mu,
+        "bases": res.keyframes,
+        "step_sizes": res.step_sizes,
+        "step_reductions": res.step_reductions,
+        "refinements": res.refinements,
+        "candidates": [[c[:, :2] for c in it] for it in res.candidates],
+    }
+
+
+def _merge_searches(parts: list[BaseSearchResult]) -> BaseSearchResult:
+    """One search record from the consecutive searches towards a segment's intermediate targets."""
+    if len(parts) == 1:
+        return parts[0]
+    kf = [parts[0].keyframes] + [p.keyframes[1:] for p in parts[1:]]
+    mu = [parts[0].mu] + [p.mu[1:] for p in parts[1:]]
+    st = [parts[0].step_sizes] + [p.step_sizes[1:] for p in parts[1:]]
+    return BaseSearchResult(np.concatenate(kf), np.concatenate(mu), np.concatenate(st),
+                            [c for p in parts for c in p.candidates],
+                            sum(p.step_reductions for p in parts), sum(p.refinements for p in parts))
+
+
+def _segment_ok(bases, plat, mu, checker, mu_min):
+    return bool((mu > mu_min).all() and (checker.violations(bases, plat) == 0).all())
+
+
+def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
+    t0 = clock()
+    dist = float(np.linalg.norm(p1 - p0))
+    n_sub = max(1, int(math.ceil(dist / opts.greedy.sub_length - 1e-9))) if opts.greedy.sub_length > 0 else 1
+    parts = []
+    cur = start
+    for k in range(1, n_sub + 1):
+        q = p1 if k == n_sub else p0 + (p1 - p0) * (k / n_sub)
+        r = base_search(cur, q, checker, opts.greedy)
+        parts.append(r)
+        if r.mu[-1] <= opts.mu_min:
+            where = f"way-point {i + 1}" if k == n_sub else f"intermediate target {k}/{n_sub} towards way-point {i + 1}"
+            raise PlanningFailed(
+                f"segment {i}: µ stayed at {r.mu[-1]:.2f} N after {sum(x.iterations for x in parts)} iterations at {where} "
+                f"(the greedy base search found no wrench-feasible, collision-free placement; it is a local method)",
+                segment=i, reason=f"µ stayed at {r.mu[-1]:.2f} N after {r.iterations} iterations")
+        cur = r.keyframes[-1]
+    res = _merge_searches(parts)
+    t1 = clock()
+    raw = turn_then_drive(res.keyframes)
+    t_smooth = t_plat = 0.0
+    last = None
+    coordinated = False
+    for smooth in ([True, False] if opts.smooth else [False]):
+        ta = clock()
+        sp = smooth_path(raw, checker, enabled=smooth)
+        bases, _ = densify(sp.bases, None, samples_needed(p0, p1, opts.platform))
+        tb = clock()
+        pp = platform_path(bases, p0, p1, checker, opts.platform)
+        ok = _segment_ok(bases, pp.platform, pp.mu, checker, opts.mu_min)
+        if not ok:
+            # safe fallback: re-time the bases against the straight platform line, then
+            # against Algorithm 2's own curve (bottleneck dynamic programming over both)
+            for curve in (straight_curve(p0, p1, opts.platform.step), pp.platform):
+                co = coordinate(sp.bases, curve, checker)
+                if co is not None and _segment_ok(co.bases, co.platform, co.mu, checker, opts.mu_min):
+                    bases, pp, ok, coordinated = co.bases, co, True, True
+                    break
+        tc = clock()
+        t_smooth += tb - ta
+        t_plat += tc - tb
+        last = (sp, bases, pp)
+        if ok:
+            break
+    else:
+        sp, bases, pp = last
+        bad = np.flatnonzero(pp.mu <= opts.mu_min)
+        mask = checker.violations(bases, pp.platform)
+        why = (f"µ <= {opts.mu_min} N at {bad.size} samples (min {pp.mu.min():.2f} N)" if bad.size
+               else "collision: " + ", ".join(describe(int(np.bitwise_or.reduce(mask)))))
+        raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): platform path failed: {why}",
+                             segment=i, reason=why)
+    info = {
+        "from": i, "to": i + 1,
+        "iterations": res.iterations,
+        "mu_before": float(res.mu[0]), "mu_after": float(res.mu[-1]),
+        "step_reductions": res.step_reductions,
+        "refinements": res.refinements,
+        "smoothed_spans": int(sp.smoothed_spans.sum()), "spans": int(sp.smoothed_spans.size),
+        "smoothing_repairs": sp.repairs,
+        "platform_blocked_samples": pp.blocked,
+        "platform_coordinated": coordinated,
+        "history": _greedy_history(res),
+    }
+    times = {"base_search": t1 - t0, "smoothing": t_smooth, "platform_path": t_plat}
+    return bases, pp.platform, pp.mu, info, times
+
+
+def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, rng):
+    from . import sampling  # the only module that imports ompl
+    t0 = clock()
+    res = sampling.plan_scene_segment(i, start, p0, p1, checker, opts, rng)
+    t1 = clock()
+    raw = RawPath(res.bases, np.asarray(res.keyframe_index), res.platform)
+    sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True)
+    bases, plat = sp.bases, sp.platform
+    mu = capacity_margin(bases, plat, checker.robot)
+    if not _segment_ok(bases, plat, mu, checker, opts.mu_min) and opts.smooth:
+        sp = smooth_path(raw, checker, enabled=False, check_platform=True)
+        bases, plat = sp.bases, sp.platform
+        mu = capacity_margin(bases, plat, checker.robot)
+    t2 = clock()
+    if not _segment_ok(bases, plat, mu, checker, opts.mu_min):
+        raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): the sampling planner's path failed the "
+                             f"re-check (min µ {mu.min():.2f} N)", segment=i, reason="re-check failed")
+    info = {"from": i, "to": i + 1, "iterations": int(res.stats.get("iterations", 0)),
+            "mu_before": float(capacity_margin(start, p1, checker.robot)), "mu_after": float(mu[-1]),
+            "smoothed_spans": int(sp.smoothed_spans.sum()), "spans": int(sp.smoothed_spans.size),
+            "smoothing_repairs": sp.repairs, "history": res.stats}
+    times = {"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0}
+    return bases, plat, mu, info, times
+
+
+def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Progress | None = None) -> dict:
+    """Plan the whole scene and return the plan dict (``mcdpr-plan/1``), validated.
+
+    Raises
+    ------
+    PlanningFailed
+        naming the segment, the way-point and the reason, when no feasible plan is found or
+        the validation gate rejects the result.
+    """
+    if opts.planner not in ("greedy", "ompl"):
+        raise InputError(f"planner: expected 'greedy' or 'ompl', got {opts.planner!r}")
+    clock = time.perf_counter
+    t_start = clock()
+    rng = np.random.default_rng(opts.seed)
+    checker = CollisionChecker.from_scene(scene)
+    wps = scene.waypoint_array
+    n_seg = wps.shape[0] - 1
+    stage = {"initial_placement": 0.0, "base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0, "validation": 0.0}
+    t0 = clock()
+    start, mu0 = initial_placement(scene, checker, rng)
+    stage["initial_placement"] = clock() - t0
+    if mu0 <= opts.mu_min or checker.violations(start, wps[0]) != 0:
+        raise PlanningFailed(f"segment 0: the start placement is not valid at way-point 0 (µ {mu0:.2f} N, "
+                             f"{', '.join(describe(int(checker.violations(start, wps[0])))) or 'no collision'})",
+                             segment=0, reason="invalid start")
+    all_b, all_p, all_mu, all_seg, segments = [start[None]], [wps[0][None]], [np.array([mu0])], [np.array([0])], []
+    cur = start
+    for i in range(n_seg):
+        if progress:
+            progress("segment", i, n_seg)
+        if opts.planner == "greedy":
+            b, p, m, info, times = _greedy_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock)
+        else:
+            b, p, m, info, times = _ompl_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock, rng)
+        n_before = sum(x.shape[0] for x in all_b)
+        all_b.append(b[1:])
+        all_p.append(p[1:])
+        all_mu.append(m[1:])
+        all_seg.append(np.full(b.shape[0] - 1, i))
+        info["sample_start"] = n_before
+        info["sample_stop"] = n_before + b.shape[0] - 1
+        info["mu_min"] = float(m.min())
+        if opts.timings:
+            info["time_s"] = times
+        for k, v in times.items():
+            stage[k] += v
+        segments.append(info)
+        cur = b[-1]
+    if progress:
+        progress("segment", n_seg, n_seg)
+    bases = np.concatenate(all_b)
+    plat = np.concatenate(all_p)
+    mu = np.concatenate(all_mu)
+    seg = np.concatenate(all_seg)
+    samples = {"t": np.arange(bases.shape[0], dtype=np.float64), "segment": seg, "bases": bases,
+               "platform": plat, "mu": mu}
+    t0 = clock()
+    report = validate_samples(samples, wps, checker)
+    stage["validation"] = clock() - t0
+    if not report.ok:
+        v = report.first(1)[0]
+        raise PlanningFailed(f"the validation gate rejected the plan: {v} ({report.summary()})",
+                             segment=v.segment, reason=str(v))
+    lb, lp = _path_lengths(bases, plat)
+    stats = {
+        "success": True,
+        "mu_min": float(mu.min()),
+        "mu_mean": float(mu.mean()),
+        "base_path_length": lb,
+        "platform_path_length": lp,
+        "n_samples": int(bases.shape[0]),
+        "seed": int(opts.seed),
+        "timed": False,
+        "validated": True,
+    }
+    if opts.timings:
+        stats["plan_time_s"] = clock() - t_start
+        stats["stage_time_s"] = stage
+    return {
+        "format": FORMAT,
+        "scene": scene.name,
+        "planner": "greedy" if opts.planner == "greedy" else f"ompl:{opts.ompl.get('planner', 'default')}",
+        "robot": scene.robot.to_dict(),
+        "waypoints": wps,
+        "tasks": [w.task for w in scene.waypoints],
+        "floor": {"bounds": list(scene.bounds)},
+        "obstacles": [{"name": o.name, "center": list(o.center), "radius": o.radius, "height": o.height}
+                      for o in scene.obstacles],
+        "samples": samples,
+        "segments": segments,
+        "stats": stats,
+    }

@@ -1,0 +1,92 @@
+"""Base placement search for a given platform position.
+
+Used for the initial placement when a scene has no ``[start]`` (the paper assumes one is given),
+for ``mcdpr check``'s per-way-point report, and by the sampling planner's goal region.
+
+Search: seeded random placements with one base per quadrant around the platform (radius and
+angle jittered, random headings), every collision rule checked in one batch, scored by µ in one
+batch; optionally the best one is then improved by the greedy grid search of Algorithm 1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .geometry import CollisionChecker
+
+__all__ = ["random_placements", "valid_placements", "best_placement"]
+
+
+def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
+                      r_max: float = 2.2) -> np.ndarray:
+    """Random base placements around a platform position, one base per quadrant (anticlockwise).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    platform : array-like, shape (3,) [m]
+    n : number of placements
+
+    Returns
+    -------
+    ndarray, shape (n, 4, 3): x, y, yaw of each base.
+    """
+    p = np.asarray(platform, dtype=np.float64)
+    rot = rng.uniform(0.0, 2 * math.pi, (n, 1))
+    ang = rot + (np.arange(4) * (math.pi / 2))[None, :] + rng.uniform(-0.6, 0.6, (n, 4))
+    rad = rng.uniform(r_min, r_max, (n, 4))
+    out = np.empty((n, 4, 3))
+    out[:, :, 0] = p[0] + rad * np.cos(ang)
+    out[:, :, 1] = p[1] + rad * np.sin(ang)
+    out[:, :, 2] = rng.uniform(-math.pi, math.pi, (n, 4))
+    return out
+
+
+def valid_placements(checker: CollisionChecker, platform, rng: np.random.Generator, n: int = 4000,
+                     mu_min: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Collision-free placements with µ > mu_min, best first.
+
+    Returns
+    -------
+    bases : ndarray, shape (m, 4, 3); mu : ndarray, shape (m,) [N] — sorted by decreasing µ.
+    """
+    from .statics import capacity_margin
+    p = np.asarray(platform, dtype=np.float64)
+    cand = random_placements(rng, p, n)
+    free = checker.violations(cand, np.broadcast_to(p, (n, 3))) == 0
+    cand = cand[free]
+    if cand.shape[0] == 0:
+        return cand, np.empty(0)
+    mu = capacity_margin(cand, np.broadcast_to(p, (cand.shape[0], 3)), checker.robot)
+    keep = mu > mu_min
+    order = np.argsort(-mu[keep], kind="stable")
+    return cand[keep][order], mu[keep][order]
+
+
+def best_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n: int = 4000,
+                   refine: bool = True) -> tuple[np.ndarray | None, float]:
+    """The collision-free placement of largest µ found for ``platform``.
+
+    Returns
+    -------
+    bases : ndarray (4, 3) or None when no collision-free placement was found; mu : float [N]
+        (-inf when none was found).
+    """
+    from .statics import capacity_margin
+    p = np.asarray(platform, dtype=np.float64)
+    cand = random_placements(rng, p, n)
+    free = checker.violations(cand, np.broadcast_to(p, (n, 3))) == 0
+    if not free.any():
+        return None, -math.inf
+    cand = cand[free]
+    mu = capacity_margin(cand, np.broadcast_to(p, (cand.shape[0], 3)), checker.robot)
+    k = int(np.argmax(mu))
+    best, best_mu = cand[k], float(mu[k])
+    if refine:
+        from .greedy import GreedyParams, base_search
+        res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
+        if res.mu[-1] > best_mu:
+            best, best_mu = res.keyframes[-1], float(res.mu[-1])
+    return best, best_mu

@@ -1,0 +1,233 @@
+"""Platform path: Algorithm 2 of Rasheed et al. (2019), section 5.2, made to arrive.
+
+For each sample r of the (smoothed) base path, the platform takes its next position on a
+circular grid of radius d_MP around its current one — stay, or one of the 8 horizontal
+directions, with the height interpolated between the way-points (``neighbourhood="planar"``),
+or additionally up and down (``"3d"``) — choosing the collision-free candidate of largest µ.
+The paper's platform may fail to arrive (its section 6); here a candidate is admitted only if
+p_{i+1} stays reachable in the remaining steps (distance <= remaining · d_MP), a step straight
+towards p_{i+1} is always offered, and the last sample is p_{i+1} exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import CollisionChecker
+from .statics import capacity_margin
+
+__all__ = ["PlatformParams", "PlatformPathResult", "samples_needed", "platform_path", "coordinate", "straight_curve"]
+
+_DIRS8 = np.array([(math.cos(a), math.sin(a), 0.0) for a in np.arange(8) * math.pi / 4])
+
+
+@dataclass(frozen=True)
+class PlatformParams:
+    """Parameters of Algorithm 2.
+
+    step [m] : d_MP, the platform's largest displacement per sample (<= 0.02, the plan format's limit).
+    neighbourhood : "planar" (8 horizontal directions, height scheduled) or "3d" (also up/down).
+    slack : the segment gets ``slack`` times the minimum number of samples the platform needs,
+        so that it has room to detour towards better µ.
+    """
+
+    step: float = 0.016
+    neighbourhood: str = "planar"
+    slack: float = 1.5
+
+    def __post_init__(self):
+        from .errors import InputError
+        if not (isinstance(self.step, (int, float)) and 0 < self.step <= 0.02):
+            raise InputError(f"platform step must be in (0, 0.02] m, got {self.step!r}")
+        if self.neighbourhood not in ("planar", "3d"):
+            raise InputError(f"platform neighbourhood must be 'planar' or '3d', got {self.neighbourhood!r}")
+        if not (isinstance(self.slack, (int, float)) and self.slack >= 1.0):
+            raise InputError(f"platform slack must be >= 1, got {self.slack!r}")
+
+
+@dataclass
+class PlatformPathResult:
+    """platform (T, 3) [m]; mu (T,) [N]; blocked: samples where no candidate was collision-free."""
+
+    platform: np.ndarray
+    mu: np.ndarray
+    blocked: int
+
+
+def samples_needed(p_start, p_goal, params: PlatformParams) -> int:
+    """Number of samples (both ends included) the segment should have for the platform."""
+    d = float(np.linalg.norm(np.asarray(p_goal, float) - np.asarray(p_start, float)))
+    n_min = int(math.ceil(d / params.step)) + 1
+    return max(2, int(math.ceil(params.slack * n_min)))
+
+
+def platform_path(bases: np.ndarray, p_start, p_goal, checker: CollisionChecker,
+                  params: PlatformParams = PlatformParams()) -> PlatformPathResult:
+    """Choose the platform position at every base sample (Algorithm 2 with guaranteed arrival).
+
+    Parameters
+    ----------
+    bases : ndarray, shape (T, 4, 3) — base samples of the segment (first: at p_start).
+    p_start, p_goal : array-like, shape (3,) — way-points p_i and p_{i+1} [m].
+    checker : CollisionChecker (cables and platform are checked for each candidate).
+
+    Returns
+    -------
+    PlatformPathResult; ``platform[0] == p_start`` and ``platform[-1] == p_goal`` exactly.
+
+    Raises
+    ------
+    ValueError if T is too small for the platform to arrive (see :func:`samples_needed`).
+    """
+    robot = checker.robot
+    T = bases.shape[0]
+    p0 = np.asarray(p_start, dtype=np.float64)
+    p1 = np.asarray(p_goal, dtype=np.float64)
+    d = params.step
+    n_steps = T - 1
+    dist = float(np.linalg.norm(p1 - p0))
+    if dist > n_steps * d * (1 + 1e-12):
+        raise ValueError(f"{T} samples cannot carry the platform {dist:.3f} m at {d} m per sample")
+    planar = params.neighbourhood == "planar"
+    dz_step = (p1[2] - p0[2]) / max(n_steps, 1)
+    if planar:
+        dh = math.sqrt(max(d * d - dz_step * dz_step, 0.0))
+        dirs = _DIRS8 * dh
+    else:
+        up = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+        diag = np.concatenate([_DIRS8[:, :2] / math.sqrt(2), np.full((8, 1), 1 / math.sqrt(2))], axis=1)
+        dirs = np.concatenate([_DIRS8, up, diag, diag * [1, 1, -1]]) * d
+    plat = np.empty((T, 3))
+    mu = np.empty(T)
+    plat[0] = p0
+    mu[0] = capacity_margin(bases[0], p0, robot)
+    blocked = 0
+    cur = p0.copy()
+    for r in range(1, T):
+        remaining = T - 1 - r
+        if remaining == 0:
+            cur = p1.copy()
+            plat[r] = cur
+            mu[r] = capacity_margin(bases[r], cur, robot)
+            break
+        z_r = p0[2] + dz_step * r
+        if planar:
+            base = np.array([cur[0], cur[1], z_r])
+            horiz = p1[:2] - cur[:2]
+            hd = float(np.hypot(*horiz))
+            toward = base.copy()
+            if hd > 0:
+                toward[:2] += horiz * min(1.0, dh / hd)
+            cands = np.concatenate([base[None], base[None] + dirs, toward[None]])
+            reach = np.hypot(cands[:, 0] - p1[0], cands[:, 1] - p1[1]) <= remaining * dh * (1 + 1e-12) + 1e-12
+        else:
+            delta = p1 - cur
+            dd = float(np.linalg.norm(delta))
+            toward = cur + (delta * min(1.0, d / dd) if dd > 0 else 0.0)
+            cands = np.concatenate([cur[None], cur[None] + dirs, toward[None]])
+            reach = np.linalg.norm(cands - p1, axis=1) <= remaining * d * (1 + 1e-12) + 1e-12
+        cands = cands[reach]
+        b = np.broadcast_to(bases[r], (cands.shape[0], 4, 3))
+        free = checker.violations(b, cands) == 0
+        m = capacity_margin(b, cands, robot)
+        if free.any():
+            m_eff = np.where(free, m, -np.inf)
+            k = int(np.argmax(m_eff))
+        else:
+            blocked += 1
+            k = cands.shape[0] - 1          # the step towards the goal (always reachable)
+        cur = cands[k]
+        plat[r] = cur
+        mu[r] = m[k]
+    return PlatformPathResult(plat, mu, blocked)
+
+
+def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) -> PlatformPathResult | None:
+    """Re-time a base path against a platform curve so that µ stays as large as possible.
+
+    The bases follow their samples ``bases[s]`` and the platform its curve ``curve[l]``; a
+    coordination is a monotone staircase from (0, 0) to (S-1, L-1) where each step advances the
+    bases, the platform or both by one sample. Of all staircases, the one that maximises the
+    smallest µ along it is found by dynamic programming (a bottleneck path) over the S × L grid,
+    with µ and the cable/platform collisions evaluated in one batch over the whole grid. This is
+    the safe fallback of Algorithm 2: if a coordination with µ > 0 exists on these two
+    discretised paths, it is found.
+
+    Parameters
+    ----------
+    bases : ndarray, shape (S, 4, 3) — checked base samples.
+    curve : ndarray, shape (L, 3) — platform curve, consecutive points <= the platform step apart.
+
+    Returns
+    -------
+    PlatformPathResult with bases re-timed (attribute ``bases``), or None when every staircase
+    meets a collision.
+    """
+    robot = checker.robot
+    S, L = bases.shape[0], curve.shape[0]
+    bb = np.broadcast_to(bases[:, None], (S, L, 4, 3))
+    pp = np.broadcast_to(curve[None, :], (S, L, 3))
+    mu = capacity_margin(bb, pp, robot)
+    hit = checker.cable_violations(bb, pp).any(axis=-1)
+    hit |= (checker.platform_violations(curve) != 0)[None, :]
+    val = np.where(hit, -np.inf, mu)
+    best = np.full((S, L), -np.inf)
+    move = np.zeros((S, L), dtype=np.int8)     # 1: from (s-1, l), 2: from (s, l-1), 3: from (s-1, l-1)
+    best[0, 0] = val[0, 0]
+    for l in range(1, L):
+        best[0, l] = min(val[0, l], best[0, l - 1])
+        move[0, l] = 2
+    for s in range(1, S):
+        up = best[s - 1]
+        diag = np.concatenate([[-np.inf], best[s - 1, :-1]])
+        from_prev = np.maximum(up, diag)
+        mv = np.where(diag > up, 3, 1).astype(np.int8)
+        row = np.empty(L)
+        rowmove = np.empty(L, dtype=np.int8)
+        left = -np.inf
+        vs = val[s]
+        for l in range(L):
+            if left > from_prev[l]:
+                cand, m = left, 2
+            else:
+                cand, m = from_prev[l], mv[l]
+            v = vs[l] if vs[l] < cand else cand
+            row[l] = v
+            rowmove[l] = m
+            left = v
+        best[s] = row
+        move[s] = rowmove
+    if not np.isfinite(best[-1, -1]):
+        return None
+    s, l = S - 1, L - 1
+    path = [(s, l)]
+    while s or l:
+        m = move[s, l]
+        if m == 1:
+            s -= 1
+        elif m == 2:
+            l -= 1
+        else:
+            s -= 1
+            l -= 1
+        path.append((s, l))
+    path.reverse()
+    si = np.array([p[0] for p in path])
+    li = np.array([p[1] for p in path])
+    res = PlatformPathResult(curve[li].copy(), mu[si, li].copy(), 0)
+    res.bases = bases[si].copy()
+    return res
+
+
+def straight_curve(p_start, p_goal, step: float) -> np.ndarray:
+    """Points from p_start to p_goal on a straight line, at most ``step`` apart, ends exact. (L, 3)"""
+    p0 = np.asarray(p_start, dtype=np.float64)
+    p1 = np.asarray(p_goal, dtype=np.float64)
+    n = max(1, int(math.ceil(np.linalg.norm(p1 - p0) / step)))
+    f = np.linspace(0.0, 1.0, n + 1)[:, None]
+    out = p0 + f * (p1 - p0)
+    out[0], out[-1] = p0, p1
+    return out

@@ -1,0 +1,979 @@
+"""OMPL sampling planner for one segment (way-point i -> i+1): the only module that imports ``ompl``.
+
+The configuration of the robot is the compound state
+
+    q = (b_0, b_1, b_2, b_3, p) in (SE(2))^4 x R^3,
+
+four car-like bases b_j = (x_j, y_j, yaw_j) that move along Reeds-Shepp curves (forward and
+backward, ``base_model="reeds-shepp"``, the default) or Dubins curves (forward only,
+``base_model="dubins"``) of radius ``turning_radius``, and the platform position p = (x, y, z).
+A state is valid iff it lies inside the bounds and ``problem.valid_batch`` accepts it (collision
+free and capacity margin µ > µ_min); µ plays the part of OMPL's "clearance".
+
+Design (see ``shared/reference/libraries.md`` for the measured facts of the ompl 2.0.1 wheel):
+
+* **Metric.** Sub-space weights 1/4 for each base and 1 for the platform, so the space's distance
+  ``d(q, q') = (1/4) sum_j L_j + |p' - p|`` is in metres: the mean base path length (the
+  Reeds-Shepp / Dubins length L_j) plus the platform's straight-line displacement.
+* **Motions are checked in batches.** A Python ``ob.MotionValidator`` interpolates the whole
+  motion with OMPL's own ``interpolate`` (``si.getMotionStates``) into ``m`` equal steps with
+  ``m = ceil(max(max_j L_j / 0.05 m, |dp| / 0.02 m))`` and checks all ``m + 1`` states with ONE
+  ``valid_batch`` call. The final path is interpolated with the same rule, so it consists of the
+  very states that were checked: every consecutive pair is within 0.05 m of path length per base
+  and 0.02 m for the platform, and every state is valid.
+* **Objectives** (``objective=``):
+    - ``"mu"``: maximise the minimum of µ along the path (a bottleneck objective: motion cost =
+      min µ over the motion's checked states, costs combine with ``min``, larger is better,
+      identity +inf, infinite -inf). Unit N.
+    - ``"length"``: minimise the path length in the metric above (OMPL's
+      ``PathLengthOptimizationObjective``, wrapped in ``MultiOptimizationObjective`` so that the
+      informed planners fall back to rejection sampling). Unit m.
+    - ``"mu+length"``: minimise ``integral (1 + exp(-(µ - µ_min) / 2 N)) ds``, i.e. the length
+      where every metre costs up to twice as much where the margin is near µ_min (a
+      ``MultiOptimizationObjective`` of path length and an additive µ penalty; ``min`` cannot be
+      blended additively). Unit m.
+* **Goal.** A ``GoalSampleableRegion``: the platform within ``goal_tolerance`` of the goal; goal
+  states come from a pool (20) of base placements drawn once from ``problem.goal_bases_sampler``
+  with ``np.random.default_rng(seed)``. After solving, the path is closed exactly on the goal
+  platform with one more (checked) motion.
+* **Reproducibility.** ``ou.RNG.setSeed(seed + 1)`` (OMPL ignores seed 0) before anything random
+  is built; with an ``iterations`` budget (an iteration-count termination condition) the same
+  seed gives identical arrays. A wall-clock budget is not reproducible.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from .errors import InputError, PlanningFailed
+from .robot import N_BASES, Robot
+
+__all__ = [
+    "SegmentProblem",
+    "SegmentResult",
+    "PLANNERS",
+    "BASE_MODELS",
+    "OBJECTIVES",
+    "BASE_STEP",
+    "PLATFORM_STEP",
+    "check_combination",
+    "plan_segment",
+    "states_to_arrays",
+    "arrays_to_state",
+    "build_space",
+    "motion_step_count",
+]
+
+# OMPL logs at DEBUG level to stdout by default; this module owns OMPL, so it silences it once.
+ou.setLogLevel(ou.LOG_NONE)
+
+#: Largest path length of one base between two consecutive checked / returned states [m].
+BASE_STEP = 0.05
+#: Largest platform displacement between two consecutive checked / returned states [m].
+PLATFORM_STEP = 0.02
+#: Sub-space weights: distance = mean base path length + platform displacement [m].
+BASE_WEIGHT = 1.0 / N_BASES
+PLATFORM_WEIGHT = 1.0
+#: Number of goal placements pre-drawn per segment (small: BIT* hangs on huge maxSampleCount).
+GOAL_POOL_SIZE = 20
+#: Default extension range of the tree planners, in the space's metric [m].
+DEFAULT_RANGE = 0.5
+#: µ scale of the "mu+length" penalty [N].
+MU_PENALTY_SCALE = 2.0
+#: Floor of the per-step slack against rounding, so that L / m <= step holds in floating point.
+_STEP_SLACK = 1.0 - 1e-9
+_BOUNDS_TOL = 1e-9
+#: Sparse tree output: at most this many platform edges.
+MAX_TREE_EDGES = 2000
+
+BASE_MODELS = ("reeds-shepp", "dubins")
+OBJECTIVES = ("mu", "length", "mu+length")
+
+
+# --------------------------------------------------------------------------------------------
+# problem / result
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SegmentProblem:
+    """One segment: move the platform from ``start_platform`` to ``goal_platform``.
+
+    Attributes
+    ----------
+    robot : Robot
+    bounds : tuple (xmin, ymin, xmax, ymax)
+        Floor [m]; base centres are kept ``robot.base_radius`` inside it, the platform inside it.
+    start_bases : ndarray, shape (4, 3)
+        x [m], y [m], yaw [rad] of each base, valid with ``start_platform``.
+    start_platform, goal_platform : ndarray, shape (3,)
+        Platform positions [m].
+    z_range : tuple (zmin, zmax)
+        Platform height bounds [m].
+    valid_batch : callable ``(bases (N, 4, 3), platform (N, 3)) -> bool (N,)``
+        Collision free AND µ > µ_min.
+    mu_batch : callable ``(bases (N, 4, 3), platform (N, 3)) -> µ (N,)`` [N]
+    goal_bases_sampler : callable ``(rng, n) -> (k, 4, 3)``, k <= n
+        Base placements valid with ``goal_platform``.
+    """
+
+    robot: Robot
+    bounds: tuple[float, float, float, float]
+    start_bases: np.ndarray
+    start_platform: np.ndarray
+    goal_platform: np.ndarray
+    z_range: tuple[float, float]
+    valid_batch: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    mu_batch: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    goal_bases_sampler: Callable[[np.random.Generator, int], np.ndarray]
+
+
+@dataclass
+class SegmentResult:
+    """A planned segment, densely sampled.
+
+    Attributes
+    ----------
+    bases : ndarray, shape (K, 4, 3)
+        x [m], y [m], yaw [rad]; row 0 equals ``problem.start_bases``; yaw is continuous along
+        the path (unwrapped from the start yaw, not wrapped to (-pi, pi]).
+    platform : ndarray, shape (K, 3) [m]
+        Row 0 is the start platform, row K-1 equals ``problem.goal_platform`` exactly.
+    stats : dict
+        ``planner, base_model, objective, seed, iterations, tree_states, tree_edges,
+        time_to_first_solution_s, best_cost [[t_s, cost]...], solve_time_s, simplify_time_s,
+        simplified, exact, cost, mu_min, path_length, motion_checks, n_states``.
+        ``cost`` is in N for "mu" (the path's minimum µ), in m otherwise.
+    """
+
+    bases: np.ndarray
+    platform: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------------------------
+# planners
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _PlannerInfo:
+    allocate: Callable
+    optimizing: bool        # improves the solution until the budget ends
+    has_iterations: bool    # planner.numIterations() exists
+    has_best_cost: bool     # planner.bestCost() exists
+    range_: bool            # planner.setRange() exists
+
+
+_INFO = {
+    "RRTConnect": _PlannerInfo(og.RRTConnect, False, False, False, True),
+    "RRT": _PlannerInfo(og.RRT, False, False, False, True),
+    "RRTstar": _PlannerInfo(og.RRTstar, True, True, True, True),
+    "InformedRRTstar": _PlannerInfo(og.InformedRRTstar, True, True, True, True),
+    "SORRTstar": _PlannerInfo(og.SORRTstar, True, True, True, True),
+    "BITstar": _PlannerInfo(og.BITstar, True, True, True, False),
+    "AORRTC": _PlannerInfo(og.AORRTC, True, False, True, True),
+    "PRM": _PlannerInfo(og.PRM, True, False, False, False),
+    "PRMstar": _PlannerInfo(og.PRMstar, True, False, False, False),
+}
+
+#: OMPL planner name -> allocator ``(SpaceInformation) -> Planner`` (the names this module runs).
+PLANNERS: dict[str, Callable] = {name: info.allocate for name, info in _INFO.items()}
+
+# Planners OMPL has (or had) that cannot run here, with the reason.
+_REFUSED_PLANNERS = {
+    "KPIECE1": "it needs motion checks that report the last valid state, which a Python motion "
+               "validator cannot provide in these bindings",
+    "BKPIECE1": "it needs motion checks that report the last valid state, which a Python motion "
+                "validator cannot provide in these bindings",
+    "LBKPIECE1": "it needs motion checks that report the last valid state, which a Python motion "
+                 "validator cannot provide in these bindings",
+    "FMT": "it ignores the time limit on this 15-D space (it samples its whole batch first) and "
+           "timed out in tests",
+    "BFMT": "it ignores the time limit on this 15-D space (it samples its whole batch first) and "
+            "timed out in tests",
+    "ABITstar": "it is not in the ompl 2.0.1 Python wheel",
+    "AITstar": "it is not in the ompl 2.0.1 Python wheel",
+    "EITstar": "it is not in the ompl 2.0.1 Python wheel",
+    "LazyPRMstar": "it is not in the ompl 2.0.1 Python wheel",
+    "TRRT": "it is not in the ompl 2.0.1 Python wheel",
+    "SPARS": "it is not in the ompl 2.0.1 Python wheel",
+    "SST": "it is not in the ompl 2.0.1 Python wheel",
+}
+
+# (planner, base_model) pairs that are refused, with the reason.
+_REFUSED_COMBINATIONS = {
+    ("AORRTC", "dubins"): "AORRTC crashes the process (segfault) on the Dubins compound space in "
+                          "ompl 2.0.1; use base_model='reeds-shepp' or another planner",
+    ("PRM", "dubins"): "PRM's roadmap is undirected but Dubins motions are not reversible; use "
+                       "base_model='reeds-shepp' or a tree planner",
+    ("PRMstar", "dubins"): "PRMstar's roadmap is undirected but Dubins motions are not reversible; "
+                           "use base_model='reeds-shepp' or a tree planner",
+}
+
+
+def check_combination(planner: str, base_model: str, objective: str) -> None:
+    """Refuse, before anything is built, a combination these bindings cannot run.
+
+    Parameters
+    ----------
+    planner : str
+        OMPL planner name, one of :data:`PLANNERS`.
+    base_model : str
+        ``"reeds-shepp"`` or ``"dubins"``.
+    objective : str
+        ``"mu"``, ``"length"`` or ``"mu+length"``.
+
+    Raises
+    ------
+    InputError
+        Unknown name, or a combination known to crash, hang or give wrong paths, with the reason.
+    """
+    if not isinstance(planner, str) or planner not in PLANNERS:
+        if isinstance(planner, str) and planner in _REFUSED_PLANNERS:
+            raise InputError(f"planner {planner!r} is not supported: {_REFUSED_PLANNERS[planner]}; "
+                             f"choose one of {', '.join(PLANNERS)}")
+        raise InputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
+    if base_model not in BASE_MODELS:
+        raise InputError(f"unknown base_model {base_model!r}; choose one of {', '.join(BASE_MODELS)}")
+    if objective not in OBJECTIVES:
+        raise InputError(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")
+    reason = _REFUSED_COMBINATIONS.get((planner, base_model))
+    if reason is not None:
+        raise InputError(f"planner {planner!r} with base_model {base_model!r} is not supported: {reason}")
+
+
+# --------------------------------------------------------------------------------------------
+# state conversion (the single boundary between OMPL states and numpy)
+# --------------------------------------------------------------------------------------------
+def states_to_arrays(states: Sequence) -> tuple[np.ndarray, np.ndarray]:
+    """Read compound states of :func:`build_space` into numpy.
+
+    Parameters
+    ----------
+    states : sequence of ompl CompoundState (length N)
+
+    Returns
+    -------
+    bases : ndarray, shape (N, 4, 3)
+        x [m], y [m], yaw [rad] in (-pi, pi] (OMPL's SO(2) convention).
+    platform : ndarray, shape (N, 3) [m]
+    """
+    vals: list[float] = []
+    ext = vals.extend
+    for s in states:
+        b0, b1, b2, b3 = s[0], s[1], s[2], s[3]
+        ext((b0.getX(), b0.getY(), b0.getYaw(), b1.getX(), b1.getY(), b1.getYaw(),
+             b2.getX(), b2.getY(), b2.getYaw(), b3.getX(), b3.getY(), b3.getYaw()))
+        ext(s[4][0:3])
+    a = np.array(vals, dtype=np.float64).reshape(-1, 15)
+    return a[:, :12].reshape(-1, 4, 3), a[:, 12:].copy()
+
+
+def arrays_to_state(bases, platform, state) -> None:
+    """Write one configuration into a compound state (the inverse of :func:`states_to_arrays`).
+
+    Parameters
+    ----------
+    bases : array-like, shape (4, 3)
+        x [m], y [m], yaw [rad] (any yaw; stored wrapped to [-pi, pi]).
+    platform : array-like, shape (3,) [m]
+    state : ompl CompoundState of :func:`build_space`, written in place.
+    """
+    b = np.asarray(bases, dtype=np.float64)
+    p = np.asarray(platform, dtype=np.float64)
+    if b.shape != (N_BASES, 3) or p.shape != (3,):
+        raise InputError(f"arrays_to_state: expected bases (4, 3) and platform (3,), got {b.shape} and {p.shape}")
+    if not (np.isfinite(b).all() and np.isfinite(p).all()):
+        raise InputError("arrays_to_state: bases and platform must be finite")
+    for j in range(N_BASES):
+        sub = state[j]
+        sub.setXY(float(b[j, 0]), float(b[j, 1]))
+        sub.setYaw(math.remainder(float(b[j, 2]), 2.0 * math.pi))
+    state[4][0:3] = [float(p[0]), float(p[1]), float(p[2])]
+
+
+def motion_step_count(base_lengths, platform_displacement: float) -> int:
+    """Number m of equal interpolation steps of one motion (the checking resolution).
+
+    ``m = ceil(max(max_j L_j / BASE_STEP, |dp| / PLATFORM_STEP))``, at least 1.
+
+    Parameters
+    ----------
+    base_lengths : sequence of 4 floats
+        Path length L_j of each base over the motion [m] (Reeds-Shepp / Dubins length).
+    platform_displacement : float
+        |p' - p| [m].
+    """
+    need = max(max(base_lengths) / (BASE_STEP * _STEP_SLACK), platform_displacement / (PLATFORM_STEP * _STEP_SLACK))
+    return max(1, int(math.ceil(need)))
+
+
+# --------------------------------------------------------------------------------------------
+# space
+# --------------------------------------------------------------------------------------------
+def build_space(bounds, base_radius: float, z_range, *, base_model: str = "reeds-shepp",
+                turning_radius: float = 0.3):
+    """The compound state space (SE(2))^4 x R^3 with bounds and weights.
+
+    Parameters
+    ----------
+    bounds : (xmin, ymin, xmax, ymax) [m]
+        Floor; base centres are bounded to the floor inset by ``base_radius``, the platform's
+        x, y to the floor itself.
+    base_radius : float [m]
+    z_range : (zmin, zmax) [m]
+    base_model : "reeds-shepp" | "dubins"
+    turning_radius : float [m]
+
+    Returns
+    -------
+    ompl.base.CompoundStateSpace (locked)
+    """
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    zmin, zmax = (float(v) for v in z_range)
+    space = ob.CompoundStateSpace()
+    for j in range(N_BASES):
+        if base_model == "dubins":
+            sub = ob.DubinsStateSpace(turning_radius, False)
+        else:
+            sub = ob.ReedsSheppStateSpace(turning_radius)
+        b = ob.RealVectorBounds(2)
+        b.setLow(0, xmin + base_radius)
+        b.setHigh(0, xmax - base_radius)
+        b.setLow(1, ymin + base_radius)
+        b.setHigh(1, ymax - base_radius)
+        sub.setBounds(b)
+        sub.setName(f"base{j}")
+        space.addSubspace(sub, BASE_WEIGHT)
+    p3 = ob.RealVectorStateSpace(3)
+    b3 = ob.RealVectorBounds(3)
+    b3.setLow(0, xmin)
+    b3.setHigh(0, xmax)
+    b3.setLow(1, ymin)
+    b3.setHigh(1, ymax)
+    b3.setLow(2, zmin)
+    b3.setHigh(2, zmax)
+    p3.setBounds(b3)
+    p3.setName("platform")
+    space.addSubspace(p3, PLATFORM_WEIGHT)
+    space.lock()
+    return space
+
+
+# --------------------------------------------------------------------------------------------
+# motion evaluation (shared by the validity checker, motion validator and objectives)
+# --------------------------------------------------------------------------------------------
+class _Evaluator:
+    """Interpolates motions with OMPL and evaluates them in one numpy batch; caches results."""
+
+    _CACHE_MAX = 50_000
+
+    def __init__(self, si, space, problem: SegmentProblem, need_mu: bool):
+        self.si = si
+        self.space = space
+        self.subspaces = [space.getSubspace(j) for j in range(N_BASES)]
+        self.problem = problem
+        self.need_mu = need_mu
+        xmin, ymin, xmax, ymax = problem.bounds
+        r = problem.robot.base_radius
+        self.base_lo = np.array([xmin + r, ymin + r]) - _BOUNDS_TOL
+        self.base_hi = np.array([xmax - r, ymax - r]) + _BOUNDS_TOL
+        self.plat_lo = np.array([xmin, ymin, problem.z_range[0]]) - _BOUNDS_TOL
+        self.plat_hi = np.array([xmax, ymax, problem.z_range[1]]) + _BOUNDS_TOL
+        self.buffer: list = []
+        self.cache: dict = {}
+        self.motion_checks = 0      # motions actually interpolated and evaluated
+        self.state_checks = 0       # single states evaluated
+
+    # -- helpers
+    def in_bounds(self, bases: np.ndarray, platform: np.ndarray) -> np.ndarray:
+        xy = bases[..., :2]
+        ok = np.all((xy >= self.base_lo) & (xy <= self.base_hi), axis=(-1, -2))
+        return ok & np.all((platform >= self.plat_lo) & (platform <= self.plat_hi), axis=-1)
+
+    def evaluate(self, bases: np.ndarray, platform: np.ndarray):
+        """(valid (N,), µ (N,) or None) of a batch of configurations."""
+        valid = np.asarray(self.problem.valid_batch(bases, platform), dtype=bool).reshape(-1)
+        valid &= self.in_bounds(bases, platform)
+        mu = None
+        if self.need_mu:
+            mu = np.asarray(self.problem.mu_batch(bases, platform), dtype=np.float64).reshape(-1)
+        return valid, mu
+
+    def step_count(self, s1, s2) -> int:
+        lengths = [sub.distance(s1[j], s2[j]) for j, sub in enumerate(self.subspaces)]
+        p1 = s1[4][0:3]
+        p2 = s2[4][0:3]
+        return motion_step_count(lengths, math.dist(p1, p2))
+
+    def motion_states(self, s1, s2) -> list:
+        """The m + 1 interpolated states of the motion s1 -> s2 (views into a reused buffer)."""
+        m = self.step_count(s1, s2)
+        while len(self.buffer) < m + 1:
+            self.buffer.append(self.si.allocState())
+        states = self.buffer[: m + 1]
+        self.si.getMotionStates(s1, s2, states, m - 1, True, False)
+        return states
+
+    def motion_arrays(self, s1, s2) -> tuple[np.ndarray, np.ndarray]:
+        return states_to_arrays(self.motion_states(s1, s2))
+
+    def motion(self, s1, s2) -> tuple[bool, float]:
+        """(valid, min µ) of the motion s1 -> s2 over its checked states.
+
+        µ is nan when no objective needs it, and -inf for an invalid motion (the worst cost).
+        """
+        b1, p1 = states_to_arrays((s1, s2))
+        key = (b1.tobytes(), p1.tobytes())
+        hit = self.cache.get(key)
+        if hit is not None:
+            return hit
+        bases, platform = self.motion_arrays(s1, s2)
+        valid = np.asarray(self.problem.valid_batch(bases, platform), dtype=bool).reshape(-1)
+        ok = bool(valid.all() and self.in_bounds(bases, platform).all())
+        if not self.need_mu:
+            out = (ok, math.nan)
+        elif ok:
+            out = (True, float(np.min(self.problem.mu_batch(bases, platform))))
+        else:
+            out = (False, -math.inf)    # an invalid motion is the worst possible; µ is not needed
+        self.motion_checks += 1
+        if len(self.cache) >= self._CACHE_MAX:
+            self.cache.clear()
+        self.cache[key] = out
+        return out
+
+    def release(self) -> None:
+        """Drop the references to OMPL objects (they hold this evaluator: a cycle through C++)."""
+        self.si = None
+        self.space = None
+        self.subspaces = []
+        self.buffer = []
+        self.cache = {}
+
+    def state(self, s) -> tuple[bool, float]:
+        bases, platform = states_to_arrays((s,))
+        valid, mu = self.evaluate(bases, platform)
+        self.state_checks += 1
+        return bool(valid[0]), (float(mu[0]) if mu is not None else math.nan)
+
+
+class _ValidityChecker(ob.StateValidityChecker):
+    """isValid = inside the bounds and ``problem.valid_batch`` (collision free, µ > µ_min)."""
+
+    def __init__(self, si, evaluator: _Evaluator):
+        super().__init__(si)
+        self.ev = evaluator
+
+    def isValid(self, state):
+        return bool(self.ev.state(state)[0])
+
+    def clearance(self, state):
+        bases, platform = states_to_arrays((state,))
+        return float(np.asarray(self.ev.problem.mu_batch(bases, platform)).reshape(-1)[0])
+
+
+class _BatchMotionValidator(ob.MotionValidator):
+    """checkMotion(s1, s2): every interpolated state of the motion, in one ``valid_batch`` call."""
+
+    def __init__(self, si, evaluator: _Evaluator):
+        super().__init__(si)
+        self.ev = evaluator
+
+    def checkMotion(self, s1, s2):
+        return bool(self.ev.motion(s1, s2)[0])
+
+
+class _MinMuObjective(ob.OptimizationObjective):
+    """Maximise the minimum capacity margin µ along the path [N].
+
+    Cost of a state: µ; of a motion: min µ over its checked states; of a path: min over its
+    motions. Larger is better; identity +inf, infinite -inf; cost threshold +inf, so an
+    optimising planner uses its whole budget.
+    """
+
+    def __init__(self, si, evaluator: _Evaluator):
+        super().__init__(si)
+        self.ev = evaluator
+        self.setCostThreshold(ob.Cost(math.inf))
+
+    def stateCost(self, s):
+        return ob.Cost(self.ev.state(s)[1])
+
+    def motionCost(self, s1, s2):
+        return ob.Cost(self.ev.motion(s1, s2)[1])
+
+    def combineCosts(self, c1, c2):
+        return ob.Cost(min(c1.value(), c2.value()))
+
+    def isCostBetterThan(self, c1, c2):
+        return bool(c1.value() > c2.value() + 1e-9)
+
+    def identityCost(self):
+        return ob.Cost(math.inf)
+
+    def infiniteCost(self):
+        return ob.Cost(-math.inf)
+
+
+class _MuPenaltyObjective(ob.OptimizationObjective):
+    """Additive µ penalty: motion cost = d(s1, s2) * exp(-(min µ - µ_min) / MU_PENALTY_SCALE) [m]."""
+
+    def __init__(self, si, evaluator: _Evaluator, mu_min: float):
+        super().__init__(si)
+        self.ev = evaluator
+        self.mu_min = float(mu_min)
+
+    def stateCost(self, s):
+        return ob.Cost(math.exp(-(self.ev.state(s)[1] - self.mu_min) / MU_PENALTY_SCALE))
+
+    def motionCost(self, s1, s2):
+        mu = self.ev.motion(s1, s2)[1]
+        return ob.Cost(self.ev.si.distance(s1, s2) * math.exp(min(-(mu - self.mu_min) / MU_PENALTY_SCALE, 50.0)))
+
+    def motionCostHeuristic(self, s1, s2):
+        return ob.Cost(0.0)
+
+
+def _build_objective(name: str, si, evaluator: _Evaluator, mu_min: float):
+    if name == "mu":
+        return _MinMuObjective(si, evaluator)
+    multi = ob.MultiOptimizationObjective(si)
+    multi.addObjective(ob.PathLengthOptimizationObjective(si), 1.0)
+    if name == "mu+length":
+        multi.addObjective(_MuPenaltyObjective(si, evaluator, mu_min), 1.0)
+    multi.lock()
+    return multi
+
+
+# --------------------------------------------------------------------------------------------
+# goal
+# --------------------------------------------------------------------------------------------
+class _PlatformGoal(ob.GoalSampleableRegion):
+    """Platform within ``threshold`` of the goal platform; goal states from a fixed pool."""
+
+    def __init__(self, si, goal_platform: np.ndarray, pool_bases: np.ndarray, tolerance: float):
+        super().__init__(si)
+        self.goal = tuple(float(v) for v in goal_platform)
+        self.pool = np.asarray(pool_bases, dtype=np.float64)
+        self.next = 0
+        self.setThreshold(float(tolerance))
+
+    def distanceGoal(self, s):
+        return math.dist(s[4][0:3], self.goal)
+
+    def sampleGoal(self, s):
+        arrays_to_state(self.pool[self.next % len(self.pool)], self.goal, s)
+        self.next += 1
+
+    def maxSampleCount(self):
+        return int(len(self.pool))
+
+    def couldSample(self):
+        return True
+
+
+def _goal_pool(problem: SegmentProblem, rng: np.random.Generator, evaluator: _Evaluator) -> np.ndarray:
+    """Up to GOAL_POOL_SIZE valid goal base placements, shape (k, 4, 3)."""
+    out = []
+    for _ in range(5):
+        raw = problem.goal_bases_sampler(rng, GOAL_POOL_SIZE)
+        cand = np.asarray(raw, dtype=np.float64)
+        if cand.size == 0:
+            continue
+        if cand.ndim != 3 or cand.shape[1:] != (N_BASES, 3):
+            raise InputError(f"goal_bases_sampler: expected shape (n, 4, 3), got {cand.shape}")
+        cand = cand[np.isfinite(cand).all(axis=(1, 2))]
+        if len(cand) == 0:
+            continue
+        plat = np.broadcast_to(problem.goal_platform, (len(cand), 3))
+        valid, _ = evaluator.evaluate(cand, plat)
+        out.extend(cand[valid])
+        if len(out) >= GOAL_POOL_SIZE:
+            break
+    return np.asarray(out[:GOAL_POOL_SIZE], dtype=np.float64).reshape(-1, N_BASES, 3)
+
+
+# --------------------------------------------------------------------------------------------
+# termination / progress
+# --------------------------------------------------------------------------------------------
+class _Progress:
+    """Termination condition (iterations and/or wall clock) that also records the best cost."""
+
+    def __init__(self, planner, info: _PlannerInfo, obj, time_limit, iterations):
+        self.planner = planner
+        self.info = info
+        self.obj = obj
+        self.time_limit = time_limit
+        self.iterations = iterations
+        self.calls = 0
+        self.t0 = time.perf_counter()
+        self.best_cost: list[list[float]] = []
+        self.first_solution_s = None
+        self._last = None
+        self.stopped_by = None
+
+    def iteration_count(self) -> int:
+        return int(self.planner.numIterations()) if self.info.has_iterations else self.calls
+
+    def __call__(self) -> bool:
+        self.calls += 1
+        now = time.perf_counter() - self.t0
+        if self.info.has_best_cost:
+            c = self.planner.bestCost().value()
+            if c != self._last and math.isfinite(c):
+                self._last = c
+                self.best_cost.append([now, c])
+                if self.first_solution_s is None:
+                    self.first_solution_s = now
+        if self.iterations is not None and self.iteration_count() >= self.iterations:
+            self.stopped_by = "iterations"
+            return True
+        if self.time_limit is not None and now >= self.time_limit:
+            self.stopped_by = "time"
+            return True
+        return False
+
+
+# --------------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------------
+def _check_problem(problem: SegmentProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if not isinstance(problem, SegmentProblem):
+        raise InputError(f"problem: expected a SegmentProblem, got {type(problem).__name__}")
+    if not isinstance(problem.robot, Robot):
+        raise InputError("problem.robot: expected a mcdpr_ompl.robot.Robot")
+    try:
+        bounds = tuple(float(v) for v in problem.bounds)
+        z = tuple(float(v) for v in problem.z_range)
+    except (TypeError, ValueError):
+        raise InputError("problem.bounds / z_range: expected numbers") from None
+    if len(bounds) != 4 or not all(map(math.isfinite, bounds)):
+        raise InputError(f"problem.bounds: expected 4 finite numbers (xmin, ymin, xmax, ymax), got {problem.bounds!r}")
+    r = problem.robot.base_radius
+    if not (bounds[2] - bounds[0] > 2 * r and bounds[3] - bounds[1] > 2 * r):
+        raise InputError(f"problem.bounds {bounds}: the floor must be wider than a base (2 x base_radius = {2 * r} m)")
+    if len(z) != 2 or not all(map(math.isfinite, z)) or not z[0] < z[1]:
+        raise InputError(f"problem.z_range: expected finite (zmin, zmax) with zmin < zmax, got {problem.z_range!r}")
+    sb = np.asarray(problem.start_bases, dtype=np.float64)
+    sp = np.asarray(problem.start_platform, dtype=np.float64)
+    gp = np.asarray(problem.goal_platform, dtype=np.float64)
+    if sb.shape != (N_BASES, 3):
+        raise InputError(f"problem.start_bases: expected shape (4, 3), got {sb.shape}")
+    if sp.shape != (3,) or gp.shape != (3,):
+        raise InputError(f"problem.start_platform / goal_platform: expected shape (3,), got {sp.shape} and {gp.shape}")
+    if not (np.isfinite(sb).all() and np.isfinite(sp).all() and np.isfinite(gp).all()):
+        raise InputError("problem: start_bases, start_platform and goal_platform must be finite")
+    for name, p in (("start_platform", sp), ("goal_platform", gp)):
+        if not (bounds[0] <= p[0] <= bounds[2] and bounds[1] <= p[1] <= bounds[3] and z[0] <= p[2] <= z[1]):
+            raise InputError(f"problem.{name} {p.tolist()} is outside the floor bounds {bounds} / z_range {z}")
+    for name in ("valid_batch", "mu_batch", "goal_bases_sampler"):
+        if not callable(getattr(problem, name)):
+            raise InputError(f"problem.{name} must be callable")
+    return sb, sp, gp
+
+
+def _check_options(planner, base_model, turning_radius, objective, time_limit, iterations, seed,
+                   mu_min, goal_tolerance):
+    check_combination(planner, base_model, objective)
+    if isinstance(turning_radius, bool) or not isinstance(turning_radius, (int, float)) \
+            or not math.isfinite(turning_radius) or turning_radius < 0.02:
+        raise InputError(f"turning_radius: expected a finite number >= 0.02 m, got {turning_radius!r}")
+    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))
+                                   or not math.isfinite(time_limit) or time_limit <= 0):
+        raise InputError(f"time_limit: expected a positive number of seconds or None, got {time_limit!r}")
+    if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer))
+                                   or iterations < 1):
+        raise InputError(f"iterations: expected a positive integer or None, got {iterations!r}")
+    if time_limit is None and iterations is None:
+        raise InputError("plan_segment: give time_limit, iterations or both (no budget means no end)")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32 - 1:
+        raise InputError(f"seed: expected an integer in [0, 2**32 - 2], got {seed!r}")
+    if isinstance(mu_min, bool) or not isinstance(mu_min, (int, float)) or not math.isfinite(mu_min):
+        raise InputError(f"mu_min: expected a finite number [N], got {mu_min!r}")
+    if isinstance(goal_tolerance, bool) or not isinstance(goal_tolerance, (int, float)) \
+            or not math.isfinite(goal_tolerance) or goal_tolerance <= 0:
+        raise InputError(f"goal_tolerance: expected a positive number [m], got {goal_tolerance!r}")
+
+
+def _configure(planner, name: str, info: _PlannerInfo) -> None:
+    if info.range_:
+        planner.setRange(DEFAULT_RANGE)
+    if name == "BITstar":
+        planner.setSamplesPerBatch(100)
+
+
+def _tree(si, planner) -> tuple[int, list]:
+    """(number of tree states, sparse platform edges [[p_from, p_to]...] at most MAX_TREE_EDGES)."""
+    pd = ob.PlannerData(si)
+    planner.getPlannerData(pd)
+    nv = pd.numVertices()
+    pairs = [(v, w) for v in range(nv) for w in pd.getEdges(v)]
+    if not pairs:
+        return nv, []
+    stride = max(1, math.ceil(len(pairs) / MAX_TREE_EDGES))
+    pairs = pairs[::stride][:MAX_TREE_EDGES]
+    need = sorted({v for pair in pairs for v in pair})
+    _, plat = states_to_arrays([pd.getVertex(v).getState() for v in need])
+    index = {v: k for k, v in enumerate(need)}
+    edges = [[plat[index[v]].tolist(), plat[index[w]].tolist()] for v, w in pairs]
+    return nv, edges
+
+
+def _path_cost(path, obj) -> float:
+    return float(path.cost(obj).value())
+
+
+def _dense(path, evaluator: _Evaluator) -> tuple[np.ndarray, np.ndarray]:
+    """All checked states of the path's motions (each motion at the checking resolution)."""
+    states = path.getStates()
+    bases_parts = []
+    plat_parts = []
+    for k in range(len(states) - 1):
+        b, p = evaluator.motion_arrays(states[k], states[k + 1])
+        if k > 0:
+            b, p = b[1:], p[1:]
+        bases_parts.append(b)
+        plat_parts.append(p)
+    if not bases_parts:
+        return states_to_arrays(states)
+    return np.concatenate(bases_parts), np.concatenate(plat_parts)
+
+
+def _path_ok(path, evaluator: _Evaluator) -> bool:
+    states = path.getStates()
+    return all(evaluator.motion(states[k], states[k + 1])[0] for k in range(len(states) - 1))
+
+
+def _unwrap_yaw(bases: np.ndarray, start_yaw: np.ndarray) -> np.ndarray:
+    """Continuous yaw along the path, row 0 equal to the given start yaw (exactly)."""
+    yaw = bases[:, :, 2]
+    step = np.remainder(np.diff(yaw, axis=0) + math.pi, 2.0 * math.pi) - math.pi
+    out = bases.copy()
+    out[0, :, 2] = start_yaw
+    out[1:, :, 2] = start_yaw[None, :] + np.cumsum(step, axis=0)
+    return out
+
+
+def _simplify(path, si, goal, obj, evaluator: _Evaluator) -> tuple[object, bool]:
+    """Deterministic OMPL simplification; keep each step only if valid and not worse."""
+    ps = og.PathSimplifier(si, goal, obj)
+    best = og.PathGeometric(path)
+    best_cost = _path_cost(best, obj)
+    changed = False
+    steps = (lambda p: ps.reduceVertices(p),
+             lambda p: ps.partialShortcutPath(p),
+             lambda p: ps.reduceVertices(p),
+             lambda p: ps.collapseCloseVertices(p))
+    for step in steps:
+        trial = og.PathGeometric(best)
+        step(trial)
+        if trial.getStateCount() < 2 or not _path_ok(trial, evaluator):
+            continue
+        ends_ok = (np.array_equal(states_to_arrays([trial.getState(0)])[1], states_to_arrays([best.getState(0)])[1])
+                   and goal.isSatisfied(trial.getState(trial.getStateCount() - 1)))
+        if not ends_ok:
+            continue
+        c = _path_cost(trial, obj)
+        if obj.isCostBetterThan(ob.Cost(best_cost), ob.Cost(c)):
+            continue   # worse
+        if c != best_cost or trial.getStateCount() != best.getStateCount():
+            changed = True
+        best, best_cost = trial, c
+    return best, changed
+
+
+# --------------------------------------------------------------------------------------------
+# the planner
+# --------------------------------------------------------------------------------------------
+def plan_segment(problem: SegmentProblem, *, planner: str = "RRTstar", base_model: str = "reeds-shepp",
+                 turning_radius: float = 0.3, objective: str = "mu", time_limit: float | None = 5.0,
+                 iterations: int | None = None, simplify: bool = True, seed: int = 0,
+                 mu_min: float = 0.0, goal_tolerance: float = 0.02, debug: bool = False) -> SegmentResult:
+    """Plan one segment with an OMPL geometric planner.
+
+    Parameters
+    ----------
+    problem : SegmentProblem
+    planner : str
+        OMPL planner name, one of :data:`PLANNERS`.
+    base_model : "reeds-shepp" | "dubins"
+        Car-like motion of each base: forward and backward, or forward only.
+    turning_radius : float [m]
+        Minimum turning radius of the bases (>= 0.02 m).
+    objective : "mu" | "length" | "mu+length"
+        See the module docstring.
+    time_limit : float or None [s]
+        Wall-clock budget of the solve (not reproducible for optimising planners).
+    iterations : int or None
+        Iteration budget (``numIterations()`` for RRT*/BIT*, otherwise the number of
+        termination checks, about one per iteration): reproducible. With both budgets, the
+        first one reached ends the solve.
+    simplify : bool
+        Try OMPL's path simplifier (reduceVertices, partialShortcutPath, collapseCloseVertices);
+        each step is kept only if the path stays valid and its cost does not get worse.
+    seed : int
+        Seeds OMPL's RNG (``seed + 1``) and the goal sampler (``np.random.default_rng(seed)``).
+    mu_min : float [N]
+        Margin the "mu+length" penalty is relative to (``valid_batch`` already enforces it).
+    goal_tolerance : float [m]
+        Platform distance at which the planner's goal is reached; the path is then closed
+        exactly on ``problem.goal_platform``.
+    debug : bool
+        Let OMPL print its INFO/DEBUG messages.
+
+    Returns
+    -------
+    SegmentResult
+        Dense states: every consecutive pair within BASE_STEP of path length per base and
+        PLATFORM_STEP of platform displacement, every state valid.
+
+    Raises
+    ------
+    InputError
+        Bad problem or options, an invalid start state, an unsupported combination.
+    PlanningFailed
+        No valid goal placement, or no exact solution within the budget.
+    """
+    sb, sp, gp = _check_problem(problem)
+    _check_options(planner, base_model, turning_radius, objective, time_limit, iterations, seed, mu_min,
+                   goal_tolerance)
+    info = _INFO[planner]
+    previous_level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_DEBUG if debug else ou.LOG_NONE)
+    try:
+        return _plan(problem, sb, sp, gp, planner, info, base_model, float(turning_radius), objective,
+                     time_limit, iterations, bool(simplify), int(seed), float(mu_min), float(goal_tolerance))
+    finally:
+        ou.setLogLevel(previous_level)
+
+
+def _plan(problem, sb, sp, gp, planner_name, info, base_model, turning_radius, objective, time_limit,
+          iterations, simplify, seed, mu_min, goal_tolerance) -> SegmentResult:
+    ou.RNG.setSeed(seed + 1)    # before any sampler or planner exists; OMPL ignores seed 0
+    rng = np.random.default_rng(seed)
+
+    space = build_space(problem.bounds, problem.robot.base_radius, problem.z_range,
+                        base_model=base_model, turning_radius=turning_radius)
+    ss = og.SimpleSetup(space)
+    si = ss.getSpaceInformation()
+    ev = _Evaluator(si, space, problem, need_mu=objective in ("mu", "mu+length"))
+    try:
+        result = _solve(problem, sb, sp, gp, planner_name, info, objective, time_limit, iterations, simplify,
+                        mu_min, goal_tolerance, rng, ss, si, ev)
+        result.stats.update(base_model=base_model, turning_radius=turning_radius, seed=seed)
+        return result
+    finally:
+        ev.release()
+
+
+def _solve(problem, sb, sp, gp, planner_name, info, objective, time_limit, iterations, simplify, mu_min,
+           goal_tolerance, rng, ss, si, ev) -> SegmentResult:
+    ss.setStateValidityChecker(_ValidityChecker(si, ev))
+    si.setMotionValidator(_BatchMotionValidator(si, ev))
+
+    start = si.allocState()
+    arrays_to_state(sb, sp, start)
+    if not ev.state(start)[0]:
+        raise InputError("problem.start_bases with start_platform is not a valid state "
+                         "(out of bounds, in collision or µ <= µ_min)")
+    ss.setStartState(start)
+
+    pool = _goal_pool(problem, rng, ev)
+    if len(pool) == 0:
+        raise PlanningFailed("no valid goal base placement found for the goal platform",
+                             segment=None, reason="goal_bases_sampler gave no valid placement for the goal platform")
+    goal = _PlatformGoal(si, gp, pool, goal_tolerance)
+    ss.setGoal(goal)
+
+    obj = _build_objective(objective, si, ev, mu_min)
+    ss.setOptimizationObjective(obj)
+    pl = info.allocate(si)
+    _configure(pl, planner_name, info)
+    ss.setPlanner(pl)
+    ss.setup()
+
+    progress = _Progress(pl, info, obj, time_limit, iterations)
+    t0 = time.perf_counter()
+    ss.solve(ob.PlannerTerminationCondition(progress))
+    solve_time = time.perf_counter() - t0
+    exact = bool(ss.haveExactSolutionPath())
+    n_iter = progress.iteration_count()
+    tree_states, tree_edges = _tree(si, pl)
+    if not exact:
+        budget = (f"{iterations} iterations" if progress.stopped_by == "iterations"
+                  else f"{solve_time:.2f} s")
+        raise PlanningFailed(
+            f"{planner_name} found no exact solution within {budget} ({n_iter} iterations, {tree_states} tree states)",
+            segment=None,
+            reason=f"{planner_name}: no exact solution within {budget} ({tree_states} tree states)")
+
+    path = og.PathGeometric(ss.getSolutionPath())
+    raw_cost = _path_cost(path, obj)
+    if progress.first_solution_s is None:
+        progress.first_solution_s = solve_time
+    if not progress.best_cost or progress.best_cost[-1][1] != raw_cost:
+        progress.best_cost.append([solve_time, raw_cost])
+
+    simplified = False
+    t1 = time.perf_counter()
+    if simplify and path.getStateCount() > 2:
+        path, simplified = _simplify(path, si, goal, obj, ev)
+    simplify_time = time.perf_counter() - t1
+
+    # close the segment exactly on the goal platform
+    last = path.getState(path.getStateCount() - 1)
+    lb, lp = states_to_arrays([last])
+    if not np.array_equal(lp[0], gp):
+        exact_goal = si.allocState()
+        arrays_to_state(lb[0], gp, exact_goal)
+        if ev.motion(last, exact_goal)[0]:
+            path.append(exact_goal)
+        else:
+            prev = path.getState(path.getStateCount() - 2) if path.getStateCount() > 1 else None
+            if prev is not None and ev.motion(prev, exact_goal)[0]:
+                trimmed = og.PathGeometric(si, list(path.getStates())[:-1])
+                trimmed.append(exact_goal)
+                path = trimmed
+            else:
+                raise PlanningFailed("the motion closing the path on the goal platform is invalid", segment=None,
+                                     reason="closing motion onto the exact goal platform is invalid")
+
+    bases, platform = _dense(path, ev)
+    platform[-1] = gp
+    bases = _unwrap_yaw(bases, sb[:, 2])
+    bases[0, :, :2] = sb[:, :2]
+    platform[0] = sp
+    valid, _ = ev.evaluate(bases, platform)
+    if not valid.all():    # cannot happen: these are the states the motion validator checked
+        raise PlanningFailed("the densified path failed re-validation", segment=None,
+                             reason=f"{int((~valid).sum())} of {len(valid)} path states invalid after densification")
+    mu = np.asarray(problem.mu_batch(bases, platform), dtype=np.float64).reshape(-1)
+    steps_b = np.linalg.norm(np.diff(bases[:, :, :2], axis=0), axis=-1)
+    stats = {
+        "planner": planner_name,
+        "objective": objective,
+        "iterations": n_iter,
+        "stopped_by": progress.stopped_by or "planner",
+        "tree_states": tree_states,
+        "tree_edges": tree_edges,
+        "time_to_first_solution_s": progress.first_solution_s,
+        "best_cost": progress.best_cost,
+        "solve_time_s": solve_time,
+        "simplify_time_s": simplify_time,
+        "simplified": simplified,
+        "exact": True,
+        "cost": _path_cost(path, obj),
+        "mu_min": float(mu.min()),
+        "path_length": float(path.length()),
+        "base_path_length": steps_b.sum(axis=0).tolist(),
+        "motion_checks": ev.motion_checks,
+        "state_checks": ev.state_checks,
+        "n_states": int(len(platform)),
+    }
+    return SegmentResult(bases=bases, platform=platform, stats=stats)

@@ -1,0 +1,359 @@
+"""Shared smoothing stage: B-spline base paths, densified, re-checked and repaired.
+
+Input is a *raw path* that is already valid for the bases (collision-free, differential-drive
+motion) — the greedy planner's turn-then-drive steps or the sampling planner's interpolated
+Reeds–Shepp path — together with its *keyframes* (the greedy iterations, the OMPL vertices).
+
+The smoothed path replaces the raw one span by span (a span joins keyframes k and k+1). Each
+maximal run of smoothed spans is a clamped cubic B-spline (``scipy.interpolate.BSpline``) whose
+control points are the keyframe positions of every base, on one parameter shared by the four
+bases (so they stay synchronised, as in the raw motion), and — when the raw path carries a
+platform — the platform keyframes too. Clamping makes runs start and end exactly on their end
+keyframes, so smoothed and raw pieces join continuously. Headings come from the spline tangent,
+forward or reverse, whichever continues the previous heading; where a heading must jump (a cusp,
+a junction with the raw path, the final yaw) the bases turn in place first. Sampling is adaptive:
+at most :data:`MAX_STEP` of translation and :data:`MAX_TURN_MOVING_DEG` of heading change per
+translating sample.
+
+Every smoothed sample and every straight move between samples is re-checked with the scene's
+:class:`~mcdpr_ompl.geometry.CollisionChecker`; spans where the spline collides fall back to the
+raw path, and the check is repeated until the whole curve is collision-free. The curve handed on
+has always been checked.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+from .geometry import CollisionChecker
+from .validation import heading_errors
+
+__all__ = ["RawPath", "SmoothPath", "smooth_path", "turn_then_drive", "densify", "insert_turns", "MAX_STEP"]
+
+#: Translation of any base between consecutive samples [m] (the format allows 0.05).
+MAX_STEP = 0.04
+#: Platform displacement between consecutive samples [m] (the format allows 0.02).
+MAX_PLATFORM_STEP = 0.016
+#: Heading change of a translating base between consecutive samples [deg].
+MAX_TURN_MOVING_DEG = 3.0
+#: A smoothed step whose motion is further than this off its heading line is repaired [deg].
+SMOOTH_HEADING_LIMIT_DEG = 5.0
+#: Heading change per in-place turning sample [deg].
+MAX_TURN_STEP_DEG = 5.0
+
+
+def _wrap(a):
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass
+class RawPath:
+    """A valid dense path and its keyframes.
+
+    samples : ndarray, shape (T, 4, 3) — base poses.
+    keyframe_index : ndarray of int, shape (K,) — sample index of each keyframe, increasing,
+        first 0 and last T-1.
+    platform : ndarray, shape (T, 3), optional — platform along the raw path (sampling planner).
+    """
+
+    samples: np.ndarray
+    keyframe_index: np.ndarray
+    platform: np.ndarray | None = None
+
+
+@dataclass
+class SmoothPath:
+    """Output of :func:`smooth_path`.
+
+    bases : ndarray, shape (T, 4, 3); platform : ndarray (T, 3) or None;
+    smoothed_spans : ndarray of bool (K-1,) — which spans kept the B-spline;
+    repairs : int — repair rounds needed.
+    """
+
+    bases: np.ndarray
+    platform: np.ndarray | None
+    smoothed_spans: np.ndarray
+    repairs: int
+
+
+# ---------------------------------------------------------------------------------------------
+def insert_turns(bases: np.ndarray, platform: np.ndarray | None = None):
+    """Insert in-place turning samples wherever a heading changes by more than allowed.
+
+    Between samples a and b, if some base's heading changes by more than
+    :data:`MAX_TURN_MOVING_DEG`, the bases first turn in place at a's positions to b's headings
+    (in steps of at most :data:`MAX_TURN_STEP_DEG`), and then translate to b. The platform, if
+    given, holds still during the turn.
+
+    Returns
+    -------
+    bases : ndarray, shape (T', 4, 3); platform : ndarray (T', 3) or None; origin : ndarray of int (T',)
+        index of the input sample each output sample comes from (turn samples map to a).
+    """
+    dyaw = _wrap(np.diff(bases[:, :, 2], axis=0))                 # (T-1, 4)
+    big = np.abs(dyaw).max(axis=1) > math.radians(MAX_TURN_MOVING_DEG)
+    if not big.any():
+        return bases, platform, np.arange(bases.shape[0])
+    out_b, out_p, origin = [bases[:1]], [platform[:1]] if platform is not None else None, [np.array([0])]
+    prev = 0
+    for a in np.flatnonzero(big):
+        # samples prev+1 .. a unchanged
+        if a > prev:
+            out_b.append(bases[prev + 1:a + 1])
+            if platform is not None:
+                out_p.append(platform[prev + 1:a + 1])
+            origin.append(np.arange(prev + 1, a + 1))
+        n = int(math.ceil(np.abs(dyaw[a]).max() / math.radians(MAX_TURN_STEP_DEG)))
+        f = (np.arange(1, n + 1) / n)[:, None]
+        turn = np.repeat(bases[a:a + 1], n, axis=0).copy()
+        turn[:, :, 2] = _wrap(bases[a, :, 2][None, :] + f * dyaw[a][None, :])
+        out_b.append(turn)
+        if platform is not None:
+            out_p.append(np.repeat(platform[a:a + 1], n, axis=0))
+        origin.append(np.full(n, a))
+        # then the translation to b with b's headings
+        out_b.append(bases[a + 1:a + 2])
+        if platform is not None:
+            out_p.append(platform[a + 1:a + 2])
+        origin.append(np.array([a + 1]))
+        prev = a + 1
+    if prev < bases.shape[0] - 1:
+        out_b.append(bases[prev + 1:])
+        if platform is not None:
+            out_p.append(platform[prev + 1:])
+        origin.append(np.arange(prev + 1, bases.shape[0]))
+    return (np.concatenate(out_b), np.concatenate(out_p) if platform is not None else None,
+            np.concatenate(origin))
+
+
+def turn_then_drive(keyframes: np.ndarray) -> RawPath:
+    """Realise greedy keyframes as differential-drive motion: turn in place, then drive straight.
+
+    Between keyframes k and k+1 every base first turns in place to its yaw at k+1, then all
+    bases translate simultaneously and linearly to k+1 (the greedy planner's candidate steps are
+    built so that a translating base's yaw at k+1 lies along its motion, forward or reverse).
+
+    Parameters
+    ----------
+    keyframes : ndarray, shape (K, 4, 3)
+
+    Returns
+    -------
+    RawPath with samples at most :data:`MAX_STEP` apart and turns of at most
+    :data:`MAX_TURN_STEP_DEG` per sample.
+    """
+    kf = np.asarray(keyframes, dtype=np.float64)
+    pieces = [kf[:1]]
+    kidx = [0]
+    count = 1
+    for k in range(kf.shape[0] - 1):
+        a, b = kf[k], kf[k + 1]
+        dyaw = _wrap(b[:, 2] - a[:, 2])
+        nt = int(math.ceil(np.abs(dyaw).max() / math.radians(MAX_TURN_STEP_DEG) - 1e-12))
+        if nt > 0:
+            f = (np.arange(1, nt + 1) / nt)[:, None]
+            turn = np.repeat(a[None], nt, axis=0).copy()
+            turn[:, :, 2] = _wrap(a[:, 2][None] + f * dyaw[None])
+            pieces.append(turn)
+            count += nt
+        dist = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]).max()
+        nd = int(math.ceil(dist / MAX_STEP - 1e-12))
+        if nd > 0:
+            f = (np.arange(1, nd + 1) / nd)[:, None]
+            drive = np.repeat(b[None], nd, axis=0).copy()
+            drive[:, :, :2] = a[None, :, :2] + f[:, :, None] * (b[:, :2] - a[:, :2])[None]
+            pieces.append(drive)
+            count += nd
+        if nt == 0 and nd == 0:   # identical keyframes: keep one sample per keyframe
+            pieces.append(b[None].copy())
+            count += 1
+        kidx.append(count - 1)
+    samples = np.concatenate(pieces)
+    samples[:, :, 2] = _wrap(samples[:, :, 2])
+    return RawPath(samples, np.asarray(kidx, dtype=np.int64))
+
+
+def densify(bases: np.ndarray, platform: np.ndarray | None, n_total: int):
+    """Resample a path to ``n_total`` samples by linear interpolation in the sample index.
+
+    Used when the platform needs more steps than the bases have samples. Positions are
+    interpolated linearly and headings along the shortest turn, so a translating step stays a
+    translation along the same chord and a turning step stays a turn.
+
+    Returns
+    -------
+    bases : ndarray, shape (n_total, 4, 3); platform : ndarray (n_total, 3) or None
+    """
+    T = bases.shape[0]
+    if n_total <= T:
+        return bases, platform
+    s = np.linspace(0.0, T - 1, n_total)
+    i0 = np.minimum(np.floor(s).astype(int), T - 2)
+    f = (s - i0)[:, None]
+    a, b = bases[i0], bases[i0 + 1]
+    out = a.copy()
+    out[:, :, :2] = a[:, :, :2] + f[:, :, None] * (b[:, :, :2] - a[:, :, :2])
+    out[:, :, 2] = _wrap(a[:, :, 2] + f * _wrap(b[:, :, 2] - a[:, :, 2]))
+    out[-1] = bases[-1]
+    plat = None
+    if platform is not None:
+        plat = platform[i0] + f * (platform[i0 + 1] - platform[i0])
+        plat[-1] = platform[-1]
+    return out, plat
+
+
+# ---------------------------------------------------------------------------------------------
+def _clamped_spline(ctrl: np.ndarray) -> BSpline:
+    """Clamped uniform B-spline on [0, 1] with the given control points (n, d), degree <= 3."""
+    n = ctrl.shape[0]
+    k = min(3, n - 1)
+    inner = np.linspace(0.0, 1.0, n - k + 1)[1:-1]
+    t = np.concatenate([np.zeros(k + 1), inner, np.ones(k + 1)])
+    return BSpline(t, ctrl, k, extrapolate=False)
+
+
+def _run_samples(kf: np.ndarray, kplat: np.ndarray | None, start_yaw: np.ndarray):
+    """Dense samples of one smoothed run: keyframes kf (n, 4, 3) -> bases (m, 4, 3), platform (m, 3)."""
+    n = kf.shape[0]
+    ctrl = kf[:, :, :2].reshape(n, 8)
+    if kplat is not None:
+        ctrl = np.concatenate([ctrl, kplat], axis=1)
+    spl = _clamped_spline(ctrl)
+    der = spl.derivative()
+    # initial grid, then bisect the intervals that move or turn too much
+    poly = np.linalg.norm(np.diff(ctrl[:, :8].reshape(n, 4, 2), axis=0), axis=2).max(axis=1).sum()
+    m = max(2, int(math.ceil(poly / MAX_STEP)) + 1)
+    s = np.linspace(0.0, 1.0, m)
+    knots = np.unique(spl.t)
+    s = np.unique(np.concatenate([s, knots]))
+    for _ in range(14):
+        pts = spl(s)
+        xy = pts[:, :8].reshape(-1, 4, 2)
+        step = np.linalg.norm(np.diff(xy, axis=0), axis=2).max(axis=1)
+        vel = der(s)[:, :8].reshape(-1, 4, 2)
+        ang = np.arctan2(vel[..., 1], vel[..., 0])
+        dang = np.abs(_wrap(np.diff(ang, axis=0)))
+        dang = np.minimum(dang, np.pi - dang)
+        speed = np.linalg.norm(vel, axis=2)
+        moving = (speed[:-1] > 1e-9) & (speed[1:] > 1e-9)
+        too_turny = (np.where(moving, dang, 0.0).max(axis=1) > math.radians(MAX_TURN_MOVING_DEG) * 0.8) & (step > 1e-6)
+        bad = (step > MAX_STEP) | too_turny
+        if kplat is not None:
+            bad |= np.linalg.norm(np.diff(pts[:, 8:], axis=0), axis=1) > MAX_PLATFORM_STEP
+        if not bad.any():
+            break
+        s = np.unique(np.concatenate([s, 0.5 * (s[:-1][bad] + s[1:][bad])]))
+    pts = spl(s)
+    pts[0], pts[-1] = ctrl[0], ctrl[-1]
+    xy = pts[:, :8].reshape(-1, 4, 2)
+    vel = der(s)[:, :8].reshape(-1, 4, 2)
+    speed = np.linalg.norm(vel, axis=2)
+    tang = np.arctan2(vel[..., 1], vel[..., 0])
+    yaw = np.empty(xy.shape[:2])
+    prev = np.asarray(start_yaw, dtype=np.float64).copy()
+    scale = max(1e-12, float(speed.max()))
+    for i in range(xy.shape[0]):
+        th = tang[i]
+        d = _wrap(th - prev)
+        flip = np.abs(d) > np.pi / 2
+        cand = np.where(flip, _wrap(th + np.pi), th)
+        hold = speed[i] <= 1e-9 * scale
+        prev = np.where(hold, prev, cand)
+        yaw[i] = prev
+    # a base that does not translate over a sample pair keeps its heading: use the chord
+    bases = np.concatenate([xy, yaw[:, :, None]], axis=2)
+    plat = pts[:, 8:] if kplat is not None else None
+    return bases, plat
+
+
+def _assemble(raw: RawPath, smooth_span: np.ndarray):
+    """Concatenate smoothed runs and raw spans; returns bases, platform, span index per sample."""
+    kidx = raw.keyframe_index
+    K = kidx.size
+    kf = raw.samples[kidx]
+    kp = raw.platform[kidx] if raw.platform is not None else None
+    out_b = [raw.samples[:1]]
+    out_p = [raw.platform[:1]] if raw.platform is not None else None
+    span_of = [np.array([0])]
+    k = 0
+    while k < K - 1:
+        if smooth_span[k]:
+            e = k
+            while e < K - 1 and smooth_span[e]:
+                e += 1
+            yaw0 = out_b[-1][-1, :, 2]
+            b, p = _run_samples(kf[k:e + 1], kp[k:e + 1] if kp is not None else None, yaw0)
+            # the run ends on keyframe e's position; keep the raw yaw there as the target heading
+            out_b.append(b[1:])
+            if out_p is not None:
+                out_p.append(p[1:])
+            # span index of each sample: map the spline parameter back to spans approximately
+            span_of.append(np.minimum(k + (np.arange(1, b.shape[0]) * (e - k)) // max(1, b.shape[0] - 1), e - 1))
+            if not np.allclose(b[-1, :, 2], kf[e, :, 2]):
+                end = b[-1:].copy()
+                end[0, :, 2] = kf[e, :, 2]
+                out_b.append(end)
+                if out_p is not None:
+                    out_p.append(p[-1:])
+                span_of.append(np.array([e - 1]))
+            k = e
+        else:
+            seg = raw.samples[kidx[k] + 1:kidx[k + 1] + 1]
+            out_b.append(seg)
+            if out_p is not None:
+                out_p.append(raw.platform[kidx[k] + 1:kidx[k + 1] + 1])
+            span_of.append(np.full(seg.shape[0], k))
+            k += 1
+    bases = np.concatenate(out_b)
+    plat = np.concatenate(out_p) if out_p is not None else None
+    span = np.concatenate(span_of)
+    bases, plat, origin = insert_turns(bases, plat)
+    return bases, plat, span[origin]
+
+
+def smooth_path(raw: RawPath, checker: CollisionChecker, *, enabled: bool = True,
+                check_platform: bool = False) -> SmoothPath:
+    """Smooth a raw path with B-splines, re-check it, fall back to the raw path where needed.
+
+    Parameters
+    ----------
+    raw : RawPath — valid raw motion and its keyframes.
+    checker : CollisionChecker of the scene.
+    enabled : False returns the raw path (with in-place turns inserted where needed).
+    check_platform : also check cables and platform (when the raw path carries the platform).
+
+    Returns
+    -------
+    SmoothPath — every sample and every straight move between samples is collision-free
+    (as far as the raw path was).
+    """
+    K = raw.keyframe_index.size
+    smooth = np.full(max(K - 1, 0), bool(enabled) and K >= 3)
+    repairs = 0
+    while True:
+        bases, plat, span = _assemble(raw, smooth)
+        if not smooth.any():
+            break
+        bad = checker.base_violations(bases) != 0
+        sw = checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2]) != 0
+        bad[1:] |= sw
+        # differential drive: the spline must not make a base slide sideways (tight cusps)
+        bad[1:] |= heading_errors(bases)[0].max(axis=1) > SMOOTH_HEADING_LIMIT_DEG
+        if check_platform and plat is not None:
+            bad |= checker.violations(bases, plat) != 0
+        if not bad.any():
+            break
+        spans = np.unique(span[bad])
+        # widen by one span each side: the local support of a cubic spans neighbours
+        widen = np.unique(np.clip(np.concatenate([spans - 1, spans, spans + 1]), 0, K - 2))
+        newly = widen[smooth[widen]]
+        if newly.size == 0:
+            smooth[:] = False
+        else:
+            smooth[newly] = False
+        repairs += 1
+    return SmoothPath(bases, plat, smooth, repairs)

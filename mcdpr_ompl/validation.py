@@ -1,0 +1,224 @@
+"""The validation gate shared by every planner: the rules of the plan format, checked on every sample.
+
+Rules (``shared/reference/formats.md``):
+
+* the platform passes exactly through every way-point, in order (segment i runs from way-point i
+  to way-point i+1; its last sample is way-point i+1; the first sample of the plan is way-point 0);
+* between consecutive samples no base moves more than :data:`BASE_SPACING` and the platform no
+  more than :data:`PLATFORM_SPACING`;
+* every sample is collision-free (all rules of :class:`~mcdpr_ompl.geometry.CollisionChecker`),
+  and so is every base's straight move between consecutive samples (swept check);
+* every sample has µ > 0, and the stored µ equals the recomputed one;
+* each base moves along its heading: between two samples the direction of motion lies within
+  :data:`HEADING_TOLERANCE_DEG` of the line of the base's mean heading over those samples, or the
+  base turns in place (no translation).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import CollisionChecker, describe
+from .statics import capacity_margin
+
+__all__ = [
+    "BASE_SPACING",
+    "PLATFORM_SPACING",
+    "HEADING_TOLERANCE_DEG",
+    "Violation",
+    "ValidationReport",
+    "validate_samples",
+    "heading_errors",
+]
+
+#: Largest base displacement between consecutive samples [m].
+BASE_SPACING = 0.05
+#: Largest platform displacement between consecutive samples [m].
+PLATFORM_SPACING = 0.02
+#: Largest angle between a base's motion and the line of its mean heading [deg].
+HEADING_TOLERANCE_DEG = 10.0
+#: Translation below which a base counts as turning in place [m].
+IN_PLACE_TOL = 1e-9
+_SPACING_TOL = 1e-9
+_WAYPOINT_TOL = 1e-9
+_MU_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One broken rule: ``rule`` (short id), ``sample`` index (or -1), ``segment`` and a message."""
+
+    rule: str
+    sample: int
+    segment: int
+    message: str
+
+    def __str__(self) -> str:
+        where = f"sample {self.sample}" if self.sample >= 0 else "plan"
+        return f"[{self.rule}] segment {self.segment}, {where}: {self.message}"
+
+
+@dataclass
+class ValidationReport:
+    """Result of :func:`validate_samples`: ``ok`` and the violations, first ones first (capped per rule)."""
+
+    violations: list[Violation] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return not self.violations
+
+    def add(self, rule: str, idx: np.ndarray, segment: np.ndarray, fmt, limit: int = 5) -> None:
+        idx = np.asarray(idx).ravel()
+        if idx.size == 0:
+            return
+        self.counts[rule] = self.counts.get(rule, 0) + int(idx.size)
+        for i in idx[:limit]:
+            i = int(i)
+            seg = int(segment[i]) if 0 <= i < len(segment) else -1
+            self.violations.append(Violation(rule, i, seg, fmt(i)))
+
+    def first(self, n: int = 10) -> list[Violation]:
+        return sorted(self.violations, key=lambda v: (v.sample, v.rule))[:n]
+
+    def summary(self) -> str:
+        if self.ok:
+            return "plan valid"
+        parts = ", ".join(f"{k}: {v}" for k, v in sorted(self.counts.items()))
+        return f"plan INVALID ({parts})"
+
+
+def _wrap(a):
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def heading_errors(bases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Angle between each base's motion and the line of its mean heading, per consecutive pair.
+
+    Parameters
+    ----------
+    bases : ndarray, shape (T, 4, 3)
+
+    Returns
+    -------
+    error_deg : ndarray, shape (T-1, 4) — angle in [0, 90] degrees (0 where the base does not translate)
+    moved : ndarray of bool, shape (T-1, 4) — the base translates between the samples
+    """
+    d = np.diff(bases[:, :, :2], axis=0)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    yaw = bases[:, :, 2]
+    mean = yaw[:-1] + 0.5 * _wrap(yaw[1:] - yaw[:-1])
+    motion = np.arctan2(d[..., 1], d[..., 0])
+    diff = np.abs(_wrap(motion - mean))                    # [0, pi]
+    err = np.minimum(diff, np.pi - diff)                   # line, forward or backward
+    moved = dist > IN_PLACE_TOL
+    return np.where(moved, np.degrees(err), 0.0), moved
+
+
+def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChecker, *,
+                     swept: bool = True) -> ValidationReport:
+    """Check dense samples against every rule of the plan format.
+
+    Parameters
+    ----------
+    samples : dict with ``bases`` (T, 4, 3), ``platform`` (T, 3), ``mu`` (T,), ``segment`` (T,),
+        ``t`` (T,) — array-likes.
+    waypoints : array-like, shape (L, 3)
+    checker : CollisionChecker of the scene (its robot is used for µ).
+    swept : also check every base's straight move between consecutive samples.
+
+    Returns
+    -------
+    ValidationReport
+    """
+    rep = ValidationReport()
+    try:
+        bases = np.asarray(samples["bases"], dtype=np.float64)
+        plat = np.asarray(samples["platform"], dtype=np.float64)
+        mu = np.asarray(samples["mu"], dtype=np.float64)
+        seg = np.asarray(samples["segment"])
+        t = np.asarray(samples["t"], dtype=np.float64)
+    except (KeyError, TypeError, ValueError) as exc:
+        rep.violations.append(Violation("format", -1, -1, f"samples unreadable: {exc}"))
+        return rep
+    wps = np.asarray(waypoints, dtype=np.float64)
+    T = plat.shape[0] if plat.ndim == 2 else 0
+    shapes_ok = (bases.shape == (T, 4, 3) and plat.shape == (T, 3) and mu.shape == (T,) and seg.shape == (T,)
+                 and t.shape == (T,) and T >= 2 and wps.ndim == 2 and wps.shape[1] == 3 and wps.shape[0] >= 2)
+    if not shapes_ok:
+        rep.violations.append(Violation("format", -1, -1,
+                                        f"inconsistent shapes: bases {bases.shape}, platform {plat.shape}, mu {mu.shape}, "
+                                        f"segment {seg.shape}, t {t.shape}, waypoints {wps.shape}"))
+        return rep
+    finite = np.isfinite(bases).all(axis=(1, 2)) & np.isfinite(plat).all(axis=1) & np.isfinite(mu) & np.isfinite(t)
+    if not finite.all():
+        rep.add("finite", np.flatnonzero(~finite), seg, lambda i: "non-finite value")
+        return rep
+    if not np.issubdtype(seg.dtype, np.integer):
+        if not np.all(np.mod(seg, 1) == 0):
+            rep.violations.append(Violation("format", -1, -1, "segment indices must be integers"))
+            return rep
+        seg = seg.astype(np.int64)
+
+    n_seg = wps.shape[0] - 1
+    # --- order of segments and way-points passed exactly
+    dseg = np.diff(seg)
+    bad = np.flatnonzero((dseg < 0) | (dseg > 1))
+    rep.add("order", bad + 1, seg, lambda i: f"segment index jumps from {seg[i - 1]} to {seg[i]}")
+    if seg[0] != 0 or seg[-1] != n_seg - 1 or np.any(seg < 0) or np.any(seg >= n_seg):
+        rep.violations.append(Violation("order", -1, int(seg[-1]),
+                                        f"segments must run 0..{n_seg - 1}, got {int(seg.min())}..{int(seg.max())}"))
+    bad_t = np.flatnonzero(np.diff(t) <= 0.0)
+    rep.add("time", bad_t + 1, seg, lambda i: f"t does not increase ({t[i - 1]} -> {t[i]})")
+    if np.linalg.norm(plat[0] - wps[0]) > _WAYPOINT_TOL:
+        rep.violations.append(Violation("waypoint", 0, 0, f"first sample {plat[0].tolist()} is not way-point 0 {wps[0].tolist()}"))
+    for i in range(n_seg):
+        idx = np.flatnonzero(seg == i)
+        if idx.size == 0:
+            rep.violations.append(Violation("waypoint", -1, i, f"segment {i} has no samples: way-point {i + 1} skipped"))
+            continue
+        last = idx[-1]
+        if np.linalg.norm(plat[last] - wps[i + 1]) > _WAYPOINT_TOL:
+            rep.violations.append(Violation(
+                "waypoint", int(last), i,
+                f"segment {i} ends at {np.round(plat[last], 6).tolist()}, not at way-point {i + 1} {wps[i + 1].tolist()}"))
+
+    # --- spacing
+    db = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0))     # (T-1, 4)
+    dp = np.linalg.norm(np.diff(plat, axis=0), axis=1)
+    bad = np.flatnonzero(db.max(axis=1) > BASE_SPACING + _SPACING_TOL)
+    rep.add("spacing", bad + 1, seg, lambda i: f"a base moves {db[i - 1].max():.4f} m > {BASE_SPACING} m")
+    bad = np.flatnonzero(dp > PLATFORM_SPACING + _SPACING_TOL)
+    rep.add("spacing", bad + 1, seg, lambda i: f"the platform moves {dp[i - 1]:.4f} m > {PLATFORM_SPACING} m")
+
+    # --- differential drive
+    err, _ = heading_errors(bases)
+    bad = np.flatnonzero(err.max(axis=1) > HEADING_TOLERANCE_DEG)
+    rep.add("heading", bad + 1, seg,
+            lambda i: f"base {int(err[i - 1].argmax()) + 1} moves {err[i - 1].max():.1f} deg off its heading line")
+
+    # --- collisions
+    mask = checker.violations(bases, plat)
+    bad = np.flatnonzero(mask)
+    rep.add("collision", bad, seg, lambda i: "collision: " + ", ".join(describe(int(mask[i]))))
+    if swept:
+        smask = checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2])
+        bad = np.flatnonzero(smask)
+        rep.add("collision", bad + 1, seg, lambda i: "swept move collides: " + ", ".join(describe(int(smask[i - 1]))))
+
+    # --- capacity margin
+    mu_true = capacity_margin(bases, plat, checker.robot)
+    bad = np.flatnonzero(mu_true <= 0.0)
+    rep.add("mu", bad, seg, lambda i: f"µ = {mu_true[i]:.4f} N <= 0")
+    bad = np.flatnonzero(np.abs(mu_true - mu) > _MU_TOL * np.maximum(1.0, np.abs(mu_true)))
+    rep.add("mu-stored", bad, seg, lambda i: f"stored µ {mu[i]:.6f} N differs from recomputed {mu_true[i]:.6f} N")
+    return rep
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
