@@ -1,14 +1,22 @@
-"""Command line: ``mcdpr <command> ...``. Exit codes: 0 success, 1 no feasible plan, 2 invalid input."""
+"""Command line: ``mcdpr <command> ...``.
+
+Exit codes: 0 success, 1 no feasible plan (the message names the segment and the reason),
+2 invalid input (a clear one-line message, never a traceback).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from dataclasses import replace
+from pathlib import Path
 
 from . import __version__
-from .errors import InputError, PlanningFailed
+from .errors import InputError, McdprError, PlanningFailed
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INVALID = 0, 1, 2
+PLANNERS = ("greedy", "ompl")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -17,10 +25,293 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_INVALID, f"{self.prog}: error: {message}\n")
 
 
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {text!r}")
+    return v
+
+
+# ------------------------------------------------------------------------------------- commands
+def _cmd_check(args) -> int:
+    import numpy as np
+
+    from .geometry import CollisionChecker
+    from .placement import best_placement
+    from .scene import load_scene
+    from .statics import capacity_margin
+
+    scene = load_scene(args.scene)
+    checker = CollisionChecker.from_scene(scene)
+    rng = np.random.default_rng(args.seed)
+    xmin, ymin, xmax, ymax = scene.bounds
+    print(f"scene {scene.name!r} ({args.scene})")
+    print(f"  floor      [{xmin:g}, {ymin:g}] – [{xmax:g}, {ymax:g}] m ({xmax - xmin:g} m × {ymax - ymin:g} m)")
+    tall = sum(o.height >= scene.robot.exit_height for o in scene.obstacles)
+    print(f"  obstacles  {len(scene.obstacles)} ({tall} at or above the exit height {scene.robot.exit_height:g} m)")
+    print(f"  way-points {len(scene.waypoints)}")
+    unreachable = []
+    for i, w in enumerate(scene.waypoints):
+        p = np.asarray(w.position)
+        if i == 0 and scene.start is not None:
+            bases = np.asarray(scene.start)
+            mu = float(capacity_margin(bases, p, scene.robot)) if checker.violations(bases, p) == 0 else -math.inf
+            how = "[start]"
+        else:
+            bases, mu = best_placement(checker, p, rng, n=args.samples, refine=True)
+            how = "search"
+        pv = int(checker.platform_violations(p))
+        flag = "ok" if mu > 0 else "UNREACHABLE"
+        if mu <= 0:
+            unreachable.append(i)
+        extra = " (platform inside an obstacle or out of bounds)" if pv else ""
+        mu_txt = f"{mu:7.2f} N" if math.isfinite(mu) else "   none  "
+        print(f"  {i:2d} {w.task or '-':5s} ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f})  best µ {mu_txt} ({how})  {flag}{extra}")
+    if unreachable:
+        print(f"not plannable: no wrench-feasible, collision-free base placement found for way-point(s) "
+              f"{', '.join(map(str, unreachable))}")
+        return EXIT_INFEASIBLE
+    print("plannable as far as this check can tell")
+    return EXIT_OK
+
+
+def _plan_options(args, scene):
+    from .greedy import GreedyParams
+    from .pipeline import PlanOptions
+    from .platform_path import PlatformParams
+
+    table = dict(scene.planner.get("greedy", {}))
+    gp_fields = set(GreedyParams.__dataclass_fields__)
+    pp_keys = {"platform_step": "step", "platform_neighbourhood": "neighbourhood", "platform_slack": "slack"}
+    unknown = sorted(set(table) - gp_fields - set(pp_keys))
+    if unknown:
+        raise InputError(f"{scene.source}: planner.greedy: unknown key(s) {', '.join(unknown)}")
+    try:
+        gp = GreedyParams(**{k: v for k, v in table.items() if k in gp_fields})
+        pp = PlatformParams(**{pp_keys[k]: v for k, v in table.items() if k in pp_keys})
+    except TypeError as exc:
+        raise InputError(f"{scene.source}: planner.greedy: {exc}") from None
+    over = {}
+    if args.base_step is not None:
+        over["base_step"] = args.base_step
+        if gp.min_step > args.base_step:
+            over["min_step"] = args.base_step
+    if args.max_iterations is not None:
+        over["max_iterations"] = args.max_iterations
+    if args.no_turns:
+        over["turn_in_place"] = False
+    gp = replace(gp, **over)
+    if args.platform_step is not None:
+        pp = replace(pp, step=args.platform_step)
+    if args.platform_3d:
+        pp = replace(pp, neighbourhood="3d")
+    ompl = dict(scene.planner.get("ompl", {}))
+    for key in ("ompl_planner", "time_limit", "iterations", "base_model", "turning_radius", "objective"):
+        v = getattr(args, key, None)
+        if v is not None:
+            ompl["planner" if key == "ompl_planner" else key] = v
+    if args.no_simplify:
+        ompl["simplify"] = False
+    if args.log_level == "debug":
+        ompl["debug"] = True
+    return PlanOptions(planner=args.planner, greedy=gp, platform=pp, smooth=not args.no_smooth, seed=args.seed,
+                       timings=not args.no_timings, ompl=ompl, mu_min=args.mu_min)
+
+
+def _cmd_plan(args) -> int:
+    from .pipeline import plan_scene
+    from .planfile import write_plan
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    opts = _plan_options(args, scene)
+    out = Path(args.plan_out) if args.plan_out else None
+    if out is not None and not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise InputError(f"--plan-out: folder {out.parent} does not exist")
+    progress = None
+    bar = None
+    if not args.quiet:
+        from .recording import progress_bar
+        bar = progress_bar(len(scene.waypoints) - 1, label=f"{scene.name} [{args.planner}]", enabled=True)
+
+        def progress(stage, i, n):
+            bar.update(i)
+    try:
+        plan = plan_scene(scene, opts, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    if not args.quiet:
+        print(f"{scene.name}: {opts.planner} planner, {len(plan['segments'])} segments, "
+              f"{plan['stats']['n_samples']} samples")
+        for s in plan["segments"]:
+            t = s.get("time_s")
+            tt = f", {sum(t.values()):.3f} s" if t else ""
+            print(f"  segment {s['from']}->{s['to']}: {s['iterations']:3d} iterations, "
+                  f"µ {s['mu_before']:7.2f} -> {s['mu_after']:6.2f} N, min along path {s['mu_min']:.2f} N{tt}")
+        st = plan["stats"]
+        tt = f", planning {st['plan_time_s']:.3f} s" if "plan_time_s" in st else ""
+        print(f"  total: µ min {st['mu_min']:.2f} N, µ mean {st['mu_mean']:.2f} N, platform path "
+              f"{st['platform_path_length']:.2f} m{tt}; validation gate passed")
+    if out is not None:
+        write_plan(out, plan)
+        if not args.quiet:
+            print(f"plan written to {out}")
+    if args.rrd:
+        from .recording import write_recording
+        write_recording(args.rrd, plan)
+        if not args.quiet:
+            print(f"recording written to {args.rrd} (replay: mcdpr replay {args.rrd})")
+    return EXIT_OK
+
+
+def _cmd_verify(args) -> int:
+    from .geometry import CollisionChecker
+    from .planfile import read_plan, samples_arrays
+    from .scene import load_scene
+    from .validation import validate_samples
+
+    scene = load_scene(args.scene)
+    plan = read_plan(args.plan)
+    samples = samples_arrays(plan, str(args.plan))
+    import numpy as np
+    problems = []
+    if plan.get("scene") != scene.name:
+        problems.append(f"plan is for scene {plan.get('scene')!r}, not {scene.name!r}")
+    try:
+        wps = np.asarray(plan["waypoints"], dtype=float)
+    except (TypeError, ValueError):
+        wps = None
+    if wps is None or wps.shape != scene.waypoint_array.shape or not np.allclose(wps, scene.waypoint_array, atol=1e-12):
+        problems.append("plan way-points differ from the scene's")
+    if plan.get("robot") != scene.robot.to_dict():
+        problems.append("plan robot parameters differ from the scene's")
+    rep = validate_samples(samples, scene.waypoint_array, CollisionChecker.from_scene(scene))
+    if problems or not rep.ok:
+        print(f"{args.plan}: INVALID")
+        for p in problems:
+            print(f"  {p}")
+        for v in rep.first(args.max_report):
+            print(f"  {v}")
+        if rep.counts:
+            print("  counts: " + ", ".join(f"{k} {v}" for k, v in sorted(rep.counts.items())))
+        return EXIT_INFEASIBLE
+    print(f"{args.plan}: valid ({samples['t'].size} samples, µ min {samples['mu'].min():.2f} N)")
+    return EXIT_OK
+
+
+def _cmd_plot(args) -> int:
+    from .planfile import read_plan
+    from .plotting import plot_plan
+
+    plan = read_plan(args.plan)
+    plot_plan(plan, args.output)
+    print(f"figure written to {args.output}")
+    return EXIT_OK
+
+
+def _cmd_replay(args) -> int:
+    from .recording import replay
+
+    return replay(args.recording, web=args.web, port=args.port)
+
+
+def _cmd_export(args) -> int:
+    from .planfile import read_plan
+    from .robot import Robot
+    from .trajectory import export_plan_file
+
+    plan = read_plan(args.plan)
+    robot = Robot.from_dict(plan["robot"])
+    traj = export_plan_file(plan, robot, args.output, fmt=args.format, dwell=args.dwell)
+    print(f"trajectory written to {args.output}: {len(traj.t)} steps, duration {traj.t[-1]:.2f} s")
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mcdpr", description="Path planning for Mobile Cable-Driven Parallel Robots (MoPICK).")
     p.add_argument("--version", action="version", version=f"mcdpr {__version__}")
-    p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    c = sub.add_parser("check", help="validate a scene file and report the best µ per way-point")
+    c.add_argument("scene")
+    c.add_argument("--seed", type=_seed, default=0)
+    c.add_argument("--samples", type=_positive_int, default=4000, help="random placements tried per way-point")
+    c.set_defaults(func=_cmd_check)
+
+    c = sub.add_parser("plan", help="plan a scene and write the plan file")
+    c.add_argument("scene")
+    c.add_argument("--planner", choices=PLANNERS, default="greedy")
+    c.add_argument("--plan-out", metavar="PLAN.json")
+    c.add_argument("--rrd", metavar="FILE.rrd", help="also write a rerun recording")
+    c.add_argument("--seed", type=_seed, default=0)
+    c.add_argument("--base-step", type=_positive_float, metavar="M", help="greedy grid radius d_j [m]")
+    c.add_argument("--platform-step", type=_positive_float, metavar="M", help="platform grid radius d_MP [m] (<= 0.02)")
+    c.add_argument("--max-iterations", type=_positive_int, metavar="K", help="greedy k_max per search")
+    c.add_argument("--no-turns", action="store_true", help="greedy: no in-place turn candidates")
+    c.add_argument("--platform-3d", action="store_true", help="platform path: 3-D neighbourhood")
+    c.add_argument("--no-smooth", action="store_true", help="skip the B-spline smoothing stage")
+    c.add_argument("--mu-min", type=float, default=0.0, metavar="N", help="required µ margin [N]")
+    c.add_argument("--no-timings", action="store_true",
+                   help="leave wall-clock times out of the plan (byte-identical files for a seed)")
+    c.add_argument("--ompl-planner", metavar="NAME", help="OMPL planner (with --planner ompl)")
+    c.add_argument("--time-limit", type=_positive_float, metavar="S", help="OMPL time limit per segment [s]")
+    c.add_argument("--iterations", type=_positive_int, metavar="N", help="OMPL iteration budget per segment (reproducible)")
+    c.add_argument("--base-model", choices=("reeds-shepp", "dubins"), help="OMPL base state space")
+    c.add_argument("--turning-radius", type=_positive_float, metavar="M")
+    c.add_argument("--objective", choices=("mu", "length", "mu+length"))
+    c.add_argument("--no-simplify", action="store_true", help="OMPL: skip path simplification")
+    c.add_argument("--log-level", choices=("warn", "info", "debug"), default="warn")
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(func=_cmd_plan)
+
+    c = sub.add_parser("verify", help="re-check a plan file with the validation gate")
+    c.add_argument("scene")
+    c.add_argument("plan")
+    c.add_argument("--max-report", type=_positive_int, default=10)
+    c.set_defaults(func=_cmd_verify)
+
+    c = sub.add_parser("plot", help="static top-view figure of a plan (PNG)")
+    c.add_argument("plan")
+    c.add_argument("-o", "--output", required=True)
+    c.set_defaults(func=_cmd_plot)
+
+    c = sub.add_parser("replay", help="open a recording in the rerun viewer")
+    c.add_argument("recording")
+    c.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
+    c.add_argument("--port", type=int, default=9090)
+    c.set_defaults(func=_cmd_replay)
+
+    c = sub.add_parser("export", help="time-parameterise a plan and export the trajectory")
+    c.add_argument("plan")
+    c.add_argument("-o", "--output", required=True)
+    c.add_argument("--format", choices=("csv", "json"), default="csv")
+    c.add_argument("--dwell", type=float, default=0.0, help="dwell time at pick/place way-points [s]")
+    c.set_defaults(func=_cmd_export)
     return p
 
 
@@ -32,12 +323,18 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK
     try:
         return args.func(args)
-    except InputError as exc:
-        print(f"mcdpr: error: {exc}", file=sys.stderr)
-        return EXIT_INVALID
     except PlanningFailed as exc:
         print(f"mcdpr: no feasible plan: {exc}", file=sys.stderr)
         return EXIT_INFEASIBLE
+    except (InputError, McdprError) as exc:
+        print(f"mcdpr: error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except OSError as exc:
+        print(f"mcdpr: error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        print("mcdpr: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

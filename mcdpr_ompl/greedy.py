@@ -52,6 +52,8 @@ class GreedyParams:
     refine : when µ stalls, halve every step (down to min_step) before stopping.
     mu_tol [N] : smallest increase of µ that counts as an improvement.
     chunk : combinations collision-checked at a time, best µ first.
+    expansions : when µ is still <= 0 at a local maximum, retry with a grid 2x, 4x, ... wider
+        (this many times) before stopping (not in the paper).
     sub_length [m] : a segment whose platform travel exceeds this is searched towards
         intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
         after the other (0: the paper's single target). Each intermediate placement must have
@@ -67,6 +69,7 @@ class GreedyParams:
     mu_tol: float = 1e-3
     chunk: int = 64
     sub_length: float = 0.5
+    expansions: int = 2
 
     def __post_init__(self):
         from .errors import InputError
@@ -78,6 +81,8 @@ class GreedyParams:
                 raise InputError(f"greedy.{name}: must be a finite number > 0, got {v!r}")
         if self.min_step > self.base_step:
             raise InputError(f"greedy.min_step ({self.min_step}) must be <= greedy.base_step ({self.base_step})")
+        if isinstance(self.expansions, bool) or not isinstance(self.expansions, int) or self.expansions < 0:
+            raise InputError(f"greedy.expansions: must be an integer >= 0, got {self.expansions!r}")
         for name in ("max_iterations", "chunk"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -162,7 +167,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     mu_cur = float(capacity_margin(cur, target, robot))
     hits_cur = int(_cable_hits(checker, cur, target).sum())
     keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
-    reductions = refinements = 0
+    reductions = refinements = expansions = 0
     for _ in range(params.max_iterations):
         per_base, per_hits = [], []
         for j in range(4):
@@ -200,7 +205,14 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                 steps = np.maximum(params.min_step, 0.5 * steps)
                 refinements += 1
                 continue
+            if mu_cur <= 0.0 and expansions < params.expansions:
+                # still infeasible at a local maximum: look further (a wider grid) before giving up
+                expansions += 1
+                steps = np.full(4, params.base_step * 2.0 ** expansions)
+                continue
             break
+        if expansions and steps.max() > params.base_step:
+            steps = np.full(4, float(params.base_step))
         cur = combos[chosen].copy()
         mu_cur = float(mu[chosen])
         hits_cur = int(hits[chosen])

@@ -115,6 +115,8 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     for k in range(1, n_sub + 1):
         q = p1 if k == n_sub else p0 + (p1 - p0) * (k / n_sub)
         r = base_search(cur, q, checker, opts.greedy)
+        if r.mu[-1] <= opts.mu_min and k < n_sub:
+            continue          # an intermediate target is only a guide: head for the next one
         parts.append(r)
         if r.mu[-1] <= opts.mu_min:
             where = f"way-point {i + 1}" if k == n_sub else f"intermediate target {k}/{n_sub} towards way-point {i + 1}"
@@ -161,7 +163,7 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     info = {
         "from": i, "to": i + 1,
         "iterations": res.iterations,
-        "mu_before": float(res.mu[0]), "mu_after": float(res.mu[-1]),
+        "mu_before": float(capacity_margin(start, p1, checker.robot)), "mu_after": float(res.mu[-1]),
         "step_reductions": res.step_reductions,
         "refinements": res.refinements,
         "smoothed_spans": int(sp.smoothed_spans.sum()), "spans": int(sp.smoothed_spans.size),

@@ -131,7 +131,8 @@ def platform_path(bases: np.ndarray, p_start, p_goal, checker: CollisionChecker,
             reach = np.linalg.norm(cands - p1, axis=1) <= remaining * d * (1 + 1e-12) + 1e-12
         cands = cands[reach]
         b = np.broadcast_to(bases[r], (cands.shape[0], 4, 3))
-        free = checker.violations(b, cands) == 0
+        # the bases were checked already: only cables and platform depend on the candidate
+        free = ~checker.cable_violations(b, cands).any(axis=1) & (checker.platform_violations(cands) == 0)
         m = capacity_margin(b, cands, robot)
         if free.any():
             m_eff = np.where(free, m, -np.inf)

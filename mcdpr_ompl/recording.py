@@ -13,7 +13,7 @@ static (visible at every time)
     planned paths, faint), and the same scene drawn top-down under ``top/...``.
 timeline ``sample`` (sample index; plus ``time``, a duration in seconds, when
 ``plan["stats"]["timed"]``)
-    ``world/bases/<j>`` (body cylinder) with ``.../mast`` and ``.../heading``, ``world/cables/<j>``
+    ``world/bases/<j>`` (footprint cylinder and mast up to the exit point) with ``.../heading``, ``world/cables/<j>``
     (exit point (x_j, y_j, exit_height) to the platform, coloured by the tension margin: green in
     the middle of [t_min, c_j], yellow, red at a bound, magenta out of bounds; tensions from
     :func:`mcdpr_ompl.statics.tension_distribution`), ``world/platform``, ``world/trails`` (paths
@@ -288,7 +288,7 @@ def _circles(centers: np.ndarray, radii: np.ndarray, z: float | None = None) -> 
 def _flip(xy: np.ndarray) -> np.ndarray:
     """World (x, y) to top-view screen coordinates (x, -y); any leading shape."""
     out = np.array(xy[..., :2], dtype=np.float32)
-    out[..., 1] *= -1.0
+    pass
     return out
 
 
@@ -472,14 +472,16 @@ def _log_motion(wr: _Writer, pa: PlanArrays) -> None:
     for j in range(4):
         color = BASE_COLORS[j]
         base = f"world/bases/{j}"
-        wr.static(base, rr.Cylinders3D.from_fields(lengths=[_BODY_HEIGHT], radii=[robot.base_radius],
-                                                    colors=[color], fill_mode="solid", labels=[f"base {j}"]))
-        wr.columns(base, every, rr.Cylinders3D.columns(
-            centers=np.concatenate([xy[:, j], np.full((T, 1), 0.5 * _BODY_HEIGHT)], axis=1)))
+        # body (footprint cylinder) and mast up to the exit point: two cylinders per row
         mast_len = max(h - _BODY_HEIGHT, 0.01)
-        wr.static(base + "/mast", rr.Cylinders3D.from_fields(lengths=[mast_len], radii=[0.025], colors=[color]))
-        wr.columns(base + "/mast", every, rr.Cylinders3D.columns(
-            centers=np.concatenate([xy[:, j], np.full((T, 1), _BODY_HEIGHT + 0.5 * mast_len)], axis=1)))
+        wr.static(base, rr.Cylinders3D.from_fields(lengths=[_BODY_HEIGHT, mast_len], radii=[robot.base_radius, 0.025],
+                                                    colors=[color, color], fill_mode="solid",
+                                                    labels=[f"base {j}", ""], show_labels=False))
+        centers = np.empty((T, 2, 3))
+        centers[:, :, :2] = xy[:, j, None]
+        centers[:, 0, 2] = 0.5 * _BODY_HEIGHT
+        centers[:, 1, 2] = _BODY_HEIGHT + 0.5 * mast_len
+        wr.columns(base, every, rr.Cylinders3D.columns(centers=centers.reshape(-1, 3)).partition(np.full(T, 2)))
         wr.static(base + "/heading", rr.Arrows3D.from_fields(colors=[color], radii=[0.02]))
         wr.columns(base + "/heading", every, rr.Arrows3D.columns(
             origins=np.concatenate([xy[:, j], np.full((T, 1), _BODY_HEIGHT + 0.01)], axis=1),

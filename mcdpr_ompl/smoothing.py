@@ -39,11 +39,11 @@ MAX_STEP = 0.04
 #: Platform displacement between consecutive samples [m] (the format allows 0.02).
 MAX_PLATFORM_STEP = 0.016
 #: Heading change of a translating base between consecutive samples [deg].
-MAX_TURN_MOVING_DEG = 3.0
+MAX_TURN_MOVING_DEG = 6.0
 #: A smoothed step whose motion is further than this off its heading line is repaired [deg].
 SMOOTH_HEADING_LIMIT_DEG = 5.0
 #: Heading change per in-place turning sample [deg].
-MAX_TURN_STEP_DEG = 5.0
+MAX_TURN_STEP_DEG = 10.0
 
 
 def _wrap(a):

@@ -1,0 +1,581 @@
+"""Tests of ``mcdpr_ompl.statics`` against oracles that share no code with it.
+
+Oracles (all written here from the paper's definitions, eqs. 1-8, and ``statics.md``):
+
+* tipping caps from eq. 5 literally: world-frame contact points, centre of gravity, weight and
+  cable direction, 3-D cross products; the cap is -alpha/beta where beta > 0;
+* a linear programme (``scipy.optimize.linprog``) that maximises the common tension margin s of
+  tensions balancing every RWS vertex: s > 0 iff every vertex is inside the AWS (µ > 0);
+* the convex hull (``scipy.spatial.ConvexHull``) of the 16 zonotope vertices: the signed distance
+  min over RWS vertices and hull facets of the facet offsets, which is µ itself;
+* a brute-force active-set enumeration of the minimum-distance-to-the-box-middle QP.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull
+
+from mcdpr_ompl.errors import InputError
+from mcdpr_ompl.robot import Robot
+from mcdpr_ompl.statics import (
+    cable_vectors,
+    capacity_margin,
+    capacity_margin_one,
+    tension_caps_from_tipping,
+    tension_distribution,
+)
+
+G = 9.81  # statics.md
+SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+
+DEFAULT = Robot()
+# a robot that exercises every parameter: t_min > 0, unequal RWS half-widths, a triangular
+# footprint with unequal edge distances, a heavier platform, another exit height
+VARIANT = Robot(tension_min=1.0, tension_max=25.0, rws_half_width=(2.0, 0.5, 1.5),
+                wheel_contacts=((0.25, -0.05), (-0.1, 0.2), (-0.15, -0.2)), platform_mass=1.5,
+                base_mass=10.0, exit_height=1.4, base_com_height=0.4)
+ROBOTS = {"default": DEFAULT, "variant": VARIANT}
+
+
+# ---------------------------------------------------------------------------------- oracles
+def oracle_directions(bases, platform, robot):
+    """Unit cable vectors u_j = (a_j - p)/|a_j - p| (eq. 1), shape (N, 4, 3); zero for a zero cable."""
+    bases = np.asarray(bases, float)
+    platform = np.asarray(platform, float)
+    a = np.concatenate([bases[..., :2], np.full(bases.shape[:-1] + (1,), robot.exit_height)], axis=-1)
+    d = a - platform[:, None, :]
+    length = np.linalg.norm(d, axis=-1, keepdims=True)
+    return np.divide(d, length, out=np.zeros_like(d), where=length > 0)
+
+
+def oracle_caps(bases, platform, robot):
+    """Upper tension bounds from eq. 5 written out in 3-D, shape (N, 4).
+
+    m_oj = e_oj . ((g_j - c_oj) x w_gj) + e_oj . ((c_oj - p) x u_j) t_j <= 0 for every edge o,
+    with the contact points c_oj turned by the base's yaw, w_gj = (0, 0, -m_b g).
+    """
+    bases = np.asarray(bases, float)
+    platform = np.asarray(platform, float)
+    u = oracle_directions(bases, platform, robot)                      # (N, 4, 3)
+    contacts = np.asarray(robot.wheel_contacts)                         # (K, 2) base frame
+    c, s = np.cos(bases[..., 2])[..., None], np.sin(bases[..., 2])[..., None]
+    cx = bases[..., 0, None] + c * contacts[:, 0] - s * contacts[:, 1]  # (N, 4, K)
+    cy = bases[..., 1, None] + s * contacts[:, 0] + c * contacts[:, 1]
+    pts = np.stack([cx, cy, np.zeros_like(cx)], axis=-1)                # (N, 4, K, 3)
+    edge = np.roll(pts, -1, axis=2) - pts
+    edge /= np.linalg.norm(edge, axis=-1, keepdims=True)
+    cog = np.concatenate([bases[..., :2], np.full(bases.shape[:-1] + (1,), robot.base_com_height)],
+                         axis=-1)[:, :, None, :]
+    weight = np.array([0.0, 0.0, -robot.base_mass * G])
+    alpha = np.einsum("nbki,nbki->nbk", edge, np.cross(cog - pts, weight))
+    beta = np.einsum("nbki,nbki->nbk", edge, np.cross(pts - platform[:, None, None, :], u[:, :, None, :]))
+    assert (alpha < 0).all(), "centre of gravity must be inside the footprint"
+    with np.errstate(divide="ignore"):
+        cap = np.where(beta > 0, -alpha / np.where(beta > 0, beta, 1.0), np.inf).min(axis=2)
+    return np.minimum(cap, robot.tension_max)
+
+
+def rws_vertices(robot):
+    """The 8 vertices of the Required Wrench Set box around +m_p g z (the force the cables apply)."""
+    f0 = np.array([0.0, 0.0, robot.platform_mass * G])
+    return np.array([f0 + np.array(sg) * np.array(robot.rws_half_width)
+                     for sg in itertools.product((-1.0, 1.0), repeat=3)])
+
+
+def _margin_lp_block(Ws, caps, wrenches, tmin):
+    """max s subject to W t_d = f_d, t_min + s <= t_d <= c - s, for each pose of a block.
+
+    The poses share no variable, so maximising the sum of the s maximises each one.
+    Returns the optimal s per pose, or None if the block LP is not optimal.
+    """
+    k, nv = len(Ws), 4 * len(wrenches) + 1
+    eq_blocks, ub_blocks, b_eq, b_ub = [], [], [], []
+    for W, cap in zip(Ws, caps):
+        eq = np.zeros((3 * len(wrenches), nv))
+        ub = np.zeros((8 * len(wrenches), nv))
+        for d, f in enumerate(wrenches):
+            eq[3 * d:3 * d + 3, 4 * d:4 * d + 4] = W
+            b_eq.extend(f)
+            for j in range(4):
+                ub[8 * d + j, 4 * d + j] = -1.0      # -t_j + s <= -t_min
+                ub[8 * d + 4 + j, 4 * d + j] = 1.0   # t_j + s <= c_j
+            ub[8 * d:8 * d + 8, -1] = 1.0
+            b_ub.extend([-tmin] * 4 + list(cap))
+        eq_blocks.append(sp.csr_matrix(eq))
+        ub_blocks.append(sp.csr_matrix(ub))
+    cost = np.zeros(k * nv)
+    cost[nv - 1::nv] = -1.0
+    res = linprog(cost, A_ub=sp.block_diag(ub_blocks, format="csr"), b_ub=np.array(b_ub),
+                  A_eq=sp.block_diag(eq_blocks, format="csr"), b_eq=np.array(b_eq),
+                  bounds=(None, None), method="highs-ds",
+                  options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+    if res.status != 0:
+        return None
+    return res.x[nv - 1::nv]
+
+
+def oracle_lp_margin(bases, platform, robot, wrenches=None, block=60):
+    """LP oracle: the largest common tension margin s (per pose) balancing every wrench.
+
+    s > 0 iff every wrench lies in the interior of the AWS; -inf when W t = f has no solution.
+    """
+    wrenches = rws_vertices(robot) if wrenches is None else np.atleast_2d(wrenches)
+    W = np.swapaxes(oracle_directions(bases, platform, robot), 1, 2)
+    caps = oracle_caps(bases, platform, robot)
+    out = np.empty(len(W))
+    for start in range(0, len(W), block):
+        sl = slice(start, start + block)
+        s = _margin_lp_block(W[sl], caps[sl], wrenches, robot.tension_min)
+        if s is None:  # one pose cannot balance the wrench: solve them one by one
+            s = [_margin_lp_block(W[i:i + 1], caps[i:i + 1], wrenches, robot.tension_min) for i in
+                 range(*sl.indices(len(W)))]
+            s = [-np.inf if v is None else v[0] for v in s]
+        out[sl] = s
+    return out
+
+
+def oracle_hull_mu(bases, platform, robot):
+    """µ via qhull: min over RWS vertices and hull facets of the signed facet distance (one pose)."""
+    W = oracle_directions(bases[None], platform[None], robot)[0].T
+    caps = oracle_caps(bases[None], platform[None], robot)[0]
+    corners = np.array(list(itertools.product((0, 1), repeat=4)), float)
+    t = robot.tension_min + corners * (caps - robot.tension_min)
+    hull = ConvexHull(t @ W.T)
+    normals, offsets = hull.equations[:, :3], hull.equations[:, 3]   # n.x + b <= 0 inside
+    dist = -(rws_vertices(robot) @ normals.T + offsets)
+    return dist.min()
+
+
+def oracle_closest_tensions(W, f, lo, hi):
+    """argmin |t - mid|^2 s.t. W t = f, lo <= t <= hi, by enumerating every active set (81)."""
+    mid = 0.5 * (lo + hi)
+    best, best_t = np.inf, None
+    for state in itertools.product((0, 1, 2), repeat=4):   # free, at lo, at hi
+        t = mid.copy()
+        fixed = np.array([s != 0 for s in state])
+        for j, s in enumerate(state):
+            if s == 1:
+                t[j] = lo[j]
+            elif s == 2:
+                t[j] = hi[j]
+        free = ~fixed
+        rhs = f - W[:, fixed] @ t[fixed]
+        if free.any():
+            Wf = W[:, free]
+            delta = np.linalg.lstsq(Wf, rhs - Wf @ mid[free], rcond=None)[0]
+            t[free] = mid[free] + delta
+        if np.linalg.norm(W @ t - f) > 1e-9:
+            continue
+        if (t < lo - 1e-12).any() or (t > hi + 1e-12).any():
+            continue
+        obj = np.sum((t - mid) ** 2)
+        if obj < best:
+            best, best_t = obj, t
+    return best_t
+
+
+# ---------------------------------------------------------------------------------- samples
+def random_poses(rng, n):
+    """Bases on a perturbed, scaled, turned square around the platform; random yaws and heights."""
+    p = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(0.15, 1.1, n)])
+    centre = p[:, :2] + rng.normal(0.0, 0.25, (n, 2))
+    shape = SQUARE + rng.normal(0.0, 0.2, (n, 4, 2))
+    ang = rng.uniform(-np.pi, np.pi, n)
+    rot = np.stack([np.stack([np.cos(ang), -np.sin(ang)], -1), np.stack([np.sin(ang), np.cos(ang)], -1)], -2)
+    shape = np.einsum("nij,nkj->nki", rot, shape)
+    scale = rng.uniform(0.3, 2.5, n)
+    b = np.empty((n, 4, 3))
+    b[..., :2] = centre[:, None, :] + scale[:, None, None] * shape
+    b[..., 2] = rng.uniform(-np.pi, np.pi, (n, 4))
+    return b, p, centre, shape
+
+
+def near_boundary_poses(rng, n, robot):
+    """Poses close to µ = 0: bisect the scale of the base square, then step off by 1e-8..1e-2."""
+    b, p, centre, shape = random_poses(rng, n)
+    scales = np.linspace(0.2, 3.5, 23)
+
+    def mu_at(scale):
+        bb = b.copy()
+        bb[..., :2] = centre[:, None, :] + scale[:, None, None] * shape
+        return capacity_margin(bb, p, robot), bb
+
+    grid = np.stack([mu_at(np.full(n, s))[0] for s in scales], axis=1)      # (n, S)
+    change = np.sign(grid[:, :-1]) != np.sign(grid[:, 1:])
+    has = change.any(axis=1)
+    first = change.argmax(axis=1)
+    lo, hi = scales[first][has], scales[first + 1][has]
+    b, p, centre, shape = b[has], p[has], centre[has], shape[has]
+    sign_lo = np.sign(grid[has][np.arange(len(p)), first[has]])
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        m, _ = mu_at(mid)
+        same = np.sign(m) == sign_lo
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    step = rng.choice([-1.0, 1.0], len(p)) * 10.0 ** rng.uniform(-8, -2, len(p))
+    _, bb = mu_at(0.5 * (lo + hi) * (1.0 + step))
+    return bb, p
+
+
+@pytest.fixture(scope="module", params=list(ROBOTS))
+def lp_set(request):
+    """About 3500 poses per robot (half near µ = 0) with µ and the LP margin."""
+    robot = ROBOTS[request.param]
+    rng = np.random.default_rng(20190701 + len(request.param))
+    b1, p1, _, _ = random_poses(rng, 1500)
+    b2, p2 = near_boundary_poses(rng, 2000, robot)
+    b, p = np.concatenate([b1, b2]), np.concatenate([p1, p2])
+    return robot, b, p, capacity_margin(b, p, robot), oracle_lp_margin(b, p, robot)
+
+
+# ---------------------------------------------------------------------------------- µ vs LP
+def test_mu_sign_agrees_with_lp(lp_set):
+    robot, b, p, mu, s_lp = lp_set
+    decided = np.abs(mu) > 1e-6
+    assert decided.sum() > 2700
+    assert (mu > 0).mean() > 0.3, "the sample must hold a good share of feasible poses"
+    near = (np.abs(mu) < 1e-2) & decided
+    assert near.sum() > 1000, "many poses must lie close to the boundary µ = 0"
+    assert ((mu > 0) & near).sum() > 300 and ((mu < 0) & near).sum() > 300
+    bad = decided & ((mu > 0) != (s_lp > 0))
+    assert not bad.any(), f"sign of µ disagrees with the LP at {np.flatnonzero(bad)[:5]}: µ={mu[bad][:5]}, s={s_lp[bad][:5]}"
+
+
+def test_lp_margin_bounds_mu(lp_set):
+    # Quantitative link between µ and the LP margin s*.  Shrinking (s > 0) or growing (s < 0) the
+    # tension box by s moves the facet of normal n = u_j x u_k / |.| by s (|n.u_l| + |n.u_m|),
+    # at most 2 |s|.  Hence µ > 0 gives s* >= min(µ / 2, min_j (c_j - t_min) / 2), and, when every
+    # cap is above t_min, µ < 0 gives s* <= µ / 2.
+    robot, b, p, mu, s_lp = lp_set
+    half = 0.5 * (oracle_caps(b, p, robot) - robot.tension_min)
+    pos = mu > 0
+    assert (s_lp[pos] >= np.minimum(mu[pos] / 2.0, half[pos].min(1)) - 1e-8).all()
+    neg = (mu < 0) & (half.min(1) >= 0)
+    assert neg.sum() > 500
+    assert (s_lp[neg] <= mu[neg] / 2.0 + 1e-8).all()
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_caps_match_eq5(name):
+    robot = ROBOTS[name]
+    rng = np.random.default_rng(5)
+    b, p, _, _ = random_poses(rng, 2000)
+    p[:100, 2] = robot.exit_height + rng.uniform(0.01, 1.0, 100)   # cables pointing down too
+    got = tension_caps_from_tipping(b, p, robot)
+    want = oracle_caps(b, p, robot)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10)
+    assert (got < robot.tension_max).any(), "the sample must contain tipping-limited cables"
+    # heading matters: turning a base changes its cap but not its cable
+    b2 = b.copy()
+    b2[:, 0, 2] += 0.5
+    assert not np.allclose(tension_caps_from_tipping(b2, p, robot)[:, 0], got[:, 0])
+    np.testing.assert_allclose(cable_vectors(b2, p, robot)[0], cable_vectors(b, p, robot)[0])
+
+
+def test_cable_vectors_match_eq1():
+    rng = np.random.default_rng(6)
+    b, p, _, _ = random_poses(rng, 200)
+    u, length = cable_vectors(b, p, VARIANT)
+    a = np.concatenate([b[..., :2], np.full((200, 4, 1), VARIANT.exit_height)], axis=-1)
+    np.testing.assert_allclose(length, np.linalg.norm(a - p[:, None], axis=-1), rtol=1e-14)
+    np.testing.assert_allclose(u * length[..., None], a - p[:, None], atol=1e-13)
+
+
+# ---------------------------------------------------------------------------------- µ vs hull
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_mu_equals_hull_distance(name):
+    robot = ROBOTS[name]
+    rng = np.random.default_rng(11)
+    b, p, _, _ = random_poses(rng, 1200)
+    caps = oracle_caps(b, p, robot)
+    u = oracle_directions(b, p, robot)
+    cross = np.stack([np.linalg.norm(np.cross(u[:, j], u[:, k]), axis=-1)
+                      for j, k in itertools.combinations(range(4), 2)], 1)
+    keep = ((caps - robot.tension_min).min(1) > 1e-2) & (cross.min(1) > 1e-2)
+    mu = capacity_margin(b[keep], p[keep], robot)
+    hull = np.array([oracle_hull_mu(bb, pp, robot) for bb, pp in zip(b[keep], p[keep])])
+    assert keep.sum() > 800 and (mu > 0).sum() > 100 and (mu < 0).sum() > 100
+    np.testing.assert_allclose(mu, hull, atol=1e-6, rtol=0)
+
+
+def test_reference_values():
+    # statics.md, default robot, platform (0, 0, 0.75), bases at (-s,-s), (s,-s), (s,s), (-s,s)
+    cases = [(0.75, (np.pi / 4, -np.pi / 4, np.pi / 4, -np.pi / 4), 7.040),
+             (0.75, (0, 0, 0, 0), 4.384),
+             (1.5, (0, 0, 0, 0), -2.932),
+             (1.5, (np.pi / 4, -np.pi / 4, np.pi / 4, -np.pi / 4), 0.379)]
+    for s, yaws, want in cases:
+        bases = np.column_stack([s * SQUARE, yaws])
+        assert capacity_margin(bases, [0, 0, 0.75]) == pytest.approx(want, abs=1e-3)
+        assert capacity_margin_one(bases.tolist(), [0, 0, 0.75]) == pytest.approx(want, abs=1e-3)
+    flat = np.column_stack([0.75 * SQUARE, np.zeros(4)])
+    assert capacity_margin(flat, [0, 0, 1.2]) == pytest.approx(-10.81, abs=1e-3)
+
+
+# ---------------------------------------------------------------------------------- batch / single
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_batch_equals_single(name):
+    robot = ROBOTS[name]
+    rng = np.random.default_rng(12)
+    b, p, _, _ = random_poses(rng, 500)
+    p[:20, 2] = robot.exit_height           # flat
+    b[20:30, 1, :2] = b[20:30, 0, :2]       # two parallel cables
+    b[30:35, :, :2] = b[30:35, :1, :2]      # all cables parallel
+    p[35:40] = np.column_stack([b[35:40, 2, :2], np.full(5, robot.exit_height)])  # zero cable
+    mu = capacity_margin(b, p, robot)
+    one = np.array([capacity_margin_one(bb.tolist(), pp.tolist(), robot) for bb, pp in zip(b, p)])
+    single = np.array([capacity_margin(bb, pp, robot) for bb, pp in zip(b, p)])
+    assert mu.shape == (500,) and np.isfinite(mu).all()
+    np.testing.assert_allclose(one, mu, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(single, one)
+    assert isinstance(capacity_margin(b[0], p[0], robot), float)
+    # any chunk boundary: a large batch equals its pieces
+    big_b = np.concatenate([b] * 41)
+    big_p = np.concatenate([p] * 41)
+    np.testing.assert_array_equal(capacity_margin(big_b, big_p, robot), np.tile(mu, 41))
+
+
+def test_broadcasting_of_batch_axes():
+    rng = np.random.default_rng(13)
+    b, p, _, _ = random_poses(rng, 6)
+    many_p = np.column_stack([rng.uniform(-0.5, 0.5, (5, 2)), rng.uniform(0.3, 1.0, 5)])
+    got = capacity_margin(b[:, None], many_p[None, :])            # (6, 1, 4, 3) with (1, 5, 3)
+    assert got.shape == (6, 5)
+    for i in range(6):
+        for k in range(5):
+            assert got[i, k] == pytest.approx(capacity_margin_one(b[i].tolist(), many_p[k].tolist()), abs=1e-12)
+    got2 = capacity_margin(b[0], many_p)                           # (4, 3) with (5, 3)
+    np.testing.assert_allclose(got2, got[0], atol=1e-12)
+    assert tension_caps_from_tipping(b[0], many_p).shape == (5, 4)
+    u, length = cable_vectors(b[:, None], many_p)
+    assert u.shape == (6, 5, 4, 3) and length.shape == (6, 5, 4)
+    td = tension_distribution(b[:, None], many_p)
+    assert td.tensions.shape == (6, 5, 4) and td.feasible.shape == (6, 5) and td.margin.shape == (6, 5)
+    assert capacity_margin(np.empty((0, 4, 3)), np.empty((0, 3))).shape == (0,)
+
+
+# ---------------------------------------------------------------------------------- symmetry
+def _rotate_about_platform(bases, platform, angle):
+    c, s = math.cos(angle), math.sin(angle)
+    out = np.array(bases, float)
+    dx, dy = out[:, 0] - platform[0], out[:, 1] - platform[1]
+    out[:, 0] = platform[0] + c * dx - s * dy
+    out[:, 1] = platform[1] + s * dx + c * dy
+    out[:, 2] += angle
+    return out
+
+
+pose_strategy = st.tuples(
+    st.lists(st.tuples(st.floats(-2.5, 2.5), st.floats(-2.5, 2.5), st.floats(-4.0, 4.0)), min_size=4, max_size=4),
+    st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(0.1, 1.19)),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(pose_strategy, st.floats(-math.pi, math.pi), st.permutations(range(4)))
+def test_rotation_about_vertical_axis_and_base_order(pose, angle, order):
+    bases, platform = np.array(pose[0]), np.array(pose[1])
+    # a vertical RWS (no x, y half-width) is invariant under any rotation about z
+    robot = Robot(rws_half_width=(0.0, 0.0, 1.0))
+    mu = capacity_margin(bases, platform, robot)
+    assert capacity_margin(_rotate_about_platform(bases, platform, angle), platform, robot) == pytest.approx(
+        mu, abs=1e-9)
+    # the default square RWS box is invariant under quarter turns
+    mu0 = capacity_margin(bases, platform)
+    quarter = round(angle / (math.pi / 2)) * (math.pi / 2)
+    assert capacity_margin(_rotate_about_platform(bases, platform, quarter), platform) == pytest.approx(
+        mu0, abs=1e-9)
+    assert capacity_margin(bases[list(order)], platform) == pytest.approx(mu0, abs=1e-9)
+    assert capacity_margin(bases[list(order)], platform, VARIANT) == pytest.approx(
+        capacity_margin(bases, platform, VARIANT), abs=1e-9)
+
+
+def test_rotation_changes_mu_with_a_square_rws():
+    # guards the test above: the default box RWS is not invariant under a generic rotation
+    bases = np.column_stack([0.75 * SQUARE, [0.3, -0.2, 1.0, 0.1]])
+    platform = np.array([0.1, -0.05, 0.75])
+    mu = capacity_margin(bases, platform)
+    assert abs(capacity_margin(_rotate_about_platform(bases, platform, 0.3), platform) - mu) > 1e-3
+
+
+# ---------------------------------------------------------------------------------- degenerate input
+def test_parallel_cables_pair_is_skipped():
+    rng = np.random.default_rng(21)
+    b, p, _, _ = random_poses(rng, 400)
+    b[:, 1, :2] = b[:, 0, :2]           # bases 0 and 1 on the same spot: identical cables
+    mu = capacity_margin(b, p)
+    assert np.isfinite(mu).all()
+    caps = oracle_caps(b, p, DEFAULT)
+    keep = (caps.min(1) > 1e-2) & (np.abs(mu) > 1e-3)
+    hull = np.array([oracle_hull_mu(bb, pp, DEFAULT) for bb, pp in zip(b[keep], p[keep])])
+    assert keep.sum() > 200 and (mu[keep] > 0).sum() > 20
+    np.testing.assert_allclose(mu[keep], hull, atol=1e-6, rtol=0)
+    # the exactly parallel pair must not produce a spurious 0 either
+    bases = np.column_stack([0.75 * SQUARE, np.zeros(4)])
+    bases[1, :2] = bases[0, :2]
+    value = capacity_margin(bases, [0.0, 0.0, 0.75])
+    assert abs(value) > 0.1
+    assert value == pytest.approx(oracle_hull_mu(bases, np.array([0.0, 0.0, 0.75]), DEFAULT), abs=1e-6)
+
+
+def test_all_cables_parallel_is_negative_and_finite():
+    bases = np.array([[0.5, 0.5, 0.0], [0.5, 0.5, 1.0], [0.5, 0.5, 2.0], [0.5, 0.5, -1.0]])
+    for platform in ([0.0, 0.0, 0.6], [0.5, 0.5, 0.3], [0.5, 0.5, 1.2], [0.0, 0.0, 1.2]):
+        mu = capacity_margin(bases, platform)
+        assert math.isfinite(mu) and mu < -0.5
+        assert capacity_margin_one(bases.tolist(), platform) == pytest.approx(mu, abs=1e-12)
+
+
+def test_platform_at_exit_height():
+    # every cable horizontal: A lies in z = 0, the RWS needs m_p g +- dz upwards
+    rng = np.random.default_rng(22)
+    b, p, _, _ = random_poses(rng, 300)
+    p[:, 2] = DEFAULT.exit_height
+    np.testing.assert_allclose(capacity_margin(b, p), -(1.0 * G + 1.0), atol=1e-9)
+    p[:, 2] = VARIANT.exit_height
+    np.testing.assert_allclose(capacity_margin(b, p, VARIANT), -(1.5 * G + 1.5), atol=1e-9)
+
+
+def test_platform_above_exit_points():
+    rng = np.random.default_rng(23)
+    b, p, _, _ = random_poses(rng, 300)
+    p[:, 2] = DEFAULT.exit_height + rng.uniform(0.05, 1.0, 300)
+    mu = capacity_margin(b, p)
+    assert (mu < 0).all() and np.isfinite(mu).all()
+    assert (oracle_lp_margin(b[:60], p[:60], DEFAULT) < 0).all()
+    caps = oracle_caps(b, p, DEFAULT)
+    u = oracle_directions(b, p, DEFAULT)
+    cross = np.stack([np.linalg.norm(np.cross(u[:, j], u[:, k]), axis=-1)
+                      for j, k in itertools.combinations(range(4), 2)], 1)
+    keep = np.flatnonzero((caps.min(1) > 1e-2) & (cross.min(1) > 1e-2))[:100]
+    hull = np.array([oracle_hull_mu(b[i], p[i], DEFAULT) for i in keep])
+    np.testing.assert_allclose(mu[keep], hull, atol=1e-6, rtol=0)
+
+
+def test_platform_on_an_exit_point():
+    bases = np.column_stack([0.75 * SQUARE, [0.2, 0.0, -0.4, 1.0]])
+    for j in range(4):
+        platform = [bases[j, 0], bases[j, 1], 1.2]
+        mu = capacity_margin(bases, platform)
+        # the other three cables are horizontal: A is flat, as at exit height
+        assert math.isfinite(mu) and mu == pytest.approx(-10.81, abs=1e-9)
+        assert capacity_margin_one(bases.tolist(), platform) == pytest.approx(mu, abs=1e-12)
+        u, length = cable_vectors(bases, platform)
+        assert length[j] == 0.0 and (u[j] == 0.0).all() and np.isfinite(u).all()
+        assert np.isfinite(tension_caps_from_tipping(bases, platform)).all()
+        td = tension_distribution(bases, platform)
+        assert not td.feasible and np.isfinite(td.tensions).all()
+
+
+@pytest.mark.parametrize("func", [capacity_margin, tension_caps_from_tipping, cable_vectors, tension_distribution])
+def test_bad_input_raises_input_error(func):
+    good_b = np.column_stack([0.75 * SQUARE, np.zeros(4)])
+    good_p = np.array([0.0, 0.0, 0.75])
+    for bad, match in [(np.nan, "finite"), (np.inf, "finite"), (-np.inf, "finite")]:
+        b = good_b.copy()
+        b[2, 1] = bad
+        with pytest.raises(InputError, match=f"bases.*{match}"):
+            func(b, good_p)
+        p = good_p.copy()
+        p[2] = bad
+        with pytest.raises(InputError, match=f"platform.*{match}"):
+            func(good_b, p)
+    for b, p, match in [(good_b[:3], good_p, r"bases: expected shape \(\.\.\., 4, 3\), got \(3, 3\)"),
+                        (good_b[:, :2], good_p, r"bases: expected shape .*got \(4, 2\)"),
+                        (good_b.ravel(), good_p, "bases: expected shape"),
+                        (good_b, good_p[:2], r"platform: expected shape \(\.\.\., 3\), got \(2,\)"),
+                        (good_b, 0.5, "platform: expected shape"),
+                        (np.stack([good_b] * 5), np.stack([good_p] * 3), "do not broadcast"),
+                        ("abc", good_p, "numeric"),
+                        ([[1, 2, 3]] * 3 + [[1, 2]], good_p, "bases")]:
+        with pytest.raises(InputError, match=match):
+            func(b, p)
+    assert issubclass(InputError, ValueError)
+
+
+def test_bad_wrench_raises_input_error():
+    good_b = np.column_stack([0.75 * SQUARE, np.zeros(4)])
+    with pytest.raises(InputError, match="wrench.*finite"):
+        tension_distribution(good_b, [0, 0, 0.75], wrench=[0.0, np.nan, 9.81])
+    with pytest.raises(InputError, match="wrench: expected shape"):
+        tension_distribution(good_b, [0, 0, 0.75], wrench=[0.0, 9.81])
+
+
+def test_mu_is_never_nan_on_degenerate_grids():
+    # platform exactly on base axes, at and around the exit height, bases coinciding
+    xs = np.array([-0.75, 0.0, 0.75])
+    rows = []
+    for px, py, pz in itertools.product(xs, xs, [0.0, 0.6, 1.2 - 1e-12, 1.2, 1.2 + 1e-12, 2.0]):
+        rows.append((px, py, pz))
+    plat = np.array(rows)
+    for bases in (np.column_stack([0.75 * SQUARE, np.zeros(4)]),
+                  np.zeros((4, 3)),
+                  np.array([[0.75, 0.75, 0.0]] * 2 + [[-0.75, -0.75, 1.0]] * 2)):
+        mu = capacity_margin(bases, plat)
+        assert np.isfinite(mu).all()
+        one = [capacity_margin_one(bases.tolist(), pp.tolist()) for pp in plat]
+        np.testing.assert_allclose(one, mu, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------- tensions
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_tension_distribution_against_lp_and_qp(name):
+    robot = ROBOTS[name]
+    rng = np.random.default_rng(31)
+    b, p, _, _ = random_poses(rng, 400)
+    td = tension_distribution(b, p, robot)
+    f0 = np.array([0.0, 0.0, robot.platform_mass * G])
+    W = np.swapaxes(oracle_directions(b, p, robot), 1, 2)
+    caps = oracle_caps(b, p, robot)
+    np.testing.assert_allclose(td.caps, caps, rtol=1e-10, atol=1e-10)
+    s_lp = oracle_lp_margin(b, p, robot, wrenches=f0)
+    decided = np.abs(s_lp) > 1e-7
+    assert decided.sum() > 380 and 50 < td.feasible.sum() < 390
+    assert (td.feasible[decided] == (s_lp[decided] > 0)).all()
+    # rank-3 W: the tensions balance the wrench exactly, feasible or not
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", W, td.tensions), np.broadcast_to(f0, (400, 3)), atol=1e-9)
+    lo = np.full(4, robot.tension_min)
+    for i in np.flatnonzero(td.feasible):
+        t = td.tensions[i]
+        assert (t >= robot.tension_min - 1e-9).all() and (t <= caps[i] + 1e-9).all()
+        assert td.margin[i] == pytest.approx(np.minimum(t - robot.tension_min, caps[i] - t).min(), abs=1e-12)
+        want = oracle_closest_tensions(W[i], f0, lo, caps[i])
+        np.testing.assert_allclose(t, want, atol=1e-7)
+    assert (td.margin[~td.feasible] < 0).all()
+
+
+def test_tension_distribution_with_a_given_wrench():
+    rng = np.random.default_rng(32)
+    b, p, _, _ = random_poses(rng, 150)
+    f = np.column_stack([rng.normal(0, 2, 150), rng.normal(0, 2, 150), rng.uniform(5, 15, 150)])
+    td = tension_distribution(b, p, DEFAULT, wrench=f)
+    W = np.swapaxes(oracle_directions(b, p, DEFAULT), 1, 2)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", W, td.tensions), f, atol=1e-9)
+    s_lp = np.array([oracle_lp_margin(b[i:i + 1], p[i:i + 1], DEFAULT, wrenches=f[i])[0] for i in range(150)])
+    decided = np.abs(s_lp) > 1e-7
+    assert (td.feasible[decided] == (s_lp[decided] > 0)).all()
+    assert 10 < td.feasible.sum() < 140
+    caps = oracle_caps(b, p, DEFAULT)
+    for i in np.flatnonzero(td.feasible)[:60]:
+        want = oracle_closest_tensions(W[i], f[i], np.zeros(4), caps[i])
+        np.testing.assert_allclose(td.tensions[i], want, atol=1e-7)
+
+
+def test_tension_distribution_symmetric_pose_by_hand():
+    # square of half-side s = 0.75, platform centred at z = 0.75: the four cables share the load,
+    # t_j = m_p g / (4 u_z), u_z = 0.45 / sqrt(2 * 0.75^2 + 0.45^2)
+    bases = np.column_stack([0.75 * SQUARE, np.full(4, np.pi / 4)])
+    td = tension_distribution(bases, [0.0, 0.0, 0.75])
+    uz = 0.45 / math.sqrt(2 * 0.75 ** 2 + 0.45 ** 2)
+    np.testing.assert_allclose(td.tensions, np.full(4, 9.81 / (4 * uz)), atol=1e-9)
+    assert bool(td.feasible)
