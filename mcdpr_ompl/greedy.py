@@ -144,7 +144,8 @@ def candidate_steps(pose: np.ndarray, step: float, *, turn_in_place: bool = True
 
 
 def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker,
-                params: GreedyParams = GreedyParams(), robot: Robot | None = None) -> BaseSearchResult:
+                params: GreedyParams = GreedyParams(), robot: Robot | None = None,
+                cable_targets=()) -> BaseSearchResult:
     """Run Algorithm 1 for one segment.
 
     Parameters
@@ -154,6 +155,8 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     checker : CollisionChecker of the scene.
     params : GreedyParams.
     robot : Robot, default the checker's.
+    cable_targets : further platform positions (e.g. p_i) whose cables are counted like those to
+        p_{i+1}, so the bases also keep the cables clear where the platform comes from.
 
     Returns
     -------
@@ -163,9 +166,10 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     robot = robot or checker.robot
     cur = np.array(start, dtype=np.float64)
     target = np.asarray(target, dtype=np.float64)
+    hit_targets = [target] + [np.asarray(q, dtype=np.float64) for q in cable_targets]
     steps = np.full(4, float(params.base_step))
     mu_cur = float(capacity_margin(cur, target, robot))
-    hits_cur = int(_cable_hits(checker, cur, target).sum())
+    hits_cur = int(sum(_cable_hits(checker, cur, q).sum() for q in hit_targets))
     keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
     reductions = refinements = expansions = 0
     for _ in range(params.max_iterations):
@@ -181,13 +185,13 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                 steps[j] = max(params.min_step, 0.5 * steps[j])
                 reductions += 1
             per_base.append(c[free])
-            per_hits.append(_cable_hits(checker, c[free], target))
+            per_hits.append(sum(_cable_hits(checker, c[free], q).astype(np.int64) for q in hit_targets))
         it_cands = [pb.copy() for pb in per_base]
         # every combination, scored in one call
         grids = np.meshgrid(*[np.arange(pb.shape[0]) for pb in per_base], indexing="ij")
         idx = np.stack([g.ravel() for g in grids], axis=1)                  # (C, 4)
         combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)   # (C, 4, 3)
-        hits = sum(per_hits[j][idx[:, j]].astype(np.int64) for j in range(4))
+        hits = sum(per_hits[j][idx[:, j]] for j in range(4))
         mu = capacity_margin(combos, target, robot)
         # fewer cables through obstacles first (the cables at p_{i+1}), then larger µ
         better = (hits < hits_cur) | ((hits == hits_cur) & (mu > mu_cur + params.mu_tol))

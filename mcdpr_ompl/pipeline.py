@@ -106,7 +106,35 @@ def _segment_ok(bases, plat, mu, checker, mu_min):
     return bool((mu > mu_min).all() and (checker.violations(bases, plat) == 0).all())
 
 
+def _greedy_variants(gp: GreedyParams) -> list[GreedyParams]:
+    """The user's parameters first, then variants tried when a local search gets stuck."""
+    out = [gp]
+    if gp.sub_length > 0:
+        out.append(replace(gp, sub_length=gp.sub_length / 2))
+    out.append(replace(gp, base_step=max(gp.min_step, gp.base_step * 0.6)))
+    out.append(replace(gp, turn_angle=math.pi / 2))
+    out.append(replace(gp, base_step=gp.base_step * 1.4))
+    out.append(replace(gp, sub_length=0.0))
+    out.append(replace(gp, base_step=gp.base_step * 2, expansions=gp.expansions + 1))
+    return out
+
+
 def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
+    first_error = None
+    spent = {"base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0}
+    for attempt, gp in enumerate(_greedy_variants(opts.greedy)):
+        try:
+            b, p, m, info, times = _greedy_segment_once(i, start, p0, p1, checker, replace(opts, greedy=gp), clock)
+        except PlanningFailed as exc:
+            first_error = first_error or exc
+            continue
+        info["attempt"] = attempt
+        info["params"] = {"base_step": gp.base_step, "sub_length": gp.sub_length, "expansions": gp.expansions}
+        return b, p, m, info, times
+    raise first_error
+
+
+def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock):
     t0 = clock()
     dist = float(np.linalg.norm(p1 - p0))
     n_sub = max(1, int(math.ceil(dist / opts.greedy.sub_length - 1e-9))) if opts.greedy.sub_length > 0 else 1
@@ -114,7 +142,8 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     cur = start
     for k in range(1, n_sub + 1):
         q = p1 if k == n_sub else p0 + (p1 - p0) * (k / n_sub)
-        r = base_search(cur, q, checker, opts.greedy)
+        q_prev = p0 + (p1 - p0) * ((k - 1) / n_sub)
+        r = base_search(cur, q, checker, opts.greedy, cable_targets=(q_prev,))
         if r.mu[-1] <= opts.mu_min and k < n_sub:
             continue          # an intermediate target is only a guide: head for the next one
         parts.append(r)
@@ -218,6 +247,11 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     checker = CollisionChecker.from_scene(scene)
     wps = scene.waypoint_array
     n_seg = wps.shape[0] - 1
+    pv = checker.platform_violations(wps)
+    for k in np.flatnonzero(pv):
+        raise PlanningFailed(f"segment {max(int(k) - 1, 0)}: way-point {int(k)} {wps[k].tolist()} is unreachable: "
+                             f"{', '.join(describe(int(pv[k])))}", segment=max(int(k) - 1, 0),
+                             reason="way-point inside an obstacle")
     stage = {"initial_placement": 0.0, "base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0, "validation": 0.0}
     t0 = clock()
     start, mu0 = initial_placement(scene, checker, rng)

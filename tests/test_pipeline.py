@@ -1,0 +1,340 @@
+"""The greedy pipeline stage by stage, the validation gate, plan files and the CLI exit codes."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mcdpr_ompl.cli import main
+from mcdpr_ompl.errors import PlanningFailed
+from mcdpr_ompl.geometry import CollisionChecker
+from mcdpr_ompl.greedy import GreedyParams, base_search, candidate_steps
+from mcdpr_ompl.pipeline import PlanOptions, plan_scene
+from mcdpr_ompl.planfile import plan_to_json, read_plan, write_plan
+from mcdpr_ompl.platform_path import PlatformParams, coordinate, platform_path, straight_curve
+from mcdpr_ompl.robot import Robot
+from mcdpr_ompl.scene import load_scene, parse_scene
+from mcdpr_ompl.smoothing import RawPath, _assemble, smooth_path, turn_then_drive
+from mcdpr_ompl.statics import capacity_margin
+from mcdpr_ompl.validation import heading_errors, validate_samples
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "scenes"
+INFEASIBLE = Path(__file__).parent / "fixtures" / "infeasible"
+
+
+def _angle_to_line(direction, heading):
+    d = (direction - heading + math.pi) % (2 * math.pi) - math.pi
+    d = abs(d)
+    return min(d, math.pi - d)
+
+
+@pytest.fixture(scope="module")
+def open_plan():
+    scene = load_scene(SCENES / "open_floor.toml")
+    return scene, plan_scene(scene, PlanOptions(seed=0, timings=False))
+
+
+# ------------------------------------------------------------------------------- candidates
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.5, math.pi])
+def test_candidates_respect_differential_drive(yaw):
+    pose = np.array([1.0, 2.0, yaw])
+    c = candidate_steps(pose, 0.3, turn_in_place=True)
+    assert np.allclose(c[0, :2], pose[:2]) and _angle_to_line(c[0, 2], yaw) < 1e-12   # stay first
+    moving = 0
+    for x, y, th in c[1:]:
+        d = math.hypot(x - 1.0, y - 2.0)
+        turn = abs((th - yaw + math.pi) % (2 * math.pi) - math.pi)
+        assert turn <= math.pi / 4 + 1e-12
+        if d > 1e-12:
+            moving += 1
+            assert d == pytest.approx(0.3)
+            # the motion lies along the new heading (forward or reverse): never sideways
+            assert _angle_to_line(math.atan2(y - 2.0, x - 1.0), th) < 1e-9
+    assert moving == 6                                    # forward, backward, four diagonals
+    # no candidate moves perpendicular to the current heading
+    for x, y, _ in c[1:]:
+        if math.hypot(x - 1.0, y - 2.0) > 0:
+            assert _angle_to_line(math.atan2(y - 2.0, x - 1.0), yaw) <= math.pi / 4 + 1e-9
+
+
+def test_turn_then_drive_is_differential_drive():
+    rng = np.random.default_rng(3)
+    kf = [np.column_stack([rng.uniform(0, 3, 4), rng.uniform(0, 3, 4), rng.uniform(-3, 3, 4)])]
+    for _ in range(10):
+        prev = kf[-1]
+        nxt = np.array([candidate_steps(prev[j], 0.2)[rng.integers(0, 9)] for j in range(4)])
+        kf.append(nxt)
+    raw = turn_then_drive(np.array(kf))
+    err, moved = heading_errors(raw.samples)
+    assert err.max() < 1e-6
+    assert np.hypot(*np.moveaxis(np.diff(raw.samples[:, :, :2], axis=0), -1, 0)).max() <= 0.04 + 1e-12
+    assert np.allclose(raw.samples[raw.keyframe_index], np.array(kf))
+
+
+# ------------------------------------------------------------------------------- base search
+def test_base_search_increases_mu_and_avoids_obstacles():
+    scene = load_scene(SCENES / "paper_fig4.toml")
+    checker = CollisionChecker.from_scene(scene)
+    start = np.asarray(scene.start)
+    target = scene.waypoint_array[1]
+    res = base_search(start, target, checker, GreedyParams())
+    assert np.all(np.diff(res.mu) > 0)                     # strictly climbing, as Algorithm 1
+    assert res.mu[-1] > 0 > res.mu[0]
+    assert np.isclose(res.mu[-1], capacity_margin(res.keyframes[-1], target))
+    assert (checker.base_violations(res.keyframes) == 0).all()
+    sw = checker.swept_violations(res.keyframes[:-1, :, :2], res.keyframes[1:, :, :2])
+    assert (sw == 0).all()
+
+
+# ------------------------------------------------------------------------------- smoothing
+def _corner_case():
+    """Bases drive an L around an obstacle placed so that a spline through the corner cuts it."""
+    toml = """
+name = "corner"
+[floor]
+bounds = [-5.0, -5.0, 5.0, 5.0]
+[robot]
+base_radius = 0.05
+[[obstacles]]
+name = "corner-post"
+center = [1.34, 0.16]
+radius = 0.1
+height = 2.0
+[[waypoints]]
+position = [0.0, 0.0, 0.8]
+[[waypoints]]
+position = [0.5, 0.5, 0.8]
+"""
+    scene = parse_scene(toml)
+    checker = CollisionChecker.from_scene(scene)
+    k = []
+    base_far = np.array([[-3.0, -3.0, 0.0], [3.0, -3.0, 0.0], [-3.0, 3.0, 0.0]])
+    # base 0 goes east along y=0 to x=1.0, then north to y=1.0 (turning in place at the corner)
+    for x in np.arange(0.0, 1.51, 0.5):
+        k.append(np.vstack([[x, 0.0, 0.0], base_far]))
+    for y in np.arange(0.5, 1.51, 0.5):
+        k.append(np.vstack([[1.5, y, math.pi / 2], base_far]))
+    return checker, turn_then_drive(np.array(k))
+
+
+def test_smoothing_repairs_a_corner_cut():
+    checker, raw = _corner_case()
+    assert (checker.base_violations(raw.samples) == 0).all()          # the raw L is free
+    spline_only, _, _ = _assemble(raw, np.ones(raw.keyframe_index.size - 1, bool))
+    # brute force: the unrepaired spline cuts into the inflated post
+    c, R = np.array([1.34, 0.16]), 0.1 + 0.05
+    d = np.hypot(*(spline_only[:, 0, :2] - c).T)
+    assert d.min() < R - 1e-3
+    sp = smooth_path(raw, checker)
+    assert sp.repairs >= 1
+    d = np.hypot(*(sp.bases[:, 0, :2] - c).T)
+    assert d.min() >= R - 1e-9
+    # the rest of the curve stayed smoothed, and it is still differential drive
+    assert sp.smoothed_spans.any()
+    assert heading_errors(sp.bases)[0].max() <= 10.0
+    assert np.allclose(sp.bases[-1, 0, :2], [1.5, 1.5])
+
+
+# ------------------------------------------------------------------------------- platform path
+def test_platform_always_arrives():
+    scene = load_scene(SCENES / "open_floor.toml")
+    checker = CollisionChecker.from_scene(scene)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        p0 = np.array([rng.uniform(1, 2), rng.uniform(1, 2), 0.8])
+        p1 = p0 + np.array([rng.uniform(0.2, 1.0), rng.uniform(-0.5, 0.5), rng.uniform(-0.1, 0.1)])
+        n = int(math.ceil(np.linalg.norm(p1 - p0) / 0.016)) + 1 + int(rng.integers(0, 40))
+        ring = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * 0.9
+        bases = np.zeros((n, 4, 3))
+        bases[:, :, :2] = (p0[:2] + ring)[None]
+        res = platform_path(bases, p0, p1, checker, PlatformParams(step=0.016, slack=1.0))
+        assert np.array_equal(res.platform[0], p0)
+        assert np.array_equal(res.platform[-1], p1)
+        assert np.linalg.norm(np.diff(res.platform, axis=0), axis=1).max() <= 0.016 + 1e-12
+
+
+def test_coordination_finds_the_feasible_timing():
+    """Bases that are good for p1 only late: the DP waits with the platform where needed."""
+    scene = load_scene(SCENES / "open_floor.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p0, p1 = np.array([2.0, 2.0, 0.8]), np.array([3.0, 2.0, 0.8])
+    ring = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * 0.8
+    a, b = p0[:2] + ring, p1[:2] + ring
+    S = 60
+    f = np.linspace(0, 1, S)[:, None, None]
+    bases = np.zeros((S, 4, 3))
+    bases[:, :, :2] = a + f * (b - a)
+    curve = straight_curve(p0, p1, 0.016)
+    res = coordinate(bases, curve, checker)
+    assert res is not None
+    mu = capacity_margin(res.bases, res.platform)
+    assert np.allclose(mu, res.mu) and mu.min() > 0
+    assert np.array_equal(res.platform[-1], p1) and np.array_equal(res.bases[-1], bases[-1])
+    # brute force on a small instance: enumerate every monotone staircase
+    rng = np.random.default_rng(1)
+    small_b = bases[::12].copy()
+    small_b[:, :, :2] += rng.normal(0, 0.3, small_b[:, :, :2].shape)
+    small_c = curve[::15]
+    grid = capacity_margin(small_b[:, None], small_c[None, :])
+    S, L = grid.shape
+
+    def best(si, li):
+        here = grid[si, li]
+        if si == S - 1 and li == L - 1:
+            return here
+        nxt = [best(si + a, li + b) for a, b in ((1, 0), (0, 1), (1, 1)) if si + a < S and li + b < L]
+        return min(here, max(nxt))
+    co = coordinate(small_b, small_c, checker)
+    assert co is not None
+    assert co.mu.min() == pytest.approx(best(0, 0), abs=1e-12)
+
+
+# ------------------------------------------------------------------------------- gate
+def test_open_floor_plan_passes_the_gate(open_plan):
+    scene, plan = open_plan
+    checker = CollisionChecker.from_scene(scene)
+    rep = validate_samples(plan["samples"], scene.waypoint_array, checker)
+    assert rep.ok, rep.first()
+    s = plan["samples"]
+    # every way-point passed exactly, in order
+    for i in range(1, len(scene.waypoints)):
+        last = np.flatnonzero(np.asarray(s["segment"]) == i - 1)[-1]
+        assert np.array_equal(np.asarray(s["platform"])[last], scene.waypoint_array[i])
+
+
+def _corrupt(plan, fn):
+    p = copy.deepcopy(plan)
+    s = p["samples"]
+    for k in ("bases", "platform", "mu", "segment", "t"):
+        s[k] = np.array(s[k], copy=True)
+    fn(s)
+    return s
+
+
+def test_gate_rejects_a_sample_in_an_obstacle(open_plan):
+    scene, plan = open_plan
+    toml_obst = parse_scene((SCENES / "open_floor.toml").read_text(encoding="utf-8") + """
+[[obstacles]]
+name = "dropped-in"
+center = [0.0, 0.0]
+radius = 0.3
+height = 2.0
+""")
+    s = _corrupt(plan, lambda s: None)
+    # move base 1 at a middle sample onto the new obstacle's footprint
+    k = s["t"].size // 2
+    s["bases"][k, 0, :2] = [0.05, 0.05]
+    rep = validate_samples(s, scene.waypoint_array, CollisionChecker.from_scene(toml_obst))
+    assert not rep.ok and "collision" in rep.counts
+
+
+def test_gate_rejects_negative_mu_sample(open_plan):
+    scene, plan = open_plan
+
+    def lift(s):
+        k = s["t"].size // 3
+        s["platform"][k, 2] = 1.19                        # near the exit height: µ < 0
+        s["mu"][k] = capacity_margin(s["bases"][k], s["platform"][k])
+    s = _corrupt(plan, lift)
+    rep = validate_samples(s, scene.waypoint_array, CollisionChecker.from_scene(scene))
+    assert not rep.ok and rep.counts.get("mu", 0) >= 1
+
+
+def test_gate_rejects_skipped_waypoint(open_plan):
+    scene, plan = open_plan
+    s = plan["samples"]
+    seg = np.asarray(s["segment"])
+    keep = seg == 0
+    cut = {k: np.asarray(v)[keep] for k, v in s.items()}
+    cut["segment"] = np.where(cut["segment"] == 0, 0, cut["segment"])
+    rep = validate_samples(cut, scene.waypoint_array, CollisionChecker.from_scene(scene))
+    assert not rep.ok and any(v.rule in ("waypoint", "order") for v in rep.violations)
+
+
+def test_gate_rejects_sideways_motion(open_plan):
+    scene, plan = open_plan
+
+    def slide(s):
+        k = 5
+        s["bases"][k:, 2, 2] += math.pi / 2               # heading turned, positions as before
+    s = _corrupt(plan, slide)
+    rep = validate_samples(s, scene.waypoint_array, CollisionChecker.from_scene(scene))
+    moved = np.hypot(*np.diff(np.asarray(plan["samples"]["bases"])[:, 2, :2], axis=0).T) > 0
+    if moved.any():
+        assert "heading" in rep.counts
+
+
+# ------------------------------------------------------------------------------- plan files, CLI
+def test_plan_file_round_trip_and_atomic(tmp_path, open_plan, monkeypatch):
+    _, plan = open_plan
+    out = tmp_path / "p.json"
+    write_plan(out, plan)
+    back = read_plan(out)
+    assert back["format"] == "mcdpr-plan/1"
+    assert np.allclose(np.asarray(back["samples"]["bases"]), np.asarray(plan["samples"]["bases"]))
+    import os
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError):
+        write_plan(tmp_path / "q.json", plan)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.json"]
+
+
+def test_same_seed_same_bytes(tmp_path):
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"p{k}.json"
+        assert main(["plan", str(SCENES / "open_floor.toml"), "--plan-out", str(out), "--no-timings", "--quiet"]) == 0
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+
+
+def test_cli_plan_and_verify(tmp_path, capsys):
+    out = tmp_path / "fig4.json"
+    assert main(["plan", str(SCENES / "paper_fig4.toml"), "--plan-out", str(out), "--quiet"]) == 0
+    assert main(["verify", str(SCENES / "paper_fig4.toml"), str(out)]) == 0
+    # a hand-corrupted plan file is rejected by verify
+    plan = json.loads(out.read_text())
+    plan["samples"]["mu"][10] = -1.0
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(plan))
+    assert main(["verify", str(SCENES / "paper_fig4.toml"), str(bad)]) == 1
+    assert "mu" in capsys.readouterr().out
+
+
+def test_cli_infeasible_names_segment_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "x.json"
+    rc = main(["plan", str(INFEASIBLE / "waypoint_in_pillar.toml"), "--plan-out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "segment" in err and "way-point 1" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["plan", "does-not-exist.toml"],
+    ["plan", "scenes/open_floor.toml", "--base-step", "-1"],
+    ["plan", "scenes/open_floor.toml", "--planner", "astar"],
+    ["verify", "scenes/open_floor.toml", "missing.json"],
+    ["plan", "scenes/open_floor.toml", "--platform-step", "0.5"],
+])
+def test_cli_bad_input_exit_2(argv, capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    with pytest.raises(SystemExit) as e:
+        raise SystemExit(main(argv))
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "error" in err and "Traceback" not in err
+
+
+def test_cli_check_exit_codes(capsys):
+    assert main(["check", str(SCENES / "open_floor.toml"), "--samples", "500"]) == 0
+    assert main(["check", str(INFEASIBLE / "waypoint_in_pillar.toml"), "--samples", "500"]) == 1
+    assert "UNREACHABLE" in capsys.readouterr().out
