@@ -11,6 +11,14 @@ from .statics import (
     tension_distribution,
 )
 
+from .scene import Obstacle, Scene, Waypoint, load_scene, parse_scene
+from .geometry import CollisionChecker, Rule
+from .greedy import GreedyParams
+from .platform_path import PlatformParams
+from .pipeline import PlanOptions, plan_scene
+from .validation import ValidationReport, validate_samples
+from .planfile import read_plan, write_plan
+
 __version__ = "0.1.0"
 
 __all__ = [
@@ -28,4 +36,19 @@ __all__ = [
     "tension_caps_from_tipping",
     "tension_distribution",
     "TensionDistribution",
+    "Scene",
+    "Obstacle",
+    "Waypoint",
+    "load_scene",
+    "parse_scene",
+    "CollisionChecker",
+    "Rule",
+    "GreedyParams",
+    "PlatformParams",
+    "PlanOptions",
+    "plan_scene",
+    "ValidationReport",
+    "validate_samples",
+    "read_plan",
+    "write_plan",
 ]

@@ -158,7 +158,7 @@ def _cmd_plan(args) -> int:
         bar = progress_bar(len(scene.waypoints) - 1, label=f"{scene.name} [{args.planner}]", enabled=True)
 
         def progress(stage, i, n):
-            bar.update(i)
+            bar(i, n)
     try:
         plan = plan_scene(scene, opts, progress=progress)
     finally:

@@ -192,7 +192,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
         idx = np.stack([g.ravel() for g in grids], axis=1)                  # (C, 4)
         combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)   # (C, 4, 3)
         hits = sum(per_hits[j][idx[:, j]] for j in range(4))
-        mu = capacity_margin(combos, target, robot)
+        mu = combination_margins(per_base, target, robot).ravel()      # same order as idx
         # fewer cables through obstacles first (the cables at p_{i+1}), then larger µ
         better = (hits < hits_cur) | ((hits == hits_cur) & (mu > mu_cur + params.mu_tol))
         order = np.lexsort((-mu, hits))
@@ -234,3 +234,77 @@ def _cable_hits(checker: CollisionChecker, poses: np.ndarray, target: np.ndarray
     poses = np.atleast_2d(poses)
     b = np.repeat(poses[:, None, :], 4, axis=1)
     return checker.cable_violations(b, np.broadcast_to(target, (poses.shape[0], 3)))[:, 0]
+
+
+def combination_margins(per_base: list[np.ndarray], target: np.ndarray, robot: Robot) -> np.ndarray:
+    """µ of every combination of per-base candidate poses, exactly, without forming the combinations.
+
+    Equal to ``capacity_margin(combos, target)`` on the s_0·s_1·s_2·s_3 combinations, but factorised:
+    cable vectors and tipping caps depend on one base only, a facet normal on one pair, and each
+    facet's signed distance splits into terms of the pair plus one other base
+    (``statics`` module docstring), so the 4-D table is a broadcast sum of 3-D tables.
+
+    Parameters
+    ----------
+    per_base : list of 4 arrays, shapes (s_j, 3) — candidate poses of base j.
+    target : array-like, shape (3,) — platform position [m].
+
+    Returns
+    -------
+    mu : ndarray, shape (s_0, s_1, s_2, s_3) [N]
+    """
+    from .statics import PARALLEL_TOL, capacity_margin, tension_caps_from_tipping
+    target = np.asarray(target, dtype=np.float64)
+    sizes = [c.shape[0] for c in per_base]
+    allc = np.concatenate(per_base)
+    d = allc[:, :2] - target[:2]
+    d = np.concatenate([d, np.full((allc.shape[0], 1), robot.exit_height - target[2])], axis=1)
+    length = np.linalg.norm(d, axis=1)
+    u_all = d / np.where(length > 0, length, 1.0)[:, None]
+    caps = tension_caps_from_tipping(np.repeat(allc[:, None, :], 4, axis=1),
+                                     np.broadcast_to(target, (allc.shape[0], 3)), robot)[:, 0]
+    tmin = robot.tension_min
+    cuts = np.cumsum([0] + sizes)
+    letters = "abcd"
+
+    def on(arr, axis):                         # 1-D array of base `axis` -> broadcastable 4-D
+        shape = [1, 1, 1, 1]
+        shape[axis] = arr.shape[0]
+        return arr.reshape(shape)
+
+    us = [u_all[cuts[j]:cuts[j + 1]] for j in range(4)]
+    span = [caps[cuts[j]:cuts[j + 1]] - tmin for j in range(4)]
+    half = [on(0.5 * np.maximum(sp, 0.0), j) for j, sp in enumerate(span)]
+    mid = [tmin + h for h in half]
+    dx, dy, dz = robot.rws_half_width
+    wp = robot.platform_weight
+    mu = np.full(tuple(sizes), np.inf)
+    any_valid = np.zeros(tuple(sizes), dtype=bool)
+    for j, k, l, m in ((0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1)):
+        n = np.cross(us[j][:, None, :], us[k][None, :, :])             # (s_j, s_k, 3), j < k
+        norm = np.sqrt(np.einsum("jkx,jkx->jk", n, n))
+        valid = norm > PARALLEL_TOL
+        n /= np.where(valid, norm, 1.0)[..., None]
+        shape2 = [1, 1, 1, 1]
+        shape2[j], shape2[k] = sizes[j], sizes[k]
+        rest = (np.abs(n[..., 0]) * dx + np.abs(n[..., 1]) * dy + np.abs(n[..., 2]) * dz).reshape(shape2)
+        z = (n[..., 2] * wp).reshape(shape2)
+        valid4 = valid.reshape(shape2)
+        out = {}
+        for o in (l, m):
+            sub = "".join(sorted(letters[j] + letters[k] + letters[o]))
+            dot = np.einsum(f"{letters[j]}{letters[k]}x,{letters[o]}x->{sub}", n, us[o])
+            out[o] = np.expand_dims(dot, axis=({l, m} - {o}).pop())
+        s = (np.abs(out[l]) * half[l] + np.abs(out[m]) * half[m] - rest
+             - np.abs(z - out[l] * mid[l] - out[m] * mid[m]))
+        s = np.where(valid4, s, np.inf)
+        np.minimum(mu, s, out=mu)
+        any_valid |= valid4
+    worst = np.minimum(np.minimum(on(span[0], 0), on(span[1], 1)), np.minimum(on(span[2], 2), on(span[3], 3)))
+    worst = np.broadcast_to(worst, mu.shape)
+    mu = np.where(worst < 0.0, np.minimum(mu, worst), mu)
+    if not any_valid.all():                   # every cable parallel: defer to the general routine
+        idx = np.argwhere(~any_valid)
+        combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)
+        mu[tuple(idx.T)] = capacity_margin(combos, np.broadcast_to(target, (idx.shape[0], 3)), robot)
+    return mu

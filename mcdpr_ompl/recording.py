@@ -13,18 +13,19 @@ static (visible at every time)
     planned paths, faint), and the same scene drawn top-down under ``top/...``.
 timeline ``sample`` (sample index; plus ``time``, a duration in seconds, when
 ``plan["stats"]["timed"]``)
-    ``world/bases/<j>`` (footprint cylinder and mast up to the exit point) with ``.../heading``, ``world/cables/<j>``
-    (exit point (x_j, y_j, exit_height) to the platform, coloured by the tension margin: green in
+    ``world/bases/<j>`` (footprint cylinder and mast up to the exit point) with ``.../heading``,
+    ``world/cables/<j>`` (exit point (x_j, y_j, exit_height) to the platform, coloured by the tension margin: green in
     the middle of [t_min, c_j], yellow, red at a bound, magenta out of bounds; tensions from
     :func:`mcdpr_ompl.statics.tension_distribution`), ``world/platform``, ``world/trails`` (paths
     so far, refreshed at <= 100 key samples, <= 200 vertices each), ``plots/mu`` (µ [N], one
     value per sample, exactly ``samples["mu"]``), ``plots/tensions/<j>`` [N]; 2-D twins under
     ``top/``.
 timeline ``iteration`` (the search; segments one after the other)
-    greedy segments (history with ``"mu"``): ``world/search/candidates`` (every candidate step
-    of the iteration), ``world/search/bases`` (the configuration of the iteration, with
-    headings), ``world/search/steps`` (the chosen step, from the previous configuration),
-    ``plots/search_mu``; OMPL segments (history with ``"tree_edges"`` / ``"best_cost"``):
+    greedy segments (history with ``"mu"``): ``plots/search_mu`` (µ of configuration k at
+    iteration k), ``world/search/bases`` (configuration k, with headings), ``world/search/steps``
+    (the chosen step k-1 -> k, shown at iteration k) and ``world/search/candidates`` (every
+    candidate of that step: with K - 1 candidate lists, list k-1 at iteration k; with K lists,
+    list k at iteration k); OMPL segments (history with ``"tree_edges"`` / ``"best_cost"``):
     ``world/search/tree/<i>`` (the sparse tree, cumulative, at <= 20 snapshots) and
     ``plots/search_cost`` (best cost per recorded improvement). Top-view twins under ``top/search``.
 
@@ -43,8 +44,8 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
@@ -56,10 +57,12 @@ from .robot import Robot
 
 __all__ = [
     "APPLICATION_ID",
+    "BASE_COLORS",
     "PlanArrays",
     "plan_arrays",
     "write_recording",
     "replay",
+    "viewer_executable",
     "ProgressBar",
     "progress_bar",
 ]
@@ -69,6 +72,7 @@ APPLICATION_ID = "mcdpr_ompl"
 
 #: One colour per base (RGB uint8), shared with :mod:`mcdpr_ompl.plotting`.
 BASE_COLORS = np.array([[228, 26, 28], [55, 126, 184], [77, 175, 74], [152, 78, 163]], dtype=np.uint8)
+BASE_COLORS.setflags(write=False)
 _PLATFORM_COLOR = np.array([20, 20, 20], dtype=np.uint8)
 _TASK_COLORS = {"pick": [0, 170, 0], "place": [0, 90, 220], "via": [150, 150, 150], None: [230, 140, 0]}
 _TRAIL_KEYS = 100          # key samples at which the trails are refreshed
@@ -251,27 +255,36 @@ def plan_arrays(plan: dict) -> PlanArrays:
 
 
 def _greedy_history(hist: dict, i: int):
-    """(mu (K,), bases (K,4,3) or None, candidates list of K (C_k, 3) arrays [x, y, base] or None)."""
+    """(mu (K,), bases (K,4,3) or None, candidates, first candidate iteration).
+
+    ``candidates`` is None or a list of (C, 3) arrays [x, y, base index], one per search step:
+    K - 1 of them (the candidates evaluated from configuration k, shown at iteration k + 1 with
+    the chosen step k -> k + 1; first iteration 1) or K (shown at iteration k; first 0).
+    """
     mu = _array(hist["mu"], f"segments[{i}].history.mu", (None,))
     k = mu.shape[0]
     bases = None
     if hist.get("bases") is not None and len(hist["bases"]) > 0:
         bases = _array(hist["bases"], f"segments[{i}].history.bases", (k, 4, 3))
     cands = None
+    first = 0
     raw = hist.get("candidates")
     if raw is not None and len(raw) > 0:
-        if len(raw) != k:
-            raise InputError(f"plan: segments[{i}].history.candidates: expected {k} iterations, got {len(raw)}")
+        if len(raw) not in (k - 1, k):
+            raise InputError(f"plan: segments[{i}].history.candidates: expected {k - 1} (or {k}) search steps "
+                             f"for {k} iterations, got {len(raw)}")
+        first = k - len(raw)
         cands = []
         for it, per_base in enumerate(raw):
             if len(per_base) != 4:
                 raise InputError(f"plan: segments[{i}].history.candidates[{it}]: expected one list per base (4)")
             rows = []
             for j, pts in enumerate(per_base):
-                a = _array(pts, f"segments[{i}].history.candidates[{it}][{j}]", (None, 2)) if len(pts) else np.zeros((0, 2))
+                name = f"segments[{i}].history.candidates[{it}][{j}]"
+                a = _array(pts, name, (None, 2)) if len(pts) else np.zeros((0, 2))
                 rows.append(np.column_stack([a, np.full(a.shape[0], j)]))
             cands.append(np.concatenate(rows))
-    return mu, bases, cands
+    return mu, bases, cands, first
 
 
 # --------------------------------------------------------------------------------------- helpers
@@ -288,7 +301,7 @@ def _circles(centers: np.ndarray, radii: np.ndarray, z: float | None = None) -> 
 def _flip(xy: np.ndarray) -> np.ndarray:
     """World (x, y) to top-view screen coordinates (x, -y); any leading shape."""
     out = np.array(xy[..., :2], dtype=np.float32)
-    pass
+    out[..., 1] *= -1.0
     return out
 
 
@@ -350,6 +363,11 @@ def _strips(points: np.ndarray, lengths) -> Any:
 def _segments(pairs: np.ndarray) -> Any:
     """Arrow line strips from an array of 2-point segments, shape (N, 2, D)."""
     return _strips(pairs.reshape(-1, pairs.shape[-1]), np.full(pairs.shape[0], 2))
+
+
+def _temp_name(out: Path, suffix: str) -> Path:
+    """A fresh hidden name next to ``out`` (created by the writer, so the umask applies)."""
+    return out.with_name(f".{out.stem}.{os.getpid()}.{uuid.uuid4().hex[:12]}{suffix}")
 
 
 def _default_recording_id(pa: PlanArrays) -> str:
@@ -547,13 +565,13 @@ def _log_search(wr: _Writer, pa: PlanArrays) -> None:
         if not isinstance(hist, dict):
             raise InputError(f"plan: segments[{i}].history must be a mapping")
         if "mu" in hist:
-            mu, bases, cands = _greedy_history(hist, i)
+            mu, bases, cands, first = _greedy_history(hist, i)
             k = mu.shape[0]
             its = offset + np.arange(k, dtype=np.int64)
             mu_it.append(its)
             mu_val.append(mu)
             if cands is not None:
-                cand_it.append(its)
+                cand_it.append(its[first:])
                 cand_rows.extend(cands)
             if bases is not None:
                 conf_it.append(its)
@@ -710,9 +728,7 @@ def write_recording(path, plan: dict, *, include_search: bool = True, recording_
     import rerun as rr
     import rerun.blueprint as rrb
 
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    tmp = _temp_name(out, ".tmp")
     rec = None
     try:
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
@@ -727,8 +743,10 @@ def write_recording(path, plan: dict, *, include_search: bool = True, recording_
             _log_search(wr, pa)
         rec.disconnect()
         rec = None
-        with open(tmp, "rb") as fh:
-            magic = fh.read(4)
+        magic = b""
+        if tmp.is_file():
+            with open(tmp, "rb") as fh:
+                magic = fh.read(4)
         if magic != b"RRF2":
             raise InputError("rerun wrote no recording (is RERUN=off set in the environment?)")
         os.replace(tmp, out)
@@ -908,6 +926,7 @@ def _check_total(total) -> int | None:
     return int(total)
 
 
-def progress_bar(total: int | None, *, label: str = "", enabled: bool = True, stream: TextIO | None = None) -> ProgressBar:
+def progress_bar(total: int | None, *, label: str = "", enabled: bool = True,
+                 stream: TextIO | None = None) -> ProgressBar:
     """A :class:`ProgressBar` on ``stream`` (default stderr), drawn only if ``enabled`` and a TTY."""
     return ProgressBar(total, label=label, enabled=enabled, stream=stream)

@@ -41,14 +41,14 @@ def _greedy_history(rng, end_bases, platform, robot, *, iterations):
     mu = capacity_margin(bases, np.broadcast_to(platform, (iterations, 3)), robot)
     step = np.linalg.norm(np.diff(bases[:, :, :2], axis=0), axis=2)      # (K-1, 4)
     step_sizes = np.vstack([np.full((1, 4), 0.4), np.maximum(step, 0.05)])
-    candidates = []
-    for it in range(iterations):
+    candidates = []                          # K - 1 search steps: candidates around configuration k
+    for it in range(iterations - 1):
         per_base = []
         for j in range(4):
             n_cand = 6 + int(rng.integers(0, 5))
             ang = np.linspace(0.0, 2.0 * math.pi, n_cand, endpoint=False) + rng.uniform(0, 1)
-            ref = bases[max(it - 1, 0), j, :2]
-            pts = ref + step_sizes[it, j] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+            ref = bases[it, j, :2]
+            pts = ref + step_sizes[it + 1, j] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
             per_base.append(pts.tolist())
         candidates.append(per_base)
     return {

@@ -176,12 +176,15 @@ def test_greedy_search_on_the_iteration_timeline(rrd, plan):
     idx, rows = temporal(rrd, "/world/search/candidates", "Points3D:positions", "iteration")
     counts = [sum(len(c) for c in it) for h in hist for it in h["candidates"]]
     assert [len(r) for r in rows] == counts
+    k0 = len(hist[0]["mu"])
+    # K - 1 search steps per segment: step k is shown at iteration k + 1, with the chosen step
+    np.testing.assert_array_equal(idx[: k0 - 1], np.arange(1, k0))
+    assert idx[k0 - 1] == k0 + 1
     first = np.array(rows[0])[:, :2]
     expect = np.concatenate([np.array(c) for c in hist[0]["candidates"][0]])
     np.testing.assert_allclose(first, expect, atol=1e-5)
     # chosen steps: from the previous configuration to the next, four per iteration after the first
     idx, rows = temporal(rrd, "/world/search/steps", "Arrows3D:vectors", "iteration")
-    k0 = len(hist[0]["mu"])
     b0 = np.array(hist[0]["bases"])
     np.testing.assert_array_equal(idx[: k0 - 1], np.arange(1, k0))
     np.testing.assert_allclose(np.array(rows[0])[:, :2], b0[1, :, :2] - b0[0, :, :2], atol=1e-5)
@@ -295,7 +298,8 @@ def _bad(plan, mutate):
     (lambda p: p["samples"].pop("mu"), "samples: missing key 'mu'"),
     (lambda p: p["samples"].pop("bases"), "missing key.*bases"),
     (lambda p: p["samples"].update(mu=p["samples"]["mu"][:-1] + [float("nan")]), "finite"),
-    (lambda p: p["samples"].update(platform=p["samples"]["platform"][:-3]), r"samples.platform: expected shape \(400, 3\)"),
+    (lambda p: p["samples"].update(platform=p["samples"]["platform"][:-3]),
+     r"samples.platform: expected shape \(400, 3\)"),
     (lambda p: p["samples"].update(bases=np.zeros((400, 3, 3))), r"samples.bases: expected shape \(400, 4, 3\)"),
     (lambda p: p.update(tasks=["pick"]), "tasks"),
     (lambda p: p.update(obstacles=[{"center": [1, 1], "radius": -1.0}]), "radius and height must be > 0"),
@@ -306,6 +310,40 @@ def test_bad_plan_raises_input_error_and_writes_nothing(tmp_path, plan, mutate, 
     with pytest.raises(InputError, match=match):
         write_recording(tmp_path / "x.rrd", _bad(plan, mutate))
     assert os.listdir(tmp_path) == []
+
+
+def test_candidates_may_have_one_entry_per_iteration(tmp_path, plan):
+    """K lists (one per iteration) are shown at iteration k; K - 1 (one per step) at k + 1."""
+    p = {**plan, "segments": [dict(s) for s in plan["segments"]]}
+    for s in p["segments"]:
+        h = dict(s["history"])
+        h["candidates"] = h["candidates"][:1] + h["candidates"]      # K lists
+        s["history"] = h
+    r = RrdReader(write_recording(tmp_path / "k.rrd", p))
+    idx, _ = temporal(r, "/world/search/candidates", "Points3D:positions", "iteration")
+    n_its = sum(len(s["history"]["mu"]) for s in p["segments"])
+    np.testing.assert_array_equal(idx, np.arange(n_its))
+    for s in p["segments"]:
+        s["history"]["candidates"] = s["history"]["candidates"][:3]
+    with pytest.raises(InputError, match=r"candidates: expected \d+ \(or \d+\) search steps"):
+        write_recording(tmp_path / "bad.rrd", p)
+
+
+def test_numpy_plan_gives_the_same_recording_content(tmp_path, plan):
+    arr = {**plan, "samples": {k: np.asarray(v) for k, v in plan["samples"].items()},
+           "waypoints": np.asarray(plan["waypoints"])}
+    r = RrdReader(write_recording(tmp_path / "np.rrd", arr, recording_id="np"))
+    _, rows = temporal(r, "/plots/mu", "Scalars:scalars", "sample")
+    np.testing.assert_array_equal([x[0] for x in rows], plan["samples"]["mu"])
+
+
+def test_output_file_mode_follows_the_umask(tmp_path, plan):
+    old = os.umask(0o022)
+    try:
+        out = write_recording(tmp_path / "m.rrd", plan)
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == 0o644
 
 
 def test_bad_output_path_raises_input_error(tmp_path, plan):
