@@ -23,7 +23,8 @@ PLATFORM_OBSTACLE
 PLATFORM_BOUNDS
     the platform is outside the floor rectangle (boundary inside) or ``z <= 0`` or ``z >= H``.
 
-``base_margin`` applies to obstacles and to base pairs, not to the floor edge.
+``base_margin`` applies to obstacles and to base pairs, not to the floor edge. The three base
+rules accept a contact tolerance of :data:`CONTACT_TOL` = 1e-9 m in favour of "free".
 
 Every test is an exact analytic one, no polygonal approximation of a circle and no sampling:
 
@@ -37,19 +38,30 @@ Every test is an exact analytic one, no polygonal approximation of a circle and 
   ``0 <= z(t) <= h_m`` (``z`` is linear in ``t``) is non-empty and the planar distance
   ``|Q_xy(t) - c_m|``, a convex quadratic in ``t``, has its minimum over that interval below ``R_m``.
 
-Work is vectorised over (batch, 4 bases or cables, M obstacles) with numpy.
+Work is vectorised over (batch, 4 bases or cables, M obstacles) with numpy, in chunks of about
+32 768 pair elements so that the work arrays stay in cache (2.5x faster than unchunked at
+10 000 configurations). Measured with ``tools/bench_geometry.py`` (one thread, 2-core machine,
+20 obstacles on 8 m x 7 m): ``violations`` ~0.6 million configurations/s at batch 10 000,
+~0.35-0.45 million/s at batch 100 and ~22 000 calls/s for one configuration (a dedicated
+single-configuration path; numpy call overhead dominates, so batch queries where possible);
+``swept_violations`` ~0.7 million four-base motions/s at batch 10 000, ~13 000 calls/s for one.
 
-Use of shapely 2 (measured on this project's 2-core machine, ``tools/bench_geometry.py``):
+Use of shapely 2 (same benchmark):
 
 * Floor: a prepared ``shapely.box`` with ``intersects_xy`` costs about 0.037 µs per point against
-  0.0025 µs for four numpy comparisons (15x slower), and ``contains_xy`` would also exclude the
+  0.0025 µs for four numpy comparisons (15x slower), and ``contains_xy`` would exclude the
   boundary; the floor is therefore tested with numpy comparisons, not shapely.
-* Obstacle pruning: an :class:`shapely.STRtree` of the obstacles' inflated bounding boxes, queried
-  with the envelopes of the base motions (or cable shadows), yields candidate (segment, obstacle)
-  pairs; only those go through the exact test. Pruning is conservative (a box contains its
-  disk), so the answer is identical to the dense one. With few obstacles the dense numpy
-  kernel wins (the tree costs a fixed ~µs per query geometry); the tree is used automatically
-  from :data:`STRTREE_MIN_OBSTACLES` obstacles on (``prune="auto"``), see the constructor.
+* Obstacle pruning: a :class:`shapely.STRtree` of the obstacles' bounding boxes inflated by
+  ``R_m + r + base_margin`` is queried with the envelopes of the base motions, of the cables'
+  floor shadows ``A_xy -> P_xy`` (which contain the base centres) or with the base points; only
+  the candidate (item, obstacle) pairs go through the exact tests. The pruning is conservative
+  (a box contains its disk), so the answers are identical to the dense ones (tested). At 20
+  obstacles the dense kernel is 1.5-2x faster than the tree; they break even near 50 obstacles
+  and at 200-1000 obstacles the tree is 2.5-4x (violations) and 4-15x (swept motions) faster,
+  so ``prune="auto"`` uses the tree from :data:`STRTREE_MIN_OBSTACLES` = 64 obstacles on.
+
+Empty obstacle lists work (only the floor, base-base and platform-bounds rules can fail); empty
+batches give empty results.
 """
 
 from __future__ import annotations
@@ -66,20 +78,27 @@ from .errors import InputError
 from .robot import Robot
 from .statics import check_configurations
 
-__all__ = ["Rule", "describe", "CollisionChecker", "STRTREE_MIN_OBSTACLES"]
+__all__ = ["Rule", "describe", "CollisionChecker", "STRTREE_MIN_OBSTACLES", "CONTACT_TOL"]
 
 _DEFAULT_ROBOT = Robot()
 
-#: Obstacle count from which ``prune="auto"`` uses the STRtree for swept motions (measured
-#: crossover on this machine with ``tools/bench_geometry.py``; below it the dense kernel is faster).
+#: Obstacle count from which ``prune="auto"`` uses the STRtree (measured break-even near 50 with
+#: ``tools/bench_geometry.py``; below it the dense numpy kernel is faster).
 STRTREE_MIN_OBSTACLES = 64
+
+#: Contact tolerance of the base rules [m]: a footprint within this distance of touching an
+#: inflated obstacle, another footprint or the floor edge counts as touching, hence free (the
+#: same tolerance as the scene's start-placement check), so boundary placements computed in
+#: floating point are not rejected by rounding. Cables and the platform use no tolerance.
+CONTACT_TOL = 1e-9
 
 #: Elements of the (chunk, 4, M) work arrays per chunk: keeps them in the L2 cache.
 _CHUNK_ELEMENTS = 32768
 
 # pairs of bases (i < j)
-_PI = np.array([0, 0, 0, 1, 1, 2])
-_PJ = np.array([1, 2, 3, 2, 3, 3])
+_PAIRS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+_PI = np.array([p[0] for p in _PAIRS])
+_PJ = np.array([p[1] for p in _PAIRS])
 
 
 class Rule(enum.IntFlag):
@@ -102,7 +121,6 @@ _RULE_NAMES = {
     Rule.PLATFORM_BOUNDS: "platform out of bounds",
 }
 _ALL_RULES = int(sum(_RULE_NAMES))
-_BASE_RULES = int(Rule.BASE_FLOOR | Rule.BASE_OBSTACLE | Rule.BASE_BASE)
 
 
 def describe(mask: int) -> list[str]:
@@ -265,8 +283,8 @@ class CollisionChecker:
     names : sequence of M str, optional
         Obstacle labels for :meth:`explain` (default ``"obstacle-<index>"``).
     prune : {"auto", "dense", "strtree"}, keyword-only
-        How swept checks select obstacle candidates: ``"dense"`` tests every (segment, obstacle)
-        pair in numpy, ``"strtree"`` first queries a shapely STRtree of inflated obstacle boxes,
+        How obstacle candidates are selected: ``"dense"`` tests every (item, obstacle) pair in
+        numpy, ``"strtree"`` first queries a shapely STRtree of inflated obstacle boxes,
         ``"auto"`` uses the tree from :data:`STRTREE_MIN_OBSTACLES` obstacles on. All three give
         identical answers.
 
@@ -330,9 +348,11 @@ class CollisionChecker:
         self._hgt = hgt.copy()
         self._rad2 = rad * rad
         self._infl = rad + r + self.base_margin          # base-centre exclusion radius per obstacle
-        self._infl2 = self._infl * self._infl
-        self._pair2 = (2.0 * r + self.base_margin) ** 2
-        self._inset = (b[0] + r, b[1] + r, b[2] - r, b[3] - r)
+        self._infl2 = np.maximum(self._infl - CONTACT_TOL, 0.0) ** 2     # touching within CONTACT_TOL is free
+        self._pair_dist = 2.0 * r + self.base_margin
+        self._pair2 = max(self._pair_dist - CONTACT_TOL, 0.0) ** 2
+        self._inset_exact = (b[0] + r, b[1] + r, b[2] - r, b[3] - r)
+        self._inset = (b[0] + r - CONTACT_TOL, b[1] + r - CONTACT_TOL, b[2] - r + CONTACT_TOL, b[3] - r + CONTACT_TOL)
         for arr in (self._cx, self._cy, self._rad, self._hgt, self._rad2, self._infl, self._infl2):
             arr.setflags(write=False)
         self._use_tree = m > 0 and (prune == "strtree" or (prune == "auto" and m >= STRTREE_MIN_OBSTACLES))
@@ -517,6 +537,60 @@ class CollisionChecker:
             ok[seg[d2 < self._infl2[obs]]] = False
         return ok.reshape(shape)
 
+    def _violations_one(self, b: np.ndarray, p: np.ndarray) -> int:
+        """Mask of one checked configuration, b (4, 3), p (3,): fewer numpy calls than the batch
+        path (about half the time), and the same floating-point operations, hence bitwise the
+        same answers."""
+        xs = b[:, 0].tolist()
+        ys = b[:, 1].tolist()
+        px, py, pz = p.tolist()
+        mask = 0
+        x0, y0, x1, y1 = self._inset
+        if not all(x0 <= x <= x1 and y0 <= y <= y1 for x, y in zip(xs, ys)):
+            mask |= Rule.BASE_FLOOR
+        p2 = self._pair2
+        for i, k in _PAIRS:
+            dx = xs[i] - xs[k]
+            dy = ys[i] - ys[k]
+            if dx * dx + dy * dy < p2:
+                mask |= Rule.BASE_BASE
+                break
+        b0, b1, b2, b3 = self.bounds
+        H = self._h_exit
+        if px < b0 or px > b2 or py < b1 or py > b3 or pz <= 0.0 or pz >= H:
+            mask |= Rule.PLATFORM_BOUNDS
+        if self.n_obstacles:
+            cx, cy, hgt, rad2 = self._cx, self._cy, self._hgt, self._rad2
+            ax = b[:, 0:1] - cx                          # (4, M)
+            ay = b[:, 1:2] - cy
+            d2 = ax * ax
+            d2 += ay * ay
+            if (d2 < self._infl2).any():
+                mask |= Rule.BASE_OBSTACLE
+            if pz >= 0.0:
+                dxp = px - cx
+                dyp = py - cy
+                if ((dxp * dxp + dyp * dyp < rad2) & (pz <= hgt)).any():
+                    mask |= Rule.PLATFORM_OBSTACLE
+            dz = pz - H                                  # as in _cable_t_interval
+            if dz != 0.0:
+                inv = 1.0 / dz
+                t_h = (hgt - H) * inv
+                t_0 = (-H) * inv
+                lo, hi = (t_h, t_0) if dz < 0.0 else (t_0, t_h)
+            else:
+                inside = H <= hgt
+                lo = np.where(inside, 0.0, 1.0)
+                hi = np.where(inside, 1.0, 0.0)
+            lo = np.maximum(lo, 0.0)
+            hi = np.minimum(hi, 1.0)
+            r2 = np.where(lo <= hi, rad2, -1.0)
+            ddx = p[0] - b[:, 0:1]                       # (4, 1)
+            ddy = p[1] - b[:, 1:2]
+            if (_cable_min_d2(ax, ay, d2, ddx, ddy, lo, hi) < r2).any():
+                mask |= Rule.CABLE_OBSTACLE
+        return int(mask)
+
     # ------------------------------------------------------------------ public API
     def violations(self, bases, platform) -> np.ndarray:
         """Bit mask of every failed rule (:class:`Rule`) per configuration; 0 means free.
@@ -540,6 +614,8 @@ class CollisionChecker:
         """
         b, p = check_configurations(bases, platform)
         batch = p.shape[:-1]
+        if batch == ():
+            return np.asarray(self._violations_one(b, p), dtype=np.uint8)
         b = b.reshape(-1, 4, 3)
         p = p.reshape(-1, 3)
         x = b[..., 0]
@@ -705,8 +781,9 @@ class CollisionChecker:
         Euclidean distance to the nearest forbidden region (>= 0; 0 on a boundary, which counts
         as free). For a colliding centre it is minus the deepest penetration into one region
         (distance to the inset floor rectangle when outside it, R_m + r + base_margin - |b - c_m|
-        for a disk): a lower bound on the distance to the free set, < 0. Its sign agrees with
-        :meth:`base_free_xy` except within rounding (~1e-15 m) of a boundary.
+        for a disk): a lower bound on the distance to the free set, < 0. It ignores
+        :data:`CONTACT_TOL`: :meth:`base_free_xy` is True iff clearance >= -CONTACT_TOL (up to
+        rounding).
 
         Parameters
         ----------
@@ -718,7 +795,7 @@ class CollisionChecker:
         """
         a = _check_xy(xy, "xy")
         x, y = a[..., 0], a[..., 1]
-        x0, y0, x1, y1 = self._inset
+        x0, y0, x1, y1 = self._inset_exact
         ex = np.maximum(x0 - x, x - x1)                  # > 0: outside the inset floor along x
         ey = np.maximum(y0 - y, y - y1)                  # (always > 0 if the inset is empty)
         outside = (ex > 0.0) | (ey > 0.0)
@@ -760,7 +837,7 @@ class CollisionChecker:
         for i, k in zip(_PI, _PJ):
             d = math.hypot(x[i] - x[k], y[i] - y[k])
             if d * d < self._pair2:
-                out.append(f"base {i} vs base {k}: centre distance {d:.4g} m < {math.sqrt(self._pair2):.4g} m")
+                out.append(f"base {i} vs base {k}: centre distance {d:.4g} m < {self._pair_dist:.4g} m")
         if self.n_obstacles:
             cable = self._dense_kernel(x[None], y[None], p[None], False, False)[1][0]   # (4, M)
             for j, m in zip(*np.nonzero(cable)):

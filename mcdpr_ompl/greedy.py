@@ -145,7 +145,7 @@ def candidate_steps(pose: np.ndarray, step: float, *, turn_in_place: bool = True
 
 def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker,
                 params: GreedyParams = GreedyParams(), robot: Robot | None = None,
-                cable_targets=()) -> BaseSearchResult:
+                cable_targets=(), anchor=None) -> BaseSearchResult:
     """Run Algorithm 1 for one segment.
 
     Parameters
@@ -157,6 +157,10 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     robot : Robot, default the checker's.
     cable_targets : further platform positions (e.g. p_i) whose cables are counted like those to
         p_{i+1}, so the bases also keep the cables clear where the platform comes from.
+    anchor : array-like (3,), optional — where the platform comes from. Until µ at the target is
+        positive, a step is only taken if µ stays positive with the platform at the anchor or at
+        the target, so that every placement on the way holds the platform somewhere on its
+        path (the paper only looks at the target).
 
     Returns
     -------
@@ -169,8 +173,11 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     hit_targets = [target] + [np.asarray(q, dtype=np.float64) for q in cable_targets]
     steps = np.full(4, float(params.base_step))
     mu_cur = float(capacity_margin(cur, target, robot))
-    hits_cur = int(sum(_cable_hits(checker, cur, q).sum() for q in hit_targets))
+    hit_targets = np.array(hit_targets)
+    hits_cur = int(sum(_cable_hits(checker, cur[j], hit_targets)[0] for j in range(4)))
     keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
+    anchor = None if anchor is None else np.asarray(anchor, dtype=np.float64)
+    anchor_ok = anchor is not None and float(capacity_margin(cur, anchor, robot)) > 0.0
     reductions = refinements = expansions = 0
     for _ in range(params.max_iterations):
         per_base, per_hits = [], []
@@ -185,7 +192,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                 steps[j] = max(params.min_step, 0.5 * steps[j])
                 reductions += 1
             per_base.append(c[free])
-            per_hits.append(sum(_cable_hits(checker, c[free], q).astype(np.int64) for q in hit_targets))
+            per_hits.append(_cable_hits(checker, c[free], hit_targets))
         it_cands = [pb.copy() for pb in per_base]
         # every combination, scored in one call
         grids = np.meshgrid(*[np.arange(pb.shape[0]) for pb in per_base], indexing="ij")
@@ -193,8 +200,13 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
         combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)   # (C, 4, 3)
         hits = sum(per_hits[j][idx[:, j]] for j in range(4))
         mu = combination_margins(per_base, target, robot).ravel()      # same order as idx
+        if anchor is not None and mu_cur <= 0.0 and anchor_ok:
+            mu_anchor = combination_margins(per_base, anchor, robot).ravel()
+            admissible = (mu_anchor > 0.0) | (mu > 0.0)
+        else:
+            admissible = True
         # fewer cables through obstacles first (the cables at p_{i+1}), then larger µ
-        better = (hits < hits_cur) | ((hits == hits_cur) & (mu > mu_cur + params.mu_tol))
+        better = ((hits < hits_cur) | ((hits == hits_cur) & (mu > mu_cur + params.mu_tol))) & admissible
         order = np.lexsort((-mu, hits))
         order = order[better[order]]
         chosen = None
@@ -229,11 +241,15 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     return BaseSearchResult(np.array(keyframes), np.array(mus), np.array(sizes), cands, reductions, refinements)
 
 
-def _cable_hits(checker: CollisionChecker, poses: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """For each pose (s, 3) of one base: does its cable to ``target`` pass through an obstacle? -> bool (s,)."""
+def _cable_hits(checker: CollisionChecker, poses: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """How many of the platform positions ``targets`` (Q, 3) each pose (s, 3) of one base has its
+    cable to passing through an obstacle -> int (s,)."""
     poses = np.atleast_2d(poses)
-    b = np.repeat(poses[:, None, :], 4, axis=1)
-    return checker.cable_violations(b, np.broadcast_to(target, (poses.shape[0], 3)))[:, 0]
+    b = np.repeat(poses[:, None, :], 4, axis=1)                         # (s, 4, 3)
+    q = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
+    hit = checker.cable_violations(np.broadcast_to(b[None], (q.shape[0],) + b.shape),
+                                   np.broadcast_to(q[:, None, :], (q.shape[0], b.shape[0], 3)))[..., 0]
+    return hit.sum(axis=0).astype(np.int64)
 
 
 def combination_margins(per_base: list[np.ndarray], target: np.ndarray, robot: Robot) -> np.ndarray:

@@ -121,20 +121,28 @@ def _greedy_variants(gp: GreedyParams) -> list[GreedyParams]:
 
 def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     first_error = None
-    spent = {"base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0}
-    for attempt, gp in enumerate(_greedy_variants(opts.greedy)):
+    t_failed = 0.0
+    variants = _greedy_variants(opts.greedy)
+    # fast attempts first; the coordination fallback (dynamic programming) only if they all fail
+    plans = [(gp, False) for gp in variants] + [(gp, True) for gp in variants]
+    for attempt, (gp, coord) in enumerate(plans):
+        t0 = clock()
         try:
-            b, p, m, info, times = _greedy_segment_once(i, start, p0, p1, checker, replace(opts, greedy=gp), clock)
+            b, p, m, info, times = _greedy_segment_once(i, start, p0, p1, checker, replace(opts, greedy=gp), clock,
+                                                        allow_coordination=coord)
         except PlanningFailed as exc:
             first_error = first_error or exc
+            t_failed += clock() - t0
             continue
         info["attempt"] = attempt
-        info["params"] = {"base_step": gp.base_step, "sub_length": gp.sub_length, "expansions": gp.expansions}
+        info["params"] = {"base_step": gp.base_step, "sub_length": gp.sub_length, "expansions": gp.expansions,
+                          "turn_angle": gp.turn_angle}
+        times["failed_attempts"] = t_failed
         return b, p, m, info, times
     raise first_error
 
 
-def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock):
+def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, allow_coordination=True):
     t0 = clock()
     dist = float(np.linalg.norm(p1 - p0))
     n_sub = max(1, int(math.ceil(dist / opts.greedy.sub_length - 1e-9))) if opts.greedy.sub_length > 0 else 1
@@ -143,7 +151,7 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock):
     for k in range(1, n_sub + 1):
         q = p1 if k == n_sub else p0 + (p1 - p0) * (k / n_sub)
         q_prev = p0 + (p1 - p0) * ((k - 1) / n_sub)
-        r = base_search(cur, q, checker, opts.greedy, cable_targets=(q_prev,))
+        r = base_search(cur, q, checker, opts.greedy, cable_targets=(q_prev, 0.5 * (q_prev + q)), anchor=q_prev)
         if r.mu[-1] <= opts.mu_min and k < n_sub:
             continue          # an intermediate target is only a guide: head for the next one
         parts.append(r)
@@ -168,6 +176,10 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock):
         pp = platform_path(bases, p0, p1, checker, opts.platform)
         ok = _segment_ok(bases, pp.platform, pp.mu, checker, opts.mu_min)
         if not ok:
+            # decide at every sample (the paper's Algorithm 2 to the letter)
+            pp = platform_path(bases, p0, p1, checker, opts.platform, stride=1)
+            ok = _segment_ok(bases, pp.platform, pp.mu, checker, opts.mu_min)
+        if not ok and allow_coordination:
             # safe fallback: re-time the bases against the straight platform line, then
             # against Algorithm 2's own curve (bottleneck dynamic programming over both)
             for curve in (straight_curve(p0, p1, opts.platform.step), pp.platform):
@@ -252,7 +264,8 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         raise PlanningFailed(f"segment {max(int(k) - 1, 0)}: way-point {int(k)} {wps[k].tolist()} is unreachable: "
                              f"{', '.join(describe(int(pv[k])))}", segment=max(int(k) - 1, 0),
                              reason="way-point inside an obstacle")
-    stage = {"initial_placement": 0.0, "base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0, "validation": 0.0}
+    stage = {"initial_placement": 0.0, "base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0,
+             "failed_attempts": 0.0, "validation": 0.0}
     t0 = clock()
     start, mu0 = initial_placement(scene, checker, rng)
     stage["initial_placement"] = clock() - t0
@@ -280,7 +293,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         if opts.timings:
             info["time_s"] = times
         for k, v in times.items():
-            stage[k] += v
+            stage[k] = stage.get(k, 0.0) + v
         segments.append(info)
         cur = b[-1]
     if progress:

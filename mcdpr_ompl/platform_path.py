@@ -65,14 +65,22 @@ def samples_needed(p_start, p_goal, params: PlatformParams) -> int:
 
 
 def platform_path(bases: np.ndarray, p_start, p_goal, checker: CollisionChecker,
-                  params: PlatformParams = PlatformParams()) -> PlatformPathResult:
-    """Choose the platform position at every base sample (Algorithm 2 with guaranteed arrival).
+                  params: PlatformParams = PlatformParams(), *, stride: int | None = None) -> PlatformPathResult:
+    """Choose the platform position along the base samples (Algorithm 2 with guaranteed arrival).
+
+    Decisions are taken every ``stride`` base samples (default: as many decisions as the
+    platform needs samples, :func:`samples_needed`; ``stride=1`` decides at every sample): at each
+    decision the platform's next position is the collision-free candidate of largest µ on a
+    circle of radius ``step`` times the samples until the next decision, and between decisions
+    it moves in a straight line, so no sample moves more than ``step``. µ is then evaluated at
+    every sample.
 
     Parameters
     ----------
     bases : ndarray, shape (T, 4, 3) — base samples of the segment (first: at p_start).
     p_start, p_goal : array-like, shape (3,) — way-points p_i and p_{i+1} [m].
     checker : CollisionChecker (cables and platform are checked for each candidate).
+    stride : int, optional — base samples per decision.
 
     Returns
     -------
@@ -87,62 +95,72 @@ def platform_path(bases: np.ndarray, p_start, p_goal, checker: CollisionChecker,
     p0 = np.asarray(p_start, dtype=np.float64)
     p1 = np.asarray(p_goal, dtype=np.float64)
     d = params.step
-    n_steps = T - 1
     dist = float(np.linalg.norm(p1 - p0))
-    if dist > n_steps * d * (1 + 1e-12):
+    if dist > (T - 1) * d * (1 + 1e-12):
         raise ValueError(f"{T} samples cannot carry the platform {dist:.3f} m at {d} m per sample")
+    if stride is None:
+        stride = max(1, (T - 1) // max(1, samples_needed(p0, p1, params) - 1))
+    idx = np.unique(np.concatenate([np.arange(0, T - 1, stride), [T - 1]]))
+    gaps = np.diff(idx)                                  # samples per decision interval
+    rad = d * gaps                                       # largest platform move per decision
+    dz = (p1[2] - p0[2]) * gaps / max(T - 1, 1)          # scheduled height change per decision
     planar = params.neighbourhood == "planar"
-    dz_step = (p1[2] - p0[2]) / max(n_steps, 1)
     if planar:
-        dh = math.sqrt(max(d * d - dz_step * dz_step, 0.0))
-        dirs = _DIRS8 * dh
+        reach_r = np.sqrt(np.maximum(rad * rad - dz * dz, 0.0))   # horizontal radius per decision
     else:
         up = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
         diag = np.concatenate([_DIRS8[:, :2] / math.sqrt(2), np.full((8, 1), 1 / math.sqrt(2))], axis=1)
-        dirs = np.concatenate([_DIRS8, up, diag, diag * [1, 1, -1]]) * d
-    plat = np.empty((T, 3))
-    mu = np.empty(T)
-    plat[0] = p0
-    mu[0] = capacity_margin(bases[0], p0, robot)
+        unit3 = np.concatenate([_DIRS8, up, diag, diag * [1, 1, -1]])
+        reach_r = rad
+    # reach still available after decision r: sum of the later radii
+    after = np.concatenate([np.cumsum(reach_r[::-1])[::-1][1:], [0.0]])
+    n_dec = idx.size
+    dec = np.empty((n_dec, 3))
+    dec[0] = p0
     blocked = 0
     cur = p0.copy()
-    for r in range(1, T):
-        remaining = T - 1 - r
-        if remaining == 0:
-            cur = p1.copy()
-            plat[r] = cur
-            mu[r] = capacity_margin(bases[r], cur, robot)
+    z = p0[2]
+    for r in range(1, n_dec):
+        if r == n_dec - 1:
+            dec[r] = p1
             break
-        z_r = p0[2] + dz_step * r
+        h = reach_r[r - 1]
+        z += dz[r - 1]
         if planar:
-            base = np.array([cur[0], cur[1], z_r])
+            base = np.array([cur[0], cur[1], z])
             horiz = p1[:2] - cur[:2]
             hd = float(np.hypot(*horiz))
             toward = base.copy()
             if hd > 0:
-                toward[:2] += horiz * min(1.0, dh / hd)
-            cands = np.concatenate([base[None], base[None] + dirs, toward[None]])
-            reach = np.hypot(cands[:, 0] - p1[0], cands[:, 1] - p1[1]) <= remaining * dh * (1 + 1e-12) + 1e-12
+                toward[:2] += horiz * min(1.0, h / hd)
+            cands = np.concatenate([base[None], base[None] + _DIRS8 * h, toward[None]])
+            reach = np.hypot(cands[:, 0] - p1[0], cands[:, 1] - p1[1]) <= after[r - 1] * (1 + 1e-12) + 1e-12
         else:
             delta = p1 - cur
             dd = float(np.linalg.norm(delta))
-            toward = cur + (delta * min(1.0, d / dd) if dd > 0 else 0.0)
-            cands = np.concatenate([cur[None], cur[None] + dirs, toward[None]])
-            reach = np.linalg.norm(cands - p1, axis=1) <= remaining * d * (1 + 1e-12) + 1e-12
+            toward = cur + (delta * min(1.0, h / dd) if dd > 0 else 0.0)
+            cands = np.concatenate([cur[None], cur[None] + unit3 * h, toward[None]])
+            reach = np.linalg.norm(cands - p1, axis=1) <= after[r - 1] * (1 + 1e-12) + 1e-12
         cands = cands[reach]
-        b = np.broadcast_to(bases[r], (cands.shape[0], 4, 3))
+        b = np.broadcast_to(bases[idx[r]], (cands.shape[0], 4, 3))
         # the bases were checked already: only cables and platform depend on the candidate
         free = ~checker.cable_violations(b, cands).any(axis=1) & (checker.platform_violations(cands) == 0)
-        m = capacity_margin(b, cands, robot)
         if free.any():
-            m_eff = np.where(free, m, -np.inf)
-            k = int(np.argmax(m_eff))
+            m = capacity_margin(b[free], cands[free], robot)
+            k = int(np.flatnonzero(free)[int(np.argmax(m))])
         else:
             blocked += 1
             k = cands.shape[0] - 1          # the step towards the goal (always reachable)
         cur = cands[k]
-        plat[r] = cur
-        mu[r] = m[k]
+        dec[r] = cur
+    # straight moves between decisions
+    plat = np.empty((T, 3))
+    for r in range(n_dec - 1):
+        a, g = idx[r], gaps[r]
+        f = (np.arange(g) / g)[:, None]
+        plat[a:a + g] = dec[r] + f * (dec[r + 1] - dec[r])
+    plat[0], plat[-1] = p0, p1
+    mu = capacity_margin(bases, plat, robot)
     return PlatformPathResult(plat, mu, blocked)
 
 

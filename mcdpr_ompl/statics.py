@@ -18,6 +18,16 @@ vector, both in the base frame). Tipping therefore only caps t_j at ``m_b g d_o 
 For a facet normal n (unit cross product of a generator pair) and the RWS box of centre f0 and
 half-widths delta, the smallest signed distance over the box vertices to the two facets ±n is
 ``sum_l |n.u_l| (c_l - t_min)/2 - sum_i |n_i| delta_i - |n.(f0 - centre(A))|``.
+
+Implementation notes (batched path, :func:`_mu_flat`): the batch is processed in chunks of
+``_CHUNK`` poses held transposed, as ``(4, m)`` / ``(6, m)`` contiguous float64 rows in a workspace
+allocated once per call, with ``out=`` arguments and no fancy-index gathers. Three identities keep
+the operation count low, all exact: (i) with ``tau = tan(yaw/2)``, ``cos = (1 - tau^2)/(1 + tau^2)``
+and ``sin = 2 tau/(1 + tau^2)`` (numpy's float64 ``tan`` is vectorised, ``sin``/``cos`` are not);
+(ii) ``c_j = 1 / max(1/t_max, max_o beta_oj / (m_b g d_o))``, which ignores non-positive beta
+without a mask; (iii) for the pair (j, k) and another cable l, ``|u_j x u_k| (n.u_l)`` is the
+triple product det(u_j, u_k, u_l), of which there are only four, so
+``s = (sum_l |det_jkl| (c_l - t_min)/2 - sum_i |c_i| delta_i - |c.r|) / |c|`` with c = u_j x u_k.
 """
 
 from __future__ import annotations
@@ -43,10 +53,30 @@ __all__ = [
 _DEFAULT_ROBOT = Robot()
 # generator pairs (j, k) and the two other cables (l, m) of each pair
 _PAIRS = ((0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1))
-_PJ = np.array([p[0] for p in _PAIRS])
-_PK = np.array([p[1] for p in _PAIRS])
-_PL = np.array([p[2] for p in _PAIRS])
-_PM = np.array([p[3] for p in _PAIRS])
+#: poses per chunk of the batched path (its workspace, ~100 rows of _CHUNK floats, stays in L2)
+_CHUNK = 2048
+# the pairs grouped by their first cable j: (j, slice of the cables k > j, slice of the pair rows)
+_GROUPS = ((0, slice(1, 4), slice(0, 3)), (1, slice(2, 4), slice(3, 5)), (2, slice(3, 4), slice(5, 6)))
+# the four triple products det(u_a, u_b, u_c) = (u_a x u_b).u_c, as (pair row of (a, b), c)
+_TRIPLE_SETS = ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3))
+_TRIPLES = tuple(([p[:2] for p in _PAIRS].index((a, b)), c) for a, b, c in _TRIPLE_SETS)
+
+
+def _parity(seq) -> float:
+    """+1.0 for an even permutation of sorted(seq), -1.0 for an odd one."""
+    seq = list(seq)
+    inversions = sum(a > b for i, a in enumerate(seq) for b in seq[i + 1:])
+    return -1.0 if inversions % 2 else 1.0
+
+
+# pair row (j, k) with other cables (l, m): (u_j x u_k).u_l = sign_a D_a and (u_j x u_k).u_m =
+# sign_b D_b, stored as (a, l, sign_a, b, m, sign_b)
+_RADII = tuple((_TRIPLE_SETS.index(tuple(sorted((j, k, l)))), l, _parity((j, k, l)),
+                _TRIPLE_SETS.index(tuple(sorted((j, k, m)))), m, _parity((j, k, m)))
+               for j, k, l, m in _PAIRS)
+_WORKSPACE_ROWS = (("bt", 12), ("pt", 3), ("ux", 4), ("uy", 4), ("uz", 4), ("a", 4), ("q", 4), ("g", 4),
+                   ("tt", 4), ("w1", 4), ("w2", 4), ("cx", 6), ("cy", 6), ("cz", 6), ("nn", 6), ("s", 6),
+                   ("v1", 6), ("det", 4), ("z", 1), ("z2", 1), ("z3", 1))
 #: |u_j x u_k| below this (cables closer than ~1e-9 rad to parallel) defines no facet.
 PARALLEL_TOL = 1e-9
 #: beta below this does not cap the tension (tipping moment independent of t_j).
@@ -103,20 +133,48 @@ def _cables(b: np.ndarray, p: np.ndarray, h: float):
     return dx / safe, dy / safe, dz / safe, length
 
 
+def _caps_into(yaw, ux, uy, uz, robot: Robot, out, a, q, g, w1, w2):
+    """Tipping-capped upper tension bounds, elementwise (any common shape), written to ``out``.
+
+    ``c = min(t_max, min_o m_b g d_o / beta_o)`` over the edges with beta_o > 0, computed as
+    ``1 / max(1/t_max, max_o beta_o / (m_b g d_o))`` (non-positive beta cannot win the max), with
+    ``beta_o / (m_b g d_o) = h (e_o x u_b) / (m_b g d_o) - u_z / (m_b g)``, u_b the horizontal cable
+    direction in the base frame, from ``tau = tan(yaw/2)``. ``a, q, g, w1, w2``: scratch arrays.
+    """
+    inv_w = 1.0 / robot.base_weight
+    h = robot.exit_height
+    np.multiply(yaw, 0.5, out=out)
+    np.tan(out, out=out)
+    np.multiply(out, out, out=q)
+    np.add(q, 1.0, out=a)                       # 1 + tau^2
+    np.subtract(1.0, q, out=q)                  # 1 - tau^2
+    out *= 2.0                                  # 2 tau
+    np.multiply(q, ux, out=g)
+    np.multiply(out, uy, out=w1)
+    g += w1                                     # (1 + tau^2) u_b,x = (1 - tau^2) u_x + 2 tau u_y
+    np.multiply(out, ux, out=w1)
+    q *= uy
+    q -= w1                                     # (1 + tau^2) u_b,y = (1 - tau^2) u_y - 2 tau u_x
+    for o, (ex, ey, d) in enumerate(robot.edges):
+        k = h * inv_w / d
+        dst = out if o == 0 else w1
+        np.multiply(q, k * ex, out=dst)
+        np.multiply(g, -k * ey, out=w2)
+        dst += w2
+        if o:
+            np.maximum(out, w1, out=out)
+    out /= a
+    np.multiply(uz, inv_w, out=w1)
+    out -= w1
+    np.maximum(out, 1.0 / robot.tension_max, out=out)
+    np.divide(1.0, out, out=out)
+    return out
+
+
 def _caps(b: np.ndarray, ux, uy, uz, robot: Robot) -> np.ndarray:
     """Upper tension bounds c_j = min(t_max, tipping caps), shape (N, 4)."""
-    c = np.cos(b[..., 2])
-    s = np.sin(b[..., 2])
-    ubx = c * ux + s * uy           # u_xy in the base frame
-    uby = c * uy - s * ux
-    h = robot.exit_height
-    w = robot.base_weight
-    caps = np.full(ux.shape, robot.tension_max)
-    for ex, ey, d in robot.edges:
-        beta = h * (ex * uby - ey * ubx) - d * uz
-        cap = np.where(beta > _BETA_TOL, (w * d) / np.where(beta > _BETA_TOL, beta, 1.0), np.inf)
-        np.minimum(caps, cap, out=caps)
-    return caps
+    out = np.empty(ux.shape)
+    return _caps_into(b[..., 2], ux, uy, uz, robot, out, *(np.empty(ux.shape) for _ in range(5)))
 
 
 def _flatten(bases, platform):
@@ -157,45 +215,134 @@ def tension_caps_from_tipping(bases, platform, robot: Robot = _DEFAULT_ROBOT) ->
 
 
 def _mu_flat(b: np.ndarray, p: np.ndarray, robot: Robot) -> np.ndarray:
-    ux, uy, uz, _ = _cables(b, p, robot.exit_height)
-    caps = _caps(b, ux, uy, uz, robot)
+    """µ of flattened poses, ``b`` (N, 4, 3) and ``p`` (N, 3) -> (N,), chunk by chunk."""
+    n = b.shape[0]
+    out = np.empty(n)
+    m = max(1, min(n, _CHUNK))
+    ws = {key: np.empty((rows, m)) for key, rows in _WORKSPACE_ROWS}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for start in range(0, n, _CHUNK):
+            stop = min(n, start + _CHUNK)
+            w = ws if stop - start == m else {key: v[:, :stop - start] for key, v in ws.items()}
+            _mu_chunk(b[start:stop], p[start:stop], robot, w, out[start:stop])
+    return out
+
+
+def _mu_chunk(b: np.ndarray, p: np.ndarray, robot: Robot, w: dict, out: np.ndarray) -> None:
+    """µ of m poses into ``out`` (m,), on the transposed (rows, m) arrays of workspace ``w``."""
+    m = b.shape[0]
+    bt, pt = w["bt"], w["pt"]
+    np.copyto(bt, b.reshape(m, 12).T)           # rows 3j, 3j+1, 3j+2: x_j, y_j, yaw_j
+    np.copyto(pt, p.T)
+    ux, uy, uz, a, q = w["ux"], w["uy"], w["uz"], w["a"], w["q"]
+    z, z2 = w["z"][0], w["z2"][0]
+    # cables (eq. 1), (4, m)
+    np.subtract(bt[0::3], pt[0], out=ux)
+    np.subtract(bt[1::3], pt[1], out=uy)
+    np.subtract(robot.exit_height, pt[2], out=z)
+    np.multiply(ux, ux, out=a)
+    np.multiply(uy, uy, out=q)
+    a += q
+    np.multiply(z, z, out=z2)
+    a += z2
+    np.sqrt(a, out=a)
+    np.divide(1.0, a, out=a)
+    inf = np.isinf(a)
+    if inf.any():                               # zero-length cable: u = 0
+        a[inf] = 0.0
+    ux *= a
+    uy *= a
+    np.multiply(a, z, out=uz)
+    # tension box [t_min, c_j] (eqs. 4-6), half-widths and middle, (4, m)
+    caps = _caps_into(bt[2::3], ux, uy, uz, robot, w["tt"], a, q, w["g"], w["w1"], w["w2"])
     tmin = robot.tension_min
-    span = caps - tmin                                   # (N, 4), < 0: infeasible cap
-    worst_span = span.min(axis=1)
-    half = 0.5 * np.maximum(span, 0.0)
-    mid = tmin + half
-    # r = f0 - centre of A
-    rx = -(ux * mid).sum(axis=1)
-    ry = -(uy * mid).sum(axis=1)
-    rz = robot.platform_weight - (uz * mid).sum(axis=1)
+    if tmin != 0.0:
+        caps -= tmin
+    worst = caps.min(axis=0)                    # min_j (c_j - t_min), < 0: infeasible cap
+    half = np.maximum(caps, 0.0, out=caps)
+    half *= 0.5
+    # unnormalised facet normals c = u_j x u_k, (6, m)
+    cx, cy, cz, nn, s, v = w["cx"], w["cy"], w["cz"], w["nn"], w["s"], w["v1"]
+    for j, ks, rows in _GROUPS:
+        vr = v[rows]
+        np.multiply(uy[j], uz[ks], out=cx[rows])
+        np.multiply(uz[j], uy[ks], out=vr)
+        cx[rows] -= vr
+        np.multiply(uz[j], ux[ks], out=cy[rows])
+        np.multiply(ux[j], uz[ks], out=vr)
+        cy[rows] -= vr
+        np.multiply(ux[j], uy[ks], out=cz[rows])
+        np.multiply(uy[j], ux[ks], out=vr)
+        cz[rows] -= vr
+    np.multiply(cx, cx, out=nn)
+    np.multiply(cy, cy, out=v)
+    nn += v
+    np.multiply(cz, cz, out=v)
+    nn += v
+    np.sqrt(nn, out=nn)
+    # the four triple products D_i = det(u_a, u_b, u_c), (4, m)
+    det = w["det"]
+    for i, (row, l) in enumerate(_TRIPLES):
+        np.multiply(cx[row], ux[l], out=det[i])
+        np.multiply(cy[row], uy[l], out=z)
+        det[i] += z
+        np.multiply(cz[row], uz[l], out=z)
+        det[i] += z
+    # per pair, with r = f0 - centre(A) = (0, 0, m_p g) - sum_i u_i (t_min + half_i) and c.u_j = c.u_k = 0:
+    #   s = |c.u_l| half_l + |c.u_m| half_m     (|c| times the half-extent of A along n)
+    #   v = c.r = m_p g c_z - (c.u_l) (t_min + half_l) - (c.u_m) (t_min + half_m)
+    np.multiply(cz, robot.platform_weight, out=v)
+    pa, pb = z, z2
+    for row, (da, la, sa, db, lb, sb) in enumerate(_RADII):
+        np.multiply(det[da], half[la], out=pa)          # +-(c.u_l) half_l
+        np.multiply(det[db], half[lb], out=pb)
+        vr, sr = v[row], s[row]
+        (np.subtract if sa > 0 else np.add)(vr, pa, out=vr)
+        (np.subtract if sb > 0 else np.add)(vr, pb, out=vr)
+        if tmin != 0.0:
+            z3 = w["z3"][0]
+            np.multiply(det[da], sa * tmin, out=z3)
+            vr -= z3
+            np.multiply(det[db], sb * tmin, out=z3)
+            vr -= z3
+        np.abs(pa, out=pa)
+        np.abs(pb, out=pb)
+        np.add(pa, pb, out=sr)
+    # s - |c.r| - sum_i |c_i| delta_i, over |c|
+    np.abs(v, out=v)
+    s -= v
     dx, dy, dz = robot.rws_half_width
-
-    xj, yj, zj = ux[:, _PJ], uy[:, _PJ], uz[:, _PJ]
-    xk, yk, zk = ux[:, _PK], uy[:, _PK], uz[:, _PK]
-    nx = yj * zk - zj * yk
-    ny = zj * xk - xj * zk
-    nz = xj * yk - yj * xk
-    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
-    valid = norm > PARALLEL_TOL
-    inv = np.where(valid, 1.0 / np.where(valid, norm, 1.0), 0.0)
-    nx *= inv
-    ny *= inv
-    nz *= inv
-    rad = (np.abs(nx * ux[:, _PL] + ny * uy[:, _PL] + nz * uz[:, _PL]) * half[:, _PL]
-           + np.abs(nx * ux[:, _PM] + ny * uy[:, _PM] + nz * uz[:, _PM]) * half[:, _PM])
-    s = rad - (np.abs(nx) * dx + np.abs(ny) * dy + np.abs(nz) * dz) - np.abs(nx * rx[:, None] + ny * ry[:, None] + nz * rz[:, None])
-    s = np.where(valid, s, np.inf)
-    mu = s.min(axis=1)
-
-    none = ~valid.any(axis=1)
-    if none.any():
-        # every cable parallel: A is a segment (or a point); any normal to it gives a supporting
-        # plane with rad = 0, hence a negative value, never a spurious 0 or NaN.
-        mu[none] = _mu_all_parallel(ux[none, 0], uy[none, 0], uz[none, 0], rx[none], ry[none], rz[none], robot)
-    infeasible = worst_span < 0.0
-    if infeasible.any():
-        mu[infeasible] = np.minimum(mu[infeasible], worst_span[infeasible])
-    return mu
+    np.abs(cx, out=cx)
+    np.abs(cy, out=cy)
+    np.abs(cz, out=cz)
+    if dx == dy == dz:
+        cx += cy
+        cx += cz
+        cx *= dx
+    else:
+        cx *= dx
+        cy *= dy
+        cx += cy
+        cz *= dz
+        cx += cz
+    s -= cx
+    s /= nn
+    invalid = nn <= PARALLEL_TOL                # (near) parallel pair: no facet
+    any_invalid = invalid.any()
+    if any_invalid:
+        s[invalid] = np.inf
+    np.min(s, axis=0, out=out)
+    if any_invalid:
+        none = invalid.all(axis=0)
+        if none.any():
+            # every cable parallel: A is a segment (or a point); any normal to it gives a supporting
+            # plane with zero half-extent, hence a negative value, never a spurious 0 or NaN.
+            mid = half[:, none] + tmin
+            rx = -(ux[:, none] * mid).sum(axis=0)
+            ry = -(uy[:, none] * mid).sum(axis=0)
+            rz = robot.platform_weight - (uz[:, none] * mid).sum(axis=0)
+            out[none] = _mu_all_parallel(ux[0, none], uy[0, none], uz[0, none], rx, ry, rz, robot)
+    np.minimum(out, worst, out=out, where=worst < 0.0)
 
 
 def _mu_all_parallel(ux, uy, uz, rx, ry, rz, robot):
@@ -235,10 +382,36 @@ def capacity_margin(bases, platform, robot: Robot = _DEFAULT_ROBOT) -> np.ndarra
     InputError
         (a ``ValueError``) on a wrong shape or a non-finite input; never returns NaN.
     """
+    one = _one_pose(bases, platform)
+    if one is not None:
+        return capacity_margin_one(one[0], one[1], robot)
     b, p, batch = _flatten(bases, platform)
     if b.shape[0] == 1 and batch == ():
         return capacity_margin_one(b[0].tolist(), p[0].tolist(), robot)
     return _mu_flat(b, p, robot).reshape(batch)
+
+
+def _one_pose(bases, platform):
+    """Fast check of a single pose: (4 (x, y, yaw) lists, (x, y, z) list) if valid, else None.
+
+    None sends the input to :func:`check_configurations`, which raises with the full message.
+    """
+    try:
+        b = np.asarray(bases, dtype=np.float64)
+        p = np.asarray(platform, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    if b.shape != (4, 3) or p.shape != (3,):
+        return None
+    bl, pl = b.tolist(), p.tolist()
+    for row in bl:
+        for v in row:
+            if not math.isfinite(v):
+                return None
+    for v in pl:
+        if not math.isfinite(v):
+            return None
+    return bl, pl
 
 
 def capacity_margin_one(bases, platform, robot: Robot = _DEFAULT_ROBOT) -> float:

@@ -1,0 +1,907 @@
+"""From path to trajectory: time parameterisation, tensions along the path, export.
+
+A plan (``shared/reference/formats.md``) holds dense samples of a geometric path: bases
+``(T, 4, 3)``, platform ``(T, 3)``, µ ``(T,)``, ``segment (T,)`` and ``t (T,)`` as a path
+parameter. :func:`time_parameterise` gives every sample a time such that the motion limits of the
+:class:`~mcdpr_ompl.robot.Robot` hold (base linear speed and acceleration, base yaw rate, winch
+speed = rate of cable length, platform speed and acceleration) and the motion is as fast as this
+discretisation allows, stopping at the start, at the end and at every pick/place way-point (with an
+optional dwell there). :func:`check_trajectory` verifies a trajectory from its rows alone (finite
+differences, recomputed cable lengths, force balance); :func:`export_trajectory` writes one row per
+time step (CSV or JSON, atomically); :func:`timed_plan` returns the plan with ``samples.t`` in
+seconds; :func:`export_plan_file` is the one-call entry point for the command line.
+
+Conventions: SI units (m, rad, N, s); batch (time) axis first; base ``j`` of the columns is
+``j + 1`` (``base1_x_m`` is ``bases[:, 0, 0]``).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+from .robot import GRAVITY, N_BASES, Robot
+from .statics import (
+    cable_vectors,
+    capacity_margin,
+    check_configurations,
+    tension_caps_from_tipping,
+    tension_distribution,
+)
+
+__all__ = [
+    "Trajectory",
+    "time_parameterise",
+    "timed_plan",
+    "trajectory_table",
+    "export_trajectory",
+    "check_trajectory",
+    "export_plan_file",
+    "TRAJECTORY_COLUMNS",
+    "TRAJECTORY_FORMAT",
+    "WAYPOINT_TOL",
+    "STOP_TASKS",
+]
+
+#: Format tag of the JSON export.
+TRAJECTORY_FORMAT = "mcdpr-trajectory/1"
+#: A sample is "at" a way-point when the platform is within this distance of it [m].
+WAYPOINT_TOL = 1e-6
+#: Way-point tasks at which the robot comes to rest (and dwells).
+STOP_TASKS = ("pick", "place")
+#: Consecutive samples whose full-speed travel time is below this are one configuration [s].
+_STILL_S = 1e-9
+#: Relative tolerance between a plan's samples.mu and the capacity margin of the given robot.
+_MU_RTOL = 1e-6
+
+
+def _columns() -> tuple[str, ...]:
+    cols = ["t_s"]
+    for j in range(1, N_BASES + 1):
+        cols += [f"base{j}_x_m", f"base{j}_y_m", f"base{j}_yaw_rad", f"base{j}_v_mps", f"base{j}_omega_radps"]
+    for j in range(1, N_BASES + 1):
+        cols += [f"cable{j}_length_m", f"cable{j}_length_rate_mps", f"cable{j}_tension_N"]
+    cols += ["platform_x_m", "platform_y_m", "platform_z_m", "mu_N",
+             "platform_vx_mps", "platform_vy_mps", "platform_vz_mps", "tension_margin_N", "sample", "stop"]
+    return tuple(cols)
+
+
+#: Column names of the exported rows, with units: t [s]; per base x, y [m], yaw [rad], signed
+#: linear speed v along the heading [m/s], yaw rate omega [rad/s]; per cable length [m], length
+#: rate [m/s], tension [N]; platform x, y, z [m]; µ [N]; then platform velocity [m/s], tension margin
+#: [N], the plan sample index of the row and 1 where the robot is at rest (start, end, pick/place).
+TRAJECTORY_COLUMNS = _columns()
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A timed MCDPR motion: one row per time step (read-only arrays, N rows).
+
+    Rows are the plan's samples in order, except that consecutive identical samples are one row
+    and a pick/place stop with a dwell has two rows (arrival and departure, same configuration).
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,) [s]
+        Strictly increasing times, ``t[0] = 0``.
+    bases : ndarray, shape (N, 4, 3)
+        x [m], y [m], yaw [rad] of each base.
+    platform : ndarray, shape (N, 3) [m]
+    base_speed : ndarray, shape (N, 4) [m/s]
+        Signed linear speed along the heading (negative: moving backwards).
+    yaw_rate : ndarray, shape (N, 4) [rad/s]
+    cable_length : ndarray, shape (N, 4) [m]
+    cable_length_rate : ndarray, shape (N, 4) [m/s]
+        Winch speed (rate of change of cable length, > 0 paying out).
+    tension : ndarray, shape (N, 4) [N]
+        Tensions balancing the platform weight, closest to the middle of the feasible box.
+    tension_margin : ndarray, shape (N,) [N]
+        min_j min(t_j - t_min, c_j - t_j) with c_j the tipping-capped upper bound; < 0 infeasible.
+    mu : ndarray, shape (N,) [N]
+        Capacity margin of each row.
+    platform_velocity : ndarray, shape (N, 3) [m/s]
+    sample : ndarray of int, shape (N,)
+        Index of the plan sample of each row (non-decreasing).
+    stop : ndarray of bool, shape (N,)
+        True where the robot is at rest (start, end, pick/place way-points).
+    sample_times : ndarray, shape (T,) [s]
+        Time at which each plan sample is reached (for :func:`timed_plan`); at a stop with a
+        dwell the plan sample gets its arrival time (a duplicated plan sample its departure).
+    dwell : float [s]
+        Dwell time used at each pick/place stop.
+    """
+
+    t: np.ndarray
+    bases: np.ndarray
+    platform: np.ndarray
+    base_speed: np.ndarray
+    yaw_rate: np.ndarray
+    cable_length: np.ndarray
+    cable_length_rate: np.ndarray
+    tension: np.ndarray
+    tension_margin: np.ndarray
+    mu: np.ndarray
+    platform_velocity: np.ndarray
+    sample: np.ndarray
+    stop: np.ndarray
+    sample_times: np.ndarray
+    dwell: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                a = np.array(v, copy=True)
+                a.setflags(write=False)
+                object.__setattr__(self, f.name, a)
+
+    @property
+    def duration(self) -> float:
+        """Total time t[-1] - t[0] [s]."""
+        return float(self.t[-1] - self.t[0]) if self.t.size else 0.0
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+# ---------------------------------------------------------------------------------------- input
+def _plan_samples(plan: Any):
+    if not isinstance(plan, dict):
+        raise InputError(f"plan: expected a dict, got {type(plan).__name__}")
+    samples = plan.get("samples")
+    if not isinstance(samples, dict):
+        raise InputError("plan.samples: missing or not a mapping")
+    for key in ("bases", "platform", "segment"):
+        if key not in samples:
+            raise InputError(f"plan.samples.{key}: missing")
+    try:
+        bases, platform = check_configurations(samples["bases"], samples["platform"])
+    except InputError as exc:
+        raise InputError(f"plan.samples: {exc}") from None
+    if bases.ndim != 3 or platform.ndim != 2 or bases.shape[0] != platform.shape[0]:
+        raise InputError(f"plan.samples: bases {bases.shape} and platform {platform.shape} must be (T, 4, 3) and (T, 3)")
+    n = bases.shape[0]
+    if n < 1:
+        raise InputError("plan.samples: no samples")
+    try:
+        seg = np.asarray(samples["segment"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError("plan.samples.segment: expected integers") from None
+    if seg.shape != (n,) or not np.isfinite(seg).all() or np.any(seg != np.round(seg)):
+        raise InputError(f"plan.samples.segment: expected {n} integers, got shape {seg.shape}")
+    wps = plan.get("waypoints", [])
+    try:
+        wp = np.asarray(wps, dtype=np.float64).reshape(-1, 3) if len(wps) else np.zeros((0, 3))
+    except (TypeError, ValueError):
+        raise InputError("plan.waypoints: expected a list of [x, y, z]") from None
+    if not np.isfinite(wp).all():
+        raise InputError("plan.waypoints: every value must be finite")
+    tasks = plan.get("tasks")
+    if tasks is None:
+        tasks = [None] * wp.shape[0]
+    if not isinstance(tasks, (list, tuple)) or len(tasks) != wp.shape[0]:
+        raise InputError(f"plan.tasks: expected {wp.shape[0]} entries (one per way-point), got {tasks!r}")
+    mu = samples.get("mu")
+    if mu is not None:
+        try:
+            mu = np.asarray(mu, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError("plan.samples.mu: expected numbers") from None
+        if mu.shape != (n,) or not np.isfinite(mu).all():
+            raise InputError(f"plan.samples.mu: expected {n} finite numbers, got shape {mu.shape}")
+    return np.array(bases), np.array(platform), seg.astype(np.int64), wp, list(tasks), mu
+
+
+def _stop_samples(platform, seg, wp, tasks):
+    """Plan sample indices where the robot must rest, and those where it dwells (arrivals)."""
+    n = platform.shape[0]
+    stops = {0, n - 1}
+    dwells = []
+    for w, task in enumerate(tasks):
+        if task not in STOP_TASKS:
+            continue
+        near = np.linalg.norm(platform - wp[w], axis=1) <= WAYPOINT_TOL
+        cand = np.flatnonzero(near & ((seg == w - 1) | (seg == w)))
+        if cand.size == 0:
+            raise InputError(
+                f"plan: way-point {w} ({task}) at {wp[w].tolist()} is not on the platform path "
+                f"(no sample of segment {w - 1} or {w} within {WAYPOINT_TOL} m of it)")
+        stops.update((int(cand[0]), int(cand[-1])))
+        dwells.append(int(cand[0]))
+    return stops, sorted(set(dwells))
+
+
+def _wrap(a):
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _interval_motion(bases, platform, lengths):
+    """Per-interval increments: signed base travel (K,4), yaw (K,4), length (K,4), platform (K,3)."""
+    d = np.diff(bases[:, :, :2], axis=0)
+    dist = np.linalg.norm(d, axis=2)
+    dyaw = _wrap(np.diff(bases[:, :, 2], axis=0))
+    heading = bases[:-1, :, 2] + 0.5 * dyaw
+    along = d[..., 0] * np.cos(heading) + d[..., 1] * np.sin(heading)
+    lin = np.where(along < 0.0, -dist, dist)
+    return lin, dyaw, np.diff(lengths, axis=0), np.diff(platform, axis=0)
+
+
+def _full_speed_time(lin, dyaw, dl, dp, robot: Robot):
+    """Duration of each interval at the tightest speed limit: the path parameter step Δs [s]."""
+    return np.maximum.reduce([
+        np.abs(lin).max(axis=1) / robot.base_speed_max,
+        np.abs(dyaw).max(axis=1) / robot.base_yaw_rate_max,
+        np.abs(dl).max(axis=1) / robot.winch_speed_max,
+        np.linalg.norm(dp, axis=1) / robot.platform_speed_max,
+    ])
+
+
+# ------------------------------------------------------------------------------ the time law
+def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot):
+    """Two-point constraints a x_k + b x_{k+1} <= 1 of every interval k, arrays of shape (K, M).
+
+    For each accelerated quantity (signed linear speed of each base, platform velocity vector)
+    and each kind (departure w: tangents p = q'_k -> r = q'_{k+1}; arrival z: p = q'_{k-1} ->
+    r = q'_k), the exact condition (ṡ_k + ṡ_{k+1}) |r ṡ_{k+1} - p ṡ_k| <= 2 a Δs_k reads
+    |q̄ (x_{k+1} - x_k) + (Δ / 2) S| <= 2 a Δs_k with q̄ = (p + r) / 2, Δ = r - p and
+    S = (ṡ_k + ṡ_{k+1})² in [x_k + x_{k+1}, 2 (x_k + x_{k+1})]. The expression is affine in S, so it
+    suffices to hold at both ends of that range; splitting Δ into its parts along q̄ (Δ∥, signed)
+    and across it (|Δ⊥|, zero for the scalar base speeds) and bounding the norm by the sum of the
+    two gives, for S in {S_lo, S_hi} and each sign ±, the linear constraints
+    ±(|q̄| (x_{k+1} - x_k) + Δ∥ S / 2) + |Δ⊥| S / 2 <= 2 a Δs_k. Δ (the tangent jump at a row) is
+    zero at the first and last row and at rest rows, where ṡ = 0 cancels it.
+    """
+    n_rows = ds.shape[0] + 1
+    corner = np.zeros(n_rows, dtype=bool)
+    corner[1:-1] = ~rest[1:-1]
+    jl = np.zeros((n_rows, N_BASES, 1))
+    jp = np.zeros((n_rows, 1, 3))
+    jl[1:-1, :, 0] = qlin[1:] - qlin[:-1]
+    jp[1:-1, 0] = qp[1:] - qp[:-1]
+    jl[~corner] = 0.0
+    jp[~corner] = 0.0
+    a_parts, b_parts = [], []
+    for q, jump, amax in ((qlin[:, :, None], jl, robot.base_accel_max), (qp[:, None, :], jp, robot.platform_accel_max)):
+        g = (2.0 * amax * ds)[:, None]
+        for delta, qbar in ((jump[1:], q + 0.5 * jump[1:]), (jump[:-1], q - 0.5 * jump[:-1])):
+            Q = np.linalg.norm(qbar, axis=2)                                   # (K, C)
+            d_norm = np.linalg.norm(delta, axis=2)
+            # unit direction of q̄ (of Δ where q̄ = 0)
+            along = np.where(Q > 0.0, (qbar * delta).sum(axis=2) / np.where(Q > 0.0, Q, 1.0), d_norm)
+            across = np.sqrt(np.maximum(d_norm ** 2 - along ** 2, 0.0))
+            for s_factor in (1.0, 2.0):                                        # S = s_factor (x_k + x_{k+1})
+                par = 0.5 * s_factor * along
+                perp = 0.5 * s_factor * across
+                for sign in (1.0, -1.0):
+                    # sign (Q (y - x) + par (x + y)) + perp (x + y) <= g
+                    a_parts.append((sign * (par - Q) + perp) / g)
+                    b_parts.append((sign * (par + Q) + perp) / g)
+    return np.concatenate(a_parts, axis=1), np.concatenate(b_parts, axis=1)
+
+
+def _reachability(a, b, cap):
+    """Greedy maximal profile x = ṡ² under a_k x_k + b_k x_{k+1} <= 1 (row-wise) and 0 <= x <= cap.
+
+    Each constraint with b > 0 is an upper line y <= (1 - a x) / b for y = x_{k+1}, with b < 0 a
+    lower line y >= (a x - 1) / |b|, with b = 0 a bound x <= 1 / a. Since every constraint holds at
+    (0, 0), the x_k from which some admissible x_{k+1} in [0, hi_{k+1}] exists form an interval
+    [0, hi_k]: the smallest crossing of a lower line (or y = 0) with an upper line (or y = hi_{k+1}).
+    Backward pass: hi_k; forward pass: x_0 = hi_0, then the largest admissible x_{k+1} <= hi_{k+1}.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (K, M)
+    cap : ndarray, shape (K + 1,)
+
+    Returns
+    -------
+    x : ndarray, shape (K + 1,)
+    """
+    K = a.shape[0]
+    upper = b > 0.0
+    lower = b < 0.0
+    pos_a = a > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        su = np.where(upper, -a / b, 0.0)                    # upper lines y = su x + iu
+        iu = np.where(upper, 1.0 / b, np.inf)
+        sl = np.where(lower, a / -b, 0.0)                    # lower lines y = sl x + il
+        il = np.where(lower, 1.0 / b, -np.inf)
+        inv_a = np.where(pos_a, 1.0 / np.where(pos_a, a, 1.0), np.inf)
+    # hi-independent bounds on x_k: b = 0 rows, y = 0 under every upper line, lower under upper
+    x_fixed = np.where((b == 0.0) | upper, inv_a, np.inf).min(axis=1)
+    c = sl[:, :, None] - su[:, None, :]
+    ok = (c > 0.0) & lower[:, :, None] & upper[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = np.where(ok, (iu[:, None, :] - il[:, :, None]) / np.where(ok, c, 1.0), np.inf)
+    x_fixed = np.minimum(x_fixed, cross.reshape(K, -1).min(axis=1))
+    # lower lines under y = hi_{k+1}: x_k <= (hi |b| + 1) / a
+    low_sel = lower & pos_a
+    low_nb = np.where(low_sel, -b, 0.0)
+    low_inva = np.where(low_sel, inv_a, np.inf)
+    up_a = np.where(upper, a, 0.0)
+    up_invb = np.where(upper, iu, np.inf)
+
+    hi = np.empty(K + 1)
+    hi[K] = cap[K]
+    for k in range(K - 1, -1, -1):
+        hi[k] = min(cap[k], x_fixed[k], float(np.min((hi[k + 1] * low_nb[k] + 1.0) * low_inva[k])))
+    x = np.empty(K + 1)
+    x[0] = hi[0]
+    for k in range(K):
+        y = min(hi[k + 1], float(np.min((1.0 - up_a[k] * x[k]) * up_invb[k])))
+        x[k + 1] = y if y > 0.0 else 0.0
+    return x
+
+
+def _path_time(ds, x):
+    """Duration sum_k 2 Δs_k / (ṡ_k + ṡ_{k+1}) of the intervals not both at rest [s]."""
+    s = np.sqrt(x)
+    den = s[:-1] + s[1:]
+    return float(np.sum(np.where(den > 0.0, 2.0 * ds / np.where(den > 0.0, den, 1.0), 0.0)))
+
+
+def _refine(ds, a, b, cap, x0, *, rel_gap=1e-6, max_newton=300):
+    """Minimise the path time over the same constraints, from the feasible profile ``x0``.
+
+    The time sum_k 2 Δs_k / (√x_k + √x_{k+1}) is convex in x (the reciprocal of a positive concave
+    function) and every constraint is linear in two neighbouring x, so a log-barrier method
+    with Newton steps on a tridiagonal system (``scipy.linalg.solveh_banded``) reaches the
+    optimum of the discretised problem to the relative duality gap ``rel_gap``; every iterate is
+    strictly feasible. Returns the shorter of the refined profile and ``x0``.
+    """
+    from scipy.linalg import LinAlgError, solveh_banded
+
+    free = cap > 0.0
+    if not free.any():
+        return x0
+    R = cap.size
+    c = 2.0 * ds
+    live = free[:-1] | free[1:]
+    a = np.where(free[:-1, None], a, 0.0)
+    b = np.where(free[1:, None], b, 0.0)
+    # rows with a <= 0 and b <= 0 never bind (x >= 0): keep the others, packed to the left
+    binding = (a > 0.0) | (b > 0.0)
+    order = np.argsort(~binding, axis=1, kind="stable")
+    width = max(int(binding.sum(axis=1).max(initial=0)), 1)
+    sel = order[:, :width]
+    a = np.where(np.take_along_axis(binding, sel, 1), np.take_along_axis(a, sel, 1), 0.0)
+    b = np.where(np.take_along_axis(binding, sel, 1), np.take_along_axis(b, sel, 1), 0.0)
+    pos = np.maximum(a, 0.0) + np.maximum(b, 0.0)
+    delta = 0.5 / max(1.0, float(pos.max(initial=0.0)))
+    theta = 1e-3
+    x = np.where(free, (1.0 - theta) * np.clip(x0, 0.0, cap) + theta * delta * cap, 0.0)
+    n_con = int(np.count_nonzero(binding)) + 2 * int(free.sum())
+    capf = np.where(free, cap, 1.0)
+
+    def slacks(x):
+        return 1.0 - a * x[:-1, None] - b * x[1:, None]
+
+    def dphi(x, dx, step, sl, rate, t):
+        """phi(x + step dx) - phi(x), computed from differences (no cancellation)."""
+        xn = x + step * dx
+        s, sn = np.sqrt(x), np.sqrt(np.maximum(xn, 0.0))
+        dsq = np.where(free, step * dx / np.where(free, s + sn, 1.0), 0.0)          # √x_new - √x
+        den = s[:-1] + s[1:]
+        den_n = sn[:-1] + sn[1:]
+        dtime = np.where(live, -c * (dsq[:-1] + dsq[1:]) / np.where(live, den * den_n, 1.0), 0.0).sum()
+        xf = np.where(free, x, 1.0)
+        up = capf - np.where(free, x, 0.0)
+        return (t * dtime - np.log1p(-step * rate / sl).sum()
+                - np.log1p(np.where(free, step * dx / xf, 0.0)).sum()
+                - np.log1p(np.where(free, -step * dx / up, 0.0)).sum())
+
+    if not (np.all(slacks(x) > 0.0) and np.all(x[free] > 0.0) and np.all(x[free] < cap[free])):
+        return x0
+    t_bar = n_con / max(_path_time(ds, x), 1e-12)
+    newton = 0
+    while newton < max_newton:
+        while newton < max_newton:
+            newton += 1
+            s = np.sqrt(x)
+            den = np.where(live, s[:-1] + s[1:], 1.0)
+            inv2s = np.where(free, 0.5 / np.where(free, s, 1.0), 0.0)
+            inv4s3 = np.where(free, 0.25 / np.where(free, s * x, 1.0), 0.0)
+            cg = np.where(live, c / den ** 2, 0.0)
+            ch = np.where(live, 2.0 * c / den ** 3, 0.0)
+            grad = np.zeros(R)
+            diag = np.zeros(R)
+            grad[:-1] -= t_bar * cg * inv2s[:-1]
+            grad[1:] -= t_bar * cg * inv2s[1:]
+            diag[:-1] += t_bar * (ch * inv2s[:-1] ** 2 + cg * inv4s3[:-1])
+            diag[1:] += t_bar * (ch * inv2s[1:] ** 2 + cg * inv4s3[1:])
+            off = t_bar * ch * inv2s[:-1] * inv2s[1:]
+            w1 = 1.0 / slacks(x)
+            w2 = w1 * w1
+            grad[:-1] += (a * w1).sum(axis=1)
+            grad[1:] += (b * w1).sum(axis=1)
+            diag[:-1] += (a * a * w2).sum(axis=1)
+            diag[1:] += (b * b * w2).sum(axis=1)
+            off += (a * b * w2).sum(axis=1)
+            xf = np.where(free, x, 1.0)
+            up = capf - np.where(free, x, 0.0)
+            grad += np.where(free, -1.0 / xf + 1.0 / up, 0.0)
+            diag += np.where(free, 1.0 / xf ** 2 + 1.0 / up ** 2, 0.0)
+            grad[~free] = 0.0
+            diag[~free] = 1.0
+            off[~(free[:-1] & free[1:])] = 0.0
+            ab = np.zeros((2, R))
+            ab[0, 1:] = off
+            ab[1] = diag
+            try:
+                dx = solveh_banded(ab, -grad)
+            except (LinAlgError, ValueError):
+                newton = max_newton
+                break
+            dec = float(-grad @ dx)
+            if not np.isfinite(dec) or 0.5 * dec <= 1e-6:
+                break
+            # largest step keeping every slack and bound positive, then backtracking (Armijo)
+            rate = a * dx[:-1, None] + b * dx[1:, None]
+            sl = slacks(x)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lim = np.where(rate > 0.0, sl / rate, np.inf).min(initial=np.inf)
+                lim = min(lim, np.where(free & (dx < 0.0), x / -dx, np.inf).min(initial=np.inf),
+                          np.where(free & (dx > 0.0), (capf - x) / dx, np.inf).min(initial=np.inf))
+            step = min(1.0, 0.99 * lim)
+            while step > 1e-12 and not (dphi(x, dx, step, sl, rate, t_bar) <= -0.25 * step * dec):
+                step *= 0.5
+            if step <= 1e-12:
+                break
+            x = x + step * dx
+        if n_con / t_bar < rel_gap * _path_time(ds, x):
+            break
+        t_bar *= 20.0
+    x = np.where(free, x, 0.0)
+    return x if _path_time(ds, x) < _path_time(ds, x0) else x0
+
+
+def _rest_to_rest_time(ds, qlin, qp, robot: Robot):
+    """Fastest rest-to-rest duration of each interval (bang-bang in the path parameter) [s]."""
+    with np.errstate(divide="ignore"):
+        alpha = np.minimum(
+            np.where(np.abs(qlin) > 0.0, robot.base_accel_max / np.abs(qlin), np.inf).min(axis=1),
+            np.where(np.linalg.norm(qp, axis=1) > 0.0, robot.platform_accel_max / np.linalg.norm(qp, axis=1), np.inf))
+    inv = np.where(np.isfinite(alpha), 1.0 / alpha, 0.0)
+    trapezoid = ds + inv
+    triangle = 2.0 * np.sqrt(ds * inv)
+    return np.where(ds >= inv, trapezoid, triangle)
+
+
+def time_parameterise(plan: dict, robot: Robot, *, dwell: float = 0.0) -> Trajectory:
+    """Fastest timing of a plan's samples within the robot's motion limits.
+
+    Discretisation. The path is piecewise linear between samples in every coordinate (base x, y,
+    yaw, cable length, platform position). The path parameter s has, on interval k, the length
+    Δs_k = the interval's duration at the tightest speed limit (max over bases of travel /
+    base_speed_max, yaw change / base_yaw_rate_max, length change / winch_speed_max, and platform
+    travel / platform_speed_max) [s], so every coordinate q moves at q'_k = Δq_k / Δs_k and the speed
+    limits read ṡ <= 1. The time law is x = ṡ² at the samples, linear in s on each interval
+    (constant s̈ there, the classic time-optimal parameterisation of a piecewise-linear path), so
+    Δt_k = 2 Δs_k / (ṡ_k + ṡ_{k+1}), and the interval mean velocity Δq_k / Δt_k never exceeds the
+    speed limits.
+
+    Acceleration (signed base linear speed along the heading, limit base_accel_max, and platform
+    velocity vector, limit platform_accel_max) is bounded in the finite-difference sense of the
+    rows: at each interior sample i, A_i = (V_i - V_{i-1}) / ((Δt_{i-1} + Δt_i) / 2) with V_k the
+    interval mean velocities. Writing w_i = q'_i ṡ_i (velocity leaving sample i) and z_i =
+    q'_{i-1} ṡ_i (arriving), exactly 2 (V_i - V_{i-1}) = (w_i - w_{i-1}) + (z_{i+1} - z_i), so
+    requiring |w_{k+1} - w_k| <= a Δt_k and |z_{k+1} - z_k| <= a Δt_k on every interval bounds
+    |A_i| <= a: the velocity jump at a corner (a base switching between driving and turning in
+    place, a change of direction) is absorbed by the two intervals beside it. These conditions
+    are replaced by sufficient ones linear in (x_k, x_{k+1}) (see ``_acceleration_constraints``);
+    on straight stretches they are exactly the classic |q'| |s̈| <= a.
+
+    Solution: a backward pass (largest x_k from which the end is still reachable) and a greedy
+    forward pass (largest next x) give a feasible profile; without corners it is the classic
+    forward-backward pass and already time-optimal. Since the duration sum_k 2 Δs_k / (ṡ_k +
+    ṡ_{k+1}) is convex in x, a log-barrier Newton method (tridiagonal systems) then refines it to
+    the optimum of the discretised problem (relative duality gap 1e-6); corners cost the greedy
+    profile 0.2-1.6 % on the test plans. Yaw rate and winch speed have no acceleration limit.
+    An interval that both starts and ends at rest is covered bang-bang in s (constant maximal s̈
+    then -s̈, capped at ṡ = 1).
+
+    Rest (ṡ = 0): the first and last sample and, for every way-point whose task is "pick" or
+    "place", the first and the last sample of segments i-1 / i where the platform is within
+    :data:`WAYPOINT_TOL` of it. A dwell adds a second row there (same configuration,
+    ``dwell`` seconds later). Consecutive identical samples (full-speed time below 1e-9 s) are one
+    row. Row velocities are ṡ_i times the mean of the tangents of the two intervals beside row i
+    (zero at rest).
+
+    Tensions at every row: :func:`mcdpr_ompl.statics.tension_distribution` for the platform weight
+    (statics only: inertial forces of the platform are not included); µ is recomputed with
+    ``robot`` and must match the plan's ``samples.mu`` (else the plan was made for another robot).
+
+    Parameters
+    ----------
+    plan : dict
+        Plan with ``samples`` {bases (T, 4, 3), platform (T, 3), segment (T,), mu (T,)},
+        ``waypoints`` (L, 3) and ``tasks`` (L,), as in ``formats.md``.
+    robot : Robot
+        Motion limits and statics parameters.
+    dwell : float, optional
+        Rest time at each pick/place way-point [s], >= 0.
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    InputError
+        Malformed plan, a pick/place way-point not on the path, a negative or non-finite dwell,
+        or samples.mu that does not match ``robot``.
+    """
+    if not isinstance(robot, Robot):
+        raise InputError(f"robot: expected a Robot, got {type(robot).__name__}")
+    if isinstance(dwell, bool) or not isinstance(dwell, (int, float)) or not math.isfinite(dwell) or dwell < 0.0:
+        raise InputError(f"dwell: expected a finite number of seconds >= 0, got {dwell!r}")
+    dwell = float(dwell)
+    bases, platform, seg, wp, tasks, plan_mu = _plan_samples(plan)
+    n = bases.shape[0]
+    stop_samples, dwell_samples = _stop_samples(platform, seg, wp, tasks)
+    _, lengths = cable_vectors(bases, platform, robot)
+
+    # one row per distinct configuration
+    lin, dyaw, dl, dp = _interval_motion(bases, platform, lengths)
+    moving = _full_speed_time(lin, dyaw, dl, dp, robot) > _STILL_S
+    keep = np.concatenate([[True], moving])
+    row_of = np.cumsum(keep) - 1                        # (T,) row of each plan sample
+    first = np.flatnonzero(keep)                        # first plan sample of each row
+    last = np.concatenate([first[1:] - 1, [n - 1]])     # last plan sample of each row
+    R = first.size
+    rest = np.zeros(R, dtype=bool)
+    rest[row_of[sorted(stop_samples)]] = True
+    dwell_row = np.zeros(R, dtype=bool)
+    if dwell > 0.0:
+        dwell_row[row_of[dwell_samples]] = True
+
+    rb, rp, rl = bases[first], platform[first], lengths[first]
+    sigma = np.zeros(R)
+    ql = np.zeros((0, N_BASES))
+    qy = np.zeros((0, N_BASES))
+    qw = np.zeros((0, N_BASES))
+    qp = np.zeros((0, 3))
+    dt = np.zeros(0)
+    if R > 1:
+        lin, dyaw, dl, dp = _interval_motion(rb, rp, rl)
+        ds = _full_speed_time(lin, dyaw, dl, dp, robot)
+        inv = 1.0 / np.where(ds > 0.0, ds, 1.0)
+        ql, qy, qw, qp = lin * inv[:, None], dyaw * inv[:, None], dl * inv[:, None], dp * inv[:, None]
+        a, b = _acceleration_constraints(ds, ql, qp, rest, robot)
+        cap = np.where(rest, 0.0, 1.0)
+        x = _refine(ds, a, b, cap, _reachability(a, b, cap))
+        sigma = np.sqrt(np.clip(x, 0.0, 1.0))
+        ssum = sigma[:-1] + sigma[1:]
+        with np.errstate(divide="ignore"):
+            dt = np.where(ssum > 0.0, 2.0 * ds / np.where(ssum > 0.0, ssum, 1.0), _rest_to_rest_time(ds, ql, qp, robot))
+
+    def at_rows(q):
+        """Row velocities: ṡ_i times the mean tangent of the intervals beside row i."""
+        out = np.zeros((R,) + q.shape[1:])
+        if R > 1:
+            cnt = np.zeros(R)
+            out[:-1] += q
+            out[1:] += q
+            cnt[:-1] += 1
+            cnt[1:] += 1
+            out /= cnt.reshape((R,) + (1,) * (q.ndim - 1))
+            out *= sigma.reshape((R,) + (1,) * (q.ndim - 1))
+        return out
+
+    v_lin, v_yaw, v_len, v_p = at_rows(ql), at_rows(qy), at_rows(qw), at_rows(qp)
+
+    # final rows: a duplicate after every dwell row
+    e = np.repeat(np.arange(R), np.where(dwell_row, 2, 1))
+    dup = np.zeros(e.size, dtype=bool)
+    dup[1:] = e[1:] == e[:-1]
+    dt_pad = np.concatenate([dt, [0.0]])
+    steps = np.where(dup[1:], dwell, dt_pad[e[:-1]])
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    sample = np.where(dup, last[e], first[e])
+
+    # time of every plan sample: arrival for the first sample of a row, departure for the others
+    t_arrive = t[np.flatnonzero(~dup)]
+    t_depart = t_arrive.copy()
+    t_depart[dwell_row] = t[np.flatnonzero(dup)]
+    sample_times = np.where(np.arange(n) == first[row_of], t_arrive[row_of], t_depart[row_of])
+
+    fb, fp = rb[e], rp[e]
+    td = tension_distribution(fb, fp, robot)
+    mu = np.asarray(capacity_margin(fb, fp, robot), dtype=np.float64).reshape(-1)
+    if plan_mu is not None:
+        ref = plan_mu[sample]
+        bad = np.abs(mu - ref) > _MU_RTOL * (1.0 + np.abs(ref))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"plan.samples.mu[{int(sample[i])}] = {ref[i]:.6g} N but the capacity margin with the given robot is "
+                f"{mu[i]:.6g} N: the plan was made for another robot (use Robot.from_dict(plan['robot']))")
+    return Trajectory(
+        t=t, bases=fb, platform=fp,
+        base_speed=v_lin[e], yaw_rate=v_yaw[e], cable_length=rl[e], cable_length_rate=v_len[e],
+        tension=td.tensions, tension_margin=td.margin, mu=mu, platform_velocity=v_p[e],
+        sample=sample.astype(np.int64), stop=rest[e], sample_times=sample_times, dwell=dwell,
+    )
+
+
+# ---------------------------------------------------------------------------------- outputs
+def timed_plan(plan: dict, traj: Trajectory) -> dict:
+    """A copy of ``plan`` whose ``samples.t`` are the seconds of ``traj``.
+
+    ``stats`` gains ``timed = True``, ``duration_s`` [s], ``dwell_s`` [s] and ``stop_samples``
+    (plan sample indices where the robot is at rest; at a pick/place stop it arrives at
+    ``samples.t[i]`` and leaves ``dwell_s`` later). ``samples.t`` keeps the input's type (a list
+    stays a list). The input plan is not modified.
+
+    Raises
+    ------
+    InputError
+        When ``traj`` was not made from ``plan`` (sample count or configurations differ).
+    """
+    if not isinstance(traj, Trajectory):
+        raise InputError(f"traj: expected a Trajectory, got {type(traj).__name__}")
+    bases, platform, *_ = _plan_samples(plan)
+    n = bases.shape[0]
+    if traj.sample_times.shape != (n,) or traj.sample.size == 0 or int(traj.sample.max()) >= n:
+        raise InputError(f"traj: made for a plan of {traj.sample_times.shape[0]} samples, this plan has {n}")
+    if (np.abs(bases[traj.sample] - traj.bases).max() > 1e-9
+            or np.abs(platform[traj.sample] - traj.platform).max() > 1e-9):
+        raise InputError("traj: its configurations are not this plan's samples")
+    out = copy.deepcopy(plan)
+    old_t = plan["samples"].get("t")
+    st = np.asarray(traj.sample_times, dtype=np.float64)
+    out["samples"]["t"] = st.tolist() if (old_t is None or isinstance(old_t, (list, tuple))) else st.copy()
+    stats = out.get("stats")
+    stats = dict(stats) if isinstance(stats, dict) else {}
+    stats.update(timed=True, duration_s=traj.duration, dwell_s=float(traj.dwell),
+                 stop_samples=sorted({int(s) for s in traj.sample[traj.stop]}))
+    out["stats"] = stats
+    return out
+
+
+def trajectory_table(traj: Trajectory) -> np.ndarray:
+    """The exported rows: shape (N, len(TRAJECTORY_COLUMNS)), columns :data:`TRAJECTORY_COLUMNS`."""
+    n = len(traj)
+    cols = [traj.t[:, None]]
+    per_base = np.stack([traj.bases[:, :, 0], traj.bases[:, :, 1], traj.bases[:, :, 2],
+                         traj.base_speed, traj.yaw_rate], axis=2).reshape(n, -1)
+    per_cable = np.stack([traj.cable_length, traj.cable_length_rate, traj.tension], axis=2).reshape(n, -1)
+    cols += [per_base, per_cable, traj.platform, traj.mu[:, None], traj.platform_velocity,
+             traj.tension_margin[:, None], traj.sample[:, None].astype(np.float64),
+             traj.stop[:, None].astype(np.float64)]
+    return np.concatenate(cols, axis=1)
+
+
+def _atomic_write(out_path, write) -> None:
+    path = Path(out_path)
+    if not path.parent.is_dir():
+        raise InputError(f"{path}: directory {path.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def export_trajectory(traj: Trajectory, out_path, fmt: str = "csv") -> None:
+    """Write one row per time step to ``out_path``, atomically (temporary file + ``os.replace``).
+
+    ``fmt="csv"``: a header of :data:`TRAJECTORY_COLUMNS` then the rows, floats with 17
+    significant digits (exact round trip), ``sample`` and ``stop`` as integers.
+    ``fmt="json"``: ``{"format": "mcdpr-trajectory/1", "columns": [...], "duration_s": ...,
+    "dwell_s": ..., "rows": [[...], ...]}``.
+
+    Raises
+    ------
+    InputError
+        Unknown ``fmt`` or a missing output directory.
+    """
+    if fmt not in ("csv", "json"):
+        raise InputError(f"fmt: expected 'csv' or 'json', got {fmt!r}")
+    if not isinstance(traj, Trajectory):
+        raise InputError(f"traj: expected a Trajectory, got {type(traj).__name__}")
+    table = trajectory_table(traj)
+    n_float = len(TRAJECTORY_COLUMNS) - 2
+
+    if fmt == "csv":
+        def write(fh):
+            fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+            for row in table:
+                fh.write(",".join([repr(float(v)) for v in row[:n_float]] + [str(int(v)) for v in row[n_float:]]) + "\n")
+    else:
+        def write(fh):
+            rows = [[float(v) for v in row[:n_float]] + [int(v) for v in row[n_float:]] for row in table]
+            json.dump({"format": TRAJECTORY_FORMAT, "columns": list(TRAJECTORY_COLUMNS),
+                       "duration_s": traj.duration, "dwell_s": float(traj.dwell), "rows": rows},
+                      fh, allow_nan=False)
+            fh.write("\n")
+    _atomic_write(out_path, write)
+
+
+# ------------------------------------------------------------------------------------ checks
+def _worst(values, limit, tol, what, unit, t, offset=0):
+    """One message for the worst excess of |values| over limit (1 + tol), or None."""
+    v = np.abs(values)
+    excess = v > limit * (1.0 + tol)
+    if not excess.any():
+        return None
+    flat = np.argmax(np.where(excess, v, -np.inf))
+    idx = np.unravel_index(flat, v.shape)
+    row = int(idx[0]) + offset
+    extra = f" (index {int(idx[1]) + 1})" if v.ndim > 1 else ""
+    return (f"{what}{extra} {float(v[idx]):.6g} {unit} exceeds {limit:.6g} {unit} at row {row} "
+            f"(t = {float(t[min(row, t.size - 1)]):.6g} s); {int(excess.sum())} violation(s)")
+
+
+def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> list[str]:
+    """Problems of a trajectory, from its rows alone; an empty list when it is fine.
+
+    Checks, with ``tol`` relative on limits (a limit L holds when |value| <= L (1 + tol)) and
+    absolute in m, N or m/s elsewhere:
+
+    - shapes consistent and values finite; times strictly increasing;
+    - by finite differences of the rows: interval mean base speed |Δ(x, y)| / Δt, yaw rate
+      |wrap(Δyaw)| / Δt, winch speed |Δlength| / Δt and platform speed |Δp| / Δt within their
+      limits; base linear acceleration (signed speed along the mean heading) and platform
+      acceleration (vector) (V_i - V_{i-1}) / ((Δt_{i-1} + Δt_i) / 2) within theirs;
+    - the row velocities (base_speed, yaw_rate, cable_length_rate, platform_velocity) within
+      the speed limits and zero (|v| <= tol) at rest rows;
+    - cable lengths equal to ||a_j - p|| recomputed from the positions (to tol m);
+    - tensions balance the weight, W t = (0, 0, m_p g), to tol N, lie within
+      [t_min - tol, c_j + tol] (c_j the tipping-capped bound) and tension_margin matches them;
+    - µ equal to the capacity margin of ``robot`` (to tol (1 + |µ|)).
+
+    Parameters
+    ----------
+    traj : Trajectory
+    robot : Robot
+    tol : float, optional
+        Tolerance, > 0.
+
+    Returns
+    -------
+    list of str
+    """
+    if not isinstance(traj, Trajectory):
+        raise InputError(f"traj: expected a Trajectory, got {type(traj).__name__}")
+    if not isinstance(robot, Robot):
+        raise InputError(f"robot: expected a Robot, got {type(robot).__name__}")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0.0:
+        raise InputError(f"tol: expected a finite number > 0, got {tol!r}")
+    n = len(traj)
+    shapes = {"t": (n,), "bases": (n, 4, 3), "platform": (n, 3), "base_speed": (n, 4), "yaw_rate": (n, 4),
+              "cable_length": (n, 4), "cable_length_rate": (n, 4), "tension": (n, 4), "tension_margin": (n,),
+              "mu": (n,), "platform_velocity": (n, 3), "sample": (n,), "stop": (n,)}
+    bad = [f"{k}: shape {getattr(traj, k).shape}, expected {s}" for k, s in shapes.items() if getattr(traj, k).shape != s]
+    if bad:
+        return bad
+    if n == 0:
+        return ["trajectory has no rows"]
+    nonfinite = [k for k in shapes if k not in ("sample", "stop") and not np.isfinite(getattr(traj, k)).all()]
+    if nonfinite:
+        return [f"{k}: non-finite values" for k in nonfinite]
+    problems: list[str] = []
+    t = traj.t
+    dt = np.diff(t)
+    if np.any(dt <= 0.0):
+        i = int(np.flatnonzero(dt <= 0.0)[0])
+        return problems + [f"times not strictly increasing at rows {i}-{i + 1} ({t[i]:.9g} s, {t[i + 1]:.9g} s)"]
+    if np.any(np.diff(traj.sample) < 0):
+        problems.append("sample indices decrease")
+
+    b, p, length = traj.bases, traj.platform, traj.cable_length
+    msgs = []
+    if n > 1:
+        d = np.diff(b[:, :, :2], axis=0)
+        dist = np.hypot(d[..., 0], d[..., 1])
+        dyaw = (np.diff(b[:, :, 2], axis=0) + np.pi) % (2.0 * np.pi) - np.pi
+        dpv = np.diff(p, axis=0)
+        msgs += [
+            _worst(dist / dt[:, None], robot.base_speed_max, tol, "base speed (finite difference)", "m/s", t),
+            _worst(dyaw / dt[:, None], robot.base_yaw_rate_max, tol, "base yaw rate (finite difference)", "rad/s", t),
+            _worst(np.diff(length, axis=0) / dt[:, None], robot.winch_speed_max, tol,
+                   "winch speed (finite difference)", "m/s", t),
+            _worst(np.linalg.norm(dpv, axis=1) / dt, robot.platform_speed_max, tol,
+                   "platform speed (finite difference)", "m/s", t),
+        ]
+        if n > 2:
+            heading = b[:-1, :, 2] + 0.5 * dyaw
+            along = d[..., 0] * np.cos(heading) + d[..., 1] * np.sin(heading)
+            v = np.where(along < 0.0, -dist, dist) / dt[:, None]
+            mid = 0.5 * (dt[:-1] + dt[1:])
+            msgs.append(_worst(np.diff(v, axis=0) / mid[:, None], robot.base_accel_max, tol,
+                               "base linear acceleration (finite difference)", "m/s²", t, offset=1))
+            vp = dpv / dt[:, None]
+            msgs.append(_worst(np.linalg.norm(np.diff(vp, axis=0), axis=1) / mid, robot.platform_accel_max, tol,
+                               "platform acceleration (finite difference)", "m/s²", t, offset=1))
+    msgs += [
+        _worst(traj.base_speed, robot.base_speed_max, tol, "base_speed", "m/s", t),
+        _worst(traj.yaw_rate, robot.base_yaw_rate_max, tol, "yaw_rate", "rad/s", t),
+        _worst(traj.cable_length_rate, robot.winch_speed_max, tol, "cable_length_rate", "m/s", t),
+        _worst(np.linalg.norm(traj.platform_velocity, axis=1), robot.platform_speed_max, tol,
+               "platform_velocity", "m/s", t),
+    ]
+    problems += [m for m in msgs if m]
+    if traj.stop.any():
+        vel = np.concatenate([traj.base_speed, traj.yaw_rate, traj.cable_length_rate, traj.platform_velocity], axis=1)
+        moving = np.abs(vel[traj.stop]).max(axis=1) > tol
+        if moving.any():
+            i = int(np.flatnonzero(traj.stop)[np.flatnonzero(moving)[0]])
+            problems.append(f"row {i} (t = {t[i]:.6g} s) is a rest row but its velocities are not zero")
+
+    # geometry and statics, recomputed here from the positions
+    rel = np.concatenate([b[:, :, :2] - p[:, None, :2],
+                          np.broadcast_to(robot.exit_height - p[:, None, 2:3], (n, 4, 1))], axis=2)
+    ln = np.sqrt((rel ** 2).sum(axis=2))
+    err = np.abs(ln - length)
+    if err.max() > tol:
+        i, j = np.unravel_index(np.argmax(err), err.shape)
+        problems.append(f"cable {j + 1} length {length[i, j]:.9g} m at row {i} differs from ||a_j - p|| = "
+                        f"{ln[i, j]:.9g} m by {err[i, j]:.3g} m")
+    u = rel / np.where(ln > 0.0, ln, 1.0)[:, :, None]
+    wrench = np.einsum("njk,nj->nk", u, traj.tension)
+    wrench[:, 2] -= robot.platform_mass * GRAVITY
+    res = np.linalg.norm(wrench, axis=1)
+    if res.max() > tol:
+        i = int(np.argmax(res))
+        problems.append(f"tensions do not balance the weight at row {i}: |W t - (0, 0, m_p g)| = {res[i]:.3g} N "
+                        f"({int((res > tol).sum())} row(s))")
+    caps = tension_caps_from_tipping(b, p, robot)
+    low = robot.tension_min - traj.tension
+    high = traj.tension - caps
+    worst = np.maximum(low, high)
+    if worst.max() > tol:
+        i, j = np.unravel_index(np.argmax(worst), worst.shape)
+        problems.append(f"cable {j + 1} tension {traj.tension[i, j]:.6g} N at row {i} is outside "
+                        f"[{robot.tension_min:.6g}, {caps[i, j]:.6g}] N by {worst[i, j]:.3g} N")
+    margin = np.minimum(traj.tension - robot.tension_min, caps - traj.tension).min(axis=1)
+    if np.abs(margin - traj.tension_margin).max() > tol:
+        i = int(np.argmax(np.abs(margin - traj.tension_margin)))
+        problems.append(f"tension_margin {traj.tension_margin[i]:.6g} N at row {i} does not match the tensions "
+                        f"({margin[i]:.6g} N)")
+    mu = np.asarray(capacity_margin(b, p, robot), dtype=np.float64).reshape(-1)
+    mu_err = np.abs(mu - traj.mu) - tol * (1.0 + np.abs(mu))
+    if mu_err.max() > 0.0:
+        i = int(np.argmax(mu_err))
+        problems.append(f"mu {traj.mu[i]:.6g} N at row {i} is not the capacity margin {mu[i]:.6g} N of this robot")
+    return problems
+
+
+def export_plan_file(plan: dict, robot: Robot, out_path, *, fmt: str = "csv", dwell: float = 0.0) -> Trajectory:
+    """Time a plan, check the result and write it: the command line's ``--trajectory-out``.
+
+    Runs :func:`time_parameterise`, then :func:`check_trajectory` (default tolerance), then
+    :func:`export_trajectory`. Nothing is written when the check fails.
+
+    Raises
+    ------
+    InputError
+        Unknown ``fmt``, a malformed plan, or a trajectory that fails its check (e.g. a sample
+        whose tensions cannot be kept within their bounds); the message lists the problems.
+    """
+    if fmt not in ("csv", "json"):
+        raise InputError(f"fmt: expected 'csv' or 'json', got {fmt!r}")
+    traj = time_parameterise(plan, robot, dwell=dwell)
+    problems = check_trajectory(traj, robot)
+    if problems:
+        more = f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""
+        raise InputError("the timed trajectory fails its check: " + "; ".join(problems[:3]) + more)
+    export_trajectory(traj, out_path, fmt)
+    return traj
