@@ -103,7 +103,9 @@ def _merge_searches(parts: list[BaseSearchResult]) -> BaseSearchResult:
 
 
 def _segment_ok(bases, plat, mu, checker, mu_min):
-    return bool((mu > mu_min).all() and (checker.violations(bases, plat) == 0).all())
+    """Every sample collision-free with µ > mu_min, and every straight move between samples free."""
+    return bool((mu > mu_min).all() and (checker.violations(bases, plat) == 0).all()
+                and (checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2]) == 0).all())
 
 
 def _greedy_variants(gp: GreedyParams) -> list[GreedyParams]:
@@ -217,29 +219,96 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
     return bases, pp.platform, pp.mu, info, times
 
 
-def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, rng):
+#: Default options of the sampling planner (``--planner ompl``); the scene's ``[planner.ompl]``
+#: table and the command line override them.
+OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 10.0, "iterations": None, "base_model": "reeds-shepp",
+                 "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
+                 "goal_tolerance": 0.02}
+
+
+#: Extra base clearance inside the sampling planner's validity checker [m].
+OMPL_BASE_MARGIN = 0.005
+
+
+def ompl_options(opts: PlanOptions) -> dict:
+    """The sampling planner's options: defaults, then ``opts.ompl`` (unknown keys are an InputError)."""
+    unknown = sorted(set(opts.ompl) - set(OMPL_DEFAULTS))
+    if unknown:
+        raise InputError(f"planner.ompl: unknown key(s) {', '.join(unknown)}; known: {', '.join(OMPL_DEFAULTS)}")
+    return {**OMPL_DEFAULTS, **opts.ompl}
+
+
+def _keyframes_every(bases: np.ndarray, spacing: float) -> np.ndarray:
+    """Indices of samples roughly ``spacing`` metres of base travel apart (first and last kept)."""
+    step = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0)).max(axis=1)
+    travel = np.concatenate([[0.0], np.cumsum(step)])
+    marks = np.floor(travel / spacing)
+    idx = np.flatnonzero(np.diff(marks) > 0) + 1
+    return np.unique(np.concatenate([[0], idx, [bases.shape[0] - 1]]))
+
+
+def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker):
     from . import sampling  # the only module that imports ompl
+    from .placement import valid_placements
+    robot = checker.robot
+    o = ompl_options(opts)
+    mu_min = opts.mu_min
+
+    # states are at most 0.05 m apart per base: a 5 mm margin on the bases makes the straight
+    # moves between checked states collision-free too (distance along a chord >= sqrt(d^2 - 0.05^2/4))
+
+    def valid_batch(b, p):
+        return (strict.violations(b, p) == 0) & (capacity_margin(b, p, robot) > mu_min)
+
+    def mu_batch(b, p):
+        return capacity_margin(b, p, robot)
+
+    def goal_sampler(g, n):
+        found, _ = valid_placements(checker, p1, g, n=max(2000, 100 * n), mu_min=mu_min)
+        return found[:n]
+
+    H = robot.exit_height
+    z_lo = max(0.05, min(p0[2], p1[2]) - 0.3)
+    z_hi = min(H - 0.05, max(p0[2], p1[2]) + 0.2)
+    problem = sampling.SegmentProblem(robot=robot, bounds=checker.bounds, start_bases=np.asarray(start, float),
+                                      start_platform=np.asarray(p0, float), goal_platform=np.asarray(p1, float),
+                                      z_range=(z_lo, z_hi), valid_batch=valid_batch, mu_batch=mu_batch,
+                                      goal_bases_sampler=goal_sampler)
     t0 = clock()
-    res = sampling.plan_scene_segment(i, start, p0, p1, checker, opts, rng)
+    try:
+        res = sampling.plan_segment(problem, planner=o["planner"], base_model=o["base_model"],
+                                    turning_radius=o["turning_radius"], objective=o["objective"],
+                                    time_limit=o["time_limit"], iterations=o["iterations"], simplify=o["simplify"],
+                                    seed=int(opts.seed) + 1000 * i, mu_min=mu_min, goal_tolerance=o["goal_tolerance"],
+                                    debug=o["debug"])
+    except PlanningFailed as exc:
+        raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): {exc}", segment=i,
+                             reason=getattr(exc, "reason", str(exc))) from None
     t1 = clock()
-    raw = RawPath(res.bases, np.asarray(res.keyframe_index), res.platform)
+    bases = res.bases.copy()
+    bases[:, :, 2] = (bases[:, :, 2] + np.pi) % (2 * np.pi) - np.pi
+    raw = RawPath(bases, _keyframes_every(bases, 0.3), res.platform)
     sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True)
-    bases, plat = sp.bases, sp.platform
-    mu = capacity_margin(bases, plat, checker.robot)
-    if not _segment_ok(bases, plat, mu, checker, opts.mu_min) and opts.smooth:
+    b, plat = sp.bases, sp.platform
+    mu = capacity_margin(b, plat, robot)
+    if not _segment_ok(b, plat, mu, checker, mu_min) and opts.smooth:
         sp = smooth_path(raw, checker, enabled=False, check_platform=True)
-        bases, plat = sp.bases, sp.platform
-        mu = capacity_margin(bases, plat, checker.robot)
+        b, plat = sp.bases, sp.platform
+        mu = capacity_margin(b, plat, robot)
     t2 = clock()
-    if not _segment_ok(bases, plat, mu, checker, opts.mu_min):
+    if not _segment_ok(b, plat, mu, checker, mu_min):
         raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): the sampling planner's path failed the "
                              f"re-check (min µ {mu.min():.2f} N)", segment=i, reason="re-check failed")
-    info = {"from": i, "to": i + 1, "iterations": int(res.stats.get("iterations", 0)),
-            "mu_before": float(capacity_margin(start, p1, checker.robot)), "mu_after": float(mu[-1]),
+    stats = dict(res.stats)
+    info = {"from": i, "to": i + 1, "iterations": int(stats.get("iterations", 0)),
+            "mu_before": float(capacity_margin(start, p1, robot)), "mu_after": float(mu[-1]),
             "smoothed_spans": int(sp.smoothed_spans.sum()), "spans": int(sp.smoothed_spans.size),
-            "smoothing_repairs": sp.repairs, "history": res.stats}
+            "smoothing_repairs": sp.repairs, "history": stats}
+    if not opts.timings:
+        for k in [k for k in stats if k.endswith("_s") or k == "best_cost"]:
+            stats.pop(k)
     times = {"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0}
-    return bases, plat, mu, info, times
+    return b, plat, mu, info, times
 
 
 def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Progress | None = None) -> dict:
@@ -257,6 +326,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     t_start = clock()
     rng = np.random.default_rng(opts.seed)
     checker = CollisionChecker.from_scene(scene)
+    strict = CollisionChecker.from_scene(scene, base_margin=OMPL_BASE_MARGIN) if opts.planner == "ompl" else None
     wps = scene.waypoint_array
     n_seg = wps.shape[0] - 1
     pv = checker.platform_violations(wps)
@@ -267,7 +337,9 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     stage = {"initial_placement": 0.0, "base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0,
              "failed_attempts": 0.0, "validation": 0.0}
     t0 = clock()
-    start, mu0 = initial_placement(scene, checker, rng)
+    start, mu0 = initial_placement(scene, strict or checker, rng)
+    if strict is not None and strict.violations(start, wps[0]) != 0:
+        strict = checker        # a given [start] closer than the margin: plan without the margin
     stage["initial_placement"] = clock() - t0
     if mu0 <= opts.mu_min or checker.violations(start, wps[0]) != 0:
         raise PlanningFailed(f"segment 0: the start placement is not valid at way-point 0 (µ {mu0:.2f} N, "
@@ -281,7 +353,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         if opts.planner == "greedy":
             b, p, m, info, times = _greedy_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock)
         else:
-            b, p, m, info, times = _ompl_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock, rng)
+            b, p, m, info, times = _ompl_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock, strict)
         n_before = sum(x.shape[0] for x in all_b)
         all_b.append(b[1:])
         all_p.append(p[1:])
@@ -329,7 +401,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     return {
         "format": FORMAT,
         "scene": scene.name,
-        "planner": "greedy" if opts.planner == "greedy" else f"ompl:{opts.ompl.get('planner', 'default')}",
+        "planner": "greedy" if opts.planner == "greedy" else f"ompl:{ompl_options(opts)['planner']}",
         "robot": scene.robot.to_dict(),
         "waypoints": wps,
         "tasks": [w.task for w in scene.waypoints],

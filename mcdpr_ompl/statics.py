@@ -26,8 +26,12 @@ the operation count low, all exact: (i) with ``tau = tan(yaw/2)``, ``cos = (1 - 
 and ``sin = 2 tau/(1 + tau^2)`` (numpy's float64 ``tan`` is vectorised, ``sin``/``cos`` are not);
 (ii) ``c_j = 1 / max(1/t_max, max_o beta_oj / (m_b g d_o))``, which ignores non-positive beta
 without a mask; (iii) for the pair (j, k) and another cable l, ``|u_j x u_k| (n.u_l)`` is the
-triple product det(u_j, u_k, u_l), of which there are only four, so
-``s = (sum_l |det_jkl| (c_l - t_min)/2 - sum_i |c_i| delta_i - |c.r|) / |c|`` with c = u_j x u_k.
+triple product det(u_j, u_k, u_l), of which there are only four, and c.u_j = c.u_k = 0, so with
+c = u_j x u_k, the half-widths w_l = max(c_l - t_min, 0)/2 and r = f0 - centre(A),
+``s = (sum_l |det_jkl| w_l - sum_i |c_i| delta_i - |c.r|) / |c|`` and
+``c.r = m_p g c_z - sum_l det_jkl (t_min + w_l)``, both sums over the two cables l not in the pair.
+Rounding: the normal of a nearly parallel pair carries a relative error ~ eps / |u_j x u_k|, so
+µ is reproducible to about 1e-15 N / |u_j x u_k| (pairs below ``PARALLEL_TOL`` are skipped).
 """
 
 from __future__ import annotations
