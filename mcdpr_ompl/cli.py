@@ -147,6 +147,9 @@ def _cmd_plan(args) -> int:
     from .scene import load_scene
 
     scene = load_scene(args.scene)
+    if args.via_spacing is not None:
+        from .waypoints import insert_via_points
+        scene = insert_via_points(scene, args.via_spacing)
     opts = _plan_options(args, scene)
     out = Path(args.plan_out) if args.plan_out else None
     if out is not None and not (out.parent if str(out.parent) else Path(".")).is_dir():
@@ -205,11 +208,13 @@ def _cmd_verify(args) -> int:
         wps = np.asarray(plan["waypoints"], dtype=float)
     except (TypeError, ValueError):
         wps = None
-    if wps is None or wps.shape != scene.waypoint_array.shape or not np.allclose(wps, scene.waypoint_array, atol=1e-12):
-        problems.append("plan way-points differ from the scene's")
+    if wps is None or wps.ndim != 2 or wps.shape[1:] != (3,) or not _scene_points_in_order(scene.waypoint_array, wps):
+        problems.append("plan way-points do not contain the scene's way-points in order "
+                        "(extra via points are allowed)")
+        wps = scene.waypoint_array
     if plan.get("robot") != scene.robot.to_dict():
         problems.append("plan robot parameters differ from the scene's")
-    rep = validate_samples(samples, scene.waypoint_array, CollisionChecker.from_scene(scene))
+    rep = validate_samples(samples, wps, CollisionChecker.from_scene(scene))
     if problems or not rep.ok:
         print(f"{args.plan}: INVALID")
         for p in problems:
@@ -221,6 +226,16 @@ def _cmd_verify(args) -> int:
         return EXIT_INFEASIBLE
     print(f"{args.plan}: valid ({samples['t'].size} samples, µ min {samples['mu'].min():.2f} N)")
     return EXIT_OK
+
+
+def _scene_points_in_order(scene_wps, plan_wps) -> bool:
+    """Every scene way-point appears, exactly and in order, among the plan's way-points."""
+    import numpy as np
+    k = 0
+    for w in plan_wps:
+        if k < len(scene_wps) and np.array_equal(w, scene_wps[k]):
+            k += 1
+    return k == len(scene_wps) and np.array_equal(plan_wps[0], scene_wps[0]) and np.array_equal(plan_wps[-1], scene_wps[-1])
 
 
 def _cmd_plot(args) -> int:
@@ -276,6 +291,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--platform-3d", action="store_true", help="platform path: 3-D neighbourhood")
     c.add_argument("--no-smooth", action="store_true", help="skip the B-spline smoothing stage")
     c.add_argument("--mu-min", type=float, default=0.0, metavar="N", help="required µ margin [N]")
+    c.add_argument("--via-spacing", type=_positive_float, metavar="M",
+                   help="insert via points every M metres along clearance-maximising routes (paper, section 4)")
     c.add_argument("--no-timings", action="store_true",
                    help="leave wall-clock times out of the plan (byte-identical files for a seed)")
     c.add_argument("--ompl-planner", metavar="NAME", help="OMPL planner (with --planner ompl)")

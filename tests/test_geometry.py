@@ -85,13 +85,13 @@ def brute_cable_depth(bases, platform, obstacles, n_samples=2000):
     return depth, 0.5 * length / (n_samples - 1) + 1e-9
 
 
-def circle_points(center, radius, n=2000):
+def circle_points(center, radius, n=1000):
     ang = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     return np.asarray(center)[..., None, :] + radius * unit(ang)
 
 
 def brute_base_depths(xy, obstacles, margin):
-    """Depths of ONE set of footprints, from 2000 points on each footprint circle.
+    """Depths of sets of four footprints, from 1000 points on each footprint circle (sag 2.5e-6 m).
 
     xy (N, 4, 2). Returns floor depth (N,) (> 0: some footprint point leaves the floor),
     obstacle depth (N,) and pair depth (N,), each the max over bases/pairs.
@@ -184,28 +184,44 @@ def grazing_cables(rng, n):
     return bases, np.concatenate([pxy, pz[:, None]], axis=-1)
 
 
-def base_sets(rng, n, margin):
-    """Four bases, each either random on (and around) the floor, near an obstacle's inflated
-    circle, near a floor edge or near another base's circle, so every rule fails often."""
-    xy = rng.uniform((-0.2, -0.2), (6.2, 5.2), (n, 4, 2))
+CORNERS = np.array([[0.5, 0.5], [5.5, 0.5], [5.5, 4.5], [0.5, 4.5]])   # free of every rule (checked below)
+
+
+def base_sets(rng, n, margin, p_interesting=0.45):
+    """Four bases near the floor corners (free), each replaced with probability p_interesting by
+    one random on or around the floor, near an obstacle's inflated circle, near a floor edge or
+    near another base's circle, so that every rule fails in a good share of the sets.
+
+    Returns xy (n, 4, 2) and the bool mask (n, 4) of the replaced bases.
+    """
+    xy = CORNERS + rng.uniform(-0.2, 0.2, (n, 4, 2))
     kind = rng.integers(0, 4, (n, 4))
+    anywhere = rng.uniform((-0.2, -0.2), (6.2, 5.2), (n, 4, 2))
     m = rng.integers(0, len(OBSTACLES), (n, 4))
     near_obst = OBSTACLES[m, :2] + (OBSTACLES[m, 2] + R_BASE + margin + rng.uniform(-0.1, 0.1, (n, 4)))[..., None] \
         * unit(rng.uniform(0, 2 * np.pi, (n, 4)))
-    xy = np.where((kind == 1)[..., None], near_obst, xy)
-    edge = xy.copy()
+    edge = rng.uniform((0.5, 0.5), (5.5, 4.5), (n, 4, 2))
     edge[..., 0] = np.where(rng.uniform(size=(n, 4)) < 0.5, R_BASE, 6.0 - R_BASE) + rng.uniform(-0.05, 0.05, (n, 4))
-    xy = np.where((kind == 2)[..., None], edge, xy)
     near_base = np.roll(xy, 1, axis=1) + (2 * R_BASE + margin + rng.uniform(-0.1, 0.1, (n, 4)))[..., None] \
         * unit(rng.uniform(0, 2 * np.pi, (n, 4)))
-    xy = np.where((kind == 3)[..., None], near_base, xy)
-    return xy
+    choice = np.choose(kind[..., None], [anywhere, near_obst, edge, near_base])
+    interesting = rng.uniform(size=(n, 4)) < p_interesting
+    return np.where(interesting[..., None], choice, xy), interesting
+
+
+def mixed_configurations(rng, n, margin=0.0):
+    """Bases from base_sets, platform on the floor: about a fifth of the configurations are free."""
+    xy, _ = base_sets(rng, n, margin, 0.25)
+    bases = np.concatenate([xy, rng.uniform(-np.pi, np.pi, (n, 4, 1))], axis=-1)
+    platform = np.concatenate([rng.uniform((0.3, 0.3), (5.7, 4.7), (n, 2)), rng.uniform(0.05, 1.15, (n, 1))], -1)
+    return bases, platform
 
 
 def motions(rng, n, margin):
-    """Simultaneous straight motions: random ones, grazing an obstacle, and two bases passing each other."""
-    start = base_sets(rng, n, margin)
-    length = rng.uniform(0.0, 2.5, (n, 4))
+    """Simultaneous straight motions: corner bases jiggle, the others move up to 2 m; some
+    configurations instead have base 0 grazing an obstacle or bases 1 and 2 passing each other."""
+    start, interesting = base_sets(rng, n, margin, 0.3)
+    length = np.where(interesting, rng.uniform(0.0, 2.0, (n, 4)), rng.uniform(0.0, 0.05, (n, 4)))
     end = start + length[..., None] * unit(rng.uniform(0, 2 * np.pi, (n, 4)))
     kind = rng.integers(0, 3, n)
     # base 0 passes an obstacle at distance R + r + margin + e, |e| <= 5 cm
@@ -213,7 +229,7 @@ def motions(rng, n, margin):
     m = rng.integers(0, len(OBSTACLES), g.size)
     d = OBSTACLES[m, 2] + R_BASE + margin + rng.uniform(-0.05, 0.05, g.size)
     phi = rng.uniform(0, 2 * np.pi, g.size)
-    half = rng.uniform(0.3, 1.5, g.size)
+    half = rng.uniform(0.3, 1.0, g.size)
     mid = OBSTACLES[m, :2] + d[:, None] * unit(phi)
     along = unit(phi + np.pi / 2) * half[:, None]
     f = rng.uniform(-0.7, 0.7, g.size)[:, None]                       # closest point inside the segment (mostly)
@@ -225,7 +241,7 @@ def motions(rng, n, margin):
     p0 = rng.uniform((1.0, 1.0), (5.0, 4.0), (w.size, 2))
     dirn = unit(rng.uniform(0, 2 * np.pi, w.size))
     nrm = dirn[:, ::-1] * np.array([-1.0, 1.0])
-    span = rng.uniform(0.5, 2.0, w.size)[:, None]
+    span = rng.uniform(0.3, 1.0, w.size)[:, None]
     start[w, 1] = p0 - span * dirn
     end[w, 1] = p0 + span * dirn
     start[w, 2] = p0 + span * dirn + o[:, None] * nrm
@@ -234,8 +250,7 @@ def motions(rng, n, margin):
 
 
 # ============================================================================ tests: cables and platform
-@pytest.mark.parametrize("prune", PRUNES)
-def test_cables_match_dense_point_sampling(prune):
+def test_cables_match_dense_point_sampling():
     rng = np.random.default_rng(11)
     b1, p1 = cable_configurations(rng, 1500)
     b2, p2 = grazing_cables(rng, 500)
@@ -243,9 +258,10 @@ def test_cables_match_dense_point_sampling(prune):
     depth, res = brute_cable_depth(bases, platform, OBSTACLES)
     verdict_m = decide(depth, res[..., None])                                     # (N, 4, M)
     verdict = np.where((verdict_m == 1).any(-1), 1, np.where((verdict_m == -1).all(-1), -1, 0))
-    hit = make_checker(prune=prune).cable_violations(bases, platform)
-    assert hit.shape == (2000, 4) and hit.dtype == bool
-    check_agreement(hit, verdict, what="cable")
+    for prune in PRUNES:
+        hit = make_checker(prune=prune).cable_violations(bases, platform)
+        assert hit.shape == (2000, 4) and hit.dtype == bool
+        check_agreement(hit, verdict, what=f"cable ({prune})")
     # the grazing cables are within 2 % of R of the surface, and most are still decided
     g = verdict[1500:, 0]
     assert (g == 1).sum() > 100 and (g == -1).sum() > 100
@@ -296,6 +312,11 @@ def test_cable_touching_the_side_is_free_and_vertical_or_horizontal_cables_work(
     b = np.array([[1.0, 2.0, 0.0]] + far)
     assert not CollisionChecker(BOUNDS, [(3.0, 2.0)], [0.5], [1.0], ROBOT).cable_violations(b, [5.0, 2.0, H_EXIT])[0]
     assert CollisionChecker(BOUNDS, [(3.0, 2.0)], [0.5], [H_EXIT], ROBOT).cable_violations(b, [5.0, 2.0, H_EXIT])[0]
+    # the same through violations() of one configuration (its own code path) and of a batch of one
+    for hgt, expected in ((1.0, Rule.PLATFORM_BOUNDS), (H_EXIT, Rule.PLATFORM_BOUNDS | Rule.CABLE_OBSTACLE)):
+        c = CollisionChecker(BOUNDS, [(3.0, 2.0)], [0.5], [hgt], ROBOT)
+        assert c.violations(b, [5.0, 2.0, H_EXIT]) == expected
+        assert c.violations(b[None], [[5.0, 2.0, H_EXIT]]).tolist() == [expected]
     # vertical cable: platform right under the exit point, inside / outside / above a low cylinder
     low = CollisionChecker(BOUNDS, [(3.0, 2.0)], [0.5], [0.5], ROBOT)
     bv = np.array([[3.2, 2.0, 0.0]] + far)
@@ -336,33 +357,34 @@ def test_platform_bounds_edges():
 
 # ============================================================================ tests: bases
 @pytest.mark.parametrize("margin", [0.0, 0.1])
-@pytest.mark.parametrize("prune", PRUNES)
-def test_base_rules_match_sampled_footprint_circles(margin, prune):
+def test_base_rules_match_sampled_footprint_circles(margin):
     rng = np.random.default_rng(21)
-    xy = base_sets(rng, 1500, margin)
+    xy, _ = base_sets(rng, 1500, margin)
     floor, obst, pair = brute_base_depths(xy, OBSTACLES, margin)
     tol = 1e-3
-    checker = make_checker(margin, prune)
     bases = np.concatenate([xy, rng.uniform(-3, 3, (1500, 4, 1))], axis=-1)
-    mask = checker.base_violations(bases)
-    assert np.array_equal(mask, checker.base_violations(xy))                     # yaw column optional
-    check_agreement(mask & Rule.BASE_FLOOR, decide(floor, tol), what="floor")
-    check_agreement(mask & Rule.BASE_OBSTACLE, decide(obst, tol), what="obstacle")
-    check_agreement(mask & Rule.BASE_BASE, decide(pair, tol), what="base-base")
-    v = decide(pair, tol)
-    ok = checker.base_pairs_free(xy)
-    assert np.array_equal(ok[v != 0], v[v != 0] == -1)
-    # one base at a time
+    # one base at a time: base 0 of each set, sampled on its own
     f1, o1, _ = brute_base_depths(np.repeat(xy[:, :1], 4, axis=1), OBSTACLES, margin)
     v1 = np.where((decide(f1, tol) == 1) | (decide(o1, tol) == 1), 1,
                   np.where((decide(f1, tol) == -1) & (decide(o1, tol) == -1), -1, 0))
-    check_agreement(~checker.base_free_xy(xy[:, 0]), v1, what="base_free_xy")
+    for prune in PRUNES:
+        checker = make_checker(margin, prune)
+        mask = checker.base_violations(bases)
+        assert mask.shape == (1500,) and mask.dtype == np.uint8
+        assert np.array_equal(mask, checker.base_violations(xy))                     # yaw column optional
+        check_agreement(mask & Rule.BASE_FLOOR, decide(floor, tol), what="floor")
+        check_agreement(mask & Rule.BASE_OBSTACLE, decide(obst, tol), what="obstacle")
+        check_agreement(mask & Rule.BASE_BASE, decide(pair, tol), what="base-base")
+        v = decide(pair, tol)
+        ok = checker.base_pairs_free(xy)
+        assert np.array_equal(ok[v != 0], v[v != 0] == -1)
+        check_agreement(~checker.base_free_xy(xy[:, 0]), v1, what="base_free_xy", min_each=0.1)
 
 
 @pytest.mark.parametrize("margin", [0.0, 0.1])
 def test_clearance_matches_distance_to_sampled_boundaries(margin):
     rng = np.random.default_rng(22)
-    xy = base_sets(rng, 500, margin).reshape(-1, 2)[:1500]
+    xy = base_sets(rng, 500, margin, 0.8)[0].reshape(-1, 2)
     checker = make_checker(margin)
     clear = checker.clearance_xy(xy)
     # brute force: distance to 4000 points on every inflated circle and on the inset floor edges
@@ -390,31 +412,31 @@ def test_clearance_matches_distance_to_sampled_boundaries(margin):
 
 # ============================================================================ tests: swept motions
 @pytest.mark.parametrize("margin", [0.0, 0.1])
-@pytest.mark.parametrize("prune", PRUNES)
-def test_swept_motions_match_dense_sampling_along_s(margin, prune):
+def test_swept_motions_match_dense_sampling_along_s(margin):
     rng = np.random.default_rng(31)
     start, end = motions(rng, 1200, margin)
     floor, obst, pair, res, res_rel = brute_swept(start, end, OBSTACLES, margin)
-    checker = make_checker(margin, prune)
-    mask = checker.swept_violations(start, end)
-    assert mask.shape == (1200,) and mask.dtype == np.uint8
-    check_agreement(mask & Rule.BASE_FLOOR, decide(floor, res), what="swept floor")
-    check_agreement(mask & Rule.BASE_OBSTACLE, decide(obst, res), what="swept obstacle")
-    check_agreement(mask & Rule.BASE_BASE, decide(pair, res_rel), what="swept base-base", min_each=0.1)
-    # with yaw columns and with the end points only, static checks are the s = 0 and s = 1 cases
     yaw = rng.uniform(-3, 3, (1200, 4, 1))
-    assert np.array_equal(mask, checker.swept_violations(np.concatenate([start, yaw], -1), end))
-    static = checker.base_violations(start) | checker.base_violations(end)
-    assert not (static & ~mask).any(), "a motion must fail every rule its end points fail"
-    assert (mask & ~static).any(), "some motions collide only in between (the generator must produce them)"
+    for prune in PRUNES:
+        checker = make_checker(margin, prune)
+        mask = checker.swept_violations(start, end)
+        assert mask.shape == (1200,) and mask.dtype == np.uint8
+        check_agreement(mask & Rule.BASE_FLOOR, decide(floor, res), what="swept floor")
+        check_agreement(mask & Rule.BASE_OBSTACLE, decide(obst, res), what="swept obstacle")
+        check_agreement(mask & Rule.BASE_BASE, decide(pair, res_rel), what="swept base-base")
+        # a yaw column is ignored; a motion fails every rule its end points fail, and more
+        assert np.array_equal(mask, checker.swept_violations(np.concatenate([start, yaw], -1), end))
+        static = checker.base_violations(start) | checker.base_violations(end)
+        assert not (static & ~mask).any()
+        assert ((mask & ~static) != 0).mean() > 0.05, "the generator must produce motions colliding only in between"
 
 
-@pytest.mark.parametrize("prune", PRUNES)
-def test_swept_free_xy_single_base(prune):
+def test_swept_free_xy_single_base():
     rng = np.random.default_rng(32)
     start, end = motions(rng, 1500, 0.05)
-    s0, s1 = start[:, 0], end[:, 0]
-    checker = make_checker(0.05, prune)
+    # base 0 of the sets that moved it far, or made it graze an obstacle
+    moved = np.linalg.norm(end[:, 0] - start[:, 0], axis=-1) > 0.1
+    s0, s1 = start[moved, 0], end[moved, 0]
     s = np.linspace(0, 1, 1001)[:, None]
     depth = np.empty(len(s0))
     for i in range(len(s0)):
@@ -424,7 +446,9 @@ def test_swept_free_xy_single_base(prune):
                                                          pos[:, None, 1] - OBSTACLES[:, 1])).max(axis=1)
         depth[i] = max(fl.max(), ob.max())
     res = 0.5 * np.linalg.norm(s1 - s0, axis=-1) / 1000 + 1e-9
-    check_agreement(~checker.swept_free_xy(s0, s1), decide(depth, res), what="swept_free_xy")
+    for prune in PRUNES:
+        checker = make_checker(0.05, prune)
+        check_agreement(~checker.swept_free_xy(s0, s1), decide(depth, res), what="swept_free_xy")
 
 
 def test_swept_base_base_closed_form_cases():
@@ -444,14 +468,21 @@ def test_swept_base_base_closed_form_cases():
 # ============================================================================ tests: API behaviour
 def test_batch_equals_single_and_broadcasting():
     rng = np.random.default_rng(41)
-    bases, platform = cable_configurations(rng, 300)
+    bases, platform = mixed_configurations(rng, 300, 0.05)
+    # plus cables near obstacles: horizontal (z = H), vertical, platform below the floor or above H
+    b2, p2 = cable_configurations(rng, 300)
+    b2[:10, :, :2] = CORNERS + rng.uniform(-0.2, 0.2, (10, 4, 2))
+    p2[:10] = [3.0, 2.5, H_EXIT]
     for prune in PRUNES:
         checker = make_checker(0.05, prune)
         mask = checker.violations(bases, platform)
         assert mask.shape == (300,) and mask.dtype == np.uint8
-        assert 0.1 < (mask == 0).mean() < 0.9
+        assert 0.05 < (mask == 0).mean() < 0.95
         single = np.array([int(checker.violations(bases[i], platform[i])) for i in range(300)])
         assert np.array_equal(mask, single)
+        mask2 = checker.violations(b2, p2)
+        assert len(np.unique(mask2)) > 10
+        assert np.array_equal(mask2, [int(checker.violations(b2[i], p2[i])) for i in range(300)])
         assert np.array_equal(checker.is_free(bases, platform), mask == 0)
         assert checker.violations(bases[0], platform[0]).shape == ()
         # (2, 150) batch, and one platform broadcast against many base sets
@@ -494,8 +525,7 @@ def test_empty_obstacle_list():
     rng = np.random.default_rng(43)
     checker = CollisionChecker(BOUNDS, [], [], [], ROBOT)
     assert checker.n_obstacles == 0
-    xy = base_sets(rng, 400, 0.0)
-    xy = np.where(rng.uniform(size=(400, 1, 1)) < 0.5, xy, rng.uniform(0.25, 5.75, (400, 4, 2)) * [1, 0.8])
+    xy, _ = base_sets(rng, 400, 0.0)
     floor, _, pair = brute_base_depths(xy, np.zeros((0, 4)), 0.0)
     platform = np.concatenate([rng.uniform(-0.2, 6.2, (400, 2)), rng.uniform(-0.1, 1.3, (400, 1))], 1)
     mask = checker.violations(np.concatenate([xy, np.zeros((400, 4, 1))], -1), platform)
@@ -521,6 +551,14 @@ def test_touching_counts_as_free_for_bases():
     assert checker.base_pairs_free([[1, 1], [1.75, 1], [1, 4], [5, 4]])
     assert not checker.base_pairs_free([[1, 1], [1.7499, 1], [1, 4], [5, 4]])
     np.testing.assert_allclose(checker.clearance_xy([[4.0, 2.5], [4.5, 2.5], [3.5, 2.5]]), [0.0, 0.5, -0.5], atol=1e-12)
+    # centres placed on the exclusion circle in floating point (some land 1e-16 m inside): free;
+    # 1e-6 m inside: not free; swept motions ending there likewise
+    ang = np.linspace(0, 2 * np.pi, 1000)
+    on = np.array([3.0, 2.5]) + 1.0 * unit(ang)
+    assert (np.hypot(on[:, 0] - 3.0, on[:, 1] - 2.5) < 1.0).any(), "rounding must put some points inside"
+    assert checker.base_free_xy(on).all()
+    assert not checker.base_free_xy(np.array([3.0, 2.5]) + (1.0 - 1e-6) * unit(ang)).any()
+    assert checker.swept_free_xy(on + 0.5 * unit(ang), on).all()
 
 
 def test_describe_and_explain():

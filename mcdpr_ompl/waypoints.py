@@ -1,0 +1,137 @@
+"""Intermediate way-points (paper, section 4): via points that keep the robot away from obstacles.
+
+"Some intermediate way-points are placed in order to guide the system to navigate between the two
+consecutive task locations. These intermediate way-points are interpolated between the two task
+locations while maximizing the distance from the nearest obstacle."
+
+Between consecutive way-points a route is found on an 8-connected grid over the floor by a
+clearance-weighted shortest path (``scipy.sparse.csgraph.dijkstra``): a step of length ds costs
+``ds * (1 + weight / max(c, c_min))`` with c the distance from the grid node to the nearest obstacle
+footprint, so the route trades length against clearance. Nodes inside an obstacle that is at least
+as tall as the platform is there are forbidden; nodes above a low table are allowed but expensive.
+Via points are then placed along the route every ``spacing`` metres, their height interpolated
+linearly between the two way-points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .errors import InputError, PlanningFailed
+from .scene import Scene, Waypoint
+
+__all__ = ["clearance_route", "insert_via_points"]
+
+_C_MIN = 0.05
+
+
+def _grid(scene: Scene, resolution: float):
+    xmin, ymin, xmax, ymax = scene.bounds
+    xs = np.arange(xmin + resolution / 2, xmax, resolution)
+    ys = np.arange(ymin + resolution / 2, ymax, resolution)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    return xs, ys, gx, gy
+
+
+def clearance_route(scene: Scene, a, b, *, resolution: float = 0.1, weight: float = 0.5) -> np.ndarray:
+    """Clearance-weighted route between two platform positions, as a 2-D polyline.
+
+    Parameters
+    ----------
+    scene : Scene
+    a, b : array-like, shape (3,) — platform positions [m].
+    resolution : grid spacing [m]; weight : clearance weight [m].
+
+    Returns
+    -------
+    ndarray, shape (n, 2): from a's (x, y) to b's (x, y) exactly.
+
+    Raises
+    ------
+    PlanningFailed if the two points are not connected on the grid.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    xs, ys, gx, gy = _grid(scene, resolution)
+    nx, ny = gx.shape
+    z = min(a[2], b[2])
+    clear = np.full(gx.shape, np.inf)
+    blocked = np.zeros(gx.shape, dtype=bool)
+    for o in scene.obstacles:
+        d = np.hypot(gx - o.center[0], gy - o.center[1]) - o.radius
+        clear = np.minimum(clear, d)
+        if o.height >= z:
+            blocked |= d < 0.0
+    # also keep away from the walls
+    xmin, ymin, xmax, ymax = scene.bounds
+    clear = np.minimum(clear, np.minimum.reduce([gx - xmin, xmax - gx, gy - ymin, ymax - gy]))
+    node_cost = 1.0 + weight / np.maximum(clear, _C_MIN)
+    ids = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, vals = [], [], []
+    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        i0 = slice(max(0, -di), nx - max(0, di))
+        j0 = slice(max(0, -dj), ny - max(0, dj))
+        i1 = slice(max(0, di), nx - max(0, -di) if di < 0 else nx)
+        j1 = slice(max(0, dj), ny + min(0, dj) if dj < 0 else ny)
+        src, dst = ids[i0, j0], ids[max(0, di):nx + min(0, di) if di else nx, max(0, dj):ny + min(0, dj) if dj else ny]
+        ok = ~blocked[i0, j0] & ~blocked.ravel()[dst]
+        step = resolution * math.hypot(di, dj)
+        w = step * 0.5 * (node_cost[i0, j0] + node_cost.ravel()[dst])
+        rows.append(src[ok])
+        cols.append(dst[ok])
+        vals.append(w[ok])
+    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    graph = coo_matrix((np.concatenate([vals, vals]), (np.concatenate([rows, cols]), np.concatenate([cols, rows]))),
+                       shape=(nx * ny, nx * ny)).tocsr()
+
+    def nearest(p):
+        i = int(np.clip(np.round((p[0] - xs[0]) / resolution), 0, nx - 1))
+        j = int(np.clip(np.round((p[1] - ys[0]) / resolution), 0, ny - 1))
+        return ids[i, j]
+
+    s, t = nearest(a), nearest(b)
+    dist, pred = dijkstra(graph, indices=s, return_predecessors=True)
+    if not np.isfinite(dist[t]):
+        raise PlanningFailed(f"no obstacle-free route from {a.tolist()} to {b.tolist()} for via points")
+    path = [t]
+    while path[-1] != s:
+        path.append(pred[path[-1]])
+    path.reverse()
+    pts = np.column_stack([gx.ravel()[path], gy.ravel()[path]])
+    return np.vstack([a[:2], pts[1:-1], b[:2]]) if len(pts) > 2 else np.vstack([a[:2], b[:2]])
+
+
+def insert_via_points(scene: Scene, spacing: float = 0.6, *, resolution: float = 0.1, weight: float = 0.5) -> Scene:
+    """A copy of the scene with via points inserted between consecutive way-points.
+
+    Between way-points i and i+1 whose route is longer than ``spacing``, via points (task
+    ``"via"``) are placed along the clearance route every ``spacing`` metres.
+
+    Parameters
+    ----------
+    spacing : float [m] — distance between via points along the route (> 0).
+    """
+    if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
+        raise InputError(f"via spacing must be a finite number > 0, got {spacing!r}")
+    out: list[Waypoint] = [scene.waypoints[0]]
+    for w0, w1 in zip(scene.waypoints[:-1], scene.waypoints[1:]):
+        a, b = np.asarray(w0.position), np.asarray(w1.position)
+        route = clearance_route(scene, a, b, resolution=resolution, weight=weight)
+        seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        total = s[-1]
+        n = int(math.floor(total / spacing - 1e-9))
+        if n >= 1 and total > spacing:
+            # evenly spread n via points, none closer than spacing/2 to the ends
+            marks = np.linspace(0.0, total, n + 2)[1:-1]
+            x = np.interp(marks, s, route[:, 0])
+            y = np.interp(marks, s, route[:, 1])
+            zz = a[2] + (b[2] - a[2]) * marks / total
+            out.extend(Waypoint((float(xi), float(yi), float(zi)), "via") for xi, yi, zi in zip(x, y, zz))
+        out.append(w1)
+    return replace(scene, waypoints=tuple(out))
