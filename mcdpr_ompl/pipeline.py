@@ -27,9 +27,9 @@ from .placement import best_placement
 from .planfile import FORMAT
 from .platform_path import PlatformParams, coordinate, platform_path, samples_needed, straight_curve
 from .scene import Scene
-from .smoothing import RawPath, densify, smooth_path, turn_then_drive
+from .smoothing import RawPath, densify, repair_headings, smooth_path, turn_then_drive
 from .statics import capacity_margin
-from .validation import validate_samples
+from .validation import BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, heading_errors, validate_samples
 
 __all__ = ["PlanOptions", "plan_scene", "initial_placement"]
 
@@ -103,9 +103,13 @@ def _merge_searches(parts: list[BaseSearchResult]) -> BaseSearchResult:
 
 
 def _segment_ok(bases, plat, mu, checker, mu_min):
-    """Every sample collision-free with µ > mu_min, and every straight move between samples free."""
-    return bool((mu > mu_min).all() and (checker.violations(bases, plat) == 0).all()
-                and (checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2]) == 0).all())
+    """The segment passes the gate's sample rules: collision-free samples with µ > mu_min, free
+    straight moves between samples, differential-drive motion and the sample spacing."""
+    spacing_ok = (np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0)).max(initial=0.0) <= BASE_SPACING
+                  and np.linalg.norm(np.diff(plat, axis=0), axis=1).max(initial=0.0) <= PLATFORM_SPACING)
+    return bool(spacing_ok and (mu > mu_min).all() and (checker.violations(bases, plat) == 0).all()
+                and (checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2]) == 0).all()
+                and heading_errors(bases)[0].max(initial=0.0) <= HEADING_TOLERANCE_DEG)
 
 
 def _greedy_variants(gp: GreedyParams) -> list[GreedyParams]:
@@ -223,7 +227,7 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
 #: table and the command line override them.
 OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 10.0, "iterations": None, "base_model": "reeds-shepp",
                  "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
-                 "goal_tolerance": 0.02}
+                 "goal_tolerance": 0.02, "region_margin": 1.5}
 
 
 #: Extra base clearance inside the sampling planner's validity checker [m].
@@ -270,7 +274,15 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
     H = robot.exit_height
     z_lo = max(0.05, min(p0[2], p1[2]) - 0.3)
     z_hi = min(H - 0.05, max(p0[2], p1[2]) + 0.2)
-    problem = sampling.SegmentProblem(robot=robot, bounds=checker.bounds, start_bases=np.asarray(start, float),
+    # sample where the robot can be useful: a box around the segment (and the start placement),
+    # inside the floor; the bases' states live in it too
+    pts = np.vstack([np.asarray(p0)[:2], np.asarray(p1)[:2], np.asarray(start)[:, :2]])
+    margin = o["region_margin"]
+    fx0, fy0, fx1, fy1 = checker.bounds
+    lo = np.minimum(pts.min(axis=0) - np.array([margin, margin]), pts.min(axis=0) - robot.base_radius)
+    hi = np.maximum(pts.max(axis=0) + np.array([margin, margin]), pts.max(axis=0) + robot.base_radius)
+    region = (max(fx0, lo[0]), max(fy0, lo[1]), min(fx1, hi[0]), min(fy1, hi[1]))
+    problem = sampling.SegmentProblem(robot=robot, bounds=region, start_bases=np.asarray(start, float),
                                       start_platform=np.asarray(p0, float), goal_platform=np.asarray(p1, float),
                                       z_range=(z_lo, z_hi), valid_batch=valid_batch, mu_batch=mu_batch,
                                       goal_bases_sampler=goal_sampler)
@@ -287,7 +299,8 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
     t1 = clock()
     bases = res.bases.copy()
     bases[:, :, 2] = (bases[:, :, 2] + np.pi) % (2 * np.pi) - np.pi
-    raw = RawPath(bases, _keyframes_every(bases, 0.3), res.platform)
+    bases, platform = repair_headings(bases, res.platform)
+    raw = RawPath(bases, _keyframes_every(bases, 0.3), platform)
     sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True)
     b, plat = sp.bases, sp.platform
     mu = capacity_margin(b, plat, robot)

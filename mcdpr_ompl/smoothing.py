@@ -357,3 +357,49 @@ def smooth_path(raw: RawPath, checker: CollisionChecker, *, enabled: bool = True
             smooth[newly] = False
         repairs += 1
     return SmoothPath(bases, plat, smooth, repairs)
+
+
+def repair_headings(bases: np.ndarray, platform: np.ndarray | None = None, *, limit_deg: float = 8.0):
+    """Make every translating step a motion along the base's heading.
+
+    Where a base's motion between two samples lies more than ``limit_deg`` off the line of its
+    mean heading (e.g. a Reeds–Shepp cusp between two interpolated states), that base turns in
+    place onto the chord's line, drives the chord, and turns in place to its next heading; the
+    other bases and the platform make their step meanwhile as before.
+
+    Returns
+    -------
+    bases : ndarray (T', 4, 3); platform : ndarray (T', 3) or None
+    """
+    err, _ = heading_errors(bases)
+    bad = np.flatnonzero(err.max(axis=1) > limit_deg)
+    if bad.size == 0:
+        return bases, platform
+    out_b, out_p = [], []
+    prev = 0
+    for k in bad:
+        out_b.append(bases[prev:k + 1])
+        if platform is not None:
+            out_p.append(platform[prev:k + 1])
+        a, b = bases[k], bases[k + 1]
+        offend = err[k] > limit_deg
+        d = b[:, :2] - a[:, :2]
+        chord = np.arctan2(d[:, 1], d[:, 0])
+        # the chord's line orientation closest to the current heading (forward or reverse)
+        flip = np.abs(_wrap(chord - a[:, 2])) > np.pi / 2
+        chord = np.where(flip, _wrap(chord + np.pi), chord)
+        s1 = a.copy()
+        s1[offend, 2] = chord[offend]
+        s2 = b.copy()
+        s2[offend, 2] = chord[offend]
+        out_b.append(np.stack([s1, s2]))
+        if platform is not None:
+            out_p.append(np.stack([platform[k], platform[k + 1]]))
+        prev = k + 1
+    out_b.append(bases[prev:])
+    if platform is not None:
+        out_p.append(platform[prev:])
+    nb = np.concatenate(out_b)
+    npf = np.concatenate(out_p) if platform is not None else None
+    nb, npf, _ = insert_turns(nb, npf)
+    return nb, npf

@@ -37,6 +37,7 @@ Rounding: the normal of a nearly parallel pair carries a relative error ~ eps / 
 from __future__ import annotations
 
 import math
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -57,8 +58,9 @@ __all__ = [
 _DEFAULT_ROBOT = Robot()
 # generator pairs (j, k) and the two other cables (l, m) of each pair
 _PAIRS = ((0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1))
-#: poses per chunk of the batched path (its workspace, ~100 rows of _CHUNK floats, stays in L2)
-_CHUNK = 2048
+#: poses per chunk of the batched path; its workspace is 94 rows of _CHUNK floats (6 MB per thread).
+#: Fewer numpy calls per pose against cache traffic: 6144-8192 measured best (tools/bench_statics.py).
+_CHUNK = 8192
 # the pairs grouped by their first cable j: (j, slice of the cables k > j, slice of the pair rows)
 _GROUPS = ((0, slice(1, 4), slice(0, 3)), (1, slice(2, 4), slice(3, 5)), (2, slice(3, 4), slice(5, 6)))
 # the four triple products det(u_a, u_b, u_c) = (u_a x u_b).u_c, as (pair row of (a, b), c)
@@ -78,9 +80,11 @@ def _parity(seq) -> float:
 _RADII = tuple((_TRIPLE_SETS.index(tuple(sorted((j, k, l)))), l, _parity((j, k, l)),
                 _TRIPLE_SETS.index(tuple(sorted((j, k, m)))), m, _parity((j, k, m)))
                for j, k, l, m in _PAIRS)
+_THREAD_LOCAL = threading.local()
 _WORKSPACE_ROWS = (("bt", 12), ("pt", 3), ("ux", 4), ("uy", 4), ("uz", 4), ("a", 4), ("q", 4), ("g", 4),
                    ("tt", 4), ("w1", 4), ("w2", 4), ("cx", 6), ("cy", 6), ("cz", 6), ("nn", 6), ("s", 6),
                    ("v1", 6), ("det", 4), ("z", 1), ("z2", 1), ("z3", 1))
+_WORKSPACE_SIZE = sum(rows for _, rows in _WORKSPACE_ROWS)
 #: |u_j x u_k| below this (cables closer than ~1e-9 rad to parallel) defines no facet.
 PARALLEL_TOL = 1e-9
 #: beta below this does not cap the tension (tipping moment independent of t_j).
@@ -222,14 +226,33 @@ def _mu_flat(b: np.ndarray, p: np.ndarray, robot: Robot) -> np.ndarray:
     """µ of flattened poses, ``b`` (N, 4, 3) and ``p`` (N, 3) -> (N,), chunk by chunk."""
     n = b.shape[0]
     out = np.empty(n)
-    m = max(1, min(n, _CHUNK))
-    ws = {key: np.empty((rows, m)) for key, rows in _WORKSPACE_ROWS}
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, n, _CHUNK):
             stop = min(n, start + _CHUNK)
-            w = ws if stop - start == m else {key: v[:, :stop - start] for key, v in ws.items()}
-            _mu_chunk(b[start:stop], p[start:stop], robot, w, out[start:stop])
+            _mu_chunk(b[start:stop], p[start:stop], robot, _workspace(stop - start), out[start:stop])
     return out
+
+
+def _workspace(m: int) -> dict:
+    """This thread's contiguous scratch arrays of the batched path, (rows, m) each, m <= _CHUNK.
+
+    One flat buffer (6 MB) is kept between calls (fresh memory costs a page fault per 4 KiB
+    on first touch, as much as computing a chunk); the arrays are carved from its start.
+    """
+    tls = _THREAD_LOCAL
+    flat = getattr(tls, "flat", None)
+    if flat is None or flat.size != _WORKSPACE_SIZE * _CHUNK:
+        flat = tls.flat = np.empty(_WORKSPACE_SIZE * _CHUNK)
+        tls.views = {}
+    ws = tls.views.get(m)
+    if ws is None:
+        ws, offset = {}, 0
+        for key, rows in _WORKSPACE_ROWS:
+            ws[key] = flat[offset:offset + rows * m].reshape(rows, m)
+            offset += rows * m
+        if m == _CHUNK or len(tls.views) < 8:
+            tls.views[m] = ws
+    return ws
 
 
 def _mu_chunk(b: np.ndarray, p: np.ndarray, robot: Robot, w: dict, out: np.ndarray) -> None:

@@ -164,11 +164,16 @@ def _plan_samples(plan: Any):
         if key not in samples:
             raise InputError(f"plan.samples.{key}: missing")
     try:
+        raw_b = np.shape(samples["bases"])
+        raw_p = np.shape(samples["platform"])
+    except ValueError:
+        raise InputError("plan.samples: bases and platform must be rectangular arrays") from None
+    if len(raw_b) != 3 or len(raw_p) != 2 or raw_b[0] != raw_p[0]:
+        raise InputError(f"plan.samples: bases {raw_b} and platform {raw_p} must have shapes (T, 4, 3) and (T, 3)")
+    try:
         bases, platform = check_configurations(samples["bases"], samples["platform"])
     except InputError as exc:
         raise InputError(f"plan.samples: {exc}") from None
-    if bases.ndim != 3 or platform.ndim != 2 or bases.shape[0] != platform.shape[0]:
-        raise InputError(f"plan.samples: bases {bases.shape} and platform {platform.shape} must be (T, 4, 3) and (T, 3)")
     n = bases.shape[0]
     if n < 1:
         raise InputError("plan.samples: no samples")
@@ -246,21 +251,28 @@ def _full_speed_time(lin, dyaw, dl, dp, robot: Robot):
 
 
 # ------------------------------------------------------------------------------ the time law
-def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot):
+def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None):
     """Two-point constraints a x_k + b x_{k+1} <= 1 of every interval k, arrays of shape (K, M).
 
     For each accelerated quantity (signed linear speed of each base, platform velocity vector)
     and each kind (departure w: tangents p = q'_k -> r = q'_{k+1}; arrival z: p = q'_{k-1} ->
     r = q'_k), the exact condition (ṡ_k + ṡ_{k+1}) |r ṡ_{k+1} - p ṡ_k| <= 2 a Δs_k reads
     |q̄ (x_{k+1} - x_k) + (Δ / 2) S| <= 2 a Δs_k with q̄ = (p + r) / 2, Δ = r - p and
-    S = (ṡ_k + ṡ_{k+1})² in [x_k + x_{k+1}, 2 (x_k + x_{k+1})]. The expression is affine in S, so it
-    suffices to hold at both ends of that range; splitting Δ into its parts along q̄ (Δ∥, signed)
-    and across it (|Δ⊥|, zero for the scalar base speeds) and bounding the norm by the sum of the
-    two gives, for S in {S_lo, S_hi} and each sign ±, the linear constraints
-    ±(|q̄| (x_{k+1} - x_k) + Δ∥ S / 2) + |Δ⊥| S / 2 <= 2 a Δs_k. Δ (the tangent jump at a row) is
-    zero at the first and last row and at rest rows, where ṡ = 0 cancels it.
+    S = (ṡ_k + ṡ_{k+1})². Splitting Δ into its parts along q̄ (Δ∥, signed) and across it (|Δ⊥|,
+    zero for the scalar base speeds) and bounding the norm by the sum of the two parts gives, for
+    each sign ±, ±|q̄| (x_{k+1} - x_k) + c S <= 2 a Δs_k with c = (±Δ∥ + |Δ⊥|) / 2. S is then replaced
+    by a linear bound on the safe side: S >= x_k + x_{k+1} where c < 0, and where c > 0 the
+    tangent bound S <= (1 + λ_k) x_k + (1 + 1/λ_k) x_{k+1} (AM-GM, exact for λ_k = ṡ_{k+1} / ṡ_k).
+    Every choice of λ_k > 0 gives sufficient constraints. Δ (the tangent jump at a row) is zero at
+    the first and last row and at rest rows, where ṡ = 0 cancels it.
+
+    Parameters
+    ----------
+    lam : ndarray, shape (K,), optional
+        λ_k of the tangent bounds; default 1 (S <= 2 (x_k + x_{k+1})).
     """
     n_rows = ds.shape[0] + 1
+    lam = np.ones(n_rows - 1) if lam is None else lam
     corner = np.zeros(n_rows, dtype=bool)
     corner[1:-1] = ~rest[1:-1]
     jl = np.zeros((n_rows, N_BASES, 1))
@@ -269,23 +281,50 @@ def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot):
     jp[1:-1, 0] = qp[1:] - qp[:-1]
     jl[~corner] = 0.0
     jp[~corner] = 0.0
+    hi_a = (1.0 + lam)[:, None]
+    hi_b = (1.0 + 1.0 / lam)[:, None]
     a_parts, b_parts = [], []
     for q, jump, amax in ((qlin[:, :, None], jl, robot.base_accel_max), (qp[:, None, :], jp, robot.platform_accel_max)):
         g = (2.0 * amax * ds)[:, None]
         for delta, qbar in ((jump[1:], q + 0.5 * jump[1:]), (jump[:-1], q - 0.5 * jump[:-1])):
             Q = np.linalg.norm(qbar, axis=2)                                   # (K, C)
             d_norm = np.linalg.norm(delta, axis=2)
-            # unit direction of q̄ (of Δ where q̄ = 0)
+            # component of Δ along the unit direction of q̄ (along Δ itself where q̄ = 0)
             along = np.where(Q > 0.0, (qbar * delta).sum(axis=2) / np.where(Q > 0.0, Q, 1.0), d_norm)
             across = np.sqrt(np.maximum(d_norm ** 2 - along ** 2, 0.0))
-            for s_factor in (1.0, 2.0):                                        # S = s_factor (x_k + x_{k+1})
-                par = 0.5 * s_factor * along
-                perp = 0.5 * s_factor * across
-                for sign in (1.0, -1.0):
-                    # sign (Q (y - x) + par (x + y)) + perp (x + y) <= g
-                    a_parts.append((sign * (par - Q) + perp) / g)
-                    b_parts.append((sign * (par + Q) + perp) / g)
+            for sign in (1.0, -1.0):
+                c = 0.5 * (sign * along + across)
+                up = c > 0.0
+                a_parts.append((-sign * Q + c * np.where(up, hi_a, 1.0)) / g)
+                b_parts.append((sign * Q + c * np.where(up, hi_b, 1.0)) / g)
     return np.concatenate(a_parts, axis=1), np.concatenate(b_parts, axis=1)
+
+
+def _time_law(ds, qlin, qp, rest, robot: Robot, *, max_rounds=8, rtol=1e-6):
+    """x = ṡ² at every row: greedy passes, then convex refinement with adaptive tangent bounds.
+
+    Round 0 uses λ = 1; each later round sets λ_k = sqrt(x_{k+1} / x_k) (clipped to
+    [1e-4, 1e4]) at the current profile, which keeps it feasible and makes the bound exact there,
+    and refines again, until the duration improves by less than ``rtol`` (relative).
+    """
+    cap = np.where(rest, 0.0, 1.0)
+    a, b = _acceleration_constraints(ds, qlin, qp, rest, robot)
+    x = _refine(ds, a, b, cap, _reachability(a, b, cap))
+    best = _path_time(ds, x)
+    for _ in range(max_rounds):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = np.sqrt(x[1:] / x[:-1])
+        lam = np.where(np.isfinite(lam), lam, np.where(x[1:] > 0.0, 1e4, 1.0))
+        lam = np.clip(np.where(lam > 0.0, lam, 1e-4), 1e-4, 1e4)
+        a, b = _acceleration_constraints(ds, qlin, qp, rest, robot, lam)
+        x_new = _refine(ds, a, b, cap, x, start_gap=1e-3)
+        t_new = _path_time(ds, x_new)
+        if t_new >= best * (1.0 - rtol):
+            if t_new < best:
+                x = x_new
+            break
+        x, best = x_new, t_new
+    return x
 
 
 def _reachability(a, b, cap):
@@ -349,14 +388,15 @@ def _path_time(ds, x):
     return float(np.sum(np.where(den > 0.0, 2.0 * ds / np.where(den > 0.0, den, 1.0), 0.0)))
 
 
-def _refine(ds, a, b, cap, x0, *, rel_gap=1e-6, max_newton=300):
+def _refine(ds, a, b, cap, x0, *, rel_gap=1e-6, start_gap=1.0, max_newton=300):
     """Minimise the path time over the same constraints, from the feasible profile ``x0``.
 
     The time sum_k 2 Δs_k / (√x_k + √x_{k+1}) is convex in x (the reciprocal of a positive concave
     function) and every constraint is linear in two neighbouring x, so a log-barrier method
     with Newton steps on a tridiagonal system (``scipy.linalg.solveh_banded``) reaches the
     optimum of the discretised problem to the relative duality gap ``rel_gap``; every iterate is
-    strictly feasible. Returns the shorter of the refined profile and ``x0``.
+    strictly feasible. ``start_gap`` is the relative gap of the first centring (small when
+    ``x0`` is already near the optimum). Returns the shorter of the refined profile and ``x0``.
     """
     from scipy.linalg import LinAlgError, solveh_banded
 
@@ -377,7 +417,7 @@ def _refine(ds, a, b, cap, x0, *, rel_gap=1e-6, max_newton=300):
     b = np.where(np.take_along_axis(binding, sel, 1), np.take_along_axis(b, sel, 1), 0.0)
     pos = np.maximum(a, 0.0) + np.maximum(b, 0.0)
     delta = 0.5 / max(1.0, float(pos.max(initial=0.0)))
-    theta = 1e-3
+    theta = min(1e-3, start_gap)
     x = np.where(free, (1.0 - theta) * np.clip(x0, 0.0, cap) + theta * delta * cap, 0.0)
     n_con = int(np.count_nonzero(binding)) + 2 * int(free.sum())
     capf = np.where(free, cap, 1.0)
@@ -401,7 +441,7 @@ def _refine(ds, a, b, cap, x0, *, rel_gap=1e-6, max_newton=300):
 
     if not (np.all(slacks(x) > 0.0) and np.all(x[free] > 0.0) and np.all(x[free] < cap[free])):
         return x0
-    t_bar = n_con / max(_path_time(ds, x), 1e-12)
+    t_bar = n_con / (max(start_gap, rel_gap) * max(_path_time(ds, x), 1e-12))
     newton = 0
     while newton < max_newton:
         while newton < max_newton:
@@ -504,10 +544,12 @@ def time_parameterise(plan: dict, robot: Robot, *, dwell: float = 0.0) -> Trajec
     forward pass (largest next x) give a feasible profile; without corners it is the classic
     forward-backward pass and already time-optimal. Since the duration sum_k 2 Δs_k / (ṡ_k +
     ṡ_{k+1}) is convex in x, a log-barrier Newton method (tridiagonal systems) then refines it to
-    the optimum of the discretised problem (relative duality gap 1e-6); corners cost the greedy
-    profile 0.2-1.6 % on the test plans. Yaw rate and winch speed have no acceleration limit.
-    An interval that both starts and ends at rest is covered bang-bang in s (constant maximal s̈
-    then -s̈, capped at ṡ = 1).
+    the optimum of the linear constraints (relative duality gap 1e-6), and a few rounds of
+    re-tightening the corner bounds at the current profile (``_time_law``) refine it further,
+    every round feasible. On the synthetic test plan this shortens the greedy timing by 3 % (by
+    9 % when the pick and place are via points). Yaw rate and winch speed have no acceleration
+    limit. An interval that both starts and ends at rest is covered bang-bang in s (constant
+    maximal s̈ then -s̈, capped at ṡ = 1).
 
     Rest (ṡ = 0): the first and last sample and, for every way-point whose task is "pick" or
     "place", the first and the last sample of segments i-1 / i where the platform is within
@@ -576,9 +618,7 @@ def time_parameterise(plan: dict, robot: Robot, *, dwell: float = 0.0) -> Trajec
         ds = _full_speed_time(lin, dyaw, dl, dp, robot)
         inv = 1.0 / np.where(ds > 0.0, ds, 1.0)
         ql, qy, qw, qp = lin * inv[:, None], dyaw * inv[:, None], dl * inv[:, None], dp * inv[:, None]
-        a, b = _acceleration_constraints(ds, ql, qp, rest, robot)
-        cap = np.where(rest, 0.0, 1.0)
-        x = _refine(ds, a, b, cap, _reachability(a, b, cap))
+        x = _time_law(ds, ql, qp, rest, robot)
         sigma = np.sqrt(np.clip(x, 0.0, 1.0))
         ssum = sigma[:-1] + sigma[1:]
         with np.errstate(divide="ignore"):
@@ -653,8 +693,8 @@ def timed_plan(plan: dict, traj: Trajectory) -> dict:
     n = bases.shape[0]
     if traj.sample_times.shape != (n,) or traj.sample.size == 0 or int(traj.sample.max()) >= n:
         raise InputError(f"traj: made for a plan of {traj.sample_times.shape[0]} samples, this plan has {n}")
-    if (np.abs(bases[traj.sample] - traj.bases).max() > 1e-9
-            or np.abs(platform[traj.sample] - traj.platform).max() > 1e-9):
+    if (np.abs(bases[traj.sample] - traj.bases).max() > WAYPOINT_TOL
+            or np.abs(platform[traj.sample] - traj.platform).max() > WAYPOINT_TOL):
         raise InputError("traj: its configurations are not this plan's samples")
     out = copy.deepcopy(plan)
     old_t = plan["samples"].get("t")
