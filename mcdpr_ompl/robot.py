@@ -38,7 +38,7 @@ def _pairs(value: Any, name: str) -> tuple[tuple[float, float], ...]:
     return pts
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Robot:
     """Parameters of a MoPICK-like MCDPR: four bases, one cable each, a point-mass platform.
 

@@ -176,9 +176,6 @@ _INFO = {
     "InformedRRTstar": _PlannerInfo(og.InformedRRTstar, True, True, True, True),
     "SORRTstar": _PlannerInfo(og.SORRTstar, True, True, True, True),
     "BITstar": _PlannerInfo(og.BITstar, True, True, True, False),
-    "AORRTC": _PlannerInfo(og.AORRTC, True, False, True, True),
-    "PRM": _PlannerInfo(og.PRM, True, False, False, False),
-    "PRMstar": _PlannerInfo(og.PRMstar, True, False, False, False),
 }
 
 #: OMPL planner name -> allocator ``(SpaceInformation) -> Planner`` (the names this module runs).
@@ -192,6 +189,12 @@ _REFUSED_PLANNERS = {
                 "validator cannot provide in these bindings",
     "LBKPIECE1": "it needs motion checks that report the last valid state, which a Python motion "
                  "validator cannot provide in these bindings",
+    "AORRTC": "on this compound space it reports an exact solution that is a zero-length path at "
+              "the goal (ompl issue #1420), and it segfaults on the Dubins space",
+    "PRM": "it grows its roadmap in a second C++ thread that needs the GIL for the Python validity "
+           "checks while solve() holds it: the solve hangs past its time limit",
+    "PRMstar": "it grows its roadmap in a second C++ thread that needs the GIL for the Python "
+               "validity checks while solve() holds it: the solve hangs past its time limit",
     "FMT": "it ignores the time limit on this 15-D space (it samples its whole batch first) and "
            "timed out in tests",
     "BFMT": "it ignores the time limit on this 15-D space (it samples its whole batch first) and "
@@ -206,14 +209,7 @@ _REFUSED_PLANNERS = {
 }
 
 # (planner, base_model) pairs that are refused, with the reason.
-_REFUSED_COMBINATIONS = {
-    ("AORRTC", "dubins"): "AORRTC crashes the process (segfault) on the Dubins compound space in "
-                          "ompl 2.0.1; use base_model='reeds-shepp' or another planner",
-    ("PRM", "dubins"): "PRM's roadmap is undirected but Dubins motions are not reversible; use "
-                       "base_model='reeds-shepp' or a tree planner",
-    ("PRMstar", "dubins"): "PRMstar's roadmap is undirected but Dubins motions are not reversible; "
-                           "use base_model='reeds-shepp' or a tree planner",
-}
+_REFUSED_COMBINATIONS: dict[tuple[str, str], str] = {}
 
 
 def check_combination(planner: str, base_model: str, objective: str) -> None:
@@ -945,10 +941,14 @@ def _solve(problem, sb, sp, gp, planner_name, info, objective, time_limit, itera
                                      reason="closing motion onto the exact goal platform is invalid")
 
     bases, platform = _dense(path, ev)
-    platform[-1] = gp
+    start_yaw_ompl = np.remainder(sb[:, 2] + math.pi, 2.0 * math.pi) - math.pi
+    if not (np.array_equal(bases[0, :, :2], sb[:, :2]) and np.array_equal(platform[0], sp)
+            and np.allclose(np.remainder(bases[0, :, 2] - start_yaw_ompl + math.pi, 2 * math.pi) - math.pi, 0.0,
+                            atol=1e-9)
+            and np.array_equal(platform[-1], gp)):
+        raise PlanningFailed(f"{planner_name} returned a path that does not join the start to the goal",
+                             segment=None, reason=f"{planner_name}: solution path does not start at the start state")
     bases = _unwrap_yaw(bases, sb[:, 2])
-    bases[0, :, :2] = sb[:, :2]
-    platform[0] = sp
     valid, _ = ev.evaluate(bases, platform)
     if not valid.all():    # cannot happen: these are the states the motion validator checked
         raise PlanningFailed("the densified path failed re-validation", segment=None,

@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
@@ -143,10 +143,14 @@ def oracle_lp_margin(bases, platform, robot, wrenches=None, block=60):
     return out
 
 
-def oracle_hull_mu(bases, platform, robot):
-    """µ via qhull: min over RWS vertices and hull facets of the signed facet distance (one pose)."""
+def oracle_hull_mu(bases, platform, robot, caps=None):
+    """µ via qhull: min over RWS vertices and hull facets of the signed facet distance (one pose).
+
+    ``caps`` (4,) replaces the tipping caps of eq. 5 as the upper tension bounds when given.
+    """
     W = oracle_directions(bases[None], platform[None], robot)[0].T
-    caps = oracle_caps(bases[None], platform[None], robot)[0]
+    if caps is None:
+        caps = oracle_caps(bases[None], platform[None], robot)[0]
     corners = np.array(list(itertools.product((0, 1), repeat=4)), float)
     t = robot.tension_min + corners * (caps - robot.tension_min)
     hull = ConvexHull(t @ W.T)
@@ -248,7 +252,8 @@ def test_mu_sign_agrees_with_lp(lp_set):
     assert near.sum() > 1000, "many poses must lie close to the boundary µ = 0"
     assert ((mu > 0) & near).sum() > 300 and ((mu < 0) & near).sum() > 300
     bad = decided & ((mu > 0) != (s_lp > 0))
-    assert not bad.any(), f"sign of µ disagrees with the LP at {np.flatnonzero(bad)[:5]}: µ={mu[bad][:5]}, s={s_lp[bad][:5]}"
+    assert not bad.any(), (f"sign of µ disagrees with the LP at {np.flatnonzero(bad)[:5]}: "
+                           f"µ={mu[bad][:5]}, s={s_lp[bad][:5]}")
 
 
 def test_lp_margin_bounds_mu(lp_set):
@@ -381,10 +386,23 @@ pose_strategy = st.tuples(
 )
 
 
-@settings(max_examples=300, deadline=None)
+def _well_conditioned(bases, platform):
+    """Every pair of cables exactly parallel or at least 1e-5 rad apart.
+
+    Nearly parallel cables (|u_j x u_k| between PARALLEL_TOL = 1e-9 and ~1e-6) define facets whose
+    normals carry a relative rounding error eps / |u_j x u_k|, so µ is only reproducible to about
+    1e-16 * 10 N / |u_j x u_k| there; the invariances are checked where that is below 1e-9 N.
+    """
+    u = oracle_directions(bases[None], platform[None], DEFAULT)[0]
+    cross = [np.linalg.norm(np.cross(u[j], u[k])) for j, k in itertools.combinations(range(4), 2)]
+    return all(c == 0.0 or c > 1e-5 for c in cross)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
 @given(pose_strategy, st.floats(-math.pi, math.pi), st.permutations(range(4)))
 def test_rotation_about_vertical_axis_and_base_order(pose, angle, order):
     bases, platform = np.array(pose[0]), np.array(pose[1])
+    assume(_well_conditioned(bases, platform))
     # a vertical RWS (no x, y half-width) is invariant under any rotation about z
     robot = Robot(rws_half_width=(0.0, 0.0, 1.0))
     mu = capacity_margin(bases, platform, robot)
@@ -426,6 +444,45 @@ def test_parallel_cables_pair_is_skipped():
     value = capacity_margin(bases, [0.0, 0.0, 0.75])
     assert abs(value) > 0.1
     assert value == pytest.approx(oracle_hull_mu(bases, np.array([0.0, 0.0, 0.75]), DEFAULT), abs=1e-6)
+
+
+def test_cap_below_tension_min_is_infeasible():
+    # light bases tip early: some caps fall below t_min, the tension box is empty for that cable
+    robot = Robot(base_mass=2.0, tension_min=3.0, tension_max=20.0)
+    rng = np.random.default_rng(24)
+    b, p, _, _ = random_poses(rng, 1500)
+    caps = oracle_caps(b, p, robot)
+    worst = (caps - robot.tension_min).min(axis=1)
+    bad = worst < 0
+    assert 100 < bad.sum() < 1400
+    mu = capacity_margin(b, p, robot)
+    assert (mu[bad] <= worst[bad] + 1e-12).all() and (mu[bad] < 0).all()
+    assert (oracle_lp_margin(b[bad][:100], p[bad][:100], robot) < 0).all()
+    one = np.array([capacity_margin_one(bb.tolist(), pp.tolist(), robot) for bb, pp in zip(b, p)])
+    np.testing.assert_allclose(mu, one, rtol=1e-12, atol=1e-12)
+    td = tension_distribution(b[bad], p[bad], robot)
+    assert not td.feasible.any() and (td.margin < 0).all()
+
+
+@pytest.mark.parametrize("half_side, height, yaw0", [(0.5, 0.5, 0.0), (0.75, 0.75, 0.3), (0.4, 0.3, 0.6)])
+def test_cap_below_tension_min_bounds_mu_even_when_the_rest_is_roomy(half_side, height, yaw0):
+    # One base turned off the diagonal has a lower tipping cap than the other three; t_min is put
+    # 0.1 N above it and the platform mass at the middle of the remaining box, so that the AWS of
+    # the clipped box [t_min, max(c_j, t_min)] misses the RWS by less than 0.1 N. µ must still be
+    # <= c_0 - t_min = -0.1 N (statics.md: a cap below t_min makes the pose infeasible).
+    bases = np.column_stack([half_side * SQUARE, [yaw0, -np.pi / 4, np.pi / 4, -np.pi / 4]])
+    platform = np.array([0.0, 0.0, height])
+    caps = oracle_caps(bases[None], platform[None], Robot(tension_max=1000.0))[0]
+    assert (caps[1:] - caps[0] > 3.0).all()
+    tmin = caps[0] + 0.1
+    clipped = np.maximum(caps, tmin)
+    u = oracle_directions(bases[None], platform[None], DEFAULT)[0]
+    mass = (u[:, 2] * 0.5 * (tmin + clipped)).sum() / G
+    robot = Robot(tension_min=tmin, tension_max=1000.0, platform_mass=mass, rws_half_width=(0.05, 0.05, 0.05))
+    assert oracle_hull_mu(bases, platform, robot, caps=clipped) > -0.1 + 1e-3
+    assert capacity_margin(bases, platform, robot) <= -0.1 + 1e-9                  # single pose
+    assert (capacity_margin(np.stack([bases] * 3), platform, robot) <= -0.1 + 1e-9).all()   # batch
+    assert oracle_lp_margin(bases[None], platform[None], robot)[0] < 0
 
 
 def test_all_cables_parallel_is_negative_and_finite():
