@@ -47,13 +47,16 @@ class GreedyParams:
     base_step [m] : initial grid radius d_j of every base.
     min_step [m] : floor of the step-size reduction.
     max_iterations : k_max per segment.
-    turn_in_place : offer in-place turns as candidates.
+    turn_in_place : offer in-place turns as candidates (not in the paper).
     turn_angle [rad] : angle of those turns.
     refine : when µ stalls, halve every step (down to min_step) before stopping.
     mu_tol [N] : smallest increase of µ that counts as an improvement.
     chunk : combinations collision-checked at a time, best µ first.
     expansions : when µ is still <= 0 at a local maximum, retry with a grid 2x, 4x, ... wider
         (this many times) before stopping (not in the paper).
+    approach : when the climb towards p_{i+1} stalls at µ <= 0, drive the bases towards the best
+        placement found for p_{i+1} along shortest paths around the obstacles
+        (:func:`approach_search`), then climb again (not in the paper).
     sub_length [m] : a segment whose platform travel exceeds this is searched towards
         intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
         after the other (0: the paper's single target). Each intermediate placement must have
@@ -70,6 +73,7 @@ class GreedyParams:
     chunk: int = 64
     sub_length: float = 0.5
     expansions: int = 2
+    approach: bool = True
 
     def __post_init__(self):
         from .errors import InputError
@@ -87,6 +91,8 @@ class GreedyParams:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InputError(f"greedy.{name}: must be an integer >= 1, got {v!r}")
+        if not isinstance(self.approach, bool):
+            raise InputError("greedy.approach must be true or false")
         if not isinstance(self.turn_in_place, bool) or not isinstance(self.refine, bool):
             raise InputError("greedy.turn_in_place and greedy.refine must be true or false")
 
@@ -177,7 +183,8 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     hits_cur = int(sum(_cable_hits(checker, cur[j], hit_targets)[0] for j in range(4)))
     keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
     anchor = None if anchor is None else np.asarray(anchor, dtype=np.float64)
-    anchor_ok = anchor is not None and float(capacity_margin(cur, anchor, robot)) > 0.0
+    anchor_ok = anchor is not None and max(float(capacity_margin(cur, anchor + f * (target - anchor), robot))
+                                           for f in (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)) > 0.0
     reductions = refinements = expansions = 0
     for _ in range(params.max_iterations):
         per_base, per_hits = [], []
@@ -199,10 +206,12 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
         idx = np.stack([g.ravel() for g in grids], axis=1)                  # (C, 4)
         combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)   # (C, 4, 3)
         hits = sum(per_hits[j][idx[:, j]] for j in range(4))
-        mu = combination_margins(per_base, target, robot).ravel()      # same order as idx
+        mu = capacity_margin(combos, target, robot)
         if anchor is not None and mu_cur <= 0.0 and anchor_ok:
-            mu_anchor = combination_margins(per_base, anchor, robot).ravel()
-            admissible = (mu_anchor > 0.0) | (mu > 0.0)
+            # some platform position on the straight line anchor -> target must stay feasible
+            admissible = mu > 0.0
+            for f in (0.0, 1.0 / 3.0, 2.0 / 3.0):
+                admissible |= capacity_margin(combos, anchor + f * (target - anchor), robot) > 0.0
         else:
             admissible = True
         # fewer cables through obstacles first (the cables at p_{i+1}), then larger µ
@@ -252,75 +261,119 @@ def _cable_hits(checker: CollisionChecker, poses: np.ndarray, targets: np.ndarra
     return hit.sum(axis=0).astype(np.int64)
 
 
-def combination_margins(per_base: list[np.ndarray], target: np.ndarray, robot: Robot) -> np.ndarray:
-    """µ of every combination of per-base candidate poses, exactly, without forming the combinations.
+def geodesic_field(checker: CollisionChecker, goal_xy, *, resolution: float = 0.05):
+    """Shortest-path distance [m] to ``goal_xy`` for a base centre, around the inflated obstacles.
 
-    Equal to ``capacity_margin(combos, target)`` on the s_0·s_1·s_2·s_3 combinations, but factorised:
-    cable vectors and tipping caps depend on one base only, a facet normal on one pair, and each
-    facet's signed distance splits into terms of the pair plus one other base
-    (``statics`` module docstring), so the 4-D table is a broadcast sum of 3-D tables.
-
-    Parameters
-    ----------
-    per_base : list of 4 arrays, shapes (s_j, 3) — candidate poses of base j.
-    target : array-like, shape (3,) — platform position [m].
+    An 8-connected grid over the floor whose free nodes are the base centres allowed by
+    ``checker.base_free_xy``; distances by ``scipy.sparse.csgraph.dijkstra``.
 
     Returns
     -------
-    mu : ndarray, shape (s_0, s_1, s_2, s_3) [N]
+    callable ``f(xy (..., 2)) -> (...)`` — the distance at the nearest grid node, ``inf`` where
+    blocked or unreachable.
     """
-    from .statics import PARALLEL_TOL, capacity_margin, tension_caps_from_tipping
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    xmin, ymin, xmax, ymax = checker.bounds
+    xs = np.arange(xmin, xmax + 1e-9, resolution)
+    ys = np.arange(ymin, ymax + 1e-9, resolution)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    free = checker.base_free_xy(np.stack([gx, gy], axis=-1))
+    nx, ny = gx.shape
+    ids = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, vals = [], [], []
+    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        a = ids[max(0, -di):nx - max(0, di), max(0, -dj):ny - max(0, dj)]
+        b = ids[max(0, di):nx - max(0, -di), max(0, dj):ny - max(0, -dj)]
+        ok = free.ravel()[a] & free.ravel()[b]
+        rows.append(a[ok])
+        cols.append(b[ok])
+        vals.append(np.full(int(ok.sum()), resolution * math.hypot(di, dj)))
+    r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    graph = coo_matrix((np.concatenate([v, v]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                       shape=(nx * ny, nx * ny)).tocsr()
+    g = np.asarray(goal_xy, dtype=np.float64)
+    gi = int(np.clip(np.round((g[0] - xmin) / resolution), 0, nx - 1))
+    gj = int(np.clip(np.round((g[1] - ymin) / resolution), 0, ny - 1))
+    dist = dijkstra(graph, indices=ids[gi, gj]).reshape(nx, ny)
+    dist[~free] = np.inf
+
+    def field(xy):
+        xy = np.asarray(xy, dtype=np.float64)
+        i = np.clip(np.round((xy[..., 0] - xmin) / resolution).astype(int), 0, nx - 1)
+        j = np.clip(np.round((xy[..., 1] - ymin) / resolution).astype(int), 0, ny - 1)
+        return dist[i, j] + np.hypot(xy[..., 0] - gx[i, j], xy[..., 1] - gy[i, j])
+
+    return field
+
+
+def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, checker: CollisionChecker,
+                    params: GreedyParams = GreedyParams(), anchor=None) -> BaseSearchResult:
+    """Drive the bases towards a known good placement ``goal`` for ``target`` (a fallback of Algorithm 1).
+
+    When the µ climb stalls with µ <= 0 at p_{i+1} (a local maximum: a base would have to go
+    around an obstacle first), the bases instead descend the sum of their shortest-path
+    distances to the slots of ``goal`` (assigned to minimise that sum), on the same candidate
+    grid and with the same collision rules, keeping µ > 0 with the platform at ``anchor`` or at
+    ``target`` on the way; they stop as soon as µ at ``target`` is positive.
+
+    Returns
+    -------
+    BaseSearchResult (keyframes of the approach; µ at ``target`` per keyframe).
+    """
+    from itertools import permutations
+
+    robot = checker.robot
+    cur = np.array(start, dtype=np.float64)
+    goal = np.asarray(goal, dtype=np.float64)
     target = np.asarray(target, dtype=np.float64)
-    sizes = [c.shape[0] for c in per_base]
-    allc = np.concatenate(per_base)
-    d = allc[:, :2] - target[:2]
-    d = np.concatenate([d, np.full((allc.shape[0], 1), robot.exit_height - target[2])], axis=1)
-    length = np.linalg.norm(d, axis=1)
-    u_all = d / np.where(length > 0, length, 1.0)[:, None]
-    caps = tension_caps_from_tipping(np.repeat(allc[:, None, :], 4, axis=1),
-                                     np.broadcast_to(target, (allc.shape[0], 3)), robot)[:, 0]
-    tmin = robot.tension_min
-    cuts = np.cumsum([0] + sizes)
-    letters = "abcd"
-
-    def on(arr, axis):                         # 1-D array of base `axis` -> broadcastable 4-D
-        shape = [1, 1, 1, 1]
-        shape[axis] = arr.shape[0]
-        return arr.reshape(shape)
-
-    us = [u_all[cuts[j]:cuts[j + 1]] for j in range(4)]
-    span = [caps[cuts[j]:cuts[j + 1]] - tmin for j in range(4)]
-    half = [on(0.5 * np.maximum(sp, 0.0), j) for j, sp in enumerate(span)]
-    mid = [tmin + h for h in half]
-    dx, dy, dz = robot.rws_half_width
-    wp = robot.platform_weight
-    mu = np.full(tuple(sizes), np.inf)
-    any_valid = np.zeros(tuple(sizes), dtype=bool)
-    for j, k, l, m in ((0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1)):
-        n = np.cross(us[j][:, None, :], us[k][None, :, :])             # (s_j, s_k, 3), j < k
-        norm = np.sqrt(np.einsum("jkx,jkx->jk", n, n))
-        valid = norm > PARALLEL_TOL
-        n /= np.where(valid, norm, 1.0)[..., None]
-        shape2 = [1, 1, 1, 1]
-        shape2[j], shape2[k] = sizes[j], sizes[k]
-        rest = (np.abs(n[..., 0]) * dx + np.abs(n[..., 1]) * dy + np.abs(n[..., 2]) * dz).reshape(shape2)
-        z = (n[..., 2] * wp).reshape(shape2)
-        valid4 = valid.reshape(shape2)
-        out = {}
-        for o in (l, m):
-            sub = "".join(sorted(letters[j] + letters[k] + letters[o]))
-            dot = np.einsum(f"{letters[j]}{letters[k]}x,{letters[o]}x->{sub}", n, us[o])
-            out[o] = np.expand_dims(dot, axis=({l, m} - {o}).pop())
-        s = (np.abs(out[l]) * half[l] + np.abs(out[m]) * half[m] - rest
-             - np.abs(z - out[l] * mid[l] - out[m] * mid[m]))
-        s = np.where(valid4, s, np.inf)
-        np.minimum(mu, s, out=mu)
-        any_valid |= valid4
-    worst = np.minimum(np.minimum(on(span[0], 0), on(span[1], 1)), np.minimum(on(span[2], 2), on(span[3], 3)))
-    worst = np.broadcast_to(worst, mu.shape)
-    mu = np.where(worst < 0.0, np.minimum(mu, worst), mu)
-    if not any_valid.all():                   # every cable parallel: defer to the general routine
-        idx = np.argwhere(~any_valid)
+    fields = [geodesic_field(checker, goal[k, :2]) for k in range(4)]
+    cost = np.array([[float(fields[k](cur[j, :2])) for k in range(4)] for j in range(4)])
+    perm = min(permutations(range(4)), key=lambda p: sum(cost[j, p[j]] for j in range(4)))
+    field_of = [fields[perm[j]] for j in range(4)]
+    anchor = None if anchor is None else np.asarray(anchor, dtype=np.float64)
+    anchor_ok = anchor is not None and float(capacity_margin(cur, anchor, robot)) > 0.0
+    mu_cur = float(capacity_margin(cur, target, robot))
+    d_cur = sum(float(field_of[j](cur[j, :2])) for j in range(4))
+    steps = np.full(4, float(params.base_step))
+    keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
+    for _ in range(4 * params.max_iterations):
+        if mu_cur > 0.0:
+            break
+        per_base, per_d = [], []
+        for j in range(4):
+            c = candidate_steps(cur[j], steps[j], turn_in_place=False)
+            free = checker.swept_free_xy(np.broadcast_to(cur[j, :2], (c.shape[0], 2)), c[:, :2])
+            free[0] = True
+            per_base.append(c[free])
+            per_d.append(field_of[j](c[free][:, :2]))
+        grids = np.meshgrid(*[np.arange(pb.shape[0]) for pb in per_base], indexing="ij")
+        idx = np.stack([g.ravel() for g in grids], axis=1)
         combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)
-        mu[tuple(idx.T)] = capacity_margin(combos, np.broadcast_to(target, (idx.shape[0], 3)), robot)
-    return mu
+        dsum = sum(per_d[j][idx[:, j]] for j in range(4))
+        ok = dsum < d_cur - 1e-6
+        if anchor is not None and anchor_ok:
+            ok &= (capacity_margin(combos, anchor, robot) > 0.0) | (capacity_margin(combos, target, robot) > 0.0)
+        order = np.argsort(np.where(ok, dsum, np.inf), kind="stable")
+        order = order[ok[order]]
+        chosen = None
+        for s0 in range(0, order.size, params.chunk):
+            sel = order[s0:s0 + params.chunk]
+            good = checker.swept_violations(np.broadcast_to(cur[:, :2], (sel.size, 4, 2)), combos[sel, :, :2]) == 0
+            if good.any():
+                chosen = sel[int(np.argmax(good))]
+                break
+        if chosen is None:
+            if steps.max() > params.min_step * (1 + 1e-9):
+                steps = np.maximum(params.min_step, 0.5 * steps)
+                continue
+            break
+        cur = combos[chosen].copy()
+        d_cur = float(dsum[chosen])
+        mu_cur = float(capacity_margin(cur, target, robot))
+        keyframes.append(cur.copy())
+        mus.append(mu_cur)
+        sizes.append(steps.copy())
+        cands.append([pb.copy() for pb in per_base])
+    return BaseSearchResult(np.array(keyframes), np.array(mus), np.array(sizes), cands, 0, 0)

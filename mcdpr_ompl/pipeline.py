@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
-from .greedy import BaseSearchResult, GreedyParams, base_search
+from .greedy import BaseSearchResult, GreedyParams, approach_search, base_search
 from .placement import best_placement
 from .planfile import FORMAT
 from .platform_path import PlatformParams, coordinate, platform_path, samples_needed, straight_curve
@@ -154,13 +154,22 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
     n_sub = max(1, int(math.ceil(dist / opts.greedy.sub_length - 1e-9))) if opts.greedy.sub_length > 0 else 1
     parts = []
     cur = start
+    q_prev = p0                      # the last target the bases were placed for
     for k in range(1, n_sub + 1):
         q = p1 if k == n_sub else p0 + (p1 - p0) * (k / n_sub)
-        q_prev = p0 + (p1 - p0) * ((k - 1) / n_sub)
         r = base_search(cur, q, checker, opts.greedy, cable_targets=(q_prev, 0.5 * (q_prev + q)), anchor=q_prev)
         if r.mu[-1] <= opts.mu_min and k < n_sub:
             continue          # an intermediate target is only a guide: head for the next one
+        if r.mu[-1] <= opts.mu_min and opts.greedy.approach:
+            goal, _ = best_placement(checker, q, np.random.default_rng(opts.seed + i), n=3000, refine=False)
+            if goal is not None:
+                ap = approach_search(r.keyframes[-1], goal, q, checker, opts.greedy, anchor=q_prev)
+                r2 = base_search(ap.keyframes[-1], q, checker, opts.greedy, cable_targets=(q_prev,), anchor=q_prev)
+                if r2.mu[-1] > opts.mu_min:
+                    parts.extend([r, ap])
+                    r = r2
         parts.append(r)
+        q_prev = q
         if r.mu[-1] <= opts.mu_min:
             where = f"way-point {i + 1}" if k == n_sub else f"intermediate target {k}/{n_sub} towards way-point {i + 1}"
             raise PlanningFailed(
@@ -182,16 +191,21 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
         pp = platform_path(bases, p0, p1, checker, opts.platform)
         ok = _segment_ok(bases, pp.platform, pp.mu, checker, opts.mu_min)
         if not ok:
-            # decide at every sample (the paper's Algorithm 2 to the letter)
-            pp = platform_path(bases, p0, p1, checker, opts.platform, stride=1)
-            ok = _segment_ok(bases, pp.platform, pp.mu, checker, opts.mu_min)
-        if not ok and allow_coordination:
-            # safe fallback: re-time the bases against the straight platform line, then
-            # against Algorithm 2's own curve (bottleneck dynamic programming over both)
-            for curve in (straight_curve(p0, p1, opts.platform.step), pp.platform):
-                co = coordinate(sp.bases, curve, checker)
-                if co is not None and _segment_ok(co.bases, co.platform, co.mu, checker, opts.mu_min):
-                    bases, pp, ok, coordinated = co.bases, co, True, True
+            # safe fallback: re-time the bases against the straight platform line
+            # (bottleneck dynamic programming), then Algorithm 2 at every sample, then
+            # re-time against Algorithm 2's own curve
+            tries = [lambda: coordinate(sp.bases, straight_curve(p0, p1, opts.platform.step), checker),
+                     lambda: platform_path(bases, p0, p1, checker, opts.platform, stride=1)]
+            if allow_coordination:
+                tries.append(lambda: coordinate(sp.bases, pp.platform, checker))
+            for attempt in tries:
+                co = attempt()
+                if co is None:
+                    continue
+                cb = getattr(co, "bases", bases)
+                if _segment_ok(cb, co.platform, co.mu, checker, opts.mu_min):
+                    coordinated = hasattr(co, "bases")
+                    bases, pp, ok = cb, co, True
                     break
         tc = clock()
         t_smooth += tb - ta

@@ -190,9 +190,15 @@ def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) 
     bb = np.broadcast_to(bases[:, None], (S, L, 4, 3))
     pp = np.broadcast_to(curve[None, :], (S, L, 3))
     mu = capacity_margin(bb, pp, robot)
-    hit = checker.cable_violations(bb, pp).any(axis=-1)
-    hit |= (checker.platform_violations(curve) != 0)[None, :]
-    val = np.where(hit, -np.inf, mu)
+    val = np.where(checker.platform_violations(curve)[None, :] != 0, -np.inf, mu)
+    # cables only matter where the cell could be used at all (µ > 0): check those alone
+    live = np.flatnonzero(val.ravel() > 0.0)
+    if live.size:
+        si, li = np.unravel_index(live, (S, L))
+        hit = checker.cable_violations(bases[si], curve[li]).any(axis=-1)
+        val.ravel()[live[hit]] = -np.inf
+    if not (val > 0).any():
+        return None
     best = np.full((S, L), -np.inf)
     move = np.zeros((S, L), dtype=np.int8)     # 1: from (s-1, l), 2: from (s, l-1), 3: from (s-1, l-1)
     best[0, 0] = val[0, 0]

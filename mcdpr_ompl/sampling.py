@@ -849,46 +849,66 @@ def plan_segment(problem: SegmentProblem, *, planner: str = "RRTstar", base_mode
         ou.setLogLevel(previous_level)
 
 
+class _Setup:
+    """The OMPL objects of one segment: space, SimpleSetup, checkers, objective, goal.
+
+    Built in this order: space, SimpleSetup, validity checker and batched motion validator (on a
+    shared :class:`_Evaluator`), start state (must be valid), goal pool and goal, objective.
+    Call :meth:`release` when done (the Python callbacks and OMPL objects reference each other
+    through C++, which the garbage collector cannot see).
+    """
+
+    def __init__(self, problem: SegmentProblem, *, base_model: str, turning_radius: float, objective: str,
+                 mu_min: float, goal_tolerance: float, rng: np.random.Generator):
+        self.space = build_space(problem.bounds, problem.robot.base_radius, problem.z_range,
+                                 base_model=base_model, turning_radius=turning_radius)
+        self.ss = og.SimpleSetup(self.space)
+        self.si = self.ss.getSpaceInformation()
+        self.ev = _Evaluator(self.si, self.space, problem, need_mu=objective in ("mu", "mu+length"))
+        self.checker = _ValidityChecker(self.si, self.ev)
+        self.validator = _BatchMotionValidator(self.si, self.ev)
+        self.ss.setStateValidityChecker(self.checker)
+        self.si.setMotionValidator(self.validator)
+        self.si.setup()
+
+        self.start = self.si.allocState()
+        arrays_to_state(problem.start_bases, problem.start_platform, self.start)
+        if not self.ev.state(self.start)[0]:
+            raise InputError("problem.start_bases with start_platform is not a valid state "
+                             "(out of bounds, in collision or µ <= µ_min)")
+        self.ss.setStartState(self.start)
+
+        self.pool = _goal_pool(problem, rng, self.ev)
+        if len(self.pool) == 0:
+            raise PlanningFailed("no valid goal base placement found for the goal platform", segment=None,
+                                 reason="goal_bases_sampler gave no valid placement for the goal platform")
+        self.goal = _PlatformGoal(self.si, np.asarray(problem.goal_platform, dtype=np.float64), self.pool,
+                                  goal_tolerance)
+        self.ss.setGoal(self.goal)
+        self.obj = _build_objective(objective, self.si, self.ev, mu_min)
+        self.ss.setOptimizationObjective(self.obj)
+
+    def release(self) -> None:
+        self.ev.release()
+
+
 def _plan(problem, sb, sp, gp, planner_name, info, base_model, turning_radius, objective, time_limit,
           iterations, simplify, seed, mu_min, goal_tolerance) -> SegmentResult:
     ou.RNG.setSeed(seed + 1)    # before any sampler or planner exists; OMPL ignores seed 0
     rng = np.random.default_rng(seed)
-
-    space = build_space(problem.bounds, problem.robot.base_radius, problem.z_range,
-                        base_model=base_model, turning_radius=turning_radius)
-    ss = og.SimpleSetup(space)
-    si = ss.getSpaceInformation()
-    ev = _Evaluator(si, space, problem, need_mu=objective in ("mu", "mu+length"))
+    setup = _Setup(problem, base_model=base_model, turning_radius=turning_radius, objective=objective,
+                   mu_min=mu_min, goal_tolerance=goal_tolerance, rng=rng)
     try:
-        result = _solve(problem, sb, sp, gp, planner_name, info, objective, time_limit, iterations, simplify,
-                        mu_min, goal_tolerance, rng, ss, si, ev)
-        result.stats.update(base_model=base_model, turning_radius=turning_radius, seed=seed)
+        result = _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup)
+        result.stats.update(base_model=base_model, turning_radius=turning_radius, objective=objective, seed=seed)
         return result
     finally:
-        ev.release()
+        setup.release()
 
 
-def _solve(problem, sb, sp, gp, planner_name, info, objective, time_limit, iterations, simplify, mu_min,
-           goal_tolerance, rng, ss, si, ev) -> SegmentResult:
-    ss.setStateValidityChecker(_ValidityChecker(si, ev))
-    si.setMotionValidator(_BatchMotionValidator(si, ev))
-
-    start = si.allocState()
-    arrays_to_state(sb, sp, start)
-    if not ev.state(start)[0]:
-        raise InputError("problem.start_bases with start_platform is not a valid state "
-                         "(out of bounds, in collision or µ <= µ_min)")
-    ss.setStartState(start)
-
-    pool = _goal_pool(problem, rng, ev)
-    if len(pool) == 0:
-        raise PlanningFailed("no valid goal base placement found for the goal platform",
-                             segment=None, reason="goal_bases_sampler gave no valid placement for the goal platform")
-    goal = _PlatformGoal(si, gp, pool, goal_tolerance)
-    ss.setGoal(goal)
-
-    obj = _build_objective(objective, si, ev, mu_min)
-    ss.setOptimizationObjective(obj)
+def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify,
+           setup: _Setup) -> SegmentResult:
+    ss, si, ev, obj, goal = setup.ss, setup.si, setup.ev, setup.obj, setup.goal
     pl = info.allocate(si)
     _configure(pl, planner_name, info)
     ss.setPlanner(pl)
@@ -957,7 +977,6 @@ def _solve(problem, sb, sp, gp, planner_name, info, objective, time_limit, itera
     steps_b = np.linalg.norm(np.diff(bases[:, :, :2], axis=0), axis=-1)
     stats = {
         "planner": planner_name,
-        "objective": objective,
         "iterations": n_iter,
         "stopped_by": progress.stopped_by or "planner",
         "tree_states": tree_states,

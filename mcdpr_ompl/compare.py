@@ -1,0 +1,577 @@
+"""Comparison of planners on scenes: seeded runs, independent re-check, tables and benchmark logs.
+
+:func:`run_comparison` plans every scene with every planner spec — ``"greedy"`` or
+``"ompl:<Name>"`` (an OMPL planner of :data:`mcdpr_ompl.sampling.PLANNERS`, e.g.
+``"ompl:RRTstar"``). The greedy planner is deterministic, so it runs **once** per scene (with
+``seed``); a sampling planner runs ``runs`` times with seeds ``seed, seed + 1, ...``.
+
+Each run is timed (wall clock around :func:`mcdpr_ompl.pipeline.plan_scene`) and every returned
+plan is **re-verified independently**: :func:`mcdpr_ompl.validation.validate_samples` against the
+scene's own way-points and a fresh :class:`~mcdpr_ompl.geometry.CollisionChecker`; µ along the path
+is recomputed with :func:`mcdpr_ompl.statics.capacity_margin` and the path lengths from the samples
+(the plan's own ``stats`` are not trusted). The outcome of a run is one of
+
+- ``solved``  — a plan was returned and passes the re-check (the only *success*);
+- ``failed``  — :class:`~mcdpr_ompl.errors.PlanningFailed` (its ``segment`` and ``reason`` are kept);
+- ``invalid`` — a plan was returned but fails the re-check (a bug: it should never happen);
+- ``error``   — any other exception (a bug as well; type and message are kept).
+
+Results: :attr:`ComparisonResult.rows` (one :class:`RunRecord` per run) and
+:meth:`ComparisonResult.summary` (per scene × planner). Writers (all atomic): CSV, JSON, a markdown
+table, and OMPL benchmark logs that ``ompl_benchmark_statistics LOG... -d DB`` (shipped with the
+ompl wheel) turns into an SQLite database — one log file (one experiment) per scene, since that
+parser reads one experiment per file.
+
+Budgets: ``time_limit`` [s] and ``iterations`` apply to each segment of a sampling planner
+(:func:`mcdpr_ompl.sampling.plan_segment`); with ``iterations`` only, the runs are reproducible;
+with neither, the defaults of :data:`mcdpr_ompl.pipeline.OMPL_DEFAULTS` apply. The greedy planner
+ignores both.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import re
+import socket
+import time
+from dataclasses import asdict, dataclass, field, fields
+from datetime import datetime
+from os import PathLike
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import InputError, PlanningFailed
+from .geometry import CollisionChecker
+from .pipeline import OMPL_DEFAULTS, PlanOptions, plan_scene
+from .planfile import atomic_write_text
+from .scene import Scene, load_scene
+from .statics import capacity_margin
+from .validation import validate_samples
+
+__all__ = ["RunRecord", "ComparisonResult", "parse_planner_spec", "run_comparison", "compare_main",
+           "OUTCOMES", "DEFAULT_PLANNERS"]
+
+#: Outcomes of a run, in the order of the OMPL log's ``outcome`` enum (0, 1, 2, 3).
+OUTCOMES = ("solved", "failed", "invalid", "error")
+#: Planner specs compared when none are given.
+DEFAULT_PLANNERS = ("greedy", "ompl:RRTConnect")
+
+Progress = Callable[[int, int, "RunRecord"], None]
+
+
+def parse_planner_spec(spec: str) -> tuple[str, str | None]:
+    """``"greedy"`` -> ``("greedy", None)``; ``"ompl:RRTstar"`` -> ``("ompl", "RRTstar")``.
+
+    ``"ompl"`` alone means the default OMPL planner (``OMPL_DEFAULTS["planner"]``). Unknown names
+    are an :class:`InputError` listing the choices.
+    """
+    if not isinstance(spec, str):
+        raise InputError(f"planner spec: expected a string like 'greedy' or 'ompl:RRTstar', got {spec!r}")
+    s = spec.strip()
+    if s == "greedy":
+        return "greedy", None
+    if s == "ompl" or s.startswith("ompl:"):
+        name = s[5:].strip() if s.startswith("ompl:") else OMPL_DEFAULTS["planner"]
+        from .sampling import PLANNERS  # imports ompl only when an OMPL planner is asked for
+        if name not in PLANNERS:
+            raise InputError(f"planner spec {spec!r}: unknown OMPL planner {name!r}; choose one of "
+                             f"{', '.join(PLANNERS)}")
+        return "ompl", name
+    raise InputError(f"planner spec {spec!r}: expected 'greedy' or 'ompl:<Name>' (e.g. 'ompl:RRTConnect')")
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One planning run.
+
+    Attributes
+    ----------
+    scene, scene_path : scene name and file (``Scene.source``).
+    planner : the spec, ``"greedy"`` or ``"ompl:<Name>"``.
+    run : index of the run for this scene and planner (0-based); seed : its seed.
+    deterministic : True for the greedy planner (run once).
+    outcome : one of :data:`OUTCOMES`; success : ``outcome == "solved"``.
+    time_s [s] : wall-clock planning time (to the plan or to the failure).
+    mu_min, mu_mean [N] : capacity margin along the plan's samples (NaN unless a plan was returned).
+    base_path_lengths [m] : the 4 bases' path lengths; base_path_length_total, _max: their sum, max.
+    platform_path_length [m]
+    n_samples : samples of the plan (0 without a plan).
+    segments, segments_solved : way-point pairs of the scene, and pairs planned before the
+        failure (all of them on success; ``PlanningFailed.segment`` on failure, 0 if unknown).
+    failure_segment : ``PlanningFailed.segment`` (-1 if none).
+    failure_reason : ``PlanningFailed.reason``, the re-check's first violation, or the exception.
+    """
+
+    scene: str
+    scene_path: str
+    planner: str
+    run: int
+    seed: int
+    deterministic: bool
+    outcome: str
+    success: bool
+    time_s: float
+    mu_min: float
+    mu_mean: float
+    base_path_length_total: float
+    base_path_length_max: float
+    platform_path_length: float
+    n_samples: int
+    segments: int
+    segments_solved: int
+    failure_segment: int
+    failure_reason: str
+    base_path_lengths: tuple[float, float, float, float] = (math.nan,) * 4
+
+
+#: CSV columns: every RunRecord field except the per-base tuple (its sum and max are columns).
+CSV_COLUMNS = tuple(f.name for f in fields(RunRecord) if f.name != "base_path_lengths")
+
+
+def _nanmedian(x) -> float:
+    a = np.asarray([v for v in x if not math.isnan(v)], dtype=np.float64)
+    return float(np.median(a)) if a.size else math.nan
+
+
+@dataclass
+class ComparisonResult:
+    """Rows of a comparison plus its configuration.
+
+    Attributes
+    ----------
+    rows : list of RunRecord, in run order (scene by scene, planner by planner).
+    scenes : scene names in input order; planners : planner specs in input order.
+    config : runs, time_limit, iterations, seed, ompl options, start date, host.
+    """
+
+    rows: list[RunRecord]
+    scenes: list[str]
+    planners: list[str]
+    config: dict = field(default_factory=dict)
+    scene_info: dict = field(default_factory=dict)
+
+    # -- summaries
+    def summary(self) -> list[dict]:
+        """One dict per scene × planner (input order).
+
+        Keys: scene, planner, deterministic, runs, successes, success_rate, invalid, errors,
+        time_median_s, time_q1_s, time_q3_s, time_min_s, time_max_s (over all runs),
+        mu_min_median, mu_mean_median, base_path_length_median (total of the 4 bases),
+        platform_path_length_median (these four over successful runs; NaN when none),
+        segments, segments_solved_median, segments_solved_min.
+        """
+        out = []
+        for sc in self.scenes:
+            for pl in self.planners:
+                rs = [r for r in self.rows if r.scene == sc and r.planner == pl]
+                if not rs:
+                    continue
+                t = np.array([r.time_s for r in rs])
+                ok = [r for r in rs if r.success]
+                solved = np.array([r.segments_solved for r in rs])
+                out.append({
+                    "scene": sc, "planner": pl, "deterministic": rs[0].deterministic,
+                    "runs": len(rs), "successes": len(ok), "success_rate": len(ok) / len(rs),
+                    "invalid": sum(r.outcome == "invalid" for r in rs),
+                    "errors": sum(r.outcome == "error" for r in rs),
+                    "time_median_s": float(np.median(t)),
+                    "time_q1_s": float(np.percentile(t, 25)), "time_q3_s": float(np.percentile(t, 75)),
+                    "time_min_s": float(t.min()), "time_max_s": float(t.max()),
+                    "mu_min_median": _nanmedian(r.mu_min for r in ok),
+                    "mu_mean_median": _nanmedian(r.mu_mean for r in ok),
+                    "base_path_length_median": _nanmedian(r.base_path_length_total for r in ok),
+                    "platform_path_length_median": _nanmedian(r.platform_path_length for r in ok),
+                    "segments": rs[0].segments,
+                    "segments_solved_median": float(np.median(solved)),
+                    "segments_solved_min": int(solved.min()),
+                })
+        return out
+
+    def markdown_table(self) -> str:
+        """The summary as a markdown table (for the README), with a note on the budgets."""
+        def num(x, fmt="{:.2f}"):
+            return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else fmt.format(x)
+
+        head = ("| scene | planner | runs | success | time median [s] | time IQR [s] | time min–max [s] | "
+                "µ min [N] | µ mean [N] | base paths [m] | platform path [m] | segments solved |")
+        lines = [head, "|" + "---|" * 12]
+        for s in self.summary():
+            runs = f"{s['runs']} (deterministic)" if s["deterministic"] else str(s["runs"])
+            succ = f"{s['successes']}/{s['runs']}"
+            if s["invalid"] or s["errors"]:
+                succ += f" ({s['invalid']} invalid, {s['errors']} errors)"
+            single = s["runs"] == 1
+            iqr = "–" if single else f"{s['time_q1_s']:.2f}–{s['time_q3_s']:.2f}"
+            mm = "–" if single else f"{s['time_min_s']:.2f}–{s['time_max_s']:.2f}"
+            seg = f"{num(s['segments_solved_median'], '{:g}')}/{s['segments']}"
+            if not single and s["segments_solved_min"] != s["segments_solved_median"]:
+                seg += f" (min {s['segments_solved_min']})"
+            lines.append(f"| {s['scene']} | {s['planner']} | {runs} | {succ} | {s['time_median_s']:.2f} | {iqr} | "
+                         f"{mm} | {num(s['mu_min_median'])} | {num(s['mu_mean_median'])} | "
+                         f"{num(s['base_path_length_median'])} | {num(s['platform_path_length_median'])} | {seg} |")
+        c = self.config
+        budget = []
+        if c.get("iterations") is not None:
+            budget.append(f"{c['iterations']} iterations")
+        if c.get("time_limit") is not None:
+            budget.append(f"{c['time_limit']:g} s")
+        if not budget:
+            budget.append(f"default budget ({OMPL_DEFAULTS['time_limit']:g} s)")
+        note = []
+        if "greedy" in self.planners:
+            note.append("Greedy is deterministic: one run per scene.")
+        if any(p != "greedy" for p in self.planners):
+            note.append(f"Sampling planners: {c.get('runs')} seeded runs (seeds {c.get('seed')}…), budget per "
+                        f"segment: {' / '.join(budget)}.")
+        note.append("Success = a plan that passes the validation gate on re-check. Times over all runs; µ and path "
+                    "lengths are medians over successful runs (base paths: sum of the 4 bases).")
+        lines += ["", " ".join(note)]
+        return "\n".join(lines) + "\n"
+
+    # -- writers
+    def write_csv(self, path: str | PathLike[str]) -> Path:
+        """One line per run, columns :data:`CSV_COLUMNS` (atomic write)."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(CSV_COLUMNS)
+        for r in self.rows:
+            d = asdict(r)
+            w.writerow([_csv_value(d[c]) for c in CSV_COLUMNS])
+        return atomic_write_text(path, buf.getvalue())
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict: ``format``, ``config``, ``rows`` (all fields), ``summary`` (NaN -> None)."""
+        return _json_clean({"format": "mcdpr-comparison/1", "config": self.config, "scenes": self.scenes,
+                            "planners": self.planners, "rows": [asdict(r) for r in self.rows],
+                            "summary": self.summary()})
+
+    def write_json(self, path: str | PathLike[str]) -> Path:
+        """:meth:`to_dict` as JSON (atomic write)."""
+        return atomic_write_text(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+
+    def write_markdown(self, path: str | PathLike[str]) -> Path:
+        """:meth:`markdown_table` (atomic write)."""
+        return atomic_write_text(path, self.markdown_table())
+
+    def ompl_log_text(self, scene: str | None = None) -> str:
+        """One scene's results in OMPL's benchmark log format (one experiment).
+
+        ``scene`` may be omitted when the comparison has a single scene. Each planner spec is a
+        planner of the experiment; run properties: ``time REAL``, ``solved BOOLEAN``,
+        ``correct solution BOOLEAN`` (re-check passed), ``solution length REAL`` (platform path),
+        ``platform path length REAL``, ``base path length REAL`` (sum of 4), ``base path length
+        max REAL``, ``mu min REAL``, ``mu mean REAL``, ``segments INTEGER``, ``segments solved
+        INTEGER``, ``failure segment INTEGER``, ``seed INTEGER``, ``outcome ENUM``
+        (:data:`OUTCOMES`). Undefined values are written as ``nan`` (NULL in the database).
+        """
+        if scene is None:
+            if len(self.scenes) != 1:
+                raise InputError(f"ompl log: {len(self.scenes)} scenes; name one of {', '.join(self.scenes)} "
+                                 "(one experiment per log file)")
+            scene = self.scenes[0]
+        if scene not in self.scenes:
+            raise InputError(f"ompl log: unknown scene {scene!r}; choose one of {', '.join(self.scenes)}")
+        return _ompl_log(self, scene)
+
+    def write_ompl_log(self, path: str | PathLike[str], scene: str | None = None) -> Path:
+        """:meth:`ompl_log_text` of one scene to ``path`` (atomic write)."""
+        return atomic_write_text(path, self.ompl_log_text(scene))
+
+    def write_ompl_logs(self, folder: str | PathLike[str]) -> list[Path]:
+        """One OMPL log per scene, ``<folder>/<scene>.log``; returns the paths in scene order."""
+        folder = Path(folder)
+        return [self.write_ompl_log(folder / f"{_token(sc)}.log", sc) for sc in self.scenes]
+
+
+# ---------------------------------------------------------------------------------------------
+def _csv_value(v):
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, float):
+        return "" if math.isnan(v) else repr(v)
+    return v
+
+
+def _json_clean(v):
+    if isinstance(v, dict):
+        return {k: _json_clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_clean(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return None if not math.isfinite(v) else float(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def _token(s: str) -> str:
+    """A name without whitespace (the OMPL log reads the experiment name as one token)."""
+    return re.sub(r"[^A-Za-z0-9_.:+-]+", "_", s.strip()) or "scene"
+
+
+_LOG_PROPERTIES = (
+    ("time", "REAL", lambda r: r.time_s),
+    ("solved", "BOOLEAN", lambda r: r.outcome in ("solved", "invalid")),
+    ("correct solution", "BOOLEAN", lambda r: r.success),
+    ("solution length", "REAL", lambda r: r.platform_path_length),
+    ("platform path length", "REAL", lambda r: r.platform_path_length),
+    ("base path length", "REAL", lambda r: r.base_path_length_total),
+    ("base path length max", "REAL", lambda r: r.base_path_length_max),
+    ("mu min", "REAL", lambda r: r.mu_min),
+    ("mu mean", "REAL", lambda r: r.mu_mean),
+    ("segments", "INTEGER", lambda r: r.segments),
+    ("segments solved", "INTEGER", lambda r: r.segments_solved),
+    ("failure segment", "INTEGER", lambda r: math.nan if r.failure_segment < 0 else r.failure_segment),
+    ("seed", "INTEGER", lambda r: r.seed),
+    ("outcome", "ENUM", lambda r: OUTCOMES.index(r.outcome)),
+)
+
+
+def _log_value(v) -> str:
+    if isinstance(v, bool):
+        return "1" if v else "0"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    v = float(v)
+    return "nan" if not math.isfinite(v) else f"{v:.9g}"
+
+
+def _ompl_log(res: ComparisonResult, scene: str) -> str:
+    from . import __version__
+    c = res.config
+    info = res.scene_info.get(scene, {})
+    rows = [r for r in res.rows if r.scene == scene]
+    planners = [p for p in res.planners if any(r.planner == p for r in rows)]
+    tl = c.get("time_limit")
+    tl = OMPL_DEFAULTS["time_limit"] if tl is None and c.get("iterations") is None else (tl or 0.0)
+    out = [f"mcdpr_ompl version {__version__}",
+           f"Experiment {_token(scene)}",
+           "3 experiment properties",
+           f"obstacles INTEGER = {info.get('obstacles', 0)}",
+           f"waypoints INTEGER = {info.get('waypoints', 0)}",
+           f"iterations INTEGER = {c.get('iterations') if c.get('iterations') is not None else 0}",
+           f"Running on {_token(c.get('host', 'unknown'))}",
+           f"Starting at {c.get('date', '')}",
+           "<<<|",
+           f"mcdpr_ompl comparison of scene {scene} ({info.get('path', '')})",
+           f"planners: {', '.join(planners)}; greedy runs once (deterministic), sampling planners "
+           f"{c.get('runs')} seeded runs; time limit and iterations are per segment; 0 = none.",
+           f"ompl options: {json.dumps(_json_clean(c.get('ompl', {})), sort_keys=True)}",
+           "|>>>",
+           f"{int(c.get('seed', 0))} is the random seed",
+           f"{float(tl):g} seconds per run",
+           "0 MB per run",
+           f"{int(c.get('runs', 0))} runs per planner",
+           f"{sum(r.time_s for r in rows):.6g} seconds spent to collect the data",
+           "1 enum type",
+           "outcome|" + "|".join(OUTCOMES),
+           f"{len(planners)} planners"]
+    for p in planners:
+        rs = [r for r in rows if r.planner == p]
+        kind, name = p.split(":", 1) if ":" in p else (p, None)
+        common = {"deterministic": int(kind == "greedy")}
+        if kind == "ompl":
+            common.update({k: v for k, v in c.get("ompl_resolved", {}).items()})
+            common["planner"] = name
+        out.append(p)
+        out.append(f"{len(common)} common properties")
+        out += [f"{k} = {v}" for k, v in sorted(common.items())]
+        out.append(f"{len(_LOG_PROPERTIES)} properties for each run")
+        out += [f"{n} {t}" for n, t, _ in _LOG_PROPERTIES]
+        out.append(f"{len(rs)} runs")
+        for r in rs:
+            out.append("".join(f"{_log_value(get(r))}; " for _, _, get in _LOG_PROPERTIES))
+        out.append(".")
+    return "\n".join(out) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+def _path_lengths(bases: np.ndarray, plat: np.ndarray) -> tuple[np.ndarray, float]:
+    """Per-base planar path lengths (4,) and the platform's 3-D path length [m]."""
+    lb = np.linalg.norm(np.diff(bases[:, :, :2], axis=0), axis=-1).sum(axis=0)
+    lp = float(np.linalg.norm(np.diff(plat, axis=0), axis=-1).sum())
+    return lb, lp
+
+
+def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts: PlanOptions,
+             run: int, clock) -> RunRecord:
+    n_seg = len(scene.waypoints) - 1
+    base = dict(scene=scene.name, scene_path=str(scene.source), planner=spec, run=run, seed=int(opts.seed),
+                deterministic=kind == "greedy", segments=n_seg)
+    nan = math.nan
+    empty = dict(mu_min=nan, mu_mean=nan, base_path_length_total=nan, base_path_length_max=nan,
+                 platform_path_length=nan, n_samples=0)
+    t0 = clock()
+    try:
+        plan = plan_scene(scene, opts)
+    except PlanningFailed as exc:
+        dt = clock() - t0
+        segf = exc.segment if isinstance(exc.segment, int) else -1
+        return RunRecord(**base, **empty, outcome="failed", success=False, time_s=dt,
+                         segments_solved=max(segf, 0), failure_segment=segf, failure_reason=str(exc.reason))
+    except Exception as exc:  # noqa: BLE001 — recorded as an "error" outcome (a bug), not hidden
+        dt = clock() - t0
+        return RunRecord(**base, **empty, outcome="error", success=False, time_s=dt, segments_solved=0,
+                         failure_segment=-1, failure_reason=f"{type(exc).__name__}: {exc}")
+    dt = clock() - t0
+    try:
+        s = plan["samples"]
+        rep = validate_samples(s, scene.waypoint_array, checker)
+        bases = np.asarray(s["bases"], dtype=np.float64)
+        plat = np.asarray(s["platform"], dtype=np.float64)
+        mu = capacity_margin(bases, plat, scene.robot)
+        lb, lp = _path_lengths(bases, plat)
+        ok, why = rep.ok, ("" if rep.ok else f"re-check: {rep.first(1)[0]} ({rep.summary()})")
+        vals = dict(mu_min=float(mu.min()), mu_mean=float(mu.mean()), base_path_length_total=float(lb.sum()),
+                    base_path_length_max=float(lb.max()), platform_path_length=lp, n_samples=int(plat.shape[0]),
+                    base_path_lengths=tuple(float(x) for x in lb))
+    except Exception as exc:  # noqa: BLE001 — an unreadable plan is an invalid plan
+        ok, why, vals = False, f"re-check: unreadable plan ({type(exc).__name__}: {exc})", empty
+    return RunRecord(**base, **vals, outcome="solved" if ok else "invalid", success=ok, time_s=dt,
+                     segments_solved=n_seg if ok else 0, failure_segment=-1, failure_reason=why)
+
+
+def _scenes(scene_paths) -> list[Scene]:
+    if isinstance(scene_paths, (str, PathLike, Scene)):
+        scene_paths = [scene_paths]
+    scenes = [s if isinstance(s, Scene) else load_scene(s) for s in scene_paths]
+    if not scenes:
+        raise InputError("compare: no scenes given")
+    seen: dict[str, str] = {}
+    for s in scenes:
+        if s.name in seen:
+            raise InputError(f"compare: two scenes are named {s.name!r} ({seen[s.name]} and {s.source}); "
+                             "scene names must be unique")
+        seen[s.name] = str(s.source)
+    return scenes
+
+
+def _check_budget(time_limit, iterations, runs, seed):
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise InputError(f"runs: expected an integer >= 1, got {runs!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected an integer >= 0, got {seed!r}")
+    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))
+                                   or not math.isfinite(time_limit) or time_limit <= 0):
+        raise InputError(f"time_limit: expected a finite number of seconds > 0, got {time_limit!r}")
+    if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer))
+                                   or iterations < 1):
+        raise InputError(f"iterations: expected an integer >= 1, got {iterations!r}")
+
+
+def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNERS, runs: int = 5,
+                   time_limit: float | None = None, iterations: int | None = None, seed: int = 0,
+                   progress: Progress | None = None, *, ompl: dict | None = None,
+                   plan_options: PlanOptions | None = None) -> ComparisonResult:
+    """Plan every scene with every planner and re-check every plan.
+
+    Parameters
+    ----------
+    scene_paths : sequence of scene files (or :class:`~mcdpr_ompl.scene.Scene` objects); scene
+        names must be unique.
+    planners : planner specs, ``"greedy"`` or ``"ompl:<Name>"`` (:func:`parse_planner_spec`).
+    runs : seeded runs of each sampling planner per scene (seeds ``seed .. seed + runs - 1``);
+        the greedy planner runs once (seed ``seed``).
+    time_limit [s], iterations : per-segment budget of the sampling planners (see module doc).
+    seed : first seed.
+    progress : called as ``progress(done, total, record)`` after each run.
+    ompl : further sampling-planner options (keys of ``OMPL_DEFAULTS``, e.g. ``base_model``);
+        ``planner``, ``time_limit`` and ``iterations`` come from the arguments.
+    plan_options : base :class:`PlanOptions` (greedy/platform parameters, smoothing, mu_min);
+        its planner, seed, timings and ompl fields are replaced per run.
+
+    Returns
+    -------
+    ComparisonResult
+
+    Raises
+    ------
+    InputError
+        Unknown planner specs or option keys, bad budgets, unreadable or duplicate scenes
+        (all checked before the first run).
+    """
+    from dataclasses import replace
+
+    _check_budget(time_limit, iterations, runs, seed)
+    if isinstance(planners, str):
+        planners = [planners]
+    specs = [(p.strip(), *parse_planner_spec(p)) for p in planners]
+    if not specs:
+        raise InputError("compare: no planners given")
+    if len({s for s, _, _ in specs}) != len(specs):
+        raise InputError(f"compare: duplicate planner specs in {list(planners)!r}")
+    extra = dict(ompl or {})
+    clash = sorted({"planner", "time_limit", "iterations"} & set(extra))
+    if clash:
+        raise InputError(f"compare: ompl options {clash} come from the planner spec and the budget arguments")
+    unknown = sorted(set(extra) - set(OMPL_DEFAULTS))
+    if unknown:
+        raise InputError(f"compare: unknown ompl option(s) {', '.join(unknown)}; known: {', '.join(OMPL_DEFAULTS)}")
+    budget = {}
+    if time_limit is not None or iterations is not None:
+        budget = {"time_limit": None if time_limit is None else float(time_limit),
+                  "iterations": None if iterations is None else int(iterations)}
+    scenes = _scenes(scene_paths)
+    base_opts = plan_options or PlanOptions()
+
+    jobs = []
+    for sc in scenes:
+        for spec, kind, name in specs:
+            n = 1 if kind == "greedy" else int(runs)
+            for k in range(n):
+                o = {**extra, **budget, "planner": name} if kind == "ompl" else {}
+                jobs.append((sc, spec, kind, k, replace(base_opts, planner=kind, seed=int(seed) + k, timings=True,
+                                                        ompl=o)))
+    config = {"runs": int(runs), "time_limit": time_limit, "iterations": iterations, "seed": int(seed),
+              "ompl": extra, "ompl_resolved": {k: v for k, v in {**OMPL_DEFAULTS, **extra, **budget}.items()
+                                               if k != "planner"},
+              "date": datetime.now().strftime("%Y-%m-%d %H:%M:%S"), "host": socket.gethostname()}
+    info = {sc.name: {"path": str(sc.source), "obstacles": len(sc.obstacles), "waypoints": len(sc.waypoints)}
+            for sc in scenes}
+    checkers = {sc.name: CollisionChecker.from_scene(sc) for sc in scenes}
+    rows: list[RunRecord] = []
+    clock = time.perf_counter
+    for sc, spec, kind, k, opts in jobs:
+        rec = _one_run(sc, checkers[sc.name], spec, kind, opts, k, clock)
+        rows.append(rec)
+        if progress is not None:
+            progress(len(rows), len(jobs), rec)
+    return ComparisonResult(rows=rows, scenes=[s.name for s in scenes], planners=[s for s, _, _ in specs],
+                            config=config, scene_info=info)
+
+
+def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNERS, runs: int = 5,
+                 time_limit: float | None = None, iterations: int | None = None,
+                 out_dir: str | PathLike[str] | None = None, seed: int = 0, *, quiet: bool = False) -> int:
+    """The ``mcdpr compare`` command: run, print the table, write the results; returns 0.
+
+    Writes into ``out_dir`` (created if missing; default ``compare-out``): ``comparison.csv``,
+    ``comparison.json``, ``comparison.md`` and ``ompl/<scene>.log`` (for
+    ``ompl_benchmark_statistics OUT/ompl/*.log -d OUT/benchmark.db``). Progress goes to stdout
+    one line per run unless ``quiet``. Bad input raises :class:`InputError` (exit 2 in the CLI).
+    """
+    out = Path(out_dir) if out_dir is not None else Path("compare-out")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} exists and is not a folder")
+
+    def progress(done, total, r: RunRecord):
+        if quiet:
+            return
+        what = (f"µ min {r.mu_min:.2f} N" if r.success else f"{r.outcome}: {r.failure_reason[:90]}")
+        print(f"[{done}/{total}] {r.scene} {r.planner} run {r.run} (seed {r.seed}): {r.time_s:.2f} s, {what}",
+              flush=True)
+
+    res = run_comparison(scene_paths, planners, runs, time_limit, iterations, seed, progress)
+    (out / "ompl").mkdir(parents=True, exist_ok=True)
+    paths = [res.write_csv(out / "comparison.csv"), res.write_json(out / "comparison.json"),
+             res.write_markdown(out / "comparison.md")]
+    logs = res.write_ompl_logs(out / "ompl")
+    print(res.markdown_table(), end="")
+    print("written: " + ", ".join(str(p) for p in paths + logs))
+    print(f"OMPL database: ompl_benchmark_statistics {out / 'ompl'}/*.log -d {out / 'benchmark.db'}")
+    return 0

@@ -1,0 +1,450 @@
+"""Tests of the OMPL segment planner (mcdpr_ompl.sampling).
+
+Validity here = a simple tall-pillar collision check written in this file (bases inside the
+floor inset by base_radius, bases apart, base footprints and cables' floor projections clear of
+the pillars) AND capacity margin µ > 0 from mcdpr_ompl.statics. The oracles use OMPL's own
+``space.interpolate`` and per-state checks, or plain numpy geometry on the returned arrays.
+Budgets are iteration counts (reproducible) and small.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from ompl import base as ob   # test oracle only: OMPL's own interpolation and distances
+
+from mcdpr_ompl import sampling as S
+from mcdpr_ompl.errors import InputError, PlanningFailed
+from mcdpr_ompl.robot import Robot
+from mcdpr_ompl.statics import capacity_margin
+
+ROBOT = Robot()
+BOUNDS = (0.0, 0.0, 4.0, 4.0)
+Z_RANGE = (0.3, 1.0)
+# base j at platform + s * SQUARE[j], heading towards / away from the platform (µ = 6.87 N at s=0.7)
+SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+YAWS = np.array([math.pi / 4, -math.pi / 4, math.pi / 4, -math.pi / 4])
+BASE_TOL = 1e-9
+
+
+def make_checks(pillars=()):
+    """valid_batch / mu_batch for tall pillars given as rows (cx, cy, radius)."""
+    pil = np.asarray(pillars, dtype=float).reshape(-1, 3)
+    xmin, ymin, xmax, ymax = BOUNDS
+    rb = ROBOT.base_radius
+
+    def mu_batch(bases, platform):
+        return np.asarray(capacity_margin(bases, platform, ROBOT), dtype=float).reshape(-1)
+
+    def collision_free(bases, platform):
+        xy = np.asarray(bases, dtype=float)[..., :2]
+        p = np.asarray(platform, dtype=float)
+        ok = np.all((xy[..., 0] >= xmin + rb) & (xy[..., 0] <= xmax - rb)
+                    & (xy[..., 1] >= ymin + rb) & (xy[..., 1] <= ymax - rb), axis=-1)
+        d = np.linalg.norm(xy[..., :, None, :] - xy[..., None, :, :], axis=-1)
+        iu = np.triu_indices(4, 1)
+        ok &= np.all(d[..., iu[0], iu[1]] > 2 * rb, axis=-1)
+        for cx, cy, r in pil:
+            c = np.array([cx, cy])
+            ok &= np.all(np.linalg.norm(xy - c, axis=-1) > r + rb, axis=-1)
+            a = p[..., None, :2]
+            ab = xy - a
+            t = np.clip(np.sum((c - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+            ok &= np.all(np.linalg.norm(a + t[..., None] * ab - c, axis=-1) > r, axis=-1)
+        return ok
+
+    def valid_batch(bases, platform):
+        return collision_free(bases, platform) & (mu_batch(bases, platform) > 0.0)
+
+    return valid_batch, mu_batch
+
+
+def around(p, s=0.7):
+    b = np.zeros((4, 3))
+    b[:, :2] = np.asarray(p[:2]) + s * SQUARE
+    b[:, 2] = YAWS
+    return b
+
+
+def make_problem(start_p=(1.5, 2.0, 0.75), goal_p=(2.5, 2.0, 0.75), pillars=(), sampler=None):
+    valid_batch, mu_batch = make_checks(pillars)
+    start_p = np.asarray(start_p, dtype=float)
+    goal_p = np.asarray(goal_p, dtype=float)
+
+    def goal_sampler(rng, n):
+        s = rng.uniform(0.55, 0.9, size=(n, 1, 1))
+        b = np.zeros((n, 4, 3))
+        b[:, :, :2] = goal_p[:2] + s * SQUARE[None] + rng.normal(0.0, 0.05, size=(n, 4, 2))
+        b[:, :, 2] = YAWS + rng.normal(0.0, 0.2, size=(n, 4))
+        return b[valid_batch(b, np.broadcast_to(goal_p, (n, 3)))]
+
+    return S.SegmentProblem(robot=ROBOT, bounds=BOUNDS, start_bases=around(start_p), start_platform=start_p,
+                            goal_platform=goal_p, z_range=Z_RANGE, valid_batch=valid_batch, mu_batch=mu_batch,
+                            goal_bases_sampler=sampler or goal_sampler)
+
+
+# the pillar problem: the straight platform line crosses a pillar
+PILLARS = ((2.0, 2.0, 0.2), (1.3, 3.2, 0.15), (2.8, 0.8, 0.15))
+
+
+def pillar_problem():
+    return make_problem(start_p=(1.0, 2.0, 0.75), goal_p=(3.0, 2.0, 0.75), pillars=PILLARS)
+
+
+@pytest.fixture
+def setup():
+    problem = make_problem(pillars=((2.0, 3.1, 0.12),))
+    st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
+                  goal_tolerance=0.02, rng=np.random.default_rng(0))
+    yield problem, st
+    st.release()
+
+
+def new_state(st, bases, platform):
+    s = st.si.allocState()
+    S.arrays_to_state(bases, platform, s)
+    return s
+
+
+def oracle_motion(st, problem, a, b):
+    """OMPL's own space.interpolate at the checking resolution, each state checked on its own.
+
+    Returns (all states valid, list of µ, bases (m+1, 4, 3), platform (m+1, 3)).
+    """
+    space = st.space
+    lengths = [space.getSubspace(j).distance(a[j], b[j]) for j in range(4)]
+    dp = math.dist(a[4][0:3], b[4][0:3])
+    m = max(1, math.ceil(max(max(lengths) / 0.05, dp / 0.02) * (1 + 1e-12)))
+    tmp = st.si.allocState()
+    bs, ps = [], []
+    for k in range(m + 1):
+        space.interpolate(a, b, k / m, tmp)
+        bb, pp = S.states_to_arrays([tmp])
+        bs.append(bb[0])
+        ps.append(pp[0])
+    bs, ps = np.array(bs), np.array(ps)
+    each = [bool(problem.valid_batch(bs[k:k + 1], ps[k:k + 1])[0]) for k in range(m + 1)]
+    mus = [float(problem.mu_batch(bs[k:k + 1], ps[k:k + 1])[0]) for k in range(m + 1)]
+    return all(each), mus, bs, ps
+
+
+# ------------------------------------------------------------------------------ conversion
+def test_state_round_trip_exact_and_matches_ompl_accessors(setup):
+    _, st = setup
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        bases = np.column_stack([rng.uniform(0.3, 3.7, (4, 2)), rng.uniform(-3.1, 3.1, 4)])
+        plat = rng.uniform([0.1, 0.1, 0.3], [3.9, 3.9, 1.0])
+        s = new_state(st, bases, plat)
+        b2, p2 = S.states_to_arrays([s])
+        assert b2.shape == (1, 4, 3) and p2.shape == (1, 3)
+        np.testing.assert_array_equal(b2[0], bases)
+        np.testing.assert_array_equal(p2[0], plat)
+        # independent read-back through OMPL's accessors
+        assert s[2].getX() == bases[2, 0] and s[3].getYaw() == bases[3, 2] and s[4][2] == plat[2]
+        assert st.si.distance(s, s) == 0.0
+
+
+def test_round_trip_wraps_yaw_and_rejects_bad_shapes(setup):
+    _, st = setup
+    bases = around((2.0, 2.0))
+    bases[1, 2] = 1.5 * math.pi
+    s = new_state(st, bases, [2.0, 2.0, 0.7])
+    b2, _ = S.states_to_arrays([s])
+    assert b2[0, 1, 2] == pytest.approx(-0.5 * math.pi, abs=1e-12)
+    with pytest.raises(InputError, match="expected bases"):
+        S.arrays_to_state(np.zeros((3, 3)), [0, 0, 0], s)
+    with pytest.raises(InputError, match="finite"):
+        S.arrays_to_state(np.full((4, 3), np.nan), [0, 0, 0], s)
+
+
+def test_space_distance_is_mean_base_length_plus_platform(setup):
+    _, st = setup
+    a = new_state(st, around((1.5, 2.0)), [1.5, 2.0, 0.75])
+    bases = around((1.5, 2.0))
+    bases[:, 0] += 0.4 * np.cos(YAWS)        # every base drives 0.4 m straight along its heading
+    bases[:, 1] += 0.4 * np.sin(YAWS)
+    b = new_state(st, bases, [1.5, 2.3, 0.75])
+    assert st.si.distance(a, b) == pytest.approx(0.4 + 0.3, abs=1e-9)
+
+
+# ------------------------------------------------------------------------------ motion validation
+def random_motion_pairs(st, n, rng):
+    base = around((1.5, 2.0))
+    plat = np.array([1.5, 2.0, 0.75])
+    out = []
+    for _ in range(n):
+        b1 = base + np.column_stack([rng.normal(0, 0.1, (4, 2)), rng.normal(0, 0.2, 4)])
+        b2 = base + np.column_stack([rng.normal(0, 0.4, (4, 2)), rng.normal(0, 0.8, 4)])
+        p1 = plat + rng.normal(0, [0.1, 0.1, 0.05])
+        p2 = plat + rng.normal(0, [0.4, 0.4, 0.1])
+        p1[2] = np.clip(p1[2], *Z_RANGE)
+        p2[2] = np.clip(p2[2], *Z_RANGE)
+        out.append((new_state(st, b1, p1), new_state(st, b2, p2)))
+    return out
+
+
+def test_batched_motion_validator_agrees_with_per_state_interpolation(setup):
+    problem, st = setup
+    rng = np.random.default_rng(7)
+    outcomes = []
+    for a, b in random_motion_pairs(st, 40, rng):
+        if not (st.checker.isValid(a) and st.checker.isValid(b)):
+            continue
+        expected, _, _, _ = oracle_motion(st, problem, a, b)
+        assert st.validator.checkMotion(a, b) is expected
+        assert st.si.checkMotion(a, b) is expected         # the C++ side uses the Python validator
+        outcomes.append(expected)
+    assert len(outcomes) >= 10 and any(outcomes) and not all(outcomes)
+
+
+def test_motion_crossing_an_obstacle_is_rejected_though_both_ends_are_valid():
+    # base 0 drives 0.8 m straight along its heading; a thin pillar stands half way
+    start = around((1.5, 2.0))
+    end = start.copy()
+    end[0, :2] += 0.8 * np.array([math.cos(YAWS[0]), math.sin(YAWS[0])])
+    mid = 0.5 * (start[0, :2] + end[0, :2])
+    problem = make_problem(pillars=((mid[0], mid[1], 0.03),))
+    problem = S.SegmentProblem(**{**problem.__dict__, "start_bases": around((1.5, 2.0), 0.7)})
+    st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
+                  goal_tolerance=0.02, rng=np.random.default_rng(0))
+    try:
+        plat = np.array([1.5, 2.0, 0.75])
+        ends = np.stack([start, end])
+        # the start base 0 clears the pillar (0.4 m > 0.28 m) and so does the end pose
+        assert problem.valid_batch(ends, np.stack([plat, plat])).all()
+        a, b = new_state(st, start, plat), new_state(st, end, plat)
+        expected, _, bs, ps = oracle_motion(st, problem, a, b)
+        assert expected is False
+        assert st.validator.checkMotion(a, b) is False
+        # and the interpolation really is a straight drive along the heading through the pillar
+        assert np.min(np.linalg.norm(bs[:, 0, :2] - mid, axis=1)) < 0.03
+    finally:
+        st.release()
+
+
+# ------------------------------------------------------------------------------ objectives
+def test_min_mu_objective_arithmetic(setup):
+    problem, st = setup
+    obj = st.obj
+    C = ob.Cost
+    assert obj.combineCosts(C(3.0), C(5.0)).value() == 3.0
+    assert obj.combineCosts(C(-1.0), C(2.0)).value() == -1.0
+    assert obj.isCostBetterThan(C(5.0), C(3.0)) is True
+    assert obj.isCostBetterThan(C(3.0), C(5.0)) is False
+    assert obj.isCostBetterThan(C(3.0), C(3.0)) is False
+    assert obj.identityCost().value() == math.inf
+    assert obj.infiniteCost().value() == -math.inf
+    assert obj.combineCosts(obj.identityCost(), C(2.5)).value() == 2.5
+    assert obj.isCostBetterThan(C(0.1), obj.infiniteCost()) is True
+    assert obj.isSatisfied(C(1e6)) is False                  # optimising planners use the whole budget
+    s = st.start
+    assert obj.stateCost(s).value() == pytest.approx(float(problem.mu_batch(problem.start_bases[None],
+                                                                             problem.start_platform[None])[0]))
+
+
+def test_min_mu_motion_cost_is_min_over_interpolated_states(setup):
+    problem, st = setup
+    rng = np.random.default_rng(3)
+    n_valid = n_invalid = 0
+    for a, b in random_motion_pairs(st, 30, rng):
+        valid, mus, _, _ = oracle_motion(st, problem, a, b)
+        cost = st.obj.motionCost(a, b).value()
+        if valid:
+            assert cost == pytest.approx(min(mus), abs=1e-12)
+            assert cost <= min(mus[0], mus[-1]) + 1e-12
+            n_valid += 1
+        else:
+            assert cost == -math.inf
+            n_invalid += 1
+    assert n_valid >= 3 and n_invalid >= 3
+
+
+@pytest.mark.parametrize("objective", ["length", "mu+length"])
+def test_additive_objectives_motion_cost(objective):
+    problem = make_problem()
+    st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective=objective, mu_min=0.5,
+                  goal_tolerance=0.02, rng=np.random.default_rng(0))
+    try:
+        bases = around((1.5, 2.0))
+        bases[:, 0] += 0.1
+        b = new_state(st, bases, [1.6, 2.0, 0.75])
+        a = st.start
+        valid, mus, _, _ = oracle_motion(st, problem, a, b)
+        assert valid
+        d = st.si.distance(a, b)
+        expected = d if objective == "length" else d * (1.0 + math.exp(-(min(mus) - 0.5) / 2.0))
+        assert st.obj.motionCost(a, b).value() == pytest.approx(expected, rel=1e-12)
+        assert st.obj.combineCosts(ob.Cost(1.0), ob.Cost(2.0)).value() == 3.0
+        assert st.obj.isCostBetterThan(ob.Cost(1.0), ob.Cost(2.0)) is True
+    finally:
+        st.release()
+
+
+# ------------------------------------------------------------------------------ goal
+def test_goal_sampler_only_produces_valid_goal_states(setup):
+    problem, st = setup
+    gp = problem.goal_platform
+    assert 1 <= len(st.pool) <= S.GOAL_POOL_SIZE
+    assert st.goal.maxSampleCount() == len(st.pool)
+    s = st.si.allocState()
+    for _ in range(2 * len(st.pool)):
+        st.goal.sampleGoal(s)
+        bases, plat = S.states_to_arrays([s])
+        np.testing.assert_array_equal(plat[0], gp)
+        assert problem.valid_batch(bases, plat)[0]
+        assert st.checker.isValid(s)
+        assert st.goal.distanceGoal(s) == 0.0 and st.goal.isSatisfied(s)
+    far = new_state(st, around((2.5, 2.0)), gp + [0.0, 0.03, 0.0])
+    assert st.goal.distanceGoal(far) == pytest.approx(0.03)
+    assert not st.goal.isSatisfied(far)
+
+
+def test_goal_pool_drops_invalid_placements_from_the_sampler():
+    valid_batch, _ = make_checks()
+    gp = np.array([2.5, 2.0, 0.75])
+
+    def sloppy(rng, n):          # every second placement is invalid (all bases on one spot)
+        good = np.repeat(around(gp)[None], n, axis=0)
+        good[:, :, :2] += rng.normal(0.0, 0.03, size=(n, 4, 2))
+        good[1::2] = [[2.5, 2.0, 0.0]] * 4
+        return good
+
+    problem = make_problem(sampler=sloppy)
+    st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
+                  goal_tolerance=0.02, rng=np.random.default_rng(0))
+    try:
+        assert len(st.pool) == S.GOAL_POOL_SIZE
+        assert valid_batch(st.pool, np.broadcast_to(gp, (len(st.pool), 3))).all()
+    finally:
+        st.release()
+
+
+def test_no_goal_placement_raises_planning_failed():
+    problem = make_problem(sampler=lambda rng, n: np.zeros((0, 4, 3)))
+    with pytest.raises(PlanningFailed, match="goal base placement"):
+        S.plan_segment(problem, planner="RRTConnect", iterations=10)
+
+
+# ------------------------------------------------------------------------------ refusals
+@pytest.mark.parametrize("planner, base_model, objective, match", [
+    ("AORRTC", "dubins", "mu", "AORRTC"),
+    ("AORRTC", "reeds-shepp", "length", "zero-length"),
+    ("PRM", "reeds-shepp", "mu", "thread"),
+    ("PRMstar", "reeds-shepp", "mu", "thread"),
+    ("KPIECE1", "reeds-shepp", "mu", "last valid state"),
+    ("FMT", "reeds-shepp", "mu", "time limit"),
+    ("ABITstar", "reeds-shepp", "mu", "not in the ompl"),
+    ("NoSuchPlanner", "reeds-shepp", "mu", "unknown planner"),
+    ("RRTstar", "holonomic", "mu", "unknown base_model"),
+    ("RRTstar", "dubins", "clearance", "unknown objective"),
+])
+def test_unsupported_combinations_are_refused(planner, base_model, objective, match):
+    with pytest.raises(InputError, match=match):
+        S.check_combination(planner, base_model, objective)
+    # plan_segment refuses before building anything (AORRTC on Dubins would segfault the process)
+    with pytest.raises(InputError, match=match):
+        S.plan_segment(make_problem(), planner=planner, base_model=base_model, objective=objective,
+                       iterations=5)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(time_limit=None, iterations=None), "budget"),
+    (dict(iterations=0), "iterations"),
+    (dict(turning_radius=0.0), "turning_radius"),
+    (dict(goal_tolerance=-1.0), "goal_tolerance"),
+    (dict(seed=-1), "seed"),
+])
+def test_bad_options_raise_input_error(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        S.plan_segment(make_problem(), planner="RRTConnect", **kwargs)
+
+
+def test_invalid_start_or_bad_shapes_raise_input_error():
+    problem = make_problem()
+    bad = S.SegmentProblem(**{**problem.__dict__, "start_bases": around((1.5, 2.0), 0.1)})   # bases overlap
+    with pytest.raises(InputError, match="not a valid state"):
+        S.plan_segment(bad, planner="RRTConnect", iterations=5)
+    bad = S.SegmentProblem(**{**problem.__dict__, "start_bases": np.zeros((3, 3))})
+    with pytest.raises(InputError, match=r"\(4, 3\)"):
+        S.plan_segment(bad, planner="RRTConnect", iterations=5)
+    bad = S.SegmentProblem(**{**problem.__dict__, "goal_platform": np.array([2.5, 2.0, 1.5])})
+    with pytest.raises(InputError, match="outside"):
+        S.plan_segment(bad, planner="RRTConnect", iterations=5)
+
+
+def test_budget_too_small_raises_planning_failed():
+    with pytest.raises(PlanningFailed, match="no exact solution") as info:
+        S.plan_segment(pillar_problem(), planner="RRTstar", iterations=3, time_limit=30.0)
+    assert info.value.segment is None and "RRTstar" in info.value.reason
+
+
+# ------------------------------------------------------------------------------ solving
+def heading_rule_violations(bases, max_deg=10.0):
+    """Steps whose motion direction is more than max_deg off the base's mean heading line."""
+    d = np.diff(bases[:, :, :2], axis=0)                                    # (K-1, 4, 2)
+    dist = np.linalg.norm(d, axis=-1)
+    mean_yaw = bases[:-1, :, 2] + 0.5 * np.diff(bases[:, :, 2], axis=0)    # yaw is continuous
+    ang = np.arctan2(d[..., 1], d[..., 0]) - mean_yaw
+    off = np.abs((ang + math.pi / 2) % math.pi - math.pi / 2)               # line, either direction
+    return int(np.sum((dist > 1e-9) & (off > math.radians(max_deg))))
+
+
+def check_result(problem, result):
+    b, p = result.bases, result.platform
+    assert b.ndim == 3 and b.shape[1:] == (4, 3) and p.shape == (len(b), 3) and len(b) >= 2
+    np.testing.assert_array_equal(b[0], problem.start_bases)
+    np.testing.assert_array_equal(p[0], problem.start_platform)
+    np.testing.assert_array_equal(p[-1], problem.goal_platform)
+    assert problem.valid_batch(b, p).all()
+    assert np.linalg.norm(np.diff(b[:, :, :2], axis=0), axis=-1).max() <= S.BASE_STEP + BASE_TOL
+    assert np.linalg.norm(np.diff(p, axis=0), axis=-1).max() <= S.PLATFORM_STEP + BASE_TOL
+    # yaw continuous: no step larger than BASE_STEP / turning radius
+    assert np.abs(np.diff(b[:, :, 2], axis=0)).max() <= S.BASE_STEP / 0.3 + 1e-6
+    assert heading_rule_violations(b) == 0
+    assert result.stats["mu_min"] == pytest.approx(problem.mu_batch(b, p).min())
+    edges = result.stats["tree_edges"]
+    assert len(edges) <= S.MAX_TREE_EDGES
+    assert all(len(e) == 2 and len(e[0]) == 3 for e in edges)
+
+
+@pytest.mark.parametrize("planner, iterations", [("RRTConnect", 2000), ("RRTstar", 400)])
+def test_open_floor_problem_is_solved_densely_and_validly(planner, iterations):
+    problem = make_problem()
+    r = S.plan_segment(problem, planner=planner, iterations=iterations, time_limit=60.0, seed=2)
+    check_result(problem, r)
+    st = r.stats
+    assert st["planner"] == planner and st["exact"] is True
+    assert st["mu_min"] > 0.0
+    if planner == "RRTstar":
+        assert st["stopped_by"] == "iterations" and st["iterations"] == iterations
+        assert st["best_cost"] and all(c > 0.0 for _, c in st["best_cost"])
+        # the recorded best cost (min µ) never gets worse
+        costs = [c for _, c in st["best_cost"]]
+        assert all(c2 >= c1 - 1e-9 for c1, c2 in zip(costs, costs[1:]))
+
+
+def test_dubins_bases_only_drive_forward():
+    problem = make_problem()
+    r = S.plan_segment(problem, planner="RRTConnect", base_model="dubins", iterations=3000, time_limit=60.0,
+                       seed=1)
+    check_result(problem, r)
+    d = np.diff(r.bases[:, :, :2], axis=0)
+    heading = np.stack([np.cos(r.bases[:-1, :, 2]), np.sin(r.bases[:-1, :, 2])], axis=-1)
+    along = np.sum(d * heading, axis=-1)
+    assert along.min() >= -1e-9                     # never backwards
+    assert np.sum(along > 1e-6) > 0
+
+
+def test_same_seed_same_arrays_different_seed_different_arrays():
+    problem = make_problem()
+    kw = dict(planner="RRTstar", iterations=300, time_limit=60.0)
+    r1 = S.plan_segment(problem, seed=5, **kw)
+    r2 = S.plan_segment(problem, seed=5, **kw)
+    r3 = S.plan_segment(problem, seed=6, **kw)
+    np.testing.assert_array_equal(r1.bases, r2.bases)
+    np.testing.assert_array_equal(r1.platform, r2.platform)
+    assert r1.stats["iterations"] == r2.stats["iterations"] == 300
+    assert r1.bases.shape != r3.bases.shape or not np.array_equal(r1.bases, r3.bases)
