@@ -207,24 +207,38 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
         combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)   # (C, 4, 3)
         hits = sum(per_hits[j][idx[:, j]] for j in range(4))
         mu = capacity_margin(combos, target, robot)
-        if anchor is not None and mu_cur <= 0.0 and anchor_ok:
-            # some platform position on the straight line anchor -> target must stay feasible
-            admissible = mu > 0.0
-            for f in (0.0, 1.0 / 3.0, 2.0 / 3.0):
-                admissible |= capacity_margin(combos, anchor + f * (target - anchor), robot) > 0.0
-        else:
-            admissible = True
+        lazy_anchor = anchor is not None and mu_cur <= 0.0 and anchor_ok
         # fewer cables through obstacles first (the cables at p_{i+1}), then larger µ
-        better = ((hits < hits_cur) | ((hits == hits_cur) & (mu > mu_cur + params.mu_tol))) & admissible
-        order = np.lexsort((-mu, hits))
-        order = order[better[order]]
+        better = (hits < hits_cur) | ((hits == hits_cur) & (mu > mu_cur + params.mu_tol))
+        cand = np.flatnonzero(better)
+        key = hits[cand] * 1e6 - mu[cand]
         chosen = None
-        for s in range(0, order.size, params.chunk):
-            sel = order[s:s + params.chunk]
+        # best first, a chunk at a time: only the front of the order is ever needed
+        if cand.size > params.chunk:
+            front = np.argpartition(key, params.chunk - 1)[:params.chunk]
+            rest = np.setdiff1d(np.arange(cand.size), front, assume_unique=True)
+            chunks = [cand[front[np.argsort(key[front], kind="stable")]], None]
+        else:
+            chunks = [cand[np.argsort(key, kind="stable")]]
+            rest = None
+        k = 0
+        while k < len(chunks):
+            sel = chunks[k]
+            if sel is None:        # the front failed: sort the rest and go on chunk by chunk
+                rest_sorted = cand[rest[np.argsort(key[rest], kind="stable")]]
+                chunks[k:k + 1] = [rest_sorted[i:i + params.chunk] for i in range(0, rest_sorted.size, params.chunk)]
+                continue
             ok = checker.swept_violations(np.broadcast_to(cur[:, :2], (sel.size, 4, 2)), combos[sel, :, :2]) == 0
+            if lazy_anchor and ok.any():
+                # some platform position on the straight line anchor -> target must stay feasible
+                adm = mu[sel] > 0.0
+                for f in (0.0, 1.0 / 3.0, 2.0 / 3.0):
+                    adm |= capacity_margin(combos[sel], anchor + f * (target - anchor), robot) > 0.0
+                ok &= adm
             if ok.any():
                 chosen = sel[int(np.argmax(ok))]
                 break
+            k += 1
         if chosen is None:
             if params.refine and steps.max() > params.min_step * (1 + 1e-9):
                 steps = np.maximum(params.min_step, 0.5 * steps)

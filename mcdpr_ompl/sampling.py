@@ -91,6 +91,9 @@ MU_PENALTY_SCALE = 2.0
 #: Floor of the per-step slack against rounding, so that L / m <= step holds in floating point.
 _STEP_SLACK = 1.0 - 1e-9
 _BOUNDS_TOL = 1e-9
+#: Steps whose motion is more than this off the base's heading line get a cusp inserted [rad]
+#: (the plan format allows 10 deg).
+_HEADING_FIX = math.radians(8.0)
 #: Sparse tree output: at most this many platform edges.
 MAX_TREE_EDGES = 2000
 
@@ -725,13 +728,87 @@ def _path_cost(path, obj) -> float:
     return float(path.cost(obj).value())
 
 
+def _heading_errors(bases: np.ndarray) -> np.ndarray:
+    """Angle [rad] between each base's step and the line of its mean heading, shape (K-1, 4).
+
+    0 where the base does not translate (the plan format's rule, see ``validation.py``).
+    """
+    d = np.diff(bases[:, :, :2], axis=0)
+    yaw = bases[:, :, 2]
+    mean = yaw[:-1] + 0.5 * (np.remainder(yaw[1:] - yaw[:-1] + math.pi, 2 * math.pi) - math.pi)
+    diff = np.abs(np.remainder(np.arctan2(d[..., 1], d[..., 0]) - mean + math.pi, 2 * math.pi) - math.pi)
+    err = np.minimum(diff, math.pi - diff)
+    return np.where(np.hypot(d[..., 0], d[..., 1]) > 1e-12, err, 0.0)
+
+
+def _heading_fixed(s1, s2, bases: np.ndarray, platform: np.ndarray,
+                   evaluator: _Evaluator) -> tuple[np.ndarray, np.ndarray]:
+    """The checked states (bases (m+1, 4, 3), platform (m+1, 3)) of the motion s1 -> s2, at the
+    fractions k/m, plus the Reeds-Shepp cusps.
+
+    A step that contains a cusp (a base stops and reverses) has a chord that can point anywhere,
+    which breaks the plan's heading rule; the cusp is located by bisection on the sign of the
+    base's motion along its heading (OMPL's interpolation is arc-length uniform) and inserted
+    as a state. A step mixing an arc and a straight line is halved until it meets the rule.
+    Inserted states lie between checked states (the caller re-validates them).
+    """
+    space = evaluator.space
+    tmp = evaluator.si.allocState()
+
+    def at(t):
+        space.interpolate(s1, s2, t, tmp)
+        return states_to_arrays((tmp,))
+
+    def direction(t, j, forward=True):
+        eps = 1e-7
+        t0, t1 = (t, min(t + eps, 1.0)) if forward else (max(t - eps, 0.0), t)
+        b0, _ = at(t0)
+        b1, _ = at(t1)
+        d = b1[0, j, :2] - b0[0, j, :2]
+        return math.copysign(1.0, d[0] * math.cos(b0[0, j, 2]) + d[1] * math.sin(b0[0, j, 2]))
+
+    m = len(bases) - 1
+    ts = [k / m for k in range(m + 1)]
+    for _ in range(64):
+        err = _heading_errors(bases)
+        bad = np.argwhere(err > _HEADING_FIX)
+        if len(bad) == 0:
+            break
+        k, j = int(bad[0][0]), int(bad[0][1])
+        lo, hi = ts[k], ts[k + 1]
+        if direction(lo, j, True) != direction(hi, j, False):
+            s_lo = direction(lo, j, True)
+            for _ in range(48):
+                mid = 0.5 * (lo + hi)
+                if direction(mid, j, True) == s_lo:
+                    lo = mid
+                else:
+                    hi = mid
+            t_new = hi
+        else:
+            t_new = 0.5 * (lo + hi)
+        if not ts[k] < t_new < ts[k + 1]:
+            break
+        b_new, p_new = at(t_new)
+        ts.insert(k + 1, t_new)
+        bases = np.concatenate([bases[:k + 1], b_new, bases[k + 1:]])
+        platform = np.concatenate([platform[:k + 1], p_new, platform[k + 1:]])
+    return bases, platform
+
+
 def _dense(path, evaluator: _Evaluator) -> tuple[np.ndarray, np.ndarray]:
-    """All checked states of the path's motions (each motion at the checking resolution)."""
+    """The path's states at the checking resolution (each motion: its checked states).
+
+    Where a step breaks the heading rule (a Reeds-Shepp cusp inside it), the cusp is inserted
+    (see :func:`_heading_fixed`).
+    """
     states = path.getStates()
     bases_parts = []
     plat_parts = []
     for k in range(len(states) - 1):
         b, p = evaluator.motion_arrays(states[k], states[k + 1])
+        if np.any(_heading_errors(b) > _HEADING_FIX):
+            b, p = _heading_fixed(states[k], states[k + 1], b, p, evaluator)
         if k > 0:
             b, p = b[1:], p[1:]
         bases_parts.append(b)

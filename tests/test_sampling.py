@@ -9,6 +9,7 @@ Budgets are iteration counts (reproducible) and small.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -190,7 +191,7 @@ def test_batched_motion_validator_agrees_with_per_state_interpolation(setup):
     problem, st = setup
     rng = np.random.default_rng(7)
     outcomes = []
-    for a, b in random_motion_pairs(st, 40, rng):
+    for a, b in random_motion_pairs(st, 150, rng):
         if not (st.checker.isValid(a) and st.checker.isValid(b)):
             continue
         expected, _, _, _ = oracle_motion(st, problem, a, b)
@@ -201,26 +202,26 @@ def test_batched_motion_validator_agrees_with_per_state_interpolation(setup):
 
 
 def test_motion_crossing_an_obstacle_is_rejected_though_both_ends_are_valid():
-    # base 0 drives 0.8 m straight along its heading; a thin pillar stands half way
+    # base 0 (heading across its cable) reverses 0.6 m straight; a thin pillar stands half way
     start = around((1.5, 2.0))
+    start[0, 2] = 3 * math.pi / 4            # square footprint: same tipping caps as pi/4
     end = start.copy()
-    end[0, :2] += 0.8 * np.array([math.cos(YAWS[0]), math.sin(YAWS[0])])
+    end[0, :2] -= 0.6 * np.array([math.cos(start[0, 2]), math.sin(start[0, 2])])
     mid = 0.5 * (start[0, :2] + end[0, :2])
-    problem = make_problem(pillars=((mid[0], mid[1], 0.03),))
-    problem = S.SegmentProblem(**{**problem.__dict__, "start_bases": around((1.5, 2.0), 0.7)})
+    problem = dataclasses.replace(make_problem(pillars=((mid[0], mid[1], 0.03),)), start_bases=start)
     st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
                   goal_tolerance=0.02, rng=np.random.default_rng(0))
     try:
         plat = np.array([1.5, 2.0, 0.75])
-        ends = np.stack([start, end])
-        # the start base 0 clears the pillar (0.4 m > 0.28 m) and so does the end pose
-        assert problem.valid_batch(ends, np.stack([plat, plat])).all()
+        # both end poses clear the pillar (0.3 m > 0.03 + 0.25 m) and have µ > 0
+        assert problem.valid_batch(np.stack([start, end]), np.stack([plat, plat])).all()
         a, b = new_state(st, start, plat), new_state(st, end, plat)
-        expected, _, bs, ps = oracle_motion(st, problem, a, b)
+        expected, _, bs, _ = oracle_motion(st, problem, a, b)
         assert expected is False
         assert st.validator.checkMotion(a, b) is False
-        # and the interpolation really is a straight drive along the heading through the pillar
+        # the interpolation really is the straight reverse drive through the pillar
         assert np.min(np.linalg.norm(bs[:, 0, :2] - mid, axis=1)) < 0.03
+        assert np.abs(np.cross(bs[:, 0, :2] - start[0, :2], end[0, :2] - start[0, :2])).max() < 1e-9
     finally:
         st.release()
 
@@ -364,13 +365,13 @@ def test_bad_options_raise_input_error(kwargs, match):
 
 def test_invalid_start_or_bad_shapes_raise_input_error():
     problem = make_problem()
-    bad = S.SegmentProblem(**{**problem.__dict__, "start_bases": around((1.5, 2.0), 0.1)})   # bases overlap
+    bad = dataclasses.replace(problem, start_bases=around((1.5, 2.0), 0.1))   # bases overlap
     with pytest.raises(InputError, match="not a valid state"):
         S.plan_segment(bad, planner="RRTConnect", iterations=5)
-    bad = S.SegmentProblem(**{**problem.__dict__, "start_bases": np.zeros((3, 3))})
+    bad = dataclasses.replace(problem, start_bases=np.zeros((3, 3)))
     with pytest.raises(InputError, match=r"\(4, 3\)"):
         S.plan_segment(bad, planner="RRTConnect", iterations=5)
-    bad = S.SegmentProblem(**{**problem.__dict__, "goal_platform": np.array([2.5, 2.0, 1.5])})
+    bad = dataclasses.replace(problem, goal_platform=np.array([2.5, 2.0, 1.5]))
     with pytest.raises(InputError, match="outside"):
         S.plan_segment(bad, planner="RRTConnect", iterations=5)
 
