@@ -183,11 +183,14 @@ def _cmd_plan(args) -> int:
         write_plan(out, plan)
         if not args.quiet:
             print(f"plan written to {out}")
-    if args.rrd:
+    if args.rrd is not None:
         from .recording import write_recording
-        write_recording(args.rrd, plan)
+        rrd = Path(args.rrd) if args.rrd else Path("logs") / f"{scene.name}-{args.planner}.rrd"
+        if not args.rrd:
+            rrd.parent.mkdir(exist_ok=True)
+        write_recording(rrd, plan)
         if not args.quiet:
-            print(f"recording written to {args.rrd} (replay: mcdpr replay {args.rrd})")
+            print(f"recording written to {rrd} (replay: mcdpr replay {rrd})")
     return EXIT_OK
 
 
@@ -282,7 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("scene")
     c.add_argument("--planner", choices=PLANNERS, default="greedy")
     c.add_argument("--plan-out", metavar="PLAN.json")
-    c.add_argument("--rrd", metavar="FILE.rrd", help="also write a rerun recording")
+    c.add_argument("--rrd", metavar="FILE.rrd", nargs="?", const="",
+                   help="also write a rerun recording (default name: logs/<scene>-<planner>.rrd)")
     c.add_argument("--seed", type=_seed, default=0)
     c.add_argument("--base-step", type=_positive_float, metavar="M", help="greedy grid radius d_j [m]")
     c.add_argument("--platform-step", type=_positive_float, metavar="M", help="platform grid radius d_MP [m] (<= 0.02)")
