@@ -57,6 +57,8 @@ class GreedyParams:
     approach : when the climb towards p_{i+1} stalls at µ <= 0, drive the bases towards the best
         placement found for p_{i+1} along shortest paths around the obstacles
         (:func:`approach_search`), then climb again (not in the paper).
+    max_reach [m] : a base does not step farther than this (horizontally) from the platform
+        target, unless the step brings it closer: long cables sweep through the clutter.
     sub_length [m] : a segment whose platform travel exceeds this is searched towards
         intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
         after the other (0: the paper's single target). Each intermediate placement must have
@@ -74,12 +76,13 @@ class GreedyParams:
     sub_length: float = 0.5
     expansions: int = 2
     approach: bool = True
+    max_reach: float = 2.5
 
     def __post_init__(self):
         from .errors import InputError
         if not (isinstance(self.sub_length, (int, float)) and math.isfinite(self.sub_length) and self.sub_length >= 0):
             raise InputError(f"greedy.sub_length: must be a finite number >= 0, got {self.sub_length!r}")
-        for name in ("base_step", "min_step", "turn_angle", "mu_tol"):
+        for name in ("base_step", "min_step", "turn_angle", "mu_tol", "max_reach"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
                 raise InputError(f"greedy.{name}: must be a finite number > 0, got {v!r}")
@@ -180,7 +183,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     steps = np.full(4, float(params.base_step))
     mu_cur = float(capacity_margin(cur, target, robot))
     hit_targets = np.array(hit_targets)
-    hits_cur = int(sum(_cable_hits(checker, cur[j], hit_targets)[0] for j in range(4)))
+    hits_cur = int(sum(2 * _cable_hits(checker, cur[j], hit_targets)[0] for j in range(4)))
     keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
     anchor = None if anchor is None else np.asarray(anchor, dtype=np.float64)
     anchor_ok = anchor is not None and max(float(capacity_margin(cur, anchor + f * (target - anchor), robot))
@@ -192,6 +195,9 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
             while True:
                 c = candidate_steps(cur[j], steps[j], turn_in_place=params.turn_in_place, turn_angle=params.turn_angle)
                 free = checker.swept_free_xy(np.broadcast_to(cur[j, :2], (c.shape[0], 2)), c[:, :2])
+                # keep the robot compact: no step beyond max_reach from the target unless it comes closer
+                dn = np.hypot(c[:, 0] - target[0], c[:, 1] - target[1])
+                free &= (dn <= params.max_reach) | (dn <= math.hypot(cur[j, 0] - target[0], cur[j, 1] - target[1]))
                 free[0] = True                     # staying is always allowed
                 moving = np.hypot(c[:, 0] - cur[j, 0], c[:, 1] - cur[j, 1]) > 0
                 if free[moving].any() or steps[j] <= params.min_step * (1 + 1e-9):
@@ -199,7 +205,10 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                 steps[j] = max(params.min_step, 0.5 * steps[j])
                 reductions += 1
             per_base.append(c[free])
-            per_hits.append(_cable_hits(checker, c[free], hit_targets))
+            # cables counted at the end of the move and half-way (thin posts between grid points)
+            half_way = c[free].copy()
+            half_way[:, :2] = 0.5 * (half_way[:, :2] + cur[j, :2])
+            per_hits.append(_cable_hits(checker, c[free], hit_targets) + _cable_hits(checker, half_way, hit_targets))
         it_cands = [pb.copy() for pb in per_base]
         # every combination, scored in one call
         grids = np.meshgrid(*[np.arange(pb.shape[0]) for pb in per_base], indexing="ij")

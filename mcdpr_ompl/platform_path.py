@@ -167,13 +167,13 @@ def platform_path(bases: np.ndarray, p_start, p_goal, checker: CollisionChecker,
 def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) -> PlatformPathResult | None:
     """Re-time a base path against a platform curve so that µ stays as large as possible.
 
-    The bases follow their samples ``bases[s]`` and the platform its curve ``curve[l]``; a
-    coordination is a monotone staircase from (0, 0) to (S-1, L-1) where each step advances the
-    bases, the platform or both by one sample. Of all staircases, the one that maximises the
-    smallest µ along it is found by dynamic programming (a bottleneck path) over the S × L grid,
-    with µ and the cable/platform collisions evaluated in one batch over the whole grid. This is
-    the safe fallback of Algorithm 2: if a coordination with µ > 0 exists on these two
-    discretised paths, it is found.
+    The bases follow their samples ``bases[s]`` (forwards only) and the platform moves along its
+    curve ``curve[l]``, one point forwards or backwards or not at all, per sample; while the
+    bases wait the platform may also slide on its own. Of all such coordinations from (0, 0) to
+    (S-1, L-1), the one that maximises the smallest µ along it is found by dynamic programming (a
+    widest path), with µ and the cable/platform collisions evaluated in one batch over the whole
+    S × L grid. This is the safe fallback of Algorithm 2: if a coordination with µ > 0 exists on
+    these two discretised paths, it is found.
 
     Parameters
     ----------
@@ -182,8 +182,8 @@ def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) 
 
     Returns
     -------
-    PlatformPathResult with bases re-timed (attribute ``bases``), or None when every staircase
-    meets a collision.
+    PlatformPathResult with the re-timed bases in an extra attribute ``bases``, or None when
+    every coordination meets a collision.
     """
     robot = checker.robot
     S, L = bases.shape[0], curve.shape[0]
@@ -199,45 +199,15 @@ def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) 
         val.ravel()[live[hit]] = -np.inf
     if not (val > 0).any():
         return None
-    best = np.full((S, L), -np.inf)
-    move = np.zeros((S, L), dtype=np.int8)     # 1: from (s-1, l), 2: from (s, l-1), 3: from (s-1, l-1)
-    best[0, 0] = val[0, 0]
-    for l in range(1, L):
-        best[0, l] = min(val[0, l], best[0, l - 1])
-        move[0, l] = 2
-    for s in range(1, S):
-        up = best[s - 1]
-        diag = np.concatenate([[-np.inf], best[s - 1, :-1]])
-        from_prev = np.maximum(up, diag)
-        mv = np.where(diag > up, 3, 1).astype(np.int8)
-        row = np.empty(L)
-        rowmove = np.empty(L, dtype=np.int8)
-        left = -np.inf
-        vs = val[s]
-        for l in range(L):
-            if left > from_prev[l]:
-                cand, m = left, 2
-            else:
-                cand, m = from_prev[l], mv[l]
-            v = vs[l] if vs[l] < cand else cand
-            row[l] = v
-            rowmove[l] = m
-            left = v
-        best[s] = row
-        move[s] = rowmove
-    if not np.isfinite(best[-1, -1]):
+    widest, move = _widest_path(val)
+    if not np.isfinite(widest):
         return None
     s, l = S - 1, L - 1
     path = [(s, l)]
+    step = {1: (-1, -1), 2: (-1, 0), 3: (-1, 1), 4: (0, -1), 5: (0, 1)}
     while s or l:
-        m = move[s, l]
-        if m == 1:
-            s -= 1
-        elif m == 2:
-            l -= 1
-        else:
-            s -= 1
-            l -= 1
+        ds, dl = step[int(move[s, l])]
+        s, l = s + ds, l + dl
         path.append((s, l))
     path.reverse()
     si = np.array([p[0] for p in path])
@@ -245,6 +215,44 @@ def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) 
     res = PlatformPathResult(curve[li].copy(), mu[si, li].copy(), 0)
     res.bases = bases[si].copy()
     return res
+
+
+def _widest_path(val: np.ndarray):
+    """Bottleneck DP on the S × L grid; moves (s-1, l-1|l|l+1) -> (s, l) and (s, l∓1) -> (s, l).
+
+    Returns the widest value at (S-1, L-1) and the move table (codes 1..5, see :func:`coordinate`).
+    Two sweeps per row (left to right, right to left) reach the fixed point of the in-row moves.
+    """
+    S, L = val.shape
+    ninf = -math.inf
+    move = np.zeros((S, L), dtype=np.int8)
+    prev = [ninf] * L
+    for s in range(S):
+        v = val[s].tolist()
+        row = [ninf] * L
+        mv = [0] * L
+        if s == 0:
+            row[0] = v[0]
+        else:
+            for l in range(L):
+                best, m = prev[l], 2
+                if l > 0 and prev[l - 1] > best:
+                    best, m = prev[l - 1], 1
+                if l < L - 1 and prev[l + 1] > best:
+                    best, m = prev[l + 1], 3
+                row[l] = v[l] if v[l] < best else best
+                mv[l] = m
+        for l in range(1, L):                      # slide right while the bases wait
+            c = row[l - 1] if row[l - 1] < v[l] else v[l]
+            if c > row[l]:
+                row[l], mv[l] = c, 4
+        for l in range(L - 2, -1, -1):             # slide left
+            c = row[l + 1] if row[l + 1] < v[l] else v[l]
+            if c > row[l]:
+                row[l], mv[l] = c, 5
+        move[s] = mv
+        prev = row
+    return prev[L - 1], move
 
 
 def straight_curve(p_start, p_goal, step: float) -> np.ndarray:

@@ -86,6 +86,15 @@ PLATFORM_WEIGHT = 1.0
 GOAL_POOL_SIZE = 20
 #: Default extension range of the tree planners, in the space's metric [m].
 DEFAULT_RANGE = 0.5
+#: Improvement rounds (perturbPath + reduceVertices) with an iteration budget (reproducible), and
+#: the cap with a wall-clock budget (they then run until the segment's time_limit).
+IMPROVE_ROUNDS = 8
+MAX_IMPROVE_ROUNDS = 200
+#: With a wall-clock budget, optimising planners get this share of time_limit for solve() and
+#: the rest goes to the improvement rounds.
+SOLVE_SHARE = 0.7
+_PERTURB_STEP = 0.3
+_PERTURB_MIN_STATES = 20
 #: µ scale of the "mu+length" penalty [N].
 MU_PENALTY_SCALE = 2.0
 #: Floor of the per-step slack against rounding, so that L / m <= step holds in floating point.
@@ -833,32 +842,59 @@ def _unwrap_yaw(bases: np.ndarray, start_yaw: np.ndarray) -> np.ndarray:
     return out
 
 
-def _simplify(path, si, goal, obj, evaluator: _Evaluator) -> tuple[object, bool]:
-    """Deterministic OMPL simplification; keep each step only if valid and not worse."""
+def _simplify(path, si, goal, obj, evaluator: _Evaluator, rounds: int, deadline: float | None,
+              min_rounds: int = 1) -> tuple[object, bool, list]:
+    """OMPL path simplification, then improvement rounds; every step is kept only if the path
+    stays valid, still joins the start to the goal and its cost does not get worse.
+
+    Steps: ``reduceVertices``, ``partialShortcutPath``, ``reduceVertices``,
+    ``collapseCloseVertices``; then up to ``rounds`` rounds of ``perturbPath`` (100 random local
+    perturbations, accepted by the objective: this raises the minimum µ for "mu") followed by
+    ``reduceVertices``. Rounds stop at ``deadline`` (perf_counter seconds) once ``min_rounds``
+    are done; with ``deadline=None`` exactly ``rounds`` rounds run (reproducible).
+    OMPL's own acceptance inside ``perturbPath`` subtracts costs, which is wrong for a min
+    (bottleneck) cost, hence the outer check.
+
+    Returns (path, changed, cost history [[perf_counter time, cost]...] after each round).
+    """
     ps = og.PathSimplifier(si, goal, obj)
     best = og.PathGeometric(path)
     best_cost = _path_cost(best, obj)
+    start_platform = states_to_arrays([best.getState(0)])[1]
     changed = False
-    steps = (lambda p: ps.reduceVertices(p),
-             lambda p: ps.partialShortcutPath(p),
-             lambda p: ps.reduceVertices(p),
-             lambda p: ps.collapseCloseVertices(p))
-    for step in steps:
+    history = []
+
+    def attempt(step) -> None:
+        nonlocal best, best_cost, changed
         trial = og.PathGeometric(best)
         step(trial)
-        if trial.getStateCount() < 2 or not _path_ok(trial, evaluator):
-            continue
-        ends_ok = (np.array_equal(states_to_arrays([trial.getState(0)])[1], states_to_arrays([best.getState(0)])[1])
-                   and goal.isSatisfied(trial.getState(trial.getStateCount() - 1)))
-        if not ends_ok:
-            continue
+        n = trial.getStateCount()
+        if n < 2 or not np.array_equal(states_to_arrays([trial.getState(0)])[1], start_platform):
+            return
+        if not goal.isSatisfied(trial.getState(n - 1)) or not _path_ok(trial, evaluator):
+            return
         c = _path_cost(trial, obj)
         if obj.isCostBetterThan(ob.Cost(best_cost), ob.Cost(c)):
-            continue   # worse
-        if c != best_cost or trial.getStateCount() != best.getStateCount():
-            changed = True
+            return   # worse
+        changed = changed or c != best_cost or n != best.getStateCount()
         best, best_cost = trial, c
-    return best, changed
+
+    for step in (ps.reduceVertices, ps.partialShortcutPath, ps.reduceVertices, ps.collapseCloseVertices):
+        attempt(step)
+    history.append([time.perf_counter(), best_cost])
+
+    def perturb(p) -> None:
+        if p.getStateCount() < _PERTURB_MIN_STATES:
+            p.interpolate(_PERTURB_MIN_STATES)
+        ps.perturbPath(p, _PERTURB_STEP, 100, 100)
+
+    for r in range(rounds):
+        if deadline is not None and r >= min_rounds and time.perf_counter() >= deadline:
+            break
+        attempt(perturb)
+        attempt(ps.reduceVertices)
+        history.append([time.perf_counter(), best_cost])
+    return best, changed, history
 
 
 # --------------------------------------------------------------------------------------------
@@ -882,13 +918,17 @@ def plan_segment(problem: SegmentProblem, *, planner: str = "RRTstar", base_mode
     objective : "mu" | "length" | "mu+length"
         See the module docstring.
     time_limit : float or None [s]
-        Wall-clock budget of the solve (not reproducible for optimising planners).
+        Wall-clock budget of the whole segment (not reproducible). Optimising planners get
+        ``SOLVE_SHARE`` of it for ``solve()``; RRTConnect/RRT stop at their first solution;
+        the improvement rounds (``simplify``) then run until ``time_limit`` is used up.
     iterations : int or None
-        Iteration budget (``numIterations()`` for RRT*/BIT*, otherwise the number of
-        termination checks, about one per iteration): reproducible. With both budgets, the
-        first one reached ends the solve.
+        Iteration budget of ``solve()`` (``numIterations()`` for RRT*/BIT*, otherwise the number
+        of termination checks, about one per iteration), followed by exactly ``IMPROVE_ROUNDS``
+        improvement rounds: reproducible. With both budgets, the first one reached ends the
+        solve (a binding ``time_limit`` makes the run irreproducible).
     simplify : bool
-        Try OMPL's path simplifier (reduceVertices, partialShortcutPath, collapseCloseVertices);
+        Run OMPL's ``PathSimplifier`` on the solution (reduceVertices, partialShortcutPath,
+        collapseCloseVertices) and then improvement rounds (perturbPath + reduceVertices);
         each step is kept only if the path stays valid and its cost does not get worse.
     seed : int
         Seeds OMPL's RNG (``seed + 1``) and the goal sampler (``np.random.default_rng(seed)``).
@@ -971,28 +1011,32 @@ class _Setup:
 
 def _plan(problem, sb, sp, gp, planner_name, info, base_model, turning_radius, objective, time_limit,
           iterations, simplify, seed, mu_min, goal_tolerance) -> SegmentResult:
+    t_begin = time.perf_counter()
     ou.RNG.setSeed(seed + 1)    # before any sampler or planner exists; OMPL ignores seed 0
     rng = np.random.default_rng(seed)
     setup = _Setup(problem, base_model=base_model, turning_radius=turning_radius, objective=objective,
                    mu_min=mu_min, goal_tolerance=goal_tolerance, rng=rng)
     try:
-        result = _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup)
+        result = _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup, t_begin)
         result.stats.update(base_model=base_model, turning_radius=turning_radius, objective=objective, seed=seed)
         return result
     finally:
         setup.release()
 
 
-def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify,
-           setup: _Setup) -> SegmentResult:
+def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup: _Setup,
+           t_begin: float) -> SegmentResult:
     ss, si, ev, obj, goal = setup.ss, setup.si, setup.ev, setup.obj, setup.goal
     pl = info.allocate(si)
     _configure(pl, planner_name, info)
     ss.setPlanner(pl)
     ss.setup()
 
-    progress = _Progress(pl, info, obj, time_limit, iterations)
-    t0 = time.perf_counter()
+    solve_limit = time_limit
+    if time_limit is not None and iterations is None and simplify and info.optimizing:
+        solve_limit = SOLVE_SHARE * time_limit
+    progress = _Progress(pl, info, obj, solve_limit, iterations)
+    t0 = progress.t0
     ss.solve(ob.PlannerTerminationCondition(progress))
     solve_time = time.perf_counter() - t0
     exact = bool(ss.haveExactSolutionPath())
@@ -1010,13 +1054,21 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
     raw_cost = _path_cost(path, obj)
     if progress.first_solution_s is None:
         progress.first_solution_s = solve_time
-    if not progress.best_cost or progress.best_cost[-1][1] != raw_cost:
-        progress.best_cost.append([solve_time, raw_cost])
+    best_cost = progress.best_cost
+    if not best_cost or best_cost[-1][1] != raw_cost:
+        best_cost.append([solve_time, raw_cost])
 
     simplified = False
     t1 = time.perf_counter()
-    if simplify and path.getStateCount() > 2:
-        path, simplified = _simplify(path, si, goal, obj, ev)
+    if simplify:
+        if iterations is not None or time_limit is None:
+            rounds, deadline = IMPROVE_ROUNDS, None
+        else:
+            rounds, deadline = MAX_IMPROVE_ROUNDS, t_begin + time_limit
+        path, simplified, history = _simplify(path, si, goal, obj, ev, rounds, deadline)
+        for t, c in history:
+            if c != best_cost[-1][1]:
+                best_cost.append([t - t0, c])
     simplify_time = time.perf_counter() - t1
 
     # close the segment exactly on the goal platform

@@ -176,7 +176,8 @@ def test_coordination_finds_the_feasible_timing():
     mu = capacity_margin(res.bases, res.platform)
     assert np.allclose(mu, res.mu) and mu.min() > 0
     assert np.array_equal(res.platform[-1], p1) and np.array_equal(res.bases[-1], bases[-1])
-    # brute force on a small instance: enumerate every monotone staircase
+    # independent oracle on a small instance: the widest value is the largest threshold for which
+    # the goal cell is reachable (breadth-first search) through cells above it
     rng = np.random.default_rng(1)
     small_b = bases[::12].copy()
     small_b[:, :, :2] += rng.normal(0, 0.3, small_b[:, :, :2].shape)
@@ -184,15 +185,24 @@ def test_coordination_finds_the_feasible_timing():
     grid = capacity_margin(small_b[:, None], small_c[None, :])
     S, L = grid.shape
 
-    def best(si, li):
-        here = grid[si, li]
-        if si == S - 1 and li == L - 1:
-            return here
-        nxt = [best(si + a, li + b) for a, b in ((1, 0), (0, 1), (1, 1)) if si + a < S and li + b < L]
-        return min(here, max(nxt))
+    def reachable(tau):
+        if grid[0, 0] < tau:
+            return False
+        seen, todo = {(0, 0)}, [(0, 0)]
+        while todo:
+            s0, l0 = todo.pop()
+            for ds, dl in ((1, -1), (1, 0), (1, 1), (0, -1), (0, 1)):
+                s1, l1 = s0 + ds, l0 + dl
+                if 0 <= s1 < S and 0 <= l1 < L and (s1, l1) not in seen and grid[s1, l1] >= tau:
+                    seen.add((s1, l1))
+                    todo.append((s1, l1))
+        return (S - 1, L - 1) in seen
+    oracle = max(t for t in np.unique(grid) if reachable(t))
     co = coordinate(small_b, small_c, checker)
     assert co is not None
-    assert co.mu.min() == pytest.approx(best(0, 0), abs=1e-12)
+    assert co.mu.min() == pytest.approx(oracle, abs=1e-12)
+    # the coordination is a valid motion: bases advance one sample at most, the platform one point
+    assert np.array_equal(co.bases[0], small_b[0]) and np.array_equal(co.bases[-1], small_b[-1])
 
 
 # ------------------------------------------------------------------------------- gate
