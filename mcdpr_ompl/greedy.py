@@ -58,7 +58,8 @@ class GreedyParams:
         placement found for p_{i+1} along shortest paths around the obstacles
         (:func:`approach_search`), then climb again (not in the paper).
     max_reach [m] : a base does not step farther than this (horizontally) from the platform
-        target, unless the step brings it closer: long cables sweep through the clutter.
+        target unless the step brings it closer, and a base beyond it is pulled back first
+        (after the cable count, before µ): long cables sweep through the clutter.
     sub_length [m] : a segment whose platform travel exceeds this is searched towards
         intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
         after the other (0: the paper's single target). Each intermediate placement must have
@@ -185,12 +186,16 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     hit_targets = np.array(hit_targets)
     hits_cur = int(sum(2 * _cable_hits(checker, cur[j], hit_targets)[0] for j in range(4)))
     keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
+
+    def excess_of(b):
+        return float(np.maximum(np.hypot(b[:, 0] - target[0], b[:, 1] - target[1]) - params.max_reach, 0.0).sum())
+
     anchor = None if anchor is None else np.asarray(anchor, dtype=np.float64)
     anchor_ok = anchor is not None and max(float(capacity_margin(cur, anchor + f * (target - anchor), robot))
                                            for f in (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)) > 0.0
     reductions = refinements = expansions = 0
     for _ in range(params.max_iterations):
-        per_base, per_hits = [], []
+        per_base, per_hits, per_excess = [], [], []
         for j in range(4):
             while True:
                 c = candidate_steps(cur[j], steps[j], turn_in_place=params.turn_in_place, turn_angle=params.turn_angle)
@@ -205,6 +210,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                 steps[j] = max(params.min_step, 0.5 * steps[j])
                 reductions += 1
             per_base.append(c[free])
+            per_excess.append(np.maximum(dn[free] - params.max_reach, 0.0))
             # cables counted at the end of the move and half-way (thin posts between grid points)
             half_way = c[free].copy()
             half_way[:, :2] = 0.5 * (half_way[:, :2] + cur[j, :2])
@@ -215,12 +221,17 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
         idx = np.stack([g.ravel() for g in grids], axis=1)                  # (C, 4)
         combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)   # (C, 4, 3)
         hits = sum(per_hits[j][idx[:, j]] for j in range(4))
+        excess = sum(per_excess[j][idx[:, j]] for j in range(4))
         mu = capacity_margin(combos, target, robot)
         lazy_anchor = anchor is not None and mu_cur <= 0.0 and anchor_ok
         # fewer cables through obstacles first (the cables at p_{i+1}), then larger µ
-        better = (hits < hits_cur) | ((hits == hits_cur) & (mu > mu_cur + params.mu_tol))
+        # lexicographic: fewer cables through obstacles, then bases pulled within reach, then µ
+        ex_cur = excess_of(cur)
+        closer = excess < ex_cur - 1e-9
+        same = np.abs(excess - ex_cur) <= 1e-9
+        better = (hits < hits_cur) | ((hits == hits_cur) & (closer | (same & (mu > mu_cur + params.mu_tol))))
         cand = np.flatnonzero(better)
-        key = hits[cand] * 1e6 - mu[cand]
+        key = hits[cand] * 1e9 + np.round(excess[cand], 9) * 1e4 - mu[cand]
         chosen = None
         # best first, a chunk at a time: only the front of the order is ever needed
         if cand.size > params.chunk:
@@ -361,8 +372,14 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
     d_cur = sum(float(field_of[j](cur[j, :2])) for j in range(4))
     steps = np.full(4, float(params.base_step))
     keyframes, mus, sizes, cands = [cur.copy()], [mu_cur], [steps.copy()], []
+    tq = target[None, :]
+
+    def done(b):
+        return (float(capacity_margin(b, target, robot)) > 0.0
+                and not any(_cable_hits(checker, b[j], tq)[0] for j in range(4)))
+
     for _ in range(4 * params.max_iterations):
-        if mu_cur > 0.0:
+        if done(cur):
             break
         per_base, per_d = [], []
         for j in range(4):
