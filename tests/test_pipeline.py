@@ -348,3 +348,20 @@ def test_cli_check_exit_codes(capsys):
     assert main(["check", str(SCENES / "open_floor.toml"), "--samples", "500"]) == 0
     assert main(["check", str(INFEASIBLE / "waypoint_in_pillar.toml"), "--samples", "500"]) == 1
     assert "UNREACHABLE" in capsys.readouterr().out
+
+
+def test_cli_plan_writes_a_recording_of_the_plan(tmp_path):
+    from rerun.chunk import RrdReader
+    plan_path, rrd_path = tmp_path / "p.json", tmp_path / "p.rrd"
+    assert main(["plan", str(SCENES / "open_floor.toml"), "--plan-out", str(plan_path), "--rrd", str(rrd_path),
+                 "--quiet"]) == 0
+    plan = read_plan(plan_path)
+    vals = []
+    for c in RrdReader(rrd_path).stream().filter(content="/plots/mu", components="Scalars:scalars"):
+        rb = c.to_record_batch()
+        idx = rb.column("sample").to_numpy()
+        v = rb.column("Scalars:scalars").flatten().to_numpy()
+        vals.extend(zip(idx.tolist(), v.tolist()))
+    vals.sort()
+    assert [v for _, v in vals] == pytest.approx(plan["samples"]["mu"], abs=0)
+    assert len(vals) == len(plan["samples"]["mu"])
