@@ -1,0 +1,57 @@
+"""Task duration of the paper's case study under the default motion limits, and with each limit halved.
+
+    python tools/bench_trajectory.py [--plan PLAN.json]
+
+Plans ``scenes/paper_fig4.toml`` with the greedy planner (unless a plan file is given), times it with
+:func:`mcdpr_ompl.trajectory.time_parameterise` and prints a markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mcdpr_ompl.pipeline import PlanOptions, plan_scene  # noqa: E402
+from mcdpr_ompl.planfile import read_plan  # noqa: E402
+from mcdpr_ompl.robot import Robot  # noqa: E402
+from mcdpr_ompl.scene import load_scene  # noqa: E402
+from mcdpr_ompl.trajectory import check_trajectory, time_parameterise  # noqa: E402
+
+LIMITS = ("base_speed_max", "base_accel_max", "base_yaw_rate_max", "winch_speed_max",
+          "platform_speed_max", "platform_accel_max")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--plan")
+    ap.add_argument("--dwell", type=float, default=0.0)
+    args = ap.parse_args(argv)
+    plan = read_plan(args.plan) if args.plan else plan_scene(load_scene(ROOT / "scenes" / "paper_fig4.toml"),
+                                                             PlanOptions(seed=0))
+    robot = Robot.from_dict(plan["robot"])
+    t0 = time.perf_counter()
+    base = time_parameterise(plan, robot, dwell=args.dwell)
+    t_param = time.perf_counter() - t0
+    assert not check_trajectory(base, robot), check_trajectory(base, robot)
+    print(f"{plan['scene']}: {plan['stats']['n_samples']} samples, time parameterisation {t_param:.2f} s\n")
+    print("| limits | value | task duration [s] | change |\n|---|---|---:|---:|")
+    print(f"| defaults | | {base.duration:.1f} | |")
+    for name in LIMITS:
+        r = replace(robot, **{name: getattr(robot, name) / 2})
+        tr = time_parameterise(plan, r, dwell=args.dwell)
+        problems = check_trajectory(tr, r)
+        if problems:
+            print(f"| {name} halved | | check failed: {problems[0]} | |")
+            continue
+        print(f"| `{name}` halved | {getattr(r, name):.3g} | {tr.duration:.1f} | {100 * (tr.duration / base.duration - 1):+.0f} % |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
