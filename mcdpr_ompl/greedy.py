@@ -195,7 +195,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                                            for f in (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)) > 0.0
     reductions = refinements = expansions = 0
     for _ in range(params.max_iterations):
-        per_base, per_hits, per_excess = [], [], []
+        per_base, per_excess = [], []
         for j in range(4):
             while True:
                 c = candidate_steps(cur[j], steps[j], turn_in_place=params.turn_in_place, turn_angle=params.turn_angle)
@@ -211,10 +211,15 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                 reductions += 1
             per_base.append(c[free])
             per_excess.append(np.maximum(dn[free] - params.max_reach, 0.0))
-            # cables counted at the end of the move and half-way (thin posts between grid points)
-            half_way = c[free].copy()
-            half_way[:, :2] = 0.5 * (half_way[:, :2] + cur[j, :2])
-            per_hits.append(_cable_hits(checker, c[free], hit_targets) + _cable_hits(checker, half_way, hit_targets))
+        # cables counted at the end of each move and half-way (thin posts between grid points),
+        # every base's candidates in one call
+        ends = np.concatenate(per_base)
+        owner = np.repeat(np.arange(4), [pb.shape[0] for pb in per_base])
+        half_way = ends.copy()
+        half_way[:, :2] = 0.5 * (ends[:, :2] + cur[owner, :2])
+        h = _cable_hits(checker, np.concatenate([ends, half_way]), hit_targets)
+        h = h[:ends.shape[0]] + h[ends.shape[0]:]
+        per_hits = np.split(h, np.cumsum([pb.shape[0] for pb in per_base])[:-1])
         it_cands = [pb.copy() for pb in per_base]
         # every combination, scored in one call
         grids = np.meshgrid(*[np.arange(pb.shape[0]) for pb in per_base], indexing="ij")

@@ -143,12 +143,18 @@ def platform_path(bases: np.ndarray, p_start, p_goal, checker: CollisionChecker,
             reach = np.linalg.norm(cands - p1, axis=1) <= after[r - 1] * (1 + 1e-12) + 1e-12
         cands = cands[reach]
         b = np.broadcast_to(bases[idx[r]], (cands.shape[0], 4, 3))
-        # the bases were checked already: only cables and platform depend on the candidate
-        free = ~checker.cable_violations(b, cands).any(axis=1) & (checker.platform_violations(cands) == 0)
-        if free.any():
-            m = capacity_margin(b[free], cands[free], robot)
-            k = int(np.flatnonzero(free)[int(np.argmax(m))])
-        else:
+        # the bases were checked already: only cables and platform depend on the candidate;
+        # check them lazily, best µ first
+        order = np.argsort(-capacity_margin(b, cands, robot), kind="stable")
+        k = -1
+        for sel in (order[:3], order[3:]):
+            if sel.size == 0:
+                continue
+            free = ~checker.cable_violations(b[sel], cands[sel]).any(axis=1) & (checker.platform_violations(cands[sel]) == 0)
+            if free.any():
+                k = int(sel[int(np.argmax(free))])
+                break
+        if k < 0:
             blocked += 1
             k = cands.shape[0] - 1          # the step towards the goal (always reachable)
         cur = cands[k]
