@@ -18,13 +18,20 @@ Design (see ``shared/reference/libraries.md`` for the measured facts of the ompl
 * **Motions are checked in batches.** A Python ``ob.MotionValidator`` interpolates the whole
   motion with OMPL's own ``interpolate`` (``si.getMotionStates``) into ``m`` equal steps with
   ``m = ceil(max(max_j L_j / 0.05 m, |dp| / 0.02 m))`` and checks all ``m + 1`` states with ONE
-  ``valid_batch`` call. The final path is interpolated with the same rule, so it consists of the
-  very states that were checked: every consecutive pair is within 0.05 m of path length per base
-  and 0.02 m for the platform, and every state is valid.
+  ``valid_batch`` call (µ for the objective with one ``mu_batch`` call; results are cached per
+  ordered pair of end states). The final path is interpolated with the same rule, so it
+  consists of the very states that were checked, plus the Reeds-Shepp cusps where a base
+  reverses inside a step (inserted so that every step follows the base's heading, then
+  re-validated): every consecutive pair is within 0.05 m of path length per base and 0.02 m
+  for the platform, and every state is valid.
+* **Planning** = ``solve()`` with the chosen OMPL planner (default RRTConnect), then, with
+  ``simplify``, OMPL's ``PathSimplifier`` (shortcutting) and improvement rounds of
+  ``perturbPath`` accepted only when the objective improves; each round is checked here again.
 * **Objectives** (``objective=``):
     - ``"mu"``: maximise the minimum of µ along the path (a bottleneck objective: motion cost =
       min µ over the motion's checked states, costs combine with ``min``, larger is better,
-      identity +inf, infinite -inf). Unit N.
+      identity +inf, infinite -inf). Unit N. The improvement rounds after solving keep the
+      path within ``MU_LENGTH_CAP`` (1.5) times the simplified planner path's length.
     - ``"length"``: minimise the path length in the metric above (OMPL's
       ``PathLengthOptimizationObjective``, wrapped in ``MultiOptimizationObjective`` so that the
       informed planners fall back to rejection sampling). Unit m.
@@ -60,6 +67,7 @@ __all__ = [
     "SegmentProblem",
     "SegmentResult",
     "PLANNERS",
+    "DEFAULT_PLANNER",
     "BASE_MODELS",
     "OBJECTIVES",
     "BASE_STEP",
@@ -93,11 +101,14 @@ MAX_IMPROVE_ROUNDS = 200
 #: With a wall-clock budget, optimising planners get this share of time_limit for solve() and
 #: the rest goes to the improvement rounds.
 SOLVE_SHARE = 0.7
+#: "mu": improvement rounds keep the path within this factor of its simplified length.
+MU_LENGTH_CAP = 1.5
 _PERTURB_STEP = 0.3
+_MU_GAIN = 1e-3
 _PERTURB_MIN_STATES = 20
 #: µ scale of the "mu+length" penalty [N].
 MU_PENALTY_SCALE = 2.0
-#: Floor of the per-step slack against rounding, so that L / m <= step holds in floating point.
+#: Step slack against rounding, so that L / m <= step holds in floating point.
 _STEP_SLACK = 1.0 - 1e-9
 _BOUNDS_TOL = 1e-9
 #: Steps whose motion is more than this off the base's heading line get a cusp inserted [rad]
@@ -106,6 +117,8 @@ _HEADING_FIX = math.radians(8.0)
 #: Sparse tree output: at most this many platform edges.
 MAX_TREE_EDGES = 2000
 
+#: Planner used when none is named (see plan_segment).
+DEFAULT_PLANNER = "RRTConnect"
 BASE_MODELS = ("reeds-shepp", "dubins")
 OBJECTIVES = ("mu", "length", "mu+length")
 
@@ -160,7 +173,10 @@ class SegmentResult:
     stats : dict
         ``planner, base_model, objective, seed, iterations, tree_states, tree_edges,
         time_to_first_solution_s, best_cost [[t_s, cost]...], solve_time_s, simplify_time_s,
-        simplified, exact, cost, mu_min, path_length, motion_checks, n_states``.
+        simplified, exact, goal_closing (how the path was closed exactly on the goal platform:
+        "none" already there, "appended" platform moved onto it, "replaced" last state moved,
+        "pool" joined to a pre-drawn goal state), cost, mu_min, path_length, base_path_length,
+        motion_checks, state_checks, n_states, stopped_by, base_model, turning_radius, seed``.
         ``cost`` is in N for "mu" (the path's minimum µ), in m otherwise.
     """
 
@@ -207,10 +223,10 @@ _REFUSED_PLANNERS = {
            "checks while solve() holds it: the solve hangs past its time limit",
     "PRMstar": "it grows its roadmap in a second C++ thread that needs the GIL for the Python "
                "validity checks while solve() holds it: the solve hangs past its time limit",
-    "FMT": "it ignores the time limit on this 15-D space (it samples its whole batch first) and "
-           "timed out in tests",
-    "BFMT": "it ignores the time limit on this 15-D space (it samples its whole batch first) and "
-            "timed out in tests",
+    "FMT": "on this 15-D compound space it overran its time limit (4.8 s of 2 s) and found no "
+           "solution in the tests of the ompl 2.0.1 wheel",
+    "BFMT": "on this 15-D compound space it overran its time limit and found no solution in the "
+            "tests of the ompl 2.0.1 wheel",
     "ABITstar": "it is not in the ompl 2.0.1 Python wheel",
     "AITstar": "it is not in the ompl 2.0.1 Python wheel",
     "EITstar": "it is not in the ompl 2.0.1 Python wheel",
@@ -219,10 +235,6 @@ _REFUSED_PLANNERS = {
     "SPARS": "it is not in the ompl 2.0.1 Python wheel",
     "SST": "it is not in the ompl 2.0.1 Python wheel",
 }
-
-# (planner, base_model) pairs that are refused, with the reason.
-_REFUSED_COMBINATIONS: dict[tuple[str, str], str] = {}
-
 
 def check_combination(planner: str, base_model: str, objective: str) -> None:
     """Refuse, before anything is built, a combination these bindings cannot run.
@@ -239,7 +251,11 @@ def check_combination(planner: str, base_model: str, objective: str) -> None:
     Raises
     ------
     InputError
-        Unknown name, or a combination known to crash, hang or give wrong paths, with the reason.
+        Unknown name, or a planner known to crash, hang or return wrong paths with these
+        bindings (AORRTC: zero-length "solutions", segfault on Dubins; PRM/PRMstar: GIL
+        deadlock; KPIECE family: needs ``lastValid`` motion checks; FMT/BFMT: overrun), with
+        the reason. Every planner of :data:`PLANNERS` runs with both base models and all
+        objectives.
     """
     if not isinstance(planner, str) or planner not in PLANNERS:
         if isinstance(planner, str) and planner in _REFUSED_PLANNERS:
@@ -250,9 +266,6 @@ def check_combination(planner: str, base_model: str, objective: str) -> None:
         raise InputError(f"unknown base_model {base_model!r}; choose one of {', '.join(BASE_MODELS)}")
     if objective not in OBJECTIVES:
         raise InputError(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")
-    reason = _REFUSED_COMBINATIONS.get((planner, base_model))
-    if reason is not None:
-        raise InputError(f"planner {planner!r} with base_model {base_model!r} is not supported: {reason}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -613,10 +626,9 @@ def _goal_pool(problem: SegmentProblem, rng: np.random.Generator, evaluator: _Ev
 class _Progress:
     """Termination condition (iterations and/or wall clock) that also records the best cost."""
 
-    def __init__(self, planner, info: _PlannerInfo, obj, time_limit, iterations):
+    def __init__(self, planner, info: _PlannerInfo, time_limit, iterations):
         self.planner = planner
         self.info = info
-        self.obj = obj
         self.time_limit = time_limit
         self.iterations = iterations
         self.calls = 0
@@ -845,7 +857,11 @@ def _unwrap_yaw(bases: np.ndarray, start_yaw: np.ndarray) -> np.ndarray:
 def _simplify(path, si, goal, obj, evaluator: _Evaluator, rounds: int, deadline: float | None,
               min_rounds: int = 1) -> tuple[object, bool, list]:
     """OMPL path simplification, then improvement rounds; every step is kept only if the path
-    stays valid, still joins the start to the goal and its cost does not get worse.
+    stays valid, still joins the start to the goal and its cost does not get worse. For the
+    "mu" (bottleneck) objective a step must also raise the minimum µ by more than ``_MU_GAIN``
+    or shorten the path (equal-µ changes would otherwise let the path drift), and the path may
+    not grow beyond ``MU_LENGTH_CAP`` times its simplified length (the bases would otherwise
+    buy small µ gains with long back-and-forth manoeuvres).
 
     Steps: ``reduceVertices``, ``partialShortcutPath``, ``reduceVertices``,
     ``collapseCloseVertices``; then up to ``rounds`` rounds of ``perturbPath`` (100 random local
@@ -860,12 +876,15 @@ def _simplify(path, si, goal, obj, evaluator: _Evaluator, rounds: int, deadline:
     ps = og.PathSimplifier(si, goal, obj)
     best = og.PathGeometric(path)
     best_cost = _path_cost(best, obj)
+    best_length = best.length()
+    bottleneck = isinstance(obj, _MinMuObjective)
     start_platform = states_to_arrays([best.getState(0)])[1]
     changed = False
     history = []
+    length_cap = math.inf     # set after the shortening steps
 
     def attempt(step) -> None:
-        nonlocal best, best_cost, changed
+        nonlocal best, best_cost, best_length, changed
         trial = og.PathGeometric(best)
         step(trial)
         n = trial.getStateCount()
@@ -876,12 +895,19 @@ def _simplify(path, si, goal, obj, evaluator: _Evaluator, rounds: int, deadline:
         c = _path_cost(trial, obj)
         if obj.isCostBetterThan(ob.Cost(best_cost), ob.Cost(c)):
             return   # worse
+        length = trial.length()
+        if bottleneck:
+            if length > length_cap:
+                return   # µ alone would buy tiny gains with long manoeuvres: cap the detour
+            if not (c > best_cost + _MU_GAIN or length < best_length):
+                return   # min µ has plateaus: without a real gain, only a shorter path may replace it
         changed = changed or c != best_cost or n != best.getStateCount()
-        best, best_cost = trial, c
+        best, best_cost, best_length = trial, c, length
 
     for step in (ps.reduceVertices, ps.partialShortcutPath, ps.reduceVertices, ps.collapseCloseVertices):
         attempt(step)
     history.append([time.perf_counter(), best_cost])
+    length_cap = MU_LENGTH_CAP * best_length
 
     def perturb(p) -> None:
         if p.getStateCount() < _PERTURB_MIN_STATES:
@@ -900,7 +926,7 @@ def _simplify(path, si, goal, obj, evaluator: _Evaluator, rounds: int, deadline:
 # --------------------------------------------------------------------------------------------
 # the planner
 # --------------------------------------------------------------------------------------------
-def plan_segment(problem: SegmentProblem, *, planner: str = "RRTstar", base_model: str = "reeds-shepp",
+def plan_segment(problem: SegmentProblem, *, planner: str = DEFAULT_PLANNER, base_model: str = "reeds-shepp",
                  turning_radius: float = 0.3, objective: str = "mu", time_limit: float | None = 5.0,
                  iterations: int | None = None, simplify: bool = True, seed: int = 0,
                  mu_min: float = 0.0, goal_tolerance: float = 0.02, debug: bool = False) -> SegmentResult:
@@ -910,7 +936,9 @@ def plan_segment(problem: SegmentProblem, *, planner: str = "RRTstar", base_mode
     ----------
     problem : SegmentProblem
     planner : str
-        OMPL planner name, one of :data:`PLANNERS`.
+        OMPL planner name, one of :data:`PLANNERS`. The default, RRTConnect, found a first
+        solution fastest and most reliably in the measurements (``tools/bench_sampling.py``);
+        the improvement rounds then raise µ for the rest of the budget.
     base_model : "reeds-shepp" | "dubins"
         Car-like motion of each base: forward and backward, or forward only.
     turning_radius : float [m]
@@ -1035,7 +1063,7 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
     solve_limit = time_limit
     if time_limit is not None and iterations is None and simplify and info.optimizing:
         solve_limit = SOLVE_SHARE * time_limit
-    progress = _Progress(pl, info, obj, solve_limit, iterations)
+    progress = _Progress(pl, info, solve_limit, iterations)
     t0 = progress.t0
     ss.solve(ob.PlannerTerminationCondition(progress))
     solve_time = time.perf_counter() - t0
@@ -1074,20 +1102,31 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
     # close the segment exactly on the goal platform
     last = path.getState(path.getStateCount() - 1)
     lb, lp = states_to_arrays([last])
+    closing = "none"
     if not np.array_equal(lp[0], gp):
         exact_goal = si.allocState()
         arrays_to_state(lb[0], gp, exact_goal)
         if ev.motion(last, exact_goal)[0]:
             path.append(exact_goal)
+            closing = "appended"
         else:
             prev = path.getState(path.getStateCount() - 2) if path.getStateCount() > 1 else None
             if prev is not None and ev.motion(prev, exact_goal)[0]:
                 trimmed = og.PathGeometric(si, list(path.getStates())[:-1])
                 trimmed.append(exact_goal)
                 path = trimmed
+                closing = "replaced"
             else:
-                raise PlanningFailed("the motion closing the path on the goal platform is invalid", segment=None,
-                                     reason="closing motion onto the exact goal platform is invalid")
+                for pool_bases in setup.pool:          # a motion to one of the exact goal states
+                    arrays_to_state(pool_bases, gp, exact_goal)
+                    if ev.motion(last, exact_goal)[0]:
+                        path.append(exact_goal)
+                        closing = "pool"
+                        break
+                else:
+                    raise PlanningFailed("the motion closing the path on the goal platform is invalid",
+                                         segment=None,
+                                         reason="no valid motion from the path's end onto the exact goal platform")
 
     bases, platform = _dense(path, ev)
     start_yaw_ompl = np.remainder(sb[:, 2] + math.pi, 2.0 * math.pi) - math.pi
@@ -1096,10 +1135,11 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
                             atol=1e-9)
             and np.array_equal(platform[-1], gp)):
         raise PlanningFailed(f"{planner_name} returned a path that does not join the start to the goal",
-                             segment=None, reason=f"{planner_name}: solution path does not start at the start state")
+                             segment=None,
+                             reason=f"{planner_name}: solution path does not join the start state to the goal platform")
     bases = _unwrap_yaw(bases, sb[:, 2])
     valid, _ = ev.evaluate(bases, platform)
-    if not valid.all():    # cannot happen: these are the states the motion validator checked
+    if not valid.all():    # only inserted cusp states were not checked by the motion validator
         raise PlanningFailed("the densified path failed re-validation", segment=None,
                              reason=f"{int((~valid).sum())} of {len(valid)} path states invalid after densification")
     mu = np.asarray(problem.mu_batch(bases, platform), dtype=np.float64).reshape(-1)
@@ -1116,6 +1156,7 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
         "simplify_time_s": simplify_time,
         "simplified": simplified,
         "exact": True,
+        "goal_closing": closing,
         "cost": _path_cost(path, obj),
         "mu_min": float(mu.min()),
         "path_length": float(path.length()),

@@ -95,6 +95,12 @@ def pillar_problem():
 
 
 @pytest.fixture
+def few_rounds(monkeypatch):
+    """Two improvement rounds instead of IMPROVE_ROUNDS: same code path, faster tests."""
+    monkeypatch.setattr(S, "IMPROVE_ROUNDS", 2)
+
+
+@pytest.fixture
 def setup():
     problem = make_problem(pillars=((2.0, 3.1, 0.12),))
     st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
@@ -221,7 +227,9 @@ def test_motion_crossing_an_obstacle_is_rejected_though_both_ends_are_valid():
         assert st.validator.checkMotion(a, b) is False
         # the interpolation really is the straight reverse drive through the pillar
         assert np.min(np.linalg.norm(bs[:, 0, :2] - mid, axis=1)) < 0.03
-        assert np.abs(np.cross(bs[:, 0, :2] - start[0, :2], end[0, :2] - start[0, :2])).max() < 1e-9
+        rel = bs[:, 0, :2] - start[0, :2]
+        line = end[0, :2] - start[0, :2]
+        assert np.abs(rel[:, 0] * line[1] - rel[:, 1] * line[0]).max() < 1e-9
     finally:
         st.release()
 
@@ -411,8 +419,8 @@ def check_result(problem, result):
     assert all(len(e) == 2 and len(e[0]) == 3 for e in edges)
 
 
-@pytest.mark.parametrize("planner, iterations", [("RRTConnect", 2000), ("RRTstar", 400)])
-def test_open_floor_problem_is_solved_densely_and_validly(planner, iterations):
+@pytest.mark.parametrize("planner, iterations", [("RRTConnect", 2000), ("RRTstar", 150)])
+def test_open_floor_problem_is_solved_densely_and_validly(planner, iterations, few_rounds):
     problem = make_problem()
     r = S.plan_segment(problem, planner=planner, iterations=iterations, time_limit=60.0, seed=2)
     check_result(problem, r)
@@ -427,7 +435,7 @@ def test_open_floor_problem_is_solved_densely_and_validly(planner, iterations):
         assert all(c2 >= c1 - 1e-9 for c1, c2 in zip(costs, costs[1:]))
 
 
-def test_dubins_bases_only_drive_forward():
+def test_dubins_bases_only_drive_forward(few_rounds):
     problem = make_problem()
     r = S.plan_segment(problem, planner="RRTConnect", base_model="dubins", iterations=3000, time_limit=60.0,
                        seed=1)
@@ -439,13 +447,40 @@ def test_dubins_bases_only_drive_forward():
     assert np.sum(along > 1e-6) > 0
 
 
-def test_same_seed_same_arrays_different_seed_different_arrays():
+def test_same_seed_same_arrays_different_seed_different_arrays(few_rounds):
     problem = make_problem()
-    kw = dict(planner="RRTstar", iterations=300, time_limit=60.0)
+    kw = dict(planner="RRTstar", iterations=120, time_limit=60.0)
     r1 = S.plan_segment(problem, seed=5, **kw)
     r2 = S.plan_segment(problem, seed=5, **kw)
     r3 = S.plan_segment(problem, seed=6, **kw)
     np.testing.assert_array_equal(r1.bases, r2.bases)
     np.testing.assert_array_equal(r1.platform, r2.platform)
-    assert r1.stats["iterations"] == r2.stats["iterations"] == 300
+    assert r1.stats["iterations"] == r2.stats["iterations"] == 120
     assert r1.bases.shape != r3.bases.shape or not np.array_equal(r1.bases, r3.bases)
+
+
+def test_simplification_never_lowers_the_minimum_mu(few_rounds):
+    problem = make_problem(pillars=((2.0, 3.1, 0.12),))
+    kw = dict(planner="RRTConnect", iterations=2000, time_limit=60.0, seed=3)
+    raw = S.plan_segment(problem, simplify=False, **kw)
+    improved = S.plan_segment(problem, simplify=True, **kw)
+    check_result(problem, raw)
+    check_result(problem, improved)
+    assert raw.stats["simplified"] is False
+    assert improved.stats["mu_min"] >= raw.stats["mu_min"] - 1e-9
+
+
+def test_wall_clock_budget_solves_and_keeps_the_output_rules():
+    problem = make_problem()
+    r = S.plan_segment(problem, planner="RRTConnect", time_limit=1.0, seed=4)
+    check_result(problem, r)
+    assert r.stats["stopped_by"] == "planner"       # RRTConnect ends at its first solution
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_loose_goal_tolerance_path_is_closed_exactly_on_the_goal(seed, few_rounds):
+    # with a 0.15 m tolerance RRT stops short of the goal platform: the end must be closed
+    problem = make_problem()
+    r = S.plan_segment(problem, planner="RRT", iterations=300, time_limit=60.0, seed=seed, goal_tolerance=0.15)
+    assert r.stats["goal_closing"] != "none"
+    check_result(problem, r)
