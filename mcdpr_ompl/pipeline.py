@@ -238,13 +238,18 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
 
 
 #: Default options of the sampling planner (``--planner ompl``); the scene's ``[planner.ompl]``
-#: table and the command line override them.
-OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 10.0, "iterations": None, "base_model": "reeds-shepp",
+#: table and the command line override them. Each segment is split into sub-problems
+#: ``sub_length`` apart along a clearance-maximising route (:mod:`.waypoints`): short problems
+#: are easy for uniform sampling, which these bindings cannot replace. ``iterations`` bounds each
+#: sub-problem (reproducible) and ``time_limit`` caps each segment in wall-clock seconds.
+OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 30.0, "iterations": 20000, "base_model": "reeds-shepp",
                  "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
-                 "goal_tolerance": 0.02, "region_margin": 1.5}
+                 "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.6, "improve_rounds": 2}
 
 
-#: Extra base clearance inside the sampling planner's validity checker [m].
+#: Extra base clearance inside the sampling planner's validity checker [m]: states are at most
+#: 0.05 m apart per base, and a 5 mm margin makes the straight moves between checked states
+#: collision-free too (along a chord the distance stays >= sqrt(d^2 - 0.05^2/4)).
 OMPL_BASE_MARGIN = 0.005
 
 
@@ -265,15 +270,32 @@ def _keyframes_every(bases: np.ndarray, spacing: float) -> np.ndarray:
     return np.unique(np.concatenate([[0], idx, [bases.shape[0] - 1]]))
 
 
-def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker):
+def _ompl_targets(scene, p0, p1, sub_length):
+    """Intermediate platform targets for the sampling planner, along the clearance route."""
+    if sub_length <= 0:
+        return [np.asarray(p1, float)]
+    from .waypoints import clearance_route
+    try:
+        route = clearance_route(scene, p0, p1)
+    except PlanningFailed:
+        return [np.asarray(p1, float)]
+    seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(1, int(math.ceil(s[-1] / sub_length - 1e-9)))
+    out = []
+    for k in range(1, n):
+        m = s[-1] * k / n
+        out.append(np.array([np.interp(m, s, route[:, 0]), np.interp(m, s, route[:, 1]),
+                             p0[2] + (p1[2] - p0[2]) * m / s[-1]]))
+    return out + [np.asarray(p1, float)]
+
+
+def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker, scene):
     from . import sampling  # the only module that imports ompl
     from .placement import valid_placements
     robot = checker.robot
     o = ompl_options(opts)
     mu_min = opts.mu_min
-
-    # states are at most 0.05 m apart per base: a 5 mm margin on the bases makes the straight
-    # moves between checked states collision-free too (distance along a chord >= sqrt(d^2 - 0.05^2/4))
 
     def valid_batch(b, p):
         return (strict.violations(b, p) == 0) & (capacity_margin(b, p, robot) > mu_min)
@@ -281,39 +303,52 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
     def mu_batch(b, p):
         return capacity_margin(b, p, robot)
 
-    def goal_sampler(g, n):
-        found, _ = valid_placements(checker, p1, g, n=max(2000, 100 * n), mu_min=mu_min)
-        return found[:n]
-
     H = robot.exit_height
-    z_lo = max(0.05, min(p0[2], p1[2]) - 0.3)
-    z_hi = min(H - 0.05, max(p0[2], p1[2]) + 0.2)
-    # sample where the robot can be useful: a box around the segment (and the start placement),
-    # inside the floor; the bases' states live in it too
-    pts = np.vstack([np.asarray(p0)[:2], np.asarray(p1)[:2], np.asarray(start)[:, :2]])
-    margin = o["region_margin"]
-    fx0, fy0, fx1, fy1 = checker.bounds
-    lo = np.minimum(pts.min(axis=0) - np.array([margin, margin]), pts.min(axis=0) - robot.base_radius)
-    hi = np.maximum(pts.max(axis=0) + np.array([margin, margin]), pts.max(axis=0) + robot.base_radius)
-    region = (max(fx0, lo[0]), max(fy0, lo[1]), min(fx1, hi[0]), min(fy1, hi[1]))
-    problem = sampling.SegmentProblem(robot=robot, bounds=region, start_bases=np.asarray(start, float),
-                                      start_platform=np.asarray(p0, float), goal_platform=np.asarray(p1, float),
-                                      z_range=(z_lo, z_hi), valid_batch=valid_batch, mu_batch=mu_batch,
-                                      goal_bases_sampler=goal_sampler)
+    targets = _ompl_targets(scene, np.asarray(p0, float), np.asarray(p1, float), o["sub_length"])
     t0 = clock()
-    try:
-        res = sampling.plan_segment(problem, planner=o["planner"], base_model=o["base_model"],
-                                    turning_radius=o["turning_radius"], objective=o["objective"],
-                                    time_limit=o["time_limit"], iterations=o["iterations"], simplify=o["simplify"],
-                                    seed=int(opts.seed) + 1000 * i, mu_min=mu_min, goal_tolerance=o["goal_tolerance"],
-                                    debug=o["debug"])
-    except PlanningFailed as exc:
-        raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): {exc}", segment=i,
-                             reason=getattr(exc, "reason", str(exc))) from None
+    deadline = t0 + o["time_limit"]
+    cur_b, cur_p = np.asarray(start, float), np.asarray(p0, float)
+    parts_b, parts_p, stats_list = [cur_b[None]], [cur_p[None]], []
+    for k, q in enumerate(targets):
+        def goal_sampler(g, n, q=q):
+            found, _ = valid_placements(strict, q, g, n=max(2000, 100 * n), mu_min=mu_min)
+            return found[:n]
+
+        z_lo = max(0.05, min(cur_p[2], q[2]) - 0.3)
+        z_hi = min(H - 0.05, max(cur_p[2], q[2]) + 0.2)
+        # sample where the robot can be useful: a box around the sub-problem and the bases
+        pts = np.vstack([cur_p[:2], q[:2], cur_b[:, :2]])
+        margin = o["region_margin"]
+        fx0, fy0, fx1, fy1 = checker.bounds
+        lo = np.minimum(pts.min(axis=0) - margin, pts.min(axis=0) - robot.base_radius)
+        hi = np.maximum(pts.max(axis=0) + margin, pts.max(axis=0) + robot.base_radius)
+        region = (max(fx0, lo[0]), max(fy0, lo[1]), min(fx1, hi[0]), min(fy1, hi[1]))
+        problem = sampling.SegmentProblem(robot=robot, bounds=region, start_bases=cur_b, start_platform=cur_p,
+                                          goal_platform=q, z_range=(z_lo, z_hi), valid_batch=valid_batch,
+                                          mu_batch=mu_batch, goal_bases_sampler=goal_sampler)
+        remaining = deadline - clock()
+        if remaining <= 0.05:
+            raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): time limit of {o['time_limit']:.1f} s "
+                                 f"used up after {k} of {len(targets)} sub-problems", segment=i, reason="time limit")
+        try:
+            res = sampling.plan_segment(problem, planner=o["planner"], base_model=o["base_model"],
+                                        turning_radius=o["turning_radius"], objective=o["objective"],
+                                        time_limit=remaining, iterations=o["iterations"], simplify=o["simplify"],
+                                        seed=int(opts.seed) + 1000 * i + k, mu_min=mu_min,
+                                        goal_tolerance=o["goal_tolerance"], debug=o["debug"],
+                                        improve_rounds=o["improve_rounds"])
+        except PlanningFailed as exc:
+            where = f"way-point {i + 1}" if k == len(targets) - 1 else f"intermediate target {k + 1}/{len(targets)}"
+            raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}), towards {where}: {exc}", segment=i,
+                                 reason=getattr(exc, "reason", str(exc))) from None
+        b = res.bases.copy()
+        b[:, :, 2] = (b[:, :, 2] + np.pi) % (2 * np.pi) - np.pi
+        parts_b.append(b[1:])
+        parts_p.append(res.platform[1:])
+        stats_list.append(res.stats)
+        cur_b, cur_p = b[-1], res.platform[-1]
     t1 = clock()
-    bases = res.bases.copy()
-    bases[:, :, 2] = (bases[:, :, 2] + np.pi) % (2 * np.pi) - np.pi
-    bases, platform = repair_headings(bases, res.platform)
+    bases, platform = repair_headings(np.concatenate(parts_b), np.concatenate(parts_p))
     raw = RawPath(bases, _keyframes_every(bases, 0.3), platform)
     sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True)
     b, plat = sp.bases, sp.platform
@@ -326,16 +361,35 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
     if not _segment_ok(b, plat, mu, checker, mu_min):
         raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): the sampling planner's path failed the "
                              f"re-check (min µ {mu.min():.2f} N)", segment=i, reason="re-check failed")
-    stats = dict(res.stats)
+    stats = _merge_ompl_stats(stats_list, opts.timings)
     info = {"from": i, "to": i + 1, "iterations": int(stats.get("iterations", 0)),
             "mu_before": float(capacity_margin(start, p1, robot)), "mu_after": float(mu[-1]),
+            "sub_problems": len(targets),
             "smoothed_spans": int(sp.smoothed_spans.sum()), "spans": int(sp.smoothed_spans.size),
             "smoothing_repairs": sp.repairs, "history": stats}
-    if not opts.timings:
-        for k in [k for k in stats if k.endswith("_s") or k == "best_cost"]:
-            stats.pop(k)
     times = {"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0}
     return b, plat, mu, info, times
+
+
+def _merge_ompl_stats(stats_list: list[dict], timings: bool) -> dict:
+    """One history record from the sub-problems' OMPL statistics."""
+    out = {"planner": stats_list[0].get("planner"), "sub_problems": len(stats_list)}
+    for key in ("iterations", "tree_states", "motion_checks", "n_states"):
+        out[key] = int(sum(s.get(key, 0) or 0 for s in stats_list))
+    out["exact"] = all(bool(s.get("exact", True)) for s in stats_list)
+    out["mu_min"] = float(min(s.get("mu_min", math.inf) for s in stats_list))
+    edges = [e for s in stats_list for e in s.get("tree_edges", [])]
+    out["tree_edges"] = edges[:: max(1, len(edges) // 2000)][:2000]
+    if timings:
+        out["time_to_first_solution_s"] = float(sum(s.get("time_to_first_solution_s", 0.0) or 0.0 for s in stats_list))
+        out["solve_time_s"] = float(sum(s.get("solve_time_s", 0.0) or 0.0 for s in stats_list))
+        t_off, best = 0.0, []
+        for s in stats_list:
+            for t, c in s.get("best_cost", []):
+                best.append([t_off + t, c])
+            t_off += float(s.get("solve_time_s", 0.0) or 0.0) + float(s.get("simplify_time_s", 0.0) or 0.0)
+        out["best_cost"] = best
+    return out
 
 
 def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Progress | None = None) -> dict:
@@ -380,7 +434,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         if opts.planner == "greedy":
             b, p, m, info, times = _greedy_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock)
         else:
-            b, p, m, info, times = _ompl_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock, strict)
+            b, p, m, info, times = _ompl_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock, strict, scene)
         n_before = sum(x.shape[0] for x in all_b)
         all_b.append(b[1:])
         all_p.append(p[1:])

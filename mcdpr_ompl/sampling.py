@@ -929,7 +929,8 @@ def _simplify(path, si, goal, obj, evaluator: _Evaluator, rounds: int, deadline:
 def plan_segment(problem: SegmentProblem, *, planner: str = DEFAULT_PLANNER, base_model: str = "reeds-shepp",
                  turning_radius: float = 0.3, objective: str = "mu", time_limit: float | None = 5.0,
                  iterations: int | None = None, simplify: bool = True, seed: int = 0,
-                 mu_min: float = 0.0, goal_tolerance: float = 0.02, debug: bool = False) -> SegmentResult:
+                 mu_min: float = 0.0, goal_tolerance: float = 0.02, debug: bool = False,
+                 improve_rounds: int | None = None) -> SegmentResult:
     """Plan one segment with an OMPL geometric planner.
 
     Parameters
@@ -967,6 +968,9 @@ def plan_segment(problem: SegmentProblem, *, planner: str = DEFAULT_PLANNER, bas
         exactly on ``problem.goal_platform``.
     debug : bool
         Let OMPL print its INFO/DEBUG messages.
+    improve_rounds : int or None
+        Number of improvement rounds after solving (with ``simplify``), overriding the defaults
+        above; they still stop at ``time_limit``.
 
     Returns
     -------
@@ -989,7 +993,8 @@ def plan_segment(problem: SegmentProblem, *, planner: str = DEFAULT_PLANNER, bas
     ou.setLogLevel(ou.LOG_DEBUG if debug else ou.LOG_NONE)
     try:
         return _plan(problem, sb, sp, gp, planner, info, base_model, float(turning_radius), objective,
-                     time_limit, iterations, bool(simplify), int(seed), float(mu_min), float(goal_tolerance))
+                     time_limit, iterations, bool(simplify), int(seed), float(mu_min), float(goal_tolerance),
+                     improve_rounds)
     finally:
         ou.setLogLevel(previous_level)
 
@@ -1038,14 +1043,15 @@ class _Setup:
 
 
 def _plan(problem, sb, sp, gp, planner_name, info, base_model, turning_radius, objective, time_limit,
-          iterations, simplify, seed, mu_min, goal_tolerance) -> SegmentResult:
+          iterations, simplify, seed, mu_min, goal_tolerance, improve_rounds=None) -> SegmentResult:
     t_begin = time.perf_counter()
     ou.RNG.setSeed(seed + 1)    # before any sampler or planner exists; OMPL ignores seed 0
     rng = np.random.default_rng(seed)
     setup = _Setup(problem, base_model=base_model, turning_radius=turning_radius, objective=objective,
                    mu_min=mu_min, goal_tolerance=goal_tolerance, rng=rng)
     try:
-        result = _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup, t_begin)
+        result = _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup, t_begin,
+                        improve_rounds)
         result.stats.update(base_model=base_model, turning_radius=turning_radius, objective=objective, seed=seed)
         return result
     finally:
@@ -1053,7 +1059,7 @@ def _plan(problem, sb, sp, gp, planner_name, info, base_model, turning_radius, o
 
 
 def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup: _Setup,
-           t_begin: float) -> SegmentResult:
+           t_begin: float, improve_rounds: int | None = None) -> SegmentResult:
     ss, si, ev, obj, goal = setup.ss, setup.si, setup.ev, setup.obj, setup.goal
     pl = info.allocate(si)
     _configure(pl, planner_name, info)
@@ -1089,7 +1095,9 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
     simplified = False
     t1 = time.perf_counter()
     if simplify:
-        if iterations is not None or time_limit is None:
+        if improve_rounds is not None:
+            rounds, deadline = int(improve_rounds), (t_begin + time_limit if time_limit is not None else None)
+        elif iterations is not None or time_limit is None:
             rounds, deadline = IMPROVE_ROUNDS, None
         else:
             rounds, deadline = MAX_IMPROVE_ROUNDS, t_begin + time_limit
