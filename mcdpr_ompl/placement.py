@@ -44,6 +44,21 @@ def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: floa
     return out
 
 
+def _radii(checker: CollisionChecker, platform) -> tuple[float, float]:
+    """Range of base distances from the platform worth sampling: close bases for a high platform."""
+    robot = checker.robot
+    drop = max(robot.exit_height - float(platform[2]), 0.05)
+    r_min = max(0.45, 1.5 * robot.base_radius)
+    return r_min, float(np.clip(5.0 * drop, r_min + 0.3, 2.2))
+
+
+def _candidates(checker: CollisionChecker, p: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
+    """Half the placements in the height-adapted ring, half in the wide default ring."""
+    lo, hi = _radii(checker, p)
+    return np.concatenate([random_placements(rng, p, n - n // 2, r_min=lo, r_max=hi),
+                           random_placements(rng, p, n // 2)])
+
+
 def valid_placements(checker: CollisionChecker, platform, rng: np.random.Generator, n: int = 4000,
                      mu_min: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Collision-free placements with µ > mu_min, best first.
@@ -54,7 +69,7 @@ def valid_placements(checker: CollisionChecker, platform, rng: np.random.Generat
     """
     from .statics import capacity_margin
     p = np.asarray(platform, dtype=np.float64)
-    cand = random_placements(rng, p, n)
+    cand = _candidates(checker, p, rng, n)
     free = checker.violations(cand, np.broadcast_to(p, (n, 3))) == 0
     cand = cand[free]
     if cand.shape[0] == 0:
@@ -76,7 +91,7 @@ def best_placement(checker: CollisionChecker, platform, rng: np.random.Generator
     """
     from .statics import capacity_margin
     p = np.asarray(platform, dtype=np.float64)
-    cand = random_placements(rng, p, n)
+    cand = _candidates(checker, p, rng, n)
     free = checker.violations(cand, np.broadcast_to(p, (n, 3))) == 0
     if not free.any():
         return None, -math.inf
