@@ -817,18 +817,18 @@ def _heading_fixed(s1, s2, bases: np.ndarray, platform: np.ndarray,
     return bases, platform
 
 
-def _dense(path, evaluator: _Evaluator) -> tuple[np.ndarray, np.ndarray]:
+def _dense(path, evaluator: _Evaluator, fix_cusps: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The path's states at the checking resolution (each motion: its checked states).
 
     Where a step breaks the heading rule (a Reeds-Shepp cusp inside it), the cusp is inserted
-    (see :func:`_heading_fixed`).
+    (see :func:`_heading_fixed`) unless ``fix_cusps`` is False.
     """
     states = path.getStates()
     bases_parts = []
     plat_parts = []
     for k in range(len(states) - 1):
         b, p = evaluator.motion_arrays(states[k], states[k + 1])
-        if np.any(_heading_errors(b) > _HEADING_FIX):
+        if fix_cusps and np.any(_heading_errors(b) > _HEADING_FIX):
             b, p = _heading_fixed(states[k], states[k + 1], b, p, evaluator)
         if k > 0:
             b, p = b[1:], p[1:]
@@ -1020,23 +1020,28 @@ class _Setup:
         self.ss.setStateValidityChecker(self.checker)
         self.si.setMotionValidator(self.validator)
         self.si.setup()
+        try:
+            self._start_and_goal(problem, rng)
+        except BaseException:
+            self.release()          # break the callback <-> OMPL cycle before the error propagates
+            raise
+        self.goal = _PlatformGoal(self.si, np.asarray(problem.goal_platform, dtype=np.float64), self.pool,
+                                  goal_tolerance)
+        self.ss.setGoal(self.goal)
+        self.obj = _build_objective(objective, self.si, self.ev, mu_min)
+        self.ss.setOptimizationObjective(self.obj)
 
+    def _start_and_goal(self, problem: SegmentProblem, rng: np.random.Generator) -> None:
         self.start = self.si.allocState()
         arrays_to_state(problem.start_bases, problem.start_platform, self.start)
         if not self.ev.state(self.start)[0]:
             raise InputError("problem.start_bases with start_platform is not a valid state "
                              "(out of bounds, in collision or µ <= µ_min)")
         self.ss.setStartState(self.start)
-
         self.pool = _goal_pool(problem, rng, self.ev)
         if len(self.pool) == 0:
             raise PlanningFailed("no valid goal base placement found for the goal platform", segment=None,
                                  reason="goal_bases_sampler gave no valid placement for the goal platform")
-        self.goal = _PlatformGoal(self.si, np.asarray(problem.goal_platform, dtype=np.float64), self.pool,
-                                  goal_tolerance)
-        self.ss.setGoal(self.goal)
-        self.obj = _build_objective(objective, self.si, self.ev, mu_min)
-        self.ss.setOptimizationObjective(self.obj)
 
     def release(self) -> None:
         self.ev.release()
@@ -1147,7 +1152,13 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
                              reason=f"{planner_name}: solution path does not join the start state to the goal platform")
     bases = _unwrap_yaw(bases, sb[:, 2])
     valid, _ = ev.evaluate(bases, platform)
-    if not valid.all():    # only inserted cusp states were not checked by the motion validator
+    if not valid.all():
+        # only inserted cusp states were not checked by the motion validator: hand on the checked
+        # states alone (the pipeline turns the bases in place at cusps and re-checks)
+        bases, platform = _dense(path, ev, fix_cusps=False)
+        bases = _unwrap_yaw(bases, sb[:, 2])
+        valid, _ = ev.evaluate(bases, platform)
+    if not valid.all():
         raise PlanningFailed("the densified path failed re-validation", segment=None,
                              reason=f"{int((~valid).sum())} of {len(valid)} path states invalid after densification")
     mu = np.asarray(problem.mu_batch(bases, platform), dtype=np.float64).reshape(-1)
