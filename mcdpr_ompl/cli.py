@@ -269,6 +269,14 @@ def _cmd_export(args) -> int:
     return EXIT_OK
 
 
+def _cmd_compare(args) -> int:
+    from .compare import DEFAULT_PLANNERS, compare_main
+
+    planners = [p.strip() for p in args.planners.split(",") if p.strip()] if args.planners else list(DEFAULT_PLANNERS)
+    return compare_main(args.scenes, planners, runs=args.runs, time_limit=args.time_limit,
+                        iterations=args.iterations, out_dir=args.out, seed=args.seed, quiet=args.quiet)
+
+
 # ------------------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mcdpr", description="Path planning for Mobile Cable-Driven Parallel Robots (MoPICK).")
@@ -326,6 +334,18 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
     c.add_argument("--port", type=int, default=9090)
     c.set_defaults(func=_cmd_replay)
+
+    c = sub.add_parser("compare", help="run planners on scenes, verify every plan, print and write a table")
+    c.add_argument("scenes", nargs="+", metavar="SCENE")
+    c.add_argument("--planners", metavar="LIST",
+                   help="comma-separated: greedy, ompl:RRTConnect, ompl:RRTstar, ompl:BITstar, ...")
+    c.add_argument("--runs", type=_positive_int, default=5, help="seeded runs per sampling planner")
+    c.add_argument("--time-limit", type=_positive_float, metavar="S", help="OMPL time limit per segment [s]")
+    c.add_argument("--iterations", type=_positive_int, metavar="N", help="OMPL iteration budget (reproducible)")
+    c.add_argument("--out", metavar="DIR", help="folder for CSV, JSON, markdown and the OMPL benchmark log")
+    c.add_argument("--seed", type=_seed, default=0)
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(func=_cmd_compare)
 
     c = sub.add_parser("export", help="time-parameterise a plan and export the trajectory")
     c.add_argument("plan")

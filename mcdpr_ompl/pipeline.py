@@ -244,7 +244,8 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
 #: sub-problem (reproducible) and ``time_limit`` caps each segment in wall-clock seconds.
 OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 30.0, "iterations": 20000, "base_model": "reeds-shepp",
                  "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
-                 "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.6, "improve_rounds": 2}
+                 "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.4, "improve_rounds": 1,
+                 "attempts": 3}
 
 
 #: Extra base clearance inside the sampling planner's validity checker [m]: states are at most
@@ -291,6 +292,27 @@ def _ompl_targets(scene, p0, p1, sub_length):
 
 
 def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker, scene):
+    """The sampling planner on one segment; a failed attempt is retried with the next seeds."""
+    o = ompl_options(opts)
+    t0 = clock()
+    first = None
+    for attempt in range(max(1, int(o["attempts"]))):
+        left = o["time_limit"] - (clock() - t0)
+        if left <= 0.05:
+            break
+        try:
+            out = _ompl_segment_once(i, start, p0, p1, checker, opts, clock, strict, scene, attempt, left)
+        except PlanningFailed as exc:
+            first = first or exc
+            continue
+        out[3]["attempt"] = attempt
+        return out
+    raise first or PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): time limit of "
+                                  f"{o['time_limit']:.1f} s used up", segment=i, reason="time limit")
+
+
+def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker, scene,
+                       attempt: int, time_limit: float):
     from . import sampling  # the only module that imports ompl
     from .placement import valid_placements
     robot = checker.robot
@@ -306,7 +328,7 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
     H = robot.exit_height
     targets = _ompl_targets(scene, np.asarray(p0, float), np.asarray(p1, float), o["sub_length"])
     t0 = clock()
-    deadline = t0 + o["time_limit"]
+    deadline = t0 + time_limit
     cur_b, cur_p = np.asarray(start, float), np.asarray(p0, float)
     parts_b, parts_p, stats_list = [cur_b[None]], [cur_p[None]], []
     for k, q in enumerate(targets):
@@ -334,7 +356,7 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
             res = sampling.plan_segment(problem, planner=o["planner"], base_model=o["base_model"],
                                         turning_radius=o["turning_radius"], objective=o["objective"],
                                         time_limit=remaining, iterations=o["iterations"], simplify=o["simplify"],
-                                        seed=int(opts.seed) + 1000 * i + k, mu_min=mu_min,
+                                        seed=int(opts.seed) + 1000 * i + 100 * attempt + k, mu_min=mu_min,
                                         goal_tolerance=o["goal_tolerance"], debug=o["debug"],
                                         improve_rounds=o["improve_rounds"])
         except PlanningFailed as exc:
