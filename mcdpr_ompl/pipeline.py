@@ -244,7 +244,7 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
 #: sub-problem (reproducible) and ``time_limit`` caps each segment in wall-clock seconds.
 OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 30.0, "iterations": 20000, "base_model": "reeds-shepp",
                  "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
-                 "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.4, "improve_rounds": 1,
+                 "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.4, "improve_rounds": 0,
                  "attempts": 3}
 
 
