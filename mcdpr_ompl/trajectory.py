@@ -18,12 +18,10 @@ Conventions: SI units (m, rad, N, s); batch (time) axis first; base ``j`` of the
 from __future__ import annotations
 
 import copy
+import io
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, fields
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -723,22 +721,11 @@ def trajectory_table(traj: Trajectory) -> np.ndarray:
 
 
 def _atomic_write(out_path, write) -> None:
-    path = Path(out_path)
-    if not path.parent.is_dir():
-        raise InputError(f"{path}: directory {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    """Write through ``write(file)`` into memory, then atomically to ``out_path`` (planfile's writer)."""
+    from .planfile import atomic_write_text
+    buf = io.StringIO(newline="")
+    write(buf)
+    atomic_write_text(out_path, buf.getvalue())
 
 
 def export_trajectory(traj: Trajectory, out_path, fmt: str = "csv") -> None:
