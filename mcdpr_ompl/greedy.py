@@ -311,8 +311,9 @@ def geodesic_field(checker: CollisionChecker, goal_xy, *, resolution: float = 0.
     callable ``f(xy (..., 2)) -> (...)`` — the distance at the nearest grid node, ``inf`` where
     blocked or unreachable.
     """
-    from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
+
+    from .waypoints import grid_graph
 
     xmin, ymin, xmax, ymax = checker.bounds
     xs = np.arange(xmin, xmax + 1e-9, resolution)
@@ -321,17 +322,7 @@ def geodesic_field(checker: CollisionChecker, goal_xy, *, resolution: float = 0.
     free = checker.base_free_xy(np.stack([gx, gy], axis=-1))
     nx, ny = gx.shape
     ids = np.arange(nx * ny).reshape(nx, ny)
-    rows, cols, vals = [], [], []
-    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
-        a = ids[max(0, -di):nx - max(0, di), max(0, -dj):ny - max(0, dj)]
-        b = ids[max(0, di):nx - max(0, -di), max(0, dj):ny - max(0, -dj)]
-        ok = free.ravel()[a] & free.ravel()[b]
-        rows.append(a[ok])
-        cols.append(b[ok])
-        vals.append(np.full(int(ok.sum()), resolution * math.hypot(di, dj)))
-    r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
-    graph = coo_matrix((np.concatenate([v, v]), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                       shape=(nx * ny, nx * ny)).tocsr()
+    graph = grid_graph(free, resolution)
     g = np.asarray(goal_xy, dtype=np.float64)
     gi = int(np.clip(np.round((g[0] - xmin) / resolution), 0, nx - 1))
     gj = int(np.clip(np.round((g[1] - ymin) / resolution), 0, ny - 1))

@@ -25,9 +25,40 @@ from scipy.sparse.csgraph import dijkstra
 from .errors import InputError, PlanningFailed
 from .scene import Scene, Waypoint
 
-__all__ = ["clearance_route", "insert_via_points"]
+__all__ = ["clearance_route", "insert_via_points", "grid_graph"]
 
 _C_MIN = 0.05
+
+
+def grid_graph(free: np.ndarray, resolution: float, node_cost: np.ndarray | None = None):
+    """Sparse graph of an 8-connected grid: edges between free neighbouring nodes.
+
+    Parameters
+    ----------
+    free : ndarray of bool, shape (nx, ny) — usable nodes (node id = i * ny + j).
+    resolution : grid spacing [m].
+    node_cost : ndarray, shape (nx, ny), optional — an edge of length ds costs
+        ``ds * (cost_a + cost_b) / 2`` (default 1: plain length).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, shape (nx*ny, nx*ny), symmetric.
+    """
+    nx, ny = free.shape
+    ids = np.arange(nx * ny).reshape(nx, ny)
+    cost = np.ones(free.shape) if node_cost is None else node_cost
+    rows, cols, vals = [], [], []
+    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        a = (slice(max(0, -di), nx - max(0, di)), slice(max(0, -dj), ny - max(0, dj)))
+        b = (slice(max(0, di), nx - max(0, -di)), slice(max(0, dj), ny - max(0, -dj)))
+        ok = free[a] & free[b]
+        w = resolution * math.hypot(di, dj) * 0.5 * (cost[a] + cost[b])
+        rows.append(ids[a][ok])
+        cols.append(ids[b][ok])
+        vals.append(w[ok])
+    r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    return coo_matrix((np.concatenate([v, v]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                      shape=(nx * ny, nx * ny)).tocsr()
 
 
 def _grid(scene: Scene, resolution: float):
@@ -72,22 +103,7 @@ def clearance_route(scene: Scene, a, b, *, resolution: float = 0.1, weight: floa
     clear = np.minimum(clear, np.minimum.reduce([gx - xmin, xmax - gx, gy - ymin, ymax - gy]))
     node_cost = 1.0 + weight / np.maximum(clear, _C_MIN)
     ids = np.arange(nx * ny).reshape(nx, ny)
-    rows, cols, vals = [], [], []
-    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
-        i0 = slice(max(0, -di), nx - max(0, di))
-        j0 = slice(max(0, -dj), ny - max(0, dj))
-        i1 = slice(max(0, di), nx - max(0, -di) if di < 0 else nx)
-        j1 = slice(max(0, dj), ny + min(0, dj) if dj < 0 else ny)
-        src, dst = ids[i0, j0], ids[max(0, di):nx + min(0, di) if di else nx, max(0, dj):ny + min(0, dj) if dj else ny]
-        ok = ~blocked[i0, j0] & ~blocked.ravel()[dst]
-        step = resolution * math.hypot(di, dj)
-        w = step * 0.5 * (node_cost[i0, j0] + node_cost.ravel()[dst])
-        rows.append(src[ok])
-        cols.append(dst[ok])
-        vals.append(w[ok])
-    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
-    graph = coo_matrix((np.concatenate([vals, vals]), (np.concatenate([rows, cols]), np.concatenate([cols, rows]))),
-                       shape=(nx * ny, nx * ny)).tocsr()
+    graph = grid_graph(~blocked, resolution, node_cost)
 
     def nearest(p):
         i = int(np.clip(np.round((p[0] - xs[0]) / resolution), 0, nx - 1))
