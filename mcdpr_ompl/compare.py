@@ -22,10 +22,10 @@ table, and OMPL benchmark logs that ``ompl_benchmark_statistics LOG... -d DB`` (
 ompl wheel) turns into an SQLite database — one log file (one experiment) per scene, since that
 parser reads one experiment per file.
 
-Budgets: ``time_limit`` [s] and ``iterations`` apply to each segment of a sampling planner
-(:func:`mcdpr_ompl.sampling.plan_segment`); with ``iterations`` only, the runs are reproducible;
-with neither, the defaults of :data:`mcdpr_ompl.pipeline.OMPL_DEFAULTS` apply. The greedy planner
-ignores both.
+Budgets of the sampling planners, as in :data:`mcdpr_ompl.pipeline.OMPL_DEFAULTS`: ``iterations``
+bounds each sub-problem (reproducible), ``time_limit`` [s] caps each segment in wall-clock
+seconds; an argument left at None keeps its default. A run is reproducible when the iteration
+budget, not the wall-clock cap, ends every solve. The greedy planner ignores both.
 """
 
 from __future__ import annotations
@@ -67,8 +67,8 @@ Progress = Callable[[int, int, "RunRecord"], None]
 def parse_planner_spec(spec: str) -> tuple[str, str | None]:
     """``"greedy"`` -> ``("greedy", None)``; ``"ompl:RRTstar"`` -> ``("ompl", "RRTstar")``.
 
-    ``"ompl"`` alone means the default OMPL planner (``OMPL_DEFAULTS["planner"]``). Unknown names
-    are an :class:`InputError` listing the choices.
+    ``"ompl"`` alone means the default OMPL planner (``OMPL_DEFAULTS["planner"]``); the comparison
+    then labels it ``"ompl:<Name>"``. Unknown names are an :class:`InputError` listing the choices.
     """
     if not isinstance(spec, str):
         raise InputError(f"planner spec: expected a string like 'greedy' or 'ompl:RRTstar', got {spec!r}")
@@ -105,6 +105,9 @@ class RunRecord:
         failure (all of them on success; ``PlanningFailed.segment`` on failure, 0 if unknown).
     failure_segment : ``PlanningFailed.segment`` (-1 if none).
     failure_reason : ``PlanningFailed.reason``, the re-check's first violation, or the exception.
+    first_solution_s [s] : sampling planners, solved runs: the sum over the segments of OMPL's time
+        to the first solution (the rest of ``time_s`` goes to path improvement, smoothing and
+        checks); NaN otherwise.
     """
 
     scene: str
@@ -126,6 +129,7 @@ class RunRecord:
     segments_solved: int
     failure_segment: int
     failure_reason: str
+    first_solution_s: float = math.nan
     base_path_lengths: tuple[float, float, float, float] = (math.nan,) * 4
 
 
@@ -161,6 +165,7 @@ class ComparisonResult:
 
         Keys: scene, planner, deterministic, runs, successes, success_rate, invalid, errors,
         time_median_s, time_q1_s, time_q3_s, time_min_s, time_max_s (over all runs),
+        first_solution_median_s (sampling planners, over successful runs),
         mu_min_median, mu_mean_median, base_path_length_median (total of the 4 bases),
         platform_path_length_median (these four over successful runs; NaN when none),
         segments, segments_solved_median, segments_solved_min.
@@ -182,6 +187,7 @@ class ComparisonResult:
                     "time_median_s": float(np.median(t)),
                     "time_q1_s": float(np.percentile(t, 25)), "time_q3_s": float(np.percentile(t, 75)),
                     "time_min_s": float(t.min()), "time_max_s": float(t.max()),
+                    "first_solution_median_s": _nanmedian(r.first_solution_s for r in ok),
                     "mu_min_median": _nanmedian(r.mu_min for r in ok),
                     "mu_mean_median": _nanmedian(r.mu_mean for r in ok),
                     "base_path_length_median": _nanmedian(r.base_path_length_total for r in ok),
@@ -198,8 +204,8 @@ class ComparisonResult:
             return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else fmt.format(x)
 
         head = ("| scene | planner | runs | success | time median [s] | time IQR [s] | time min–max [s] | "
-                "µ min [N] | µ mean [N] | base paths [m] | platform path [m] | segments solved |")
-        lines = [head, "|" + "---|" * 12]
+                "1st solution [s] | µ min [N] | µ mean [N] | base paths [m] | platform path [m] | segments solved |")
+        lines = [head, "|" + "---|" * 13]
         for s in self.summary():
             runs = f"{s['runs']} (deterministic)" if s["deterministic"] else str(s["runs"])
             succ = f"{s['successes']}/{s['runs']}"
@@ -212,24 +218,25 @@ class ComparisonResult:
             if not single and s["segments_solved_min"] != s["segments_solved_median"]:
                 seg += f" (min {s['segments_solved_min']})"
             lines.append(f"| {s['scene']} | {s['planner']} | {runs} | {succ} | {s['time_median_s']:.2f} | {iqr} | "
-                         f"{mm} | {num(s['mu_min_median'])} | {num(s['mu_mean_median'])} | "
+                         f"{mm} | {num(s['first_solution_median_s'])} | {num(s['mu_min_median'])} | "
+                         f"{num(s['mu_mean_median'])} | "
                          f"{num(s['base_path_length_median'])} | {num(s['platform_path_length_median'])} | {seg} |")
         c = self.config
+        res = c.get("ompl_resolved", {})
         budget = []
-        if c.get("iterations") is not None:
-            budget.append(f"{c['iterations']} iterations")
-        if c.get("time_limit") is not None:
-            budget.append(f"{c['time_limit']:g} s")
-        if not budget:
-            budget.append(f"default budget ({OMPL_DEFAULTS['time_limit']:g} s)")
+        if res.get("iterations") is not None:
+            budget.append(f"{res['iterations']} iterations per sub-problem")
+        if res.get("time_limit") is not None:
+            budget.append(f"{res['time_limit']:g} s per segment")
         note = []
         if "greedy" in self.planners:
             note.append("Greedy is deterministic: one run per scene.")
         if any(p != "greedy" for p in self.planners):
-            note.append(f"Sampling planners: {c.get('runs')} seeded runs (seeds {c.get('seed')}…), budget per "
-                        f"segment: {' / '.join(budget)}.")
-        note.append("Success = a plan that passes the validation gate on re-check. Times over all runs; µ and path "
-                    "lengths are medians over successful runs (base paths: sum of the 4 bases).")
+            note.append(f"Sampling planners: {c.get('runs')} seeded runs (seeds {c.get('seed')}…), budget "
+                        f"{', '.join(budget) or 'unbounded'}.")
+        note.append("Success = a plan that passes the validation gate on re-check. Times over all runs (wall clock, "
+                    "whole pipeline); 1st solution = OMPL's time to its first solution summed over the segments; "
+                    "it, µ and path lengths are medians over successful runs (base paths: sum of the 4 bases).")
         lines += ["", " ".join(note)]
         return "\n".join(lines) + "\n"
 
@@ -264,8 +271,8 @@ class ComparisonResult:
         ``scene`` may be omitted when the comparison has a single scene. Each planner spec is a
         planner of the experiment; run properties: ``time REAL``, ``solved BOOLEAN``,
         ``correct solution BOOLEAN`` (re-check passed), ``solution length REAL`` (platform path),
-        ``platform path length REAL``, ``base path length REAL`` (sum of 4), ``base path length
-        max REAL``, ``mu min REAL``, ``mu mean REAL``, ``segments INTEGER``, ``segments solved
+        ``time to first solution REAL``, ``platform path length REAL``, ``base path length REAL``
+        (sum of 4), ``base path length max REAL``, ``mu min REAL``, ``mu mean REAL``, ``segments INTEGER``, ``segments solved
         INTEGER``, ``failure segment INTEGER``, ``seed INTEGER``, ``outcome ENUM``
         (:data:`OUTCOMES`). Undefined values are written as ``nan`` (NULL in the database).
         """
@@ -316,6 +323,7 @@ def _token(s: str) -> str:
 
 _LOG_PROPERTIES = (
     ("time", "REAL", lambda r: r.time_s),
+    ("time to first solution", "REAL", lambda r: r.first_solution_s),
     ("solved", "BOOLEAN", lambda r: r.outcome in ("solved", "invalid")),
     ("correct solution", "BOOLEAN", lambda r: r.success),
     ("solution length", "REAL", lambda r: r.platform_path_length),
@@ -347,20 +355,19 @@ def _ompl_log(res: ComparisonResult, scene: str) -> str:
     info = res.scene_info.get(scene, {})
     rows = [r for r in res.rows if r.scene == scene]
     planners = [p for p in res.planners if any(r.planner == p for r in rows)]
-    tl = c.get("time_limit")
-    tl = OMPL_DEFAULTS["time_limit"] if tl is None and c.get("iterations") is None else (tl or 0.0)
+    tl = c.get("ompl_resolved", {}).get("time_limit") or 0.0
     out = [f"mcdpr_ompl version {__version__}",
            f"Experiment {_token(scene)}",
            "3 experiment properties",
            f"obstacles INTEGER = {info.get('obstacles', 0)}",
            f"waypoints INTEGER = {info.get('waypoints', 0)}",
-           f"iterations INTEGER = {c.get('iterations') if c.get('iterations') is not None else 0}",
+           f"iterations INTEGER = {c.get('ompl_resolved', {}).get('iterations') or 0}",
            f"Running on {_token(c.get('host', 'unknown'))}",
            f"Starting at {c.get('date', '')}",
            "<<<|",
            f"mcdpr_ompl comparison of scene {scene} ({info.get('path', '')})",
            f"planners: {', '.join(planners)}; greedy runs once (deterministic), sampling planners "
-           f"{c.get('runs')} seeded runs; time limit and iterations are per segment; 0 = none.",
+           f"{c.get('runs')} seeded runs; iterations per sub-problem, time limit per segment; 0 = none.",
            f"ompl options: {json.dumps(_json_clean(c.get('ompl', {})), sort_keys=True)}",
            "|>>>",
            f"{int(c.get('seed', 0))} is the random seed",
@@ -427,7 +434,11 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
         mu = capacity_margin(bases, plat, scene.robot)
         lb, lp = _path_lengths(bases, plat)
         ok, why = rep.ok, ("" if rep.ok else f"re-check: {rep.first(1)[0]} ({rep.summary()})")
-        vals = dict(mu_min=float(mu.min()), mu_mean=float(mu.mean()), base_path_length_total=float(lb.sum()),
+        first = [seg.get("history", {}).get("time_to_first_solution_s") for seg in plan.get("segments", [])]
+        first_s = (float(sum(first)) if kind == "ompl" and first and all(isinstance(x, (int, float)) for x in first)
+                   else math.nan)
+        vals = dict(first_solution_s=first_s, mu_min=float(mu.min()), mu_mean=float(mu.mean()),
+                    base_path_length_total=float(lb.sum()),
                     base_path_length_max=float(lb.max()), platform_path_length=lp, n_samples=int(plat.shape[0]),
                     base_path_lengths=tuple(float(x) for x in lb))
     except Exception as exc:  # noqa: BLE001 — an unreadable plan is an invalid plan
@@ -477,7 +488,8 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     planners : planner specs, ``"greedy"`` or ``"ompl:<Name>"`` (:func:`parse_planner_spec`).
     runs : seeded runs of each sampling planner per scene (seeds ``seed .. seed + runs - 1``);
         the greedy planner runs once (seed ``seed``).
-    time_limit [s], iterations : per-segment budget of the sampling planners (see module doc).
+    time_limit [s], iterations : budget of the sampling planners (see the module doc); None keeps
+        the default of ``OMPL_DEFAULTS``.
     seed : first seed.
     progress : called as ``progress(done, total, record)`` after each run.
     ompl : further sampling-planner options (keys of ``OMPL_DEFAULTS``, e.g. ``base_model``);
@@ -500,7 +512,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     _check_budget(time_limit, iterations, runs, seed)
     if isinstance(planners, str):
         planners = [planners]
-    specs = [(p.strip(), *parse_planner_spec(p)) for p in planners]
+    specs = [("greedy" if k == "greedy" else f"ompl:{n}", k, n) for k, n in map(parse_planner_spec, planners)]
     if not specs:
         raise InputError("compare: no planners given")
     if len({s for s, _, _ in specs}) != len(specs):
@@ -513,9 +525,10 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     if unknown:
         raise InputError(f"compare: unknown ompl option(s) {', '.join(unknown)}; known: {', '.join(OMPL_DEFAULTS)}")
     budget = {}
-    if time_limit is not None or iterations is not None:
-        budget = {"time_limit": None if time_limit is None else float(time_limit),
-                  "iterations": None if iterations is None else int(iterations)}
+    if time_limit is not None:
+        budget["time_limit"] = float(time_limit)
+    if iterations is not None:
+        budget["iterations"] = int(iterations)
     scenes = _scenes(scene_paths)
     base_opts = plan_options or PlanOptions()
 
