@@ -129,8 +129,8 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     first_error = None
     t_failed = 0.0
     variants = _greedy_variants(opts.greedy)
-    # fast attempts first; the coordination fallback (dynamic programming) only if they all fail
-    plans = [(gp, False) for gp in variants] + [(gp, True) for gp in variants]
+    # fast attempts first; the slower coordination against Algorithm 2's own curve last
+    plans = [(gp, False) for gp in variants] + [(variants[0], True)]
     for attempt, (gp, coord) in enumerate(plans):
         t0 = clock()
         try:
@@ -296,8 +296,9 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
     o = ompl_options(opts)
     t0 = clock()
     first = None
+    cap = math.inf if o["time_limit"] is None else float(o["time_limit"])
     for attempt in range(max(1, int(o["attempts"]))):
-        left = o["time_limit"] - (clock() - t0)
+        left = cap - (clock() - t0)
         if left <= 0.05:
             break
         try:
@@ -308,7 +309,7 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
         out[3]["attempt"] = attempt
         return out
     raise first or PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): time limit of "
-                                  f"{o['time_limit']:.1f} s used up", segment=i, reason="time limit")
+                                  f"{cap:.1f} s used up", segment=i, reason="time limit")
 
 
 def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker, scene,
@@ -350,12 +351,13 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
                                           mu_batch=mu_batch, goal_bases_sampler=goal_sampler)
         remaining = deadline - clock()
         if remaining <= 0.05:
-            raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): time limit of {o['time_limit']:.1f} s "
-                                 f"used up after {k} of {len(targets)} sub-problems", segment=i, reason="time limit")
+            raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): time limit used up after {k} of "
+                                 f"{len(targets)} sub-problems", segment=i, reason="time limit")
         try:
             res = sampling.plan_segment(problem, planner=o["planner"], base_model=o["base_model"],
                                         turning_radius=o["turning_radius"], objective=o["objective"],
-                                        time_limit=remaining, iterations=o["iterations"], simplify=o["simplify"],
+                                        time_limit=remaining if math.isfinite(remaining) else None,
+                                        iterations=o["iterations"], simplify=o["simplify"],
                                         seed=int(opts.seed) + 1000 * i + 100 * attempt + k, mu_min=mu_min,
                                         goal_tolerance=o["goal_tolerance"], debug=o["debug"],
                                         improve_rounds=o["improve_rounds"])
