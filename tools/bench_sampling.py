@@ -22,6 +22,7 @@ import numpy as np
 
 from mcdpr_ompl import sampling as S
 from mcdpr_ompl.errors import PlanningFailed
+from mcdpr_ompl.geometry import CollisionChecker
 from mcdpr_ompl.robot import Robot
 from mcdpr_ompl.statics import capacity_margin
 
@@ -38,30 +39,15 @@ SCENES = {
 
 def make_problem(pillars, start_p=(1.0, 2.0, 0.75), goal_p=(3.0, 2.0, 0.75)):
     pil = np.asarray(pillars, dtype=float).reshape(-1, 3)
-    rb = ROBOT.base_radius
-    xmin, ymin, xmax, ymax = BOUNDS
 
     def mu_batch(bases, platform):
         return np.asarray(capacity_margin(bases, platform, ROBOT), dtype=float).reshape(-1)
 
+    # the project's own collision rules (tall pillars: they block bases, cables and the platform)
+    checker = CollisionChecker(BOUNDS, pil[:, :2], pil[:, 2], np.full(len(pil), 2.0), ROBOT)
+
     def valid_batch(bases, platform):
-        xy = np.asarray(bases, dtype=float)[..., :2]
-        p = np.asarray(platform, dtype=float)
-        ok = np.all((xy[..., 0] >= xmin + rb) & (xy[..., 0] <= xmax - rb)
-                    & (xy[..., 1] >= ymin + rb) & (xy[..., 1] <= ymax - rb), axis=-1)
-        d = np.linalg.norm(xy[..., :, None, :] - xy[..., None, :, :], axis=-1)
-        iu = np.triu_indices(4, 1)
-        ok &= np.all(d[..., iu[0], iu[1]] > 2 * rb, axis=-1)
-        if len(pil):
-            c, r = pil[:, :2], pil[:, 2]
-            dc = xy[..., :, None, :] - c
-            ok &= np.all(np.sum(dc * dc, -1) > (r + rb) ** 2, axis=(-1, -2))
-            a = p[..., None, None, :2]
-            ab = xy[..., :, None, :] - a
-            t = np.clip(np.sum((c - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
-            near = a + t[..., None] * ab - c
-            ok &= np.all(np.sum(near * near, -1) > r ** 2, axis=(-1, -2))
-        return ok & (mu_batch(bases, platform) > 0.0)
+        return (checker.violations(bases, platform) == 0) & (mu_batch(bases, platform) > 0.0)
 
     start_p = np.asarray(start_p, dtype=float)
     goal_p = np.asarray(goal_p, dtype=float)
