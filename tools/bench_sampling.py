@@ -6,8 +6,8 @@ Scenes (4 m x 4 m floor, default robot, platform z = 0.75 m, tall pillars (x, y,
             their formation to pass between two pillars
   pillars : same, pillars (2, 2, 0.2), (1.3, 3.2, 0.15), (2.8, 0.8, 0.15): a pillar on the
             straight platform line (narrow passage in the 15-D space)
-Validity: bases inside the floor inset by base_radius, bases > 2 base_radius apart, footprints
-and cables' floor projections clear of the pillars, µ > 0 (mcdpr_ompl.statics).
+Validity: the project's CollisionChecker (pillars 2 m tall: they block bases, cables and the
+platform) and µ > 0 (mcdpr_ompl.statics).
 
     python tools/bench_sampling.py --planners RRTConnect,RRTstar --time-limit 5 --seeds 5
 """
