@@ -73,6 +73,21 @@ def initial_placement(scene: Scene, checker: CollisionChecker, rng: np.random.Ge
     return best, mu
 
 
+def _hold_still(bases: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Bases that do not translate between samples keep their position exactly.
+
+    Spline evaluation leaves ~1e-15 m of drift on parked bases; a verifier that only accepts an
+    exactly zero translation as "turning in place" would read a direction of motion into it.
+    Every run of steps shorter than ``tol`` is set to the position at its start. (T, 4, 3) -> same.
+    """
+    out = bases.copy()
+    step = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0))      # (T-1, 4)
+    moving = np.concatenate([np.ones((1, 4), bool), step >= tol], axis=0)       # (T, 4)
+    src = np.maximum.accumulate(np.where(moving, np.arange(bases.shape[0])[:, None], 0), axis=0)
+    out[:, :, :2] = bases[src, np.arange(4)[None, :], :2]
+    return out
+
+
 def _path_lengths(bases: np.ndarray, plat: np.ndarray):
     lb = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0)).sum(axis=0)
     lp = float(np.linalg.norm(np.diff(plat, axis=0), axis=1).sum())
@@ -464,7 +479,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         all_p.append(p[1:])
         all_mu.append(m[1:])
         all_seg.append(np.full(b.shape[0] - 1, i))
-        info["sample_start"] = n_before
+        info["sample_start"] = 0 if i == 0 else n_before
         info["sample_stop"] = n_before + b.shape[0] - 1
         info["mu_min"] = float(m.min())
         if opts.timings:
@@ -475,9 +490,9 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         cur = b[-1]
     if progress:
         progress("segment", n_seg, n_seg)
-    bases = np.concatenate(all_b)
+    bases = _hold_still(np.concatenate(all_b))
     plat = np.concatenate(all_p)
-    mu = np.concatenate(all_mu)
+    mu = capacity_margin(bases, plat, checker.robot)
     seg = np.concatenate(all_seg)
     samples = {"t": np.arange(bases.shape[0], dtype=np.float64), "segment": seg, "bases": bases,
                "platform": plat, "mu": mu}

@@ -365,3 +365,13 @@ def test_cli_plan_writes_a_recording_of_the_plan(tmp_path):
     vals.sort()
     assert [v for _, v in vals] == pytest.approx(plan["samples"]["mu"], abs=0)
     assert len(vals) == len(plan["samples"]["mu"])
+
+
+def test_parked_bases_do_not_drift(open_plan):
+    """A base that does not move keeps its position exactly (no 1e-15 m spline drift that a strict
+    verifier would read as a sideways motion); every real step is far above rounding."""
+    _, plan = open_plan
+    b = np.asarray(plan["samples"]["bases"])
+    d = np.hypot(*np.moveaxis(np.diff(b[:, :, :2], axis=0), -1, 0))
+    assert ((d > 0) & (d < 1e-9)).sum() == 0
+    assert (d == 0).any()
