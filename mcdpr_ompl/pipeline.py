@@ -263,6 +263,10 @@ OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 30.0, "iterations": 2000
                  "attempts": 3}
 
 
+#: Extra base clearance (obstacles and other bases) the greedy planner keeps while planning [m];
+#: the validation gate itself uses none.
+GREEDY_BASE_MARGIN = 0.01
+
 #: Extra base clearance inside the sampling planner's validity checker [m]: states are at most
 #: 0.05 m apart per base, and a 5 mm margin makes the straight moves between checked states
 #: collision-free too (along a chord the distance stays >= sqrt(d^2 - 0.05^2/4)).
@@ -447,6 +451,8 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     rng = np.random.default_rng(opts.seed)
     checker = CollisionChecker.from_scene(scene)
     strict = CollisionChecker.from_scene(scene, base_margin=OMPL_BASE_MARGIN) if opts.planner == "ompl" else None
+    # the greedy planner keeps a small clearance of its own on the bases (the gate uses none)
+    planning = CollisionChecker.from_scene(scene, base_margin=GREEDY_BASE_MARGIN)
     wps = scene.waypoint_array
     n_seg = wps.shape[0] - 1
     pv = checker.platform_violations(wps)
@@ -457,7 +463,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     stage = {"initial_placement": 0.0, "base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0,
              "failed_attempts": 0.0, "validation": 0.0}
     t0 = clock()
-    start, mu0 = initial_placement(scene, strict or checker, rng)
+    start, mu0 = initial_placement(scene, strict or (planning if opts.planner == "greedy" else checker), rng)
     if strict is not None and strict.violations(start, wps[0]) != 0:
         strict = checker        # a given [start] closer than the margin: plan without the margin
     stage["initial_placement"] = clock() - t0
@@ -471,7 +477,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         if progress:
             progress("segment", i, n_seg)
         if opts.planner == "greedy":
-            b, p, m, info, times = _greedy_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock)
+            b, p, m, info, times = _greedy_segment(i, cur, wps[i], wps[i + 1], planning, opts, clock)
         else:
             b, p, m, info, times = _ompl_segment(i, cur, wps[i], wps[i + 1], checker, opts, clock, strict, scene)
         n_before = sum(x.shape[0] for x in all_b)
