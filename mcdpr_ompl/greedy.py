@@ -60,6 +60,9 @@ class GreedyParams:
     max_reach [m] : a base does not step farther than this (horizontally) from the platform
         target unless the step brings it closer, and a base beyond it is pulled back first
         (after the cable count, before µ): long cables sweep through the clutter.
+    base_clearance [m] : extra distance the bases keep from obstacles and from each other while
+        planning (the validation gate itself asks for none); e.g. 0.01 for a centimetre of safety
+        at the price of longer paths (case study: 1.09 s instead of 0.87 s).
     sub_length [m] : a segment whose platform travel exceeds this is searched towards
         intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
         after the other (0: the paper's single target). Each intermediate placement must have
@@ -78,11 +81,15 @@ class GreedyParams:
     expansions: int = 2
     approach: bool = True
     max_reach: float = 2.5
+    base_clearance: float = 0.0
 
     def __post_init__(self):
         from .errors import InputError
         if not (isinstance(self.sub_length, (int, float)) and math.isfinite(self.sub_length) and self.sub_length >= 0):
             raise InputError(f"greedy.sub_length: must be a finite number >= 0, got {self.sub_length!r}")
+        if not (isinstance(self.base_clearance, (int, float)) and math.isfinite(self.base_clearance)
+                and self.base_clearance >= 0):
+            raise InputError(f"greedy.base_clearance: must be a finite number >= 0, got {self.base_clearance!r}")
         for name in ("base_step", "min_step", "turn_angle", "mu_tol", "max_reach"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):

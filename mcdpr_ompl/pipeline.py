@@ -263,10 +263,6 @@ OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 30.0, "iterations": 2000
                  "attempts": 3}
 
 
-#: Extra base clearance (obstacles and other bases) the greedy planner keeps while planning [m];
-#: the validation gate itself uses none.
-GREEDY_BASE_MARGIN = 0.01
-
 #: Extra base clearance inside the sampling planner's validity checker [m]: states are at most
 #: 0.05 m apart per base, and a 5 mm margin makes the straight moves between checked states
 #: collision-free too (along a chord the distance stays >= sqrt(d^2 - 0.05^2/4)).
@@ -451,8 +447,9 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     rng = np.random.default_rng(opts.seed)
     checker = CollisionChecker.from_scene(scene)
     strict = CollisionChecker.from_scene(scene, base_margin=OMPL_BASE_MARGIN) if opts.planner == "ompl" else None
-    # the greedy planner keeps a small clearance of its own on the bases (the gate uses none)
-    planning = CollisionChecker.from_scene(scene, base_margin=GREEDY_BASE_MARGIN)
+    # the greedy planner may keep extra clearance of its own on the bases (the gate uses none)
+    planning = (CollisionChecker.from_scene(scene, base_margin=opts.greedy.base_clearance)
+                if opts.greedy.base_clearance > 0 else checker)
     wps = scene.waypoint_array
     n_seg = wps.shape[0] - 1
     pv = checker.platform_violations(wps)
