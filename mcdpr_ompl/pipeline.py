@@ -335,11 +335,18 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
     o = ompl_options(opts)
     mu_min = opts.mu_min
 
-    def valid_batch(b, p):
-        return (strict.violations(b, p) == 0) & (capacity_margin(b, p, robot) > mu_min)
+    # the planner asks for validity and then µ of the same states: compute µ once
+    last = {"b": None, "p": None, "mu": None}
 
     def mu_batch(b, p):
+        if b is last["b"] and p is last["p"]:
+            return last["mu"]
         return capacity_margin(b, p, robot)
+
+    def valid_batch(b, p):
+        mu = capacity_margin(b, p, robot)
+        last.update(b=b, p=p, mu=mu)
+        return (strict.violations(b, p) == 0) & (mu > mu_min)
 
     H = robot.exit_height
     targets = _ompl_targets(scene, np.asarray(p0, float), np.asarray(p1, float), o["sub_length"])
