@@ -47,7 +47,7 @@ import numpy as np
 
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker
-from .pipeline import OMPL_DEFAULTS, PlanOptions, plan_scene
+from .pipeline import OMPL_DEFAULTS, PlanOptions, path_lengths, plan_scene
 from .planfile import atomic_write_text
 from .scene import Scene, load_scene
 from .statics import capacity_margin
@@ -398,13 +398,6 @@ def _ompl_log(res: ComparisonResult, scene: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-def _path_lengths(bases: np.ndarray, plat: np.ndarray) -> tuple[np.ndarray, float]:
-    """Per-base planar path lengths (4,) and the platform's 3-D path length [m]."""
-    lb = np.linalg.norm(np.diff(bases[:, :, :2], axis=0), axis=-1).sum(axis=0)
-    lp = float(np.linalg.norm(np.diff(plat, axis=0), axis=-1).sum())
-    return lb, lp
-
-
 def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts: PlanOptions,
              run: int, clock) -> RunRecord:
     n_seg = len(scene.waypoints) - 1
@@ -432,7 +425,7 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
         bases = np.asarray(s["bases"], dtype=np.float64)
         plat = np.asarray(s["platform"], dtype=np.float64)
         mu = capacity_margin(bases, plat, scene.robot)
-        lb, lp = _path_lengths(bases, plat)
+        lb, lp = path_lengths(bases, plat)
         ok, why = rep.ok, ("" if rep.ok else f"re-check: {rep.first(1)[0]} ({rep.summary()})")
         first = [seg.get("history", {}).get("time_to_first_solution_s") for seg in plan.get("segments", [])]
         first_s = (float(sum(first)) if kind == "ompl" and first and all(isinstance(x, (int, float)) for x in first)

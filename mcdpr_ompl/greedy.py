@@ -85,27 +85,25 @@ class GreedyParams:
 
     def __post_init__(self):
         from .errors import InputError
-        if not (isinstance(self.sub_length, (int, float)) and math.isfinite(self.sub_length) and self.sub_length >= 0):
-            raise InputError(f"greedy.sub_length: must be a finite number >= 0, got {self.sub_length!r}")
-        if not (isinstance(self.base_clearance, (int, float)) and math.isfinite(self.base_clearance)
-                and self.base_clearance >= 0):
-            raise InputError(f"greedy.base_clearance: must be a finite number >= 0, got {self.base_clearance!r}")
-        for name in ("base_step", "min_step", "turn_angle", "mu_tol", "max_reach"):
+
+        def number(v):
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+        def integer(v):
+            return isinstance(v, int) and not isinstance(v, bool)
+
+        rules = [(n, lambda v: number(v) and v > 0, "a finite number > 0")
+                 for n in ("base_step", "min_step", "turn_angle", "mu_tol", "max_reach")]
+        rules += [(n, lambda v: number(v) and v >= 0, "a finite number >= 0") for n in ("sub_length", "base_clearance")]
+        rules += [("expansions", lambda v: integer(v) and v >= 0, "an integer >= 0")]
+        rules += [(n, lambda v: integer(v) and v >= 1, "an integer >= 1") for n in ("max_iterations", "chunk")]
+        rules += [(n, lambda v: isinstance(v, bool), "true or false") for n in ("turn_in_place", "refine", "approach")]
+        for name, ok, what in rules:
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
-                raise InputError(f"greedy.{name}: must be a finite number > 0, got {v!r}")
+            if not ok(v):
+                raise InputError(f"greedy.{name}: must be {what}, got {v!r}")
         if self.min_step > self.base_step:
             raise InputError(f"greedy.min_step ({self.min_step}) must be <= greedy.base_step ({self.base_step})")
-        if isinstance(self.expansions, bool) or not isinstance(self.expansions, int) or self.expansions < 0:
-            raise InputError(f"greedy.expansions: must be an integer >= 0, got {self.expansions!r}")
-        for name in ("max_iterations", "chunk"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InputError(f"greedy.{name}: must be an integer >= 1, got {v!r}")
-        if not isinstance(self.approach, bool):
-            raise InputError("greedy.approach must be true or false")
-        if not isinstance(self.turn_in_place, bool) or not isinstance(self.refine, bool):
-            raise InputError("greedy.turn_in_place and greedy.refine must be true or false")
 
 
 @dataclass

@@ -29,7 +29,8 @@ from .platform_path import PlatformParams, coordinate, platform_path, samples_ne
 from .scene import Scene
 from .smoothing import RawPath, densify, repair_headings, smooth_path, turn_then_drive
 from .statics import capacity_margin
-from .validation import BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, heading_errors, validate_samples
+from .validation import (BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, base_steps, heading_errors,
+                         validate_samples)
 
 __all__ = ["PlanOptions", "plan_scene", "initial_placement"]
 
@@ -81,15 +82,16 @@ def _hold_still(bases: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     Every run of steps shorter than ``tol`` is set to the position at its start. (T, 4, 3) -> same.
     """
     out = bases.copy()
-    step = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0))      # (T-1, 4)
+    step = base_steps(bases)      # (T-1, 4)
     moving = np.concatenate([np.ones((1, 4), bool), step >= tol], axis=0)       # (T, 4)
     src = np.maximum.accumulate(np.where(moving, np.arange(bases.shape[0])[:, None], 0), axis=0)
     out[:, :, :2] = bases[src, np.arange(4)[None, :], :2]
     return out
 
 
-def _path_lengths(bases: np.ndarray, plat: np.ndarray):
-    lb = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0)).sum(axis=0)
+def path_lengths(bases: np.ndarray, plat: np.ndarray) -> tuple[np.ndarray, float]:
+    """Per-base planar path lengths (4,) and the platform's 3-D path length [m]."""
+    lb = base_steps(bases).sum(axis=0)
     lp = float(np.linalg.norm(np.diff(plat, axis=0), axis=1).sum())
     return lb, lp
 
@@ -120,7 +122,7 @@ def _merge_searches(parts: list[BaseSearchResult]) -> BaseSearchResult:
 def _segment_ok(bases, plat, mu, checker, mu_min):
     """The segment passes the gate's sample rules: collision-free samples with µ > mu_min, free
     straight moves between samples, differential-drive motion and the sample spacing."""
-    spacing_ok = (np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0)).max(initial=0.0) <= BASE_SPACING
+    spacing_ok = (base_steps(bases).max(initial=0.0) <= BASE_SPACING
                   and np.linalg.norm(np.diff(plat, axis=0), axis=1).max(initial=0.0) <= PLATFORM_SPACING)
     return bool(spacing_ok and (mu > mu_min).all() and (checker.violations(bases, plat) == 0).all()
                 and (checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2]) == 0).all()
@@ -279,7 +281,7 @@ def ompl_options(opts: PlanOptions) -> dict:
 
 def _keyframes_every(bases: np.ndarray, spacing: float) -> np.ndarray:
     """Indices of samples roughly ``spacing`` metres of base travel apart (first and last kept)."""
-    step = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0)).max(axis=1)
+    step = base_steps(bases).max(axis=1)
     travel = np.concatenate([[0.0], np.cumsum(step)])
     marks = np.floor(travel / spacing)
     idx = np.flatnonzero(np.diff(marks) > 0) + 1
@@ -513,7 +515,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         v = report.first(1)[0]
         raise PlanningFailed(f"the validation gate rejected the plan: {v} ({report.summary()})",
                              segment=v.segment, reason=str(v))
-    lb, lp = _path_lengths(bases, plat)
+    lb, lp = path_lengths(bases, plat)
     stats = {
         "success": True,
         "mu_min": float(mu.min()),

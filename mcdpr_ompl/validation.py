@@ -32,6 +32,7 @@ __all__ = [
     "ValidationReport",
     "validate_samples",
     "heading_errors",
+    "base_steps",
 ]
 
 #: Largest base displacement between consecutive samples [m].
@@ -94,6 +95,12 @@ class ValidationReport:
 
 def _wrap(a):
     return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def base_steps(bases: np.ndarray) -> np.ndarray:
+    """Planar displacement of every base between consecutive samples: (T, 4, 3) -> (T-1, 4) [m]."""
+    d = np.diff(bases[:, :, :2], axis=0)
+    return np.hypot(d[..., 0], d[..., 1])
 
 
 def heading_errors(bases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -188,7 +195,7 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
                 f"segment {i} ends at {np.round(plat[last], 6).tolist()}, not at way-point {i + 1} {wps[i + 1].tolist()}"))
 
     # --- spacing
-    db = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0))     # (T-1, 4)
+    db = base_steps(bases)                                                     # (T-1, 4)
     dp = np.linalg.norm(np.diff(plat, axis=0), axis=1)
     bad = np.flatnonzero(db.max(axis=1) > BASE_SPACING + _SPACING_TOL)
     rep.add("spacing", bad + 1, seg, lambda i: f"a base moves {db[i - 1].max():.4f} m > {BASE_SPACING} m")
