@@ -294,6 +294,25 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     return BaseSearchResult(np.array(keyframes), np.array(mus), np.array(sizes), cands, reductions, refinements)
 
 
+def _move_poses(cur: np.ndarray, combos: np.ndarray, drive_step: float = 0.05) -> list:
+    """Poses along the turn-then-drive motion from ``cur`` (4, 3) to each of ``combos`` (C, 4, 3):
+    half-turned and turned, then along the drive at most ``drive_step`` [m] apart, arrived last
+    -> list of arrays (C, 4, 3)."""
+    dyaw = (combos[..., 2] - cur[None, :, 2] + math.pi) % (2 * math.pi) - math.pi
+    half = np.broadcast_to(cur, combos.shape).copy()
+    half[..., 2] = cur[None, :, 2] + 0.5 * dyaw
+    turned = half.copy()
+    turned[..., 2] = combos[..., 2]
+    dist = float(np.hypot(combos[..., 0] - cur[None, :, 0], combos[..., 1] - cur[None, :, 1]).max(initial=0.0))
+    n = max(1, int(math.ceil(dist / drive_step - 1e-9)))
+    out = [half, turned]
+    for f in np.arange(1, n + 1) / n:
+        pose = combos.copy()
+        pose[..., :2] = cur[None, :, :2] + f * (combos[..., :2] - cur[None, :, :2])
+        out.append(pose)
+    return out
+
+
 def _cable_hits(checker: CollisionChecker, poses: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """How many of the platform positions ``targets`` (Q, 3) each pose (s, 3) of one base has its
     cable to passing through an obstacle -> int (s,)."""
@@ -305,17 +324,24 @@ def _cable_hits(checker: CollisionChecker, poses: np.ndarray, targets: np.ndarra
     return hit.sum(axis=0).astype(np.int64)
 
 
-def geodesic_field(checker: CollisionChecker, goal_xy, *, resolution: float = 0.05):
+def geodesic_field(checker: CollisionChecker, goal_xy, *, resolution: float = 0.05, cable_to=None):
     """Shortest-path distance [m] to ``goal_xy`` for a base centre, around the inflated obstacles.
 
     An 8-connected grid over the floor whose free nodes are the base centres allowed by
-    ``checker.base_free_xy``; distances by ``scipy.sparse.csgraph.dijkstra``.
+    ``checker.base_free_xy`` (and, with ``cable_to`` (3,), whose cable to that platform position
+    clears every obstacle); distances by ``scipy.sparse.csgraph.dijkstra``.
 
     Returns
     -------
     callable ``f(xy (..., 2)) -> (...)`` — the distance at the nearest grid node, ``inf`` where
     blocked or unreachable.
     """
+    return geodesic_fields(checker, np.asarray(goal_xy, dtype=np.float64)[None, :2], resolution=resolution,
+                           cable_to=cable_to)[0]
+
+
+def geodesic_fields(checker: CollisionChecker, goals_xy, *, resolution: float = 0.05, cable_to=None) -> list:
+    """:func:`geodesic_field` for several goals (k, 2) on one grid (one Dijkstra call) -> k callables."""
     from scipy.sparse.csgraph import dijkstra
 
     from .waypoints import grid_graph
@@ -325,26 +351,34 @@ def geodesic_field(checker: CollisionChecker, goal_xy, *, resolution: float = 0.
     ys = np.arange(ymin, ymax + 1e-9, resolution)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     free = checker.base_free_xy(np.stack([gx, gy], axis=-1))
+    if cable_to is not None:
+        nodes = np.flatnonzero(free.ravel())
+        poses = np.zeros((nodes.size, 3))
+        poses[:, 0], poses[:, 1] = gx.ravel()[nodes], gy.ravel()[nodes]
+        hit = _cable_hits(checker, poses, np.asarray(cable_to, dtype=np.float64)[None]) > 0
+        free.ravel()[nodes[hit]] = False
     nx, ny = gx.shape
     ids = np.arange(nx * ny).reshape(nx, ny)
     graph = grid_graph(free, resolution)
-    g = np.asarray(goal_xy, dtype=np.float64)
-    gi = int(np.clip(np.round((g[0] - xmin) / resolution), 0, nx - 1))
-    gj = int(np.clip(np.round((g[1] - ymin) / resolution), 0, ny - 1))
-    dist = dijkstra(graph, indices=ids[gi, gj]).reshape(nx, ny)
-    dist[~free] = np.inf
+    goals = np.atleast_2d(np.asarray(goals_xy, dtype=np.float64))
+    gi = np.clip(np.round((goals[:, 0] - xmin) / resolution).astype(int), 0, nx - 1)
+    gj = np.clip(np.round((goals[:, 1] - ymin) / resolution).astype(int), 0, ny - 1)
+    dists = dijkstra(graph, indices=ids[gi, gj]).reshape(-1, nx, ny)
+    dists[:, ~free] = np.inf
 
-    def field(xy):
-        xy = np.asarray(xy, dtype=np.float64)
-        i = np.clip(np.round((xy[..., 0] - xmin) / resolution).astype(int), 0, nx - 1)
-        j = np.clip(np.round((xy[..., 1] - ymin) / resolution).astype(int), 0, ny - 1)
-        return dist[i, j] + np.hypot(xy[..., 0] - gx[i, j], xy[..., 1] - gy[i, j])
+    def make(dist):
+        def field(xy):
+            xy = np.asarray(xy, dtype=np.float64)
+            i = np.clip(np.round((xy[..., 0] - xmin) / resolution).astype(int), 0, nx - 1)
+            j = np.clip(np.round((xy[..., 1] - ymin) / resolution).astype(int), 0, ny - 1)
+            return dist[i, j] + np.hypot(xy[..., 0] - gx[i, j], xy[..., 1] - gy[i, j])
+        return field
 
-    return field
+    return [make(d) for d in dists]
 
 
 def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, checker: CollisionChecker,
-                    params: GreedyParams = GreedyParams(), anchor=None) -> BaseSearchResult:
+                    params: GreedyParams = GreedyParams(), anchor=None, *, hold: bool = False) -> BaseSearchResult:
     """Drive the bases towards a known good placement ``goal`` for ``target`` (a fallback of Algorithm 1).
 
     When the µ climb stalls with µ <= 0 at p_{i+1} (a local maximum: a base would have to go
@@ -352,6 +386,11 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
     distances to the slots of ``goal`` (assigned to minimise that sum), on the same candidate
     grid and with the same collision rules, keeping µ > 0 with the platform at ``anchor`` or at
     ``target`` on the way; they stop as soon as µ at ``target`` is positive.
+
+    With ``hold`` the platform stays at ``target`` the whole time: every placement on the way must
+    hold it (µ > 0, every collision rule including the cables), the distances are measured on
+    the floor where a base's cable to ``target`` is free, and the bases go all the way to the
+    slots of ``goal`` (as close as the grid gets), then turn to its headings if that is free.
 
     Returns
     -------
@@ -363,7 +402,7 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
     cur = np.array(start, dtype=np.float64)
     goal = np.asarray(goal, dtype=np.float64)
     target = np.asarray(target, dtype=np.float64)
-    fields = [geodesic_field(checker, goal[k, :2]) for k in range(4)]
+    fields = geodesic_fields(checker, goal[:, :2], cable_to=target if hold else None)
     cost = np.array([[float(fields[k](cur[j, :2])) for k in range(4)] for j in range(4)])
     perm = min(permutations(range(4)), key=lambda p: sum(cost[j, p[j]] for j in range(4)))
     field_of = [fields[perm[j]] for j in range(4)]
@@ -376,6 +415,8 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
     tq = target[None, :]
 
     def done(b):
+        if hold:
+            return False
         return (float(capacity_margin(b, target, robot)) > 0.0
                 and not any(_cable_hits(checker, b[j], tq)[0] for j in range(4)))
 
@@ -394,7 +435,11 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
         combos = np.stack([per_base[j][idx[:, j]] for j in range(4)], axis=1)
         dsum = sum(per_d[j][idx[:, j]] for j in range(4))
         ok = dsum < d_cur - 1e-6
-        if anchor is not None and anchor_ok:
+        if hold:
+            # the motion between keyframes too: turn in place (half-way and done), then drive (half-way, done)
+            for pose in _move_poses(cur, combos):
+                ok &= capacity_margin(pose, target, robot) > 0.0
+        elif anchor is not None and anchor_ok:
             ok &= (capacity_margin(combos, anchor, robot) > 0.0) | (capacity_margin(combos, target, robot) > 0.0)
         order = np.argsort(np.where(ok, dsum, np.inf), kind="stable")
         order = order[ok[order]]
@@ -402,6 +447,9 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
         for s0 in range(0, order.size, params.chunk):
             sel = order[s0:s0 + params.chunk]
             good = checker.swept_violations(np.broadcast_to(cur[:, :2], (sel.size, 4, 2)), combos[sel, :, :2]) == 0
+            if hold:
+                for pose in _move_poses(cur, combos[sel])[2:]:
+                    good &= checker.violations(pose, np.broadcast_to(target, (sel.size, 3))) == 0
             if good.any():
                 chosen = sel[int(np.argmax(good))]
                 break
@@ -417,4 +465,15 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
         mus.append(mu_cur)
         sizes.append(steps.copy())
         cands.append([pb.copy() for pb in per_base])
+    if hold:
+        slots = goal[list(perm)]
+        turned = cur.copy()
+        turned[:, 2] = slots[:, 2]
+        poses = np.concatenate(_move_poses(cur, turned[None]))
+        if ((capacity_margin(poses, target, robot) > 0.0).all()
+                and (checker.violations(poses, np.broadcast_to(target, (poses.shape[0], 3))) == 0).all()):
+            keyframes.append(turned)
+            mus.append(float(capacity_margin(turned, target, robot)))
+            sizes.append(steps.copy())
+            cands.append([turned[j:j + 1].copy() for j in range(4)])
     return BaseSearchResult(np.array(keyframes), np.array(mus), np.array(sizes), cands, 0, 0)

@@ -23,7 +23,7 @@ import numpy as np
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .greedy import BaseSearchResult, GreedyParams, approach_search, base_search
-from .placement import best_placement
+from .placement import best_placement, segment_placement
 from .planfile import FORMAT
 from .platform_path import PlatformParams, coordinate, platform_path, samples_needed, straight_curve
 from .scene import Scene
@@ -146,13 +146,18 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     first_error = None
     t_failed = 0.0
     variants = _greedy_variants(opts.greedy)
-    # fast attempts first; the slower coordination against Algorithm 2's own curve last
-    plans = [(gp, False) for gp in variants] + [(variants[0], True)]
-    for attempt, (gp, coord) in enumerate(plans):
+    # fast attempts first; then the bases re-placed around pieces of the line (the platform held
+    # while they move); the slower coordination against Algorithm 2's own curve last
+    plans = ([(gp, False) for gp in variants] + [(variants[0], piece) for piece in RELAY_PIECES]
+             + [(variants[0], True)])
+    for attempt, (gp, mode) in enumerate(plans):
         t0 = clock()
         try:
-            b, p, m, info, times = _greedy_segment_once(i, start, p0, p1, checker, replace(opts, greedy=gp), clock,
-                                                        allow_coordination=coord)
+            if isinstance(mode, float):
+                b, p, m, info, times = _greedy_relay(i, start, p0, p1, checker, replace(opts, greedy=gp), clock, mode)
+            else:
+                b, p, m, info, times = _greedy_segment_once(i, start, p0, p1, checker, replace(opts, greedy=gp),
+                                                            clock, allow_coordination=mode)
         except PlanningFailed as exc:
             first_error = first_error or exc
             t_failed += clock() - t0
@@ -163,6 +168,83 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
         times["failed_attempts"] = t_failed
         return b, p, m, info, times
     raise first_error
+
+
+#: Piece lengths [m] of the relay fallback (:func:`_greedy_relay`), tried in this order.
+RELAY_PIECES = (1.0, 0.5)
+
+
+def _greedy_relay(i, start, p0, p1, checker, opts: PlanOptions, clock, piece: float):
+    """Relay fallback of the greedy planner (not in the paper): bases and platform move in turn.
+
+    The line p_i -> p_{i+1} is cut into pieces at most ``piece`` long. For each piece, a placement
+    that holds the platform along the whole piece is sampled (:func:`~.placement.segment_placement`,
+    the one nearest the bases among the good ones); the bases drive there on the greedy grid
+    while the platform waits at the start of the piece (:func:`~.greedy.approach_search` with
+    ``hold``: every placement on the way holds it, cables included), then the platform moves
+    along the piece in a straight line while the bases stand still. Slower motion, but it does
+    not depend on the climb towards p_{i+1} finding a path the platform can follow.
+    """
+    t0 = clock()
+    dist = float(np.linalg.norm(p1 - p0))
+    n = max(1, int(math.ceil(dist / piece - 1e-9)))
+    pts = p0 + np.linspace(0.0, 1.0, n + 1)[:, None] * (p1 - p0)
+    rng = np.random.default_rng(opts.seed + 7919 * (i + 1))
+    gp = opts.greedy
+    parts, holds = [], []
+    cur = start
+    for k in range(n):
+        goal, m = segment_placement(checker, pts[k], pts[k + 1], rng, near=cur)
+        if goal is None or m <= opts.mu_min:
+            raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): no placement holds the platform between "
+                                 f"{np.round(pts[k], 3).tolist()} and {np.round(pts[k + 1], 3).tolist()}",
+                                 segment=i, reason="no placement for a piece of the line")
+        ap = approach_search(cur, goal, pts[k], checker, gp, anchor=pts[k], hold=True)
+        parts.append(ap)
+        holds.append(ap.keyframes)
+        cur = ap.keyframes[-1]
+    t1 = clock()
+    res = _merge_searches(parts)
+    bases_out, plat_out = [start[None]], [p0[None]]
+    for k, kf in enumerate(holds):
+        sp = None
+        for smooth in ([True, False] if opts.smooth else [False]):
+            raw = turn_then_drive(kf)
+            raw.platform = np.broadcast_to(pts[k], (raw.samples.shape[0], 3)).copy()
+            sp = smooth_path(raw, checker, enabled=smooth, check_platform=True)
+            if (capacity_margin(sp.bases, pts[k], checker.robot) > opts.mu_min).all():
+                break
+        park = sp.bases[-1]
+        m_line = max(2, int(math.ceil(float(np.linalg.norm(pts[k + 1] - pts[k])) / opts.platform.step - 1e-9)) + 1)
+        line = pts[k] + np.linspace(0.0, 1.0, m_line)[:, None] * (pts[k + 1] - pts[k])
+        bases_out += [sp.bases[1:], np.broadcast_to(park, (m_line - 1, 4, 3))]
+        plat_out += [np.broadcast_to(pts[k], (sp.bases.shape[0] - 1, 3)), line[1:]]
+    bases = np.concatenate(bases_out)
+    plat = np.concatenate(plat_out)
+    plat[-1] = p1
+    mu = capacity_margin(bases, plat, checker.robot)
+    t2 = clock()
+    if not _segment_ok(bases, plat, mu, checker, opts.mu_min):
+        bad = np.flatnonzero(mu <= opts.mu_min)
+        mask = checker.violations(bases, plat)
+        why = (f"µ <= {opts.mu_min} N at {bad.size} samples (min {mu.min():.2f} N)" if bad.size
+               else "collision: " + ", ".join(describe(int(np.bitwise_or.reduce(mask)))) if mask.any()
+               else "motion rules (spacing, swept moves or headings)")
+        raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): relay of the bases failed: {why}",
+                             segment=i, reason=why)
+    info = {
+        "from": i, "to": i + 1,
+        "iterations": res.iterations,
+        "mu_before": float(capacity_margin(start, p1, checker.robot)),
+        "mu_after": float(capacity_margin(bases[-1], p1, checker.robot)),
+        "step_reductions": res.step_reductions,
+        "refinements": res.refinements,
+        "relay_pieces": n,
+        "platform_coordinated": False,
+        "history": _greedy_history(res),
+    }
+    times = {"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0}
+    return bases, plat, mu, info, times
 
 
 def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, allow_coordination=True):

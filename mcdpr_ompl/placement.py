@@ -16,7 +16,7 @@ import numpy as np
 
 from .geometry import CollisionChecker
 
-__all__ = ["random_placements", "valid_placements", "best_placement"]
+__all__ = ["random_placements", "valid_placements", "best_placement", "segment_placement"]
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -105,3 +105,56 @@ def best_placement(checker: CollisionChecker, platform, rng: np.random.Generator
         if res.mu[-1] > best_mu:
             best, best_mu = res.keyframes[-1], float(res.mu[-1])
     return best, best_mu
+
+
+def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random.Generator, *, n: int = 3000,
+                      spacing: float = 0.1, near=None) -> tuple[np.ndarray | None, float]:
+    """A placement that holds the platform all along the straight line ``p_start -> p_goal``.
+
+    Seeded random placements around the middle of the line (the sampling ring widened by half
+    the line's length) are checked against every collision rule with the platform at points of
+    the line at most ``spacing`` apart, both ends included, and scored by their smallest µ there.
+    The greedy planner parks its bases on such a placement when following the platform fails.
+    With ``near`` (4, 3), the placement closest to it (sum of the base displacements, bases matched
+    to slots in the best order) among those whose smallest µ is at least half the best one.
+
+    Returns
+    -------
+    bases : ndarray (4, 3) or None when no placement is collision-free along the whole line;
+    mu : float — its smallest µ along the line [N] (-inf when none was found; it may be <= 0).
+    """
+    from .statics import capacity_margin
+    p0 = np.asarray(p_start, dtype=np.float64)
+    p1 = np.asarray(p_goal, dtype=np.float64)
+    length = float(np.linalg.norm(p1 - p0))
+    k = max(2, int(math.ceil(length / spacing)) + 1)
+    line = p0 + np.linspace(0.0, 1.0, k)[:, None] * (p1 - p0)                   # (k, 3)
+    mid = 0.5 * (p0 + p1)
+    lo, hi = _radii(checker, mid)
+    half = 0.5 * length
+    cand = np.concatenate([random_placements(rng, mid, n - n // 2, r_min=lo, r_max=hi + half),
+                           random_placements(rng, mid, n // 2, r_max=2.2 + half)])
+    worst = np.full(cand.shape[0], np.inf)
+    alive = np.arange(cand.shape[0])
+    for q in line:               # cheapest first: drop a candidate at its first failure
+        c = cand[alive]
+        qq = np.broadcast_to(q, (c.shape[0], 3))
+        ok = checker.violations(c, qq) == 0
+        mu = capacity_margin(c, qq, checker.robot)
+        worst[alive] = np.minimum(worst[alive], np.where(ok, mu, -np.inf))
+        alive = alive[ok]
+        if alive.size == 0:
+            return None, -math.inf
+    best = float(worst[alive].max())
+    if near is not None and best > 0.0:
+        from itertools import permutations
+        alive = alive[worst[alive] >= 0.5 * best]
+        c = cand[alive, :, :2]                                                   # (m, 4, 2)
+        nb = np.asarray(near, dtype=np.float64)[:, :2]
+        d = np.linalg.norm(c[:, None, :, :] - nb[None, :, None, :], axis=-1)      # (m, base, slot)
+        perms = np.array(list(permutations(range(4))))                           # (24, 4)
+        moved = d[:, np.arange(4)[None, :], perms].sum(axis=-1).min(axis=1)      # (m,)
+        j = alive[int(np.argmin(moved))]
+    else:
+        j = alive[int(np.argmax(worst[alive]))]
+    return cand[j].copy(), float(worst[j])

@@ -167,7 +167,30 @@ def platform_path(bases: np.ndarray, p_start, p_goal, checker: CollisionChecker,
         plat[a:a + g] = dec[r] + f * (dec[r + 1] - dec[r])
     plat[0], plat[-1] = p0, p1
     mu = capacity_margin(bases, plat, robot)
+    plat, mu = _settle(bases, plat, mu, p1, checker)
     return PlatformPathResult(plat, mu, blocked)
+
+
+def _settle(bases, plat, mu, p1, checker):
+    """A platform that reaches p_{i+1} before the last sample stays there, when it can.
+
+    Algorithm 2 may arrive early and leave again for a larger µ; the way-point is then passed
+    twice. Holding it at p_{i+1} from the first arrival on is kept when every later sample stays
+    collision-free with µ > 0 (or µ does not get smaller). Returns (plat, mu), maybe unchanged.
+    """
+    at = np.flatnonzero(np.all(plat == p1, axis=1))
+    k = int(at[0])
+    if k == plat.shape[0] - 1 or at.size == plat.shape[0] - k:
+        return plat, mu
+    b = bases[k:]
+    held = np.broadcast_to(p1, (b.shape[0], 3))
+    mu_h = capacity_margin(b, held, checker.robot)
+    if checker.cable_violations(b, held).any() or checker.platform_violations(p1) != 0:
+        return plat, mu
+    if mu_h.min() > 0.0 or mu_h.min() >= mu[k:].min():
+        plat, mu = plat.copy(), mu.copy()
+        plat[k:], mu[k:] = p1, mu_h
+    return plat, mu
 
 
 def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) -> PlatformPathResult | None:

@@ -375,3 +375,86 @@ def test_parked_bases_do_not_drift(open_plan):
     d = np.hypot(*np.moveaxis(np.diff(b[:, :, :2], axis=0), -1, 0))
     assert ((d > 0) & (d < 1e-9)).sum() == 0
     assert (d == 0).any()
+
+
+# ------------------------------------------------------------------ relay fallback (warehouse posts)
+# Bases found by the greedy planner at way-point 5 of warehouse_posts: two of them north of the
+# shelving row, their cables threaded between post-a5 and post-a6. Following the platform west
+# would sweep those cables through post-a5; the relay must take the bases through the gap first.
+WAREHOUSE_WP5 = np.array([[7.45, 2.11, 2.57], [6.31, 3.37, 1.89], [8.15, 2.76, -2.87], [7.53, 1.07, 1.61]])
+
+
+def _cable_hits_brute(bases, platform, scene, n=400):
+    """Brute force: points along each cable against every obstacle cylinder -> bool (T, 4)."""
+    h = scene.robot.exit_height
+    f = np.linspace(0.0, 1.0, n)[None, None, :, None]
+    a = np.concatenate([bases[:, :, :2], np.full(bases.shape[:2] + (1,), h)], axis=-1)   # (T, 4, 3)
+    pts = a[:, :, None, :] + f * (platform[:, None, None, :] - a[:, :, None, :])        # (T, 4, n, 3)
+    hit = np.zeros(bases.shape[:2], bool)
+    for o in scene.obstacles:
+        inside = (np.hypot(pts[..., 0] - o.center[0], pts[..., 1] - o.center[1]) < o.radius - 1e-9) & (pts[..., 2] <= o.height)
+        hit |= inside.any(axis=-1)
+    return hit
+
+
+def test_segment_placement_holds_the_whole_line_and_prefers_nearby_bases():
+    from test_statics import oracle_lp_margin
+    from mcdpr_ompl.placement import segment_placement
+    scene = load_scene(SCENES / "warehouse_posts.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p0, p1 = scene.waypoint_array[5], scene.waypoint_array[5] + np.array([-0.5, -0.05, -0.02])
+    best, mu_best = segment_placement(checker, p0, p1, np.random.default_rng(3))
+    near, mu_near = segment_placement(checker, p0, p1, np.random.default_rng(3), near=WAREHOUSE_WP5)
+    line = p0 + np.linspace(0.0, 1.0, 6)[:, None] * (p1 - p0)       # the 0.1 m points the search checks
+    for g, m in ((best, mu_best), (near, mu_near)):
+        assert m > 0
+        bb = np.broadcast_to(g, (line.shape[0], 4, 3))
+        assert (oracle_lp_margin(bb, line, scene.robot) > 0).all()
+        assert not _cable_hits_brute(bb, line, scene).any()
+        assert (checker.base_violations(bb) == 0).all()
+    assert mu_near >= 0.5 * mu_best - 1e-12
+
+    def moved(g):     # bases matched to slots in the best order
+        import itertools
+        return min(sum(np.hypot(*(g[p[j], :2] - WAREHOUSE_WP5[j, :2])) for j in range(4))
+                   for p in itertools.permutations(range(4)))
+    assert moved(near) <= moved(best) + 1e-12
+
+
+def test_held_approach_threads_the_bases_through_the_gap_holding_the_platform():
+    from test_statics import oracle_lp_margin
+    from mcdpr_ompl.greedy import approach_search
+    from mcdpr_ompl.placement import segment_placement
+    scene = load_scene(SCENES / "warehouse_posts.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p0 = scene.waypoint_array[5]
+    assert checker.violations(WAREHOUSE_WP5, p0) == 0 and capacity_margin(WAREHOUSE_WP5, p0, scene.robot) > 0
+    goal, _ = segment_placement(checker, p0, p0 + np.array([-1.0, -0.1, 0.0]), np.random.default_rng(1),
+                                near=WAREHOUSE_WP5)
+    assert goal is not None and (goal[:, 1] < 2.4).sum() >= 3    # slots in the south aisle (2 bases start there)
+    res = approach_search(WAREHOUSE_WP5, goal, p0, checker, GreedyParams(), anchor=p0, hold=True)
+    raw = turn_then_drive(res.keyframes)
+    plat = np.broadcast_to(p0, (raw.samples.shape[0], 3))
+    assert (oracle_lp_margin(raw.samples, plat, scene.robot) > 0).all()
+    assert not _cable_hits_brute(raw.samples, plat, scene).any()
+    end = res.keyframes[-1]
+    # the bases went all the way (as close as the 5 cm grid floor allows), the north ones through the gap
+    d = np.hypot(end[:, None, 0] - goal[None, :, 0], end[:, None, 1] - goal[None, :, 1]).min(axis=1)
+    assert d.max() <= 0.1
+    assert (end[:, 1] < 2.4).sum() >= 3
+
+
+def test_greedy_plans_warehouse_posts_with_the_relay(tmp_path):
+    scene = load_scene(SCENES / "warehouse_posts.toml")
+    plan = plan_scene(scene, PlanOptions(seed=0, timings=False))
+    rep = validate_samples(plan["samples"], scene.waypoint_array, CollisionChecker.from_scene(scene))
+    assert rep.ok, rep.summary()
+    s = plan["samples"]
+    assert not _cable_hits_brute(s["bases"], s["platform"], scene).any()
+    relayed = [seg for seg in plan["segments"] if seg.get("relay_pieces")]
+    assert relayed and relayed[0]["from"] == 5
+    # in the relay the platform only moves while the bases stand still
+    a, b = relayed[0]["sample_start"], relayed[0]["sample_stop"]
+    moving_p = np.linalg.norm(np.diff(s["platform"][a:b], axis=0), axis=1) > 0
+    moving_b = np.abs(np.diff(s["bases"][a:b], axis=0)).max(axis=(1, 2)) > 0
+    assert moving_p.any() and not (moving_p & moving_b).any()
