@@ -23,7 +23,7 @@ import numpy as np
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .greedy import BaseSearchResult, GreedyParams, approach_search, base_search
-from .placement import best_placement, segment_placement
+from .placement import best_placement, match_slots, segment_placement
 from .planfile import FORMAT
 from .platform_path import PlatformParams, coordinate, platform_path, samples_needed, straight_curve
 from .scene import Scene
@@ -119,14 +119,31 @@ def _merge_searches(parts: list[BaseSearchResult]) -> BaseSearchResult:
                             sum(p.step_reductions for p in parts), sum(p.refinements for p in parts))
 
 
-def _segment_ok(bases, plat, mu, checker, mu_min):
-    """The segment passes the gate's sample rules: collision-free samples with µ > mu_min, free
-    straight moves between samples, differential-drive motion and the sample spacing."""
-    spacing_ok = (base_steps(bases).max(initial=0.0) <= BASE_SPACING
-                  and np.linalg.norm(np.diff(plat, axis=0), axis=1).max(initial=0.0) <= PLATFORM_SPACING)
-    return bool(spacing_ok and (mu > mu_min).all() and (checker.violations(bases, plat) == 0).all()
-                and (checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2]) == 0).all()
-                and heading_errors(bases)[0].max(initial=0.0) <= HEADING_TOLERANCE_DEG)
+def _segment_problem(bases, plat, mu, checker, mu_min) -> str | None:
+    """The first of the gate's sample rules that the segment breaks, or None: collision-free
+    samples with µ > mu_min, free straight moves between samples, differential-drive motion and
+    the sample spacing."""
+    if base_steps(bases).max(initial=0.0) > BASE_SPACING:
+        return f"a base moves more than {BASE_SPACING} m between samples"
+    if np.linalg.norm(np.diff(plat, axis=0), axis=1).max(initial=0.0) > PLATFORM_SPACING:
+        return f"the platform moves more than {PLATFORM_SPACING} m between samples"
+    bad = np.flatnonzero(mu <= mu_min)
+    if bad.size:
+        return f"µ <= {mu_min} N at {bad.size} samples (min {mu.min():.2f} N)"
+    mask = checker.violations(bases, plat)
+    if mask.any():
+        return "collision: " + ", ".join(describe(int(np.bitwise_or.reduce(mask))))
+    if checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2]).any():
+        return "collision: a base's straight move between samples"
+    err = heading_errors(bases)[0].max(initial=0.0)
+    if err > HEADING_TOLERANCE_DEG:
+        return f"a base moves {err:.1f}° off its heading (differential drive allows {HEADING_TOLERANCE_DEG}°)"
+    return None
+
+
+def _segment_ok(bases, plat, mu, checker, mu_min) -> bool:
+    """The segment passes the gate's sample rules (:func:`_segment_problem`)."""
+    return _segment_problem(bases, plat, mu, checker, mu_min) is None
 
 
 def _greedy_variants(gp: GreedyParams) -> list[GreedyParams]:
@@ -224,12 +241,8 @@ def _greedy_relay(i, start, p0, p1, checker, opts: PlanOptions, clock, piece: fl
     plat[-1] = p1
     mu = capacity_margin(bases, plat, checker.robot)
     t2 = clock()
-    if not _segment_ok(bases, plat, mu, checker, opts.mu_min):
-        bad = np.flatnonzero(mu <= opts.mu_min)
-        mask = checker.violations(bases, plat)
-        why = (f"µ <= {opts.mu_min} N at {bad.size} samples (min {mu.min():.2f} N)" if bad.size
-               else "collision: " + ", ".join(describe(int(np.bitwise_or.reduce(mask)))) if mask.any()
-               else "motion rules (spacing, swept moves or headings)")
+    why = _segment_problem(bases, plat, mu, checker, opts.mu_min)
+    if why:
         raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): relay of the bases failed: {why}",
                              segment=i, reason=why)
     info = {
@@ -340,11 +353,13 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
 #: table and the command line override them. Each segment is split into sub-problems
 #: ``sub_length`` apart along a clearance-maximising route (:mod:`.waypoints`): short problems
 #: are easy for uniform sampling, which these bindings cannot replace. ``iterations`` bounds each
-#: sub-problem (reproducible) and ``time_limit`` caps each segment in wall-clock seconds.
+#: sub-problem (reproducible) and ``time_limit`` caps each segment in wall-clock seconds. A
+#: sub-problem that fails is halved (a target half-way first), at most ``splits`` times; a
+#: segment that still fails is planned again with new seeds, ``attempts`` times in all.
 OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 30.0, "iterations": 20000, "base_model": "reeds-shepp",
                  "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
                  "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.4, "improve_rounds": 0,
-                 "attempts": 3}
+                 "attempts": 3, "splits": 2}
 
 
 #: Extra base clearance inside the sampling planner's validity checker [m]: states are at most
@@ -358,7 +373,38 @@ def ompl_options(opts: PlanOptions) -> dict:
     unknown = sorted(set(opts.ompl) - set(OMPL_DEFAULTS))
     if unknown:
         raise InputError(f"planner.ompl: unknown key(s) {', '.join(unknown)}; known: {', '.join(OMPL_DEFAULTS)}")
-    return {**OMPL_DEFAULTS, **opts.ompl}
+    o = {**OMPL_DEFAULTS, **opts.ompl}
+    for key, ok, what in _OMPL_RULES:
+        if not ok(o[key]):
+            raise InputError(f"planner.ompl.{key}: must be {what}, got {o[key]!r}")
+    return o
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _integer(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+#: Type rules of the options this module reads itself (the others are checked by :mod:`.sampling`).
+_OMPL_RULES = (
+    ("time_limit", lambda v: v is None or (_number(v) and v > 0), "a number of seconds > 0 (or none)"),
+    ("iterations", lambda v: v is None or (_integer(v) and v >= 1), "an integer >= 1 (or none)"),
+    ("sub_length", lambda v: _number(v) and v >= 0, "a number of metres >= 0"),
+    ("region_margin", lambda v: _number(v) and v >= 0, "a number of metres >= 0"),
+    ("goal_tolerance", lambda v: _number(v) and v > 0, "a number of metres > 0"),
+    ("turning_radius", lambda v: _number(v) and v > 0, "a number of metres > 0"),
+    ("improve_rounds", lambda v: _integer(v) and v >= 0, "an integer >= 0"),
+    ("attempts", lambda v: _integer(v) and v >= 1, "an integer >= 1"),
+    ("splits", lambda v: _integer(v) and v >= 0, "an integer >= 0"),
+    ("simplify", lambda v: isinstance(v, bool), "true or false"),
+    ("debug", lambda v: isinstance(v, bool), "true or false"),
+    ("planner", lambda v: isinstance(v, str), "an OMPL planner name"),
+    ("base_model", lambda v: isinstance(v, str), "'reeds-shepp' or 'dubins'"),
+    ("objective", lambda v: isinstance(v, str), "'mu', 'length' or 'mu+length'"),
+)
 
 
 def _keyframes_every(bases: np.ndarray, spacing: float) -> np.ndarray:
@@ -438,10 +484,18 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
     deadline = t0 + time_limit
     cur_b, cur_p = np.asarray(start, float), np.asarray(p0, float)
     parts_b, parts_p, stats_list = [cur_b[None]], [cur_p[None]], []
-    for k, q in enumerate(targets):
-        def goal_sampler(g, n, q=q):
-            found, _ = valid_placements(strict, q, g, n=max(2000, 100 * n), mu_min=mu_min)
-            return found[:n]
+    queue = [(np.asarray(q, float), 0) for q in targets]      # (target, times halved)
+    k = -1
+    while queue:
+        q, depth = queue[0]
+        k += 1
+
+        def goal_sampler(g, n, q=q, near=cur_b):
+            # valid placements for q, taken up in the order nearest the bases, nearest first:
+            # a goal across the platform from its base is a long detour for the planner
+            found, _ = valid_placements(strict, q, g, n=max(2000, 100 * n), mu_min=mu_min, aim=True)
+            found, moved = match_slots(found, near)
+            return found[np.argsort(moved, kind="stable")[:n]]
 
         z_lo = max(0.05, min(cur_p[2], q[2]) - 0.3)
         z_hi = min(H - 0.05, max(cur_p[2], q[2]) + 0.2)
@@ -457,8 +511,8 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
                                           mu_batch=mu_batch, goal_bases_sampler=goal_sampler)
         remaining = deadline - clock()
         if remaining <= 0.05:
-            raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): time limit used up after {k} of "
-                                 f"{len(targets)} sub-problems", segment=i, reason="time limit")
+            raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): time limit used up after {len(stats_list)} "
+                                 f"sub-problems, {len(queue)} left", segment=i, reason="time limit")
         try:
             res = sampling.plan_segment(problem, planner=o["planner"], base_model=o["base_model"],
                                         turning_radius=o["turning_radius"], objective=o["objective"],
@@ -468,7 +522,12 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
                                         goal_tolerance=o["goal_tolerance"], debug=o["debug"],
                                         improve_rounds=o["improve_rounds"])
         except PlanningFailed as exc:
-            where = f"way-point {i + 1}" if k == len(targets) - 1 else f"intermediate target {k + 1}/{len(targets)}"
+            if depth < o["splits"]:
+                # a sub-problem too hard for the budget: aim half-way first
+                queue.insert(0, (0.5 * (cur_p + q), depth + 1))
+                queue[1] = (q, depth + 1)
+                continue
+            where = f"way-point {i + 1}" if len(queue) == 1 else f"an intermediate target ({len(queue) - 1} more after it)"
             raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}), towards {where}: {exc}", segment=i,
                                  reason=getattr(exc, "reason", str(exc))) from None
         b = res.bases.copy()
@@ -477,10 +536,11 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
         parts_p.append(res.platform[1:])
         stats_list.append(res.stats)
         cur_b, cur_p = b[-1], res.platform[-1]
+        queue.pop(0)
     t1 = clock()
     bases, platform = repair_headings(np.concatenate(parts_b), np.concatenate(parts_p))
     raw = RawPath(bases, _keyframes_every(bases, 0.3), platform)
-    sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True)
+    sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True, mu_min=mu_min)
     b, plat = sp.bases, sp.platform
     mu = capacity_margin(b, plat, robot)
     if not _segment_ok(b, plat, mu, checker, mu_min) and opts.smooth:
@@ -488,9 +548,10 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
         b, plat = sp.bases, sp.platform
         mu = capacity_margin(b, plat, robot)
     t2 = clock()
-    if not _segment_ok(b, plat, mu, checker, mu_min):
+    why = _segment_problem(b, plat, mu, checker, mu_min)
+    if why:
         raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): the sampling planner's path failed the "
-                             f"re-check (min µ {mu.min():.2f} N)", segment=i, reason="re-check failed")
+                             f"re-check: {why}", segment=i, reason="re-check failed")
     stats = _merge_ompl_stats(stats_list, opts.timings)
     info = {"from": i, "to": i + 1, "iterations": int(stats.get("iterations", 0)),
             "mu_before": float(capacity_margin(start, p1, robot)), "mu_after": float(mu[-1]),

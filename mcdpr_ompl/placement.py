@@ -16,7 +16,7 @@ import numpy as np
 
 from .geometry import CollisionChecker
 
-__all__ = ["random_placements", "valid_placements", "best_placement", "segment_placement"]
+__all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement"]
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -44,6 +44,60 @@ def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: floa
     return out
 
 
+def aim_headings(placements: np.ndarray, platform, robot, rng: np.random.Generator, *,
+                 jitter: float = 0.1) -> np.ndarray:
+    """Headings that turn a corner of each base's support polygon towards the platform.
+
+    A cable pulls its base towards the platform; the tipping limit is largest when the support
+    polygon reaches farthest in that direction, i.e. when one of its vertices (a wheel contact)
+    points at the platform. Each base gets the heading that aims a random one of its contacts at
+    the platform, plus a uniform jitter of ±``jitter`` [rad].
+
+    Parameters
+    ----------
+    placements : ndarray, shape (n, 4, 3) — x, y [m] used, yaw replaced.
+    platform : array-like, shape (3,) or (n, 3) [m]
+
+    Returns
+    -------
+    ndarray, shape (n, 4, 3): a copy with the new headings, wrapped to [-pi, pi).
+    """
+    out = np.array(placements, dtype=np.float64, copy=True)
+    p = np.broadcast_to(np.asarray(platform, dtype=np.float64), (out.shape[0], 3))
+    contacts = np.asarray(robot.wheel_contacts, dtype=np.float64)
+    vertex = np.arctan2(contacts[:, 1], contacts[:, 0])                             # (k,)
+    toward = np.arctan2(p[:, None, 1] - out[..., 1], p[:, None, 0] - out[..., 0])    # (n, 4)
+    pick = vertex[rng.integers(0, vertex.size, out.shape[:2])]
+    yaw = toward - pick + rng.uniform(-jitter, jitter, out.shape[:2])
+    out[..., 2] = (yaw + math.pi) % (2 * math.pi) - math.pi
+    return out
+
+
+def match_slots(placements: np.ndarray, bases) -> tuple[np.ndarray, np.ndarray]:
+    """Reorder each placement's slots to the bases: the order of least total displacement.
+
+    The four bases are alike (base j keeps cable j wherever it stands), so a placement may be
+    taken up in any order; this one makes base j go to the nearest slot overall.
+
+    Parameters
+    ----------
+    placements : ndarray, shape (n, 4, 3); bases : array-like, shape (4, 3) — current poses.
+
+    Returns
+    -------
+    reordered : ndarray (n, 4, 3); moved : ndarray (n,) — the sum of the four straight-line
+    displacements [m] in that order.
+    """
+    from itertools import permutations
+    c = np.asarray(placements, dtype=np.float64)
+    nb = np.asarray(bases, dtype=np.float64)[:, :2]
+    d = np.linalg.norm(c[:, None, :, :2] - nb[None, :, None, :], axis=-1)          # (n, base, slot)
+    perms = np.array(list(permutations(range(4))))                                # (24, 4)
+    cost = d[:, np.arange(4)[None, :], perms].sum(axis=-1)                        # (n, 24)
+    k = np.argmin(cost, axis=1)
+    return c[np.arange(c.shape[0])[:, None], perms[k]], cost[np.arange(c.shape[0]), k]
+
+
 def _radii(checker: CollisionChecker, platform) -> tuple[float, float]:
     """Range of base distances from the platform worth sampling: close bases for a high platform."""
     robot = checker.robot
@@ -60,8 +114,11 @@ def _candidates(checker: CollisionChecker, p: np.ndarray, rng: np.random.Generat
 
 
 def valid_placements(checker: CollisionChecker, platform, rng: np.random.Generator, n: int = 4000,
-                     mu_min: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                     mu_min: float = 0.0, *, aim: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Collision-free placements with µ > mu_min, best first.
+
+    With ``aim``, half the candidates get headings from :func:`aim_headings` (many more valid
+    placements where few are: a high platform, a heavy base on a small footprint).
 
     Returns
     -------
@@ -70,6 +127,8 @@ def valid_placements(checker: CollisionChecker, platform, rng: np.random.Generat
     from .statics import capacity_margin
     p = np.asarray(platform, dtype=np.float64)
     cand = _candidates(checker, p, rng, n)
+    if aim:
+        cand[::2] = aim_headings(cand[::2], p, checker.robot, rng)
     free = checker.violations(cand, np.broadcast_to(p, (n, 3))) == 0
     cand = cand[free]
     if cand.shape[0] == 0:
@@ -134,6 +193,7 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
     half = 0.5 * length
     cand = np.concatenate([random_placements(rng, mid, n - n // 2, r_min=lo, r_max=hi + half),
                            random_placements(rng, mid, n // 2, r_max=2.2 + half)])
+    cand[::2] = aim_headings(cand[::2], mid, checker.robot, rng)
     worst = np.full(cand.shape[0], np.inf)
     alive = np.arange(cand.shape[0])
     for q in line:               # cheapest first: drop a candidate at its first failure
@@ -147,13 +207,8 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
             return None, -math.inf
     best = float(worst[alive].max())
     if near is not None and best > 0.0:
-        from itertools import permutations
         alive = alive[worst[alive] >= 0.5 * best]
-        c = cand[alive, :, :2]                                                   # (m, 4, 2)
-        nb = np.asarray(near, dtype=np.float64)[:, :2]
-        d = np.linalg.norm(c[:, None, :, :] - nb[None, :, None, :], axis=-1)      # (m, base, slot)
-        perms = np.array(list(permutations(range(4))))                           # (24, 4)
-        moved = d[:, np.arange(4)[None, :], perms].sum(axis=-1).min(axis=1)      # (m,)
+        _, moved = match_slots(cand[alive], near)
         j = alive[int(np.argmin(moved))]
     else:
         j = alive[int(np.argmax(worst[alive]))]

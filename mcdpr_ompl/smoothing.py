@@ -30,7 +30,8 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 from .geometry import CollisionChecker
-from .validation import heading_errors
+from .statics import capacity_margin
+from .validation import IN_PLACE_TOL, heading_errors
 
 __all__ = ["RawPath", "SmoothPath", "smooth_path", "turn_then_drive", "densify", "insert_turns", "MAX_STEP"]
 
@@ -44,6 +45,10 @@ MAX_TURN_MOVING_DEG = 6.0
 SMOOTH_HEADING_LIMIT_DEG = 5.0
 #: Heading change per in-place turning sample [deg].
 MAX_TURN_STEP_DEG = 10.0
+#: A translating step whose motion is at most this far off the line of its mean heading [deg]
+#: is kept as it is, whatever its heading change (an arc; the plan format allows 10°). The
+#: sampling planner's dense paths meet it (its cusp fix uses the same 8°).
+ARC_HEADING_LIMIT_DEG = 8.0
 
 
 def _wrap(a):
@@ -81,13 +86,26 @@ class SmoothPath:
 
 
 # ---------------------------------------------------------------------------------------------
+def _turn_samples(pose: np.ndarray, yaw_to: np.ndarray) -> np.ndarray:
+    """In-place turn of the bases ``pose`` (4, 3) to ``yaw_to`` (4,), steps of at most
+    :data:`MAX_TURN_STEP_DEG` -> samples (n, 4, 3), the last one at ``yaw_to`` (n >= 1)."""
+    dyaw = _wrap(yaw_to - pose[:, 2])
+    n = max(1, int(math.ceil(np.abs(dyaw).max() / math.radians(MAX_TURN_STEP_DEG))))
+    f = (np.arange(1, n + 1) / n)[:, None]
+    turn = np.repeat(pose[None], n, axis=0).copy()
+    turn[:, :, 2] = _wrap(pose[:, 2][None, :] + f * dyaw[None, :])
+    return turn
+
+
 def insert_turns(bases: np.ndarray, platform: np.ndarray | None = None):
     """Insert in-place turning samples wherever a heading changes by more than allowed.
 
     Between samples a and b, if some base's heading changes by more than
-    :data:`MAX_TURN_MOVING_DEG`, the bases first turn in place at a's positions to b's headings
-    (in steps of at most :data:`MAX_TURN_STEP_DEG`), and then translate to b. The platform, if
-    given, holds still during the turn.
+    :data:`MAX_TURN_MOVING_DEG` (and the step is neither a move along a circular arc nor a short
+    turn in place), the bases first turn in place at a's positions to b's headings (in steps of
+    at most :data:`MAX_TURN_STEP_DEG`), and then translate to b. A base whose straight move to b
+    is off the line of b's heading turns onto the move's line instead, drives, and turns to b's
+    heading after arriving. The platform, if given, holds still during the turns.
 
     Returns
     -------
@@ -96,6 +114,12 @@ def insert_turns(bases: np.ndarray, platform: np.ndarray | None = None):
     """
     dyaw = _wrap(np.diff(bases[:, :, 2], axis=0))                 # (T-1, 4)
     big = np.abs(dyaw).max(axis=1) > math.radians(MAX_TURN_MOVING_DEG)
+    # a step along a circular arc (motion along the mean heading: e.g. a Reeds-Shepp arc of the
+    # sampling planner, already checked) and a short turn in place are fine as they are
+    err, moved = heading_errors(bases)
+    arc = moved & (err <= ARC_HEADING_LIMIT_DEG)
+    short_turn = ~moved & (np.abs(dyaw) <= math.radians(MAX_TURN_STEP_DEG) + 1e-12)
+    big &= ~(arc | short_turn).all(axis=1)
     if not big.any():
         return bases, platform, np.arange(bases.shape[0])
     out_b, out_p, origin = [bases[:1]], [platform[:1]] if platform is not None else None, [np.array([0])]
@@ -107,19 +131,34 @@ def insert_turns(bases: np.ndarray, platform: np.ndarray | None = None):
             if platform is not None:
                 out_p.append(platform[prev + 1:a + 1])
             origin.append(np.arange(prev + 1, a + 1))
-        n = int(math.ceil(np.abs(dyaw[a]).max() / math.radians(MAX_TURN_STEP_DEG)))
-        f = (np.arange(1, n + 1) / n)[:, None]
-        turn = np.repeat(bases[a:a + 1], n, axis=0).copy()
-        turn[:, :, 2] = _wrap(bases[a, :, 2][None, :] + f * dyaw[a][None, :])
+        sa, sb = bases[a], bases[a + 1]
+        d = sb[:, :2] - sa[:, :2]
+        chord = np.arctan2(d[:, 1], d[:, 0])
+        # a base whose chord is off the line of b's heading turns onto the chord instead, drives
+        # it, and turns to b's heading on arrival
+        off = np.abs(_wrap(chord - sb[:, 2]))
+        off = np.minimum(off, np.pi - off)
+        split = (np.hypot(d[:, 0], d[:, 1]) > IN_PLACE_TOL) & (off > math.radians(SMOOTH_HEADING_LIMIT_DEG))
+        chord = np.where(np.abs(_wrap(chord - sa[:, 2])) > np.pi / 2, _wrap(chord + np.pi), chord)
+        mid = np.where(split, chord, sb[:, 2])
+        turn = _turn_samples(sa, mid)
         out_b.append(turn)
         if platform is not None:
-            out_p.append(np.repeat(platform[a:a + 1], n, axis=0))
-        origin.append(np.full(n, a))
-        # then the translation to b with b's headings
-        out_b.append(bases[a + 1:a + 2])
+            out_p.append(np.repeat(platform[a:a + 1], turn.shape[0], axis=0))
+        origin.append(np.full(turn.shape[0], a))
+        # then the translation to b (with b's headings, or along the chord)
+        drive = sb.copy()
+        drive[:, 2] = mid
+        out_b.append(drive[None])
         if platform is not None:
             out_p.append(platform[a + 1:a + 2])
         origin.append(np.array([a + 1]))
+        if split.any():
+            turn = _turn_samples(drive, sb[:, 2])
+            out_b.append(turn)
+            if platform is not None:
+                out_p.append(np.repeat(platform[a + 1:a + 2], turn.shape[0], axis=0))
+            origin.append(np.full(turn.shape[0], a + 1))
         prev = a + 1
     if prev < bases.shape[0] - 1:
         out_b.append(bases[prev + 1:])
@@ -316,7 +355,7 @@ def _assemble(raw: RawPath, smooth_span: np.ndarray):
 
 
 def smooth_path(raw: RawPath, checker: CollisionChecker, *, enabled: bool = True,
-                check_platform: bool = False) -> SmoothPath:
+                check_platform: bool = False, mu_min: float | None = None) -> SmoothPath:
     """Smooth a raw path with B-splines, re-check it, fall back to the raw path where needed.
 
     Parameters
@@ -325,6 +364,8 @@ def smooth_path(raw: RawPath, checker: CollisionChecker, *, enabled: bool = True
     checker : CollisionChecker of the scene.
     enabled : False returns the raw path (with in-place turns inserted where needed).
     check_platform : also check cables and platform (when the raw path carries the platform).
+    mu_min [N] : with ``check_platform``, a smoothed span must also keep µ above this (the raw
+        path is assumed to); None does not look at µ.
 
     Returns
     -------
@@ -345,6 +386,8 @@ def smooth_path(raw: RawPath, checker: CollisionChecker, *, enabled: bool = True
         bad[1:] |= heading_errors(bases)[0].max(axis=1) > SMOOTH_HEADING_LIMIT_DEG
         if check_platform and plat is not None:
             bad |= checker.violations(bases, plat) != 0
+            if mu_min is not None:
+                bad |= capacity_margin(bases, plat, checker.robot) <= mu_min
         if not bad.any():
             break
         spans = np.unique(span[bad])

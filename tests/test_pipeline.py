@@ -458,3 +458,179 @@ def test_greedy_plans_warehouse_posts_with_the_relay(tmp_path):
     moving_p = np.linalg.norm(np.diff(s["platform"][a:b], axis=0), axis=1) > 0
     moving_b = np.abs(np.diff(s["bases"][a:b], axis=0)).max(axis=(1, 2)) > 0
     assert moving_p.any() and not (moving_p & moving_b).any()
+
+
+# ------------------------------------------------------------------ placements: slot matching, aimed headings
+def test_match_slots_finds_the_least_displacement_order():
+    import itertools
+    from mcdpr_ompl.placement import match_slots
+    rng = np.random.default_rng(11)
+    bases = rng.uniform(0, 5, (4, 3))
+    cand = rng.uniform(0, 5, (30, 4, 3))
+    got, moved = match_slots(cand, bases)
+    for c, g, m in zip(cand, got, moved):
+        costs = {}
+        for order in itertools.permutations(range(4)):
+            costs[order] = sum(math.dist(c[order[j], :2], bases[j, :2]) for j in range(4))
+        assert m == pytest.approx(min(costs.values()), abs=1e-12)
+        # the same four slots, reordered
+        assert sorted(map(tuple, g.tolist())) == sorted(map(tuple, c.tolist()))
+        assert sum(math.dist(g[j, :2], bases[j, :2]) for j in range(4)) == pytest.approx(m, abs=1e-12)
+
+
+def test_aimed_headings_point_a_wheel_contact_at_the_platform():
+    from mcdpr_ompl.placement import aim_headings, random_placements
+    robot = load_scene(SCENES / "custom_robot.toml").robot
+    rng = np.random.default_rng(5)
+    p = np.array([3.0, 2.0, 1.2])
+    cand = random_placements(rng, p, 50)
+    aimed = aim_headings(cand, p, robot, rng, jitter=0.0)
+    assert np.array_equal(aimed[..., :2], cand[..., :2])
+    contacts = np.array(robot.wheel_contacts)
+    for pose in aimed.reshape(-1, 3):
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        world = contacts @ np.array([[c, s], [-s, c]])          # rotate each contact by the heading
+        to_p = math.atan2(p[1] - pose[1], p[0] - pose[0])
+        ang = np.arctan2(world[:, 1], world[:, 0])
+        assert np.abs((ang - to_p + math.pi) % (2 * math.pi) - math.pi).min() < 1e-9
+
+
+def test_aimed_headings_find_more_valid_placements_for_a_high_platform():
+    # custom robot (rectangular footprint, heavy bases), platform 0.25 m under the cable exits
+    from mcdpr_ompl.placement import valid_placements
+    scene = load_scene(SCENES / "custom_robot.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p = scene.waypoint_array[2]
+    plain, _ = valid_placements(checker, p, np.random.default_rng(0), n=6000)
+    aimed, mu = valid_placements(checker, p, np.random.default_rng(0), n=6000, aim=True)
+    assert aimed.shape[0] >= 3 * max(plain.shape[0], 1)
+    assert (mu > 0).all() and (checker.violations(aimed, np.broadcast_to(p, (aimed.shape[0], 3))) == 0).all()
+
+
+# ------------------------------------------------------------------ in-place turns inserted by the smoothing stage
+def test_inserted_turns_drive_along_the_chord_when_it_is_off_the_new_heading():
+    from mcdpr_ompl.smoothing import insert_turns
+    from mcdpr_ompl.validation import heading_errors
+    a = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 2.0, 0.0], [0.0, 2.0, 0.0]])
+    b = a.copy()
+    b[0, :2] += [0.03, 0.03]          # base 0 drives at 45° but ends with heading 120°
+    b[0, 2] = math.radians(120)
+    b[1, :2] += [0.04, 0.0]           # base 1 drives straight ahead
+    bases = np.stack([a, b])
+    plat = np.array([[1.0, 1.0, 0.8], [1.01, 1.0, 0.8]])
+    out, op, origin = insert_turns(bases, plat)
+    assert np.array_equal(out[0], a) and np.allclose(out[-1], b, rtol=0, atol=1e-12)
+    assert heading_errors(out)[0].max() <= 1e-6
+    # exactly one sample translates, and the platform moves only there
+    moving = np.abs(np.diff(out[:, :, :2], axis=0)).max(axis=(1, 2)) > 0
+    assert moving.sum() == 1
+    assert (np.linalg.norm(np.diff(op, axis=0), axis=1) > 0).tolist() == moving.tolist()
+    assert np.abs(np.degrees(np.diff(np.unwrap(out[:, 0, 2])))).max() <= 10 + 1e-9
+    assert origin[0] == 0 and origin[-1] == 1
+
+
+# ------------------------------------------------------------------ sampling-planner adapter (no OMPL search)
+def test_bad_ompl_options_from_the_scene_exit_2(tmp_path, capsys):
+    text = (SCENES / "open_floor.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.split("[[waypoints]]", 1)[0] + '[planner.ompl]\nsub_length = "abc"\n\n[[waypoints]]'
+                   + text.split("[[waypoints]]", 1)[1])
+    assert main(["plan", str(bad), "--planner", "ompl", "--plan-out", str(tmp_path / "p.json")]) == 2
+    err = capsys.readouterr().err
+    assert "planner.ompl.sub_length" in err and "Traceback" not in err
+    assert not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.parametrize("key, value", [("splits", -1), ("attempts", 0), ("time_limit", "soon"),
+                                        ("region_margin", float("nan")), ("simplify", 1), ("improve_rounds", 1.5)])
+def test_ompl_option_types_are_checked(key, value):
+    from mcdpr_ompl.errors import InputError
+    scene = load_scene(SCENES / "open_floor.toml")
+    with pytest.raises(InputError, match=f"planner.ompl.{key}"):
+        plan_scene(scene, PlanOptions(planner="ompl", ompl={key: value}))
+
+
+def _fake_sampling_planner(monkeypatch, max_length):
+    """Replace the OMPL search by a stand-in: it fails on sub-problems longer than ``max_length``
+    and otherwise moves the platform straight with the bases parked; returns the call log."""
+    from mcdpr_ompl import sampling
+    calls = []
+
+    def fake(problem, **kw):
+        a, b = np.asarray(problem.start_platform), np.asarray(problem.goal_platform)
+        d = float(np.linalg.norm(b - a))
+        calls.append((a.copy(), b.copy(), kw["seed"]))
+        if d > max_length + 1e-12:
+            raise PlanningFailed("stand-in: too far", segment=0, reason="too far")
+        n = max(2, int(math.ceil(d / 0.01)) + 1)
+        plat = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+        plat[-1] = b
+        return sampling.SegmentResult(np.repeat(problem.start_bases[None], n, axis=0), plat, {"iterations": 1})
+
+    monkeypatch.setattr(sampling, "plan_segment", fake)
+    return calls
+
+
+def _two_waypoint_scene(tmp_path, p0, p1, start):
+    text = f"""
+name = "halving"
+[floor]
+bounds = [0.0, 0.0, 6.0, 6.0]
+[start]
+bases = {[list(map(float, b)) for b in start]}
+[[waypoints]]
+position = {list(map(float, p0))}
+[[waypoints]]
+position = {list(map(float, p1))}
+"""
+    path = tmp_path / "halving.toml"
+    path.write_text(text)
+    return load_scene(path)
+
+
+def test_failing_sub_problems_are_halved_up_to_splits_times(tmp_path, monkeypatch):
+    # a square of bases holds the platform along the whole 0.4 m line without moving (µ >= 5.5 N)
+    start = [[2.4, 2.4, 0.785], [3.6, 2.4, 2.356], [3.6, 3.6, -2.356], [2.4, 3.6, -0.785]]
+    p0, p1 = np.array([2.8, 3.0, 0.8]), np.array([3.2, 3.0, 0.8])
+    scene = _two_waypoint_scene(tmp_path, p0, p1, start)
+    # 0.4 m in one sub-problem; the stand-in only solves 0.1 m: needs two halvings
+    calls = _fake_sampling_planner(monkeypatch, 0.1)
+    plan = plan_scene(scene, PlanOptions(planner="ompl", ompl={"sub_length": 0.5, "splits": 2}, timings=False))
+    lengths = [round(float(np.linalg.norm(b - a)), 6) for a, b, _ in calls]
+    assert lengths[:3] == [0.4, 0.2, 0.1]
+    solved = [(a, b) for a, b, _ in calls if np.linalg.norm(b - a) <= 0.1 + 1e-12]
+    assert len(solved) == 4 and np.allclose(solved[0][0], p0) and np.array_equal(solved[-1][1], p1)
+    for (a0, b0), (a1, b1) in zip(solved, solved[1:]):          # consecutive pieces join
+        assert np.allclose(b0, a1)
+    assert len({s for _, _, s in calls}) == len(calls)          # a new seed for every search
+    assert validate_samples(plan["samples"], scene.waypoint_array, CollisionChecker.from_scene(scene)).ok
+    # with one halving allowed the 0.2 m pieces stay too long: a clean failure of the segment
+    calls.clear()
+    with pytest.raises(PlanningFailed, match="segment 0"):
+        plan_scene(scene, PlanOptions(planner="ompl", ompl={"sub_length": 0.5, "splits": 1, "attempts": 1}))
+    assert min(round(float(np.linalg.norm(b - a)), 6) for a, b, _ in calls) == 0.2
+
+
+def test_goal_placements_are_offered_nearest_the_bases_first(tmp_path, monkeypatch):
+    from mcdpr_ompl import sampling
+    start = [[2.4, 2.4, 0.785], [3.6, 2.4, 2.356], [3.6, 3.6, -2.356], [2.4, 3.6, -0.785]]
+    scene = _two_waypoint_scene(tmp_path, [2.8, 3.0, 0.8], [3.2, 3.0, 0.8], start)
+    seen = {}
+
+    def fake(problem, **kw):
+        seen["goals"] = problem.goal_bases_sampler(np.random.default_rng(0), 20)
+        seen["start"] = np.asarray(problem.start_bases)
+        seen["q"] = np.asarray(problem.goal_platform)
+        raise PlanningFailed("stand-in", segment=0, reason="stand-in")
+
+    monkeypatch.setattr(sampling, "plan_segment", fake)
+    with pytest.raises(PlanningFailed):
+        plan_scene(scene, PlanOptions(planner="ompl", ompl={"splits": 0, "attempts": 1}))
+    g, b = seen["goals"], seen["start"]
+    assert g.shape[0] == 20
+    moved = np.hypot(g[..., 0] - b[None, :, 0], g[..., 1] - b[None, :, 1]).sum(axis=1)
+    assert (np.diff(moved) >= -1e-12).all()
+    checker = CollisionChecker.from_scene(scene)
+    q = seen["q"]
+    assert (checker.violations(g, np.broadcast_to(q, (20, 3))) == 0).all()
+    assert (capacity_margin(g, np.broadcast_to(q, (20, 3)), scene.robot) > 0).all()
