@@ -79,13 +79,19 @@ def _hold_still(bases: np.ndarray, tol: float = 1e-9) -> np.ndarray:
 
     Spline evaluation leaves ~1e-15 m of drift on parked bases; a verifier that only accepts an
     exactly zero translation as "turning in place" would read a direction of motion into it.
-    Every run of steps shorter than ``tol`` is set to the position at its start. (T, 4, 3) -> same.
+    Every run of steps shorter than ``tol`` [m] whose total displacement is also below ``tol`` is
+    set to the position at its start; a run that adds up to more (the slow start of a real
+    motion) is kept as it is, so no sub-``tol`` motion is ever gathered into one jump.
+    (T, 4, 3) -> same.
     """
     out = bases.copy()
     step = base_steps(bases)      # (T-1, 4)
-    moving = np.concatenate([np.ones((1, 4), bool), step >= tol], axis=0)       # (T, 4)
-    src = np.maximum.accumulate(np.where(moving, np.arange(bases.shape[0])[:, None], 0), axis=0)
-    out[:, :, :2] = bases[src, np.arange(4)[None, :], :2]
+    for j in range(bases.shape[1]):
+        small = np.concatenate([[False], step[:, j] < tol, [False]])
+        edges = np.flatnonzero(np.diff(small.astype(np.int8)))
+        for a, b in zip(edges[::2], edges[1::2]):       # steps a .. b-1 are small: samples a .. b
+            if math.hypot(*(bases[b, j, :2] - bases[a, j, :2])) < tol:
+                out[a + 1:b + 1, j, :2] = bases[a, j, :2]
     return out
 
 

@@ -377,6 +377,36 @@ def test_parked_bases_do_not_drift(open_plan):
     assert (d == 0).any()
 
 
+def test_holding_parked_bases_keeps_a_slow_start_along_the_heading():
+    # sampling planner, paper_fig4 seed 6: a base started a real motion with steps of 6e-10 m
+    # growing to 2e-9 m; freezing each sub-nanometre step made one 1e-8 m jump 51° off its heading
+    from mcdpr_ompl.pipeline import _hold_still
+    from mcdpr_ompl.validation import heading_errors
+    rng = np.random.default_rng(2)
+    T = 200
+    bases = np.zeros((T, 4, 3))
+    bases[:, :, :2] = rng.uniform(0, 5, (4, 2))[None]
+    bases[:, 0, 2] = 0.3                                     # base 0: slow start along its heading
+    steps = np.geomspace(1e-11, 1e-3, T - 1)
+    s = np.concatenate([[0.0], np.cumsum(steps)])
+    bases[:, 0, 0] += s * math.cos(0.3)
+    bases[:, 0, 1] += s * math.sin(0.3)
+    bases[:, 1, :2] += rng.normal(0, 1e-15, (T, 2))           # base 1: parked, spline drift only
+    bases[:, 1, 2] = np.linspace(0, 1.0, T)                  # ... while turning in place
+    # base 2: a slow start while turning, tiny steps along the turning heading (the real case)
+    yaw = np.linspace(0.7, 0.2, T)
+    bases[:, 2, 2] = yaw
+    st = np.where(np.arange(T - 1) < 60, 8e-10, 1e-4)
+    bases[1:, 2, 0] = bases[0, 2, 0] + np.cumsum(st * np.cos(0.5 * (yaw[1:] + yaw[:-1])))
+    bases[1:, 2, 1] = bases[0, 2, 1] + np.cumsum(st * np.sin(0.5 * (yaw[1:] + yaw[:-1])))
+    assert heading_errors(bases)[0].max() <= 1e-3
+    held = _hold_still(bases)
+    assert heading_errors(held)[0].max() <= 1e-3
+    assert np.array_equal(held[:, 1, :2], np.broadcast_to(held[0, 1, :2], (T, 2)))   # exactly still
+    assert np.abs(held[:, 0, :2] - bases[:, 0, :2]).max() < 1e-9                      # never off by > tol
+    assert np.array_equal(held[-1, 0], bases[-1, 0])                                  # arrives exactly
+
+
 # ------------------------------------------------------------------ relay fallback (warehouse posts)
 # Bases found by the greedy planner at way-point 5 of warehouse_posts: two of them north of the
 # shelving row, their cables threaded between post-a5 and post-a6. Following the platform west
