@@ -365,7 +365,7 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
 OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 30.0, "iterations": 20000, "base_model": "reeds-shepp",
                  "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
                  "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.4, "improve_rounds": 0,
-                 "attempts": 3, "splits": 2}
+                 "attempts": 3, "splits": 2, "direct": True}
 
 
 #: Extra base clearance inside the sampling planner's validity checker [m]: states are at most
@@ -407,6 +407,7 @@ _OMPL_RULES = (
     ("splits", lambda v: _integer(v) and v >= 0, "an integer >= 0"),
     ("simplify", lambda v: isinstance(v, bool), "true or false"),
     ("debug", lambda v: isinstance(v, bool), "true or false"),
+    ("direct", lambda v: isinstance(v, bool), "true or false"),
     ("planner", lambda v: isinstance(v, str), "an OMPL planner name"),
     ("base_model", lambda v: isinstance(v, str), "'reeds-shepp' or 'dubins'"),
     ("objective", lambda v: isinstance(v, str), "'mu', 'length' or 'mu+length'"),
@@ -463,6 +464,24 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
                                   f"{cap:.1f} s used up", segment=i, reason="time limit")
 
 
+def _straight_misses(goals, bases, p_from, p_to, valid_batch, n: int = 8) -> np.ndarray:
+    """How many of ``n`` interior states of the straight move (bases -> each goal placement,
+    platform p_from -> p_to, all linear) are invalid -> int (k,). Headings interpolate along the
+    shortest turn; this only ranks goals, the planner checks its own motions."""
+    k = goals.shape[0]
+    if k == 0:
+        return np.zeros(0, dtype=np.int64)
+    f = (np.arange(1, n + 1) / (n + 1))[:, None, None, None]                     # (n, 1, 1, 1)
+    b0 = np.broadcast_to(np.asarray(bases, float), goals.shape)
+    dyaw = (goals[..., 2] - b0[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    inter = b0[None] + f * (goals - b0)[None]
+    inter[..., 2] = b0[None, ..., 2] + f[..., 0] * dyaw[None]                     # (n, k, 4, 3)
+    plat = np.asarray(p_from, float) + f[:, :, 0, 0, None] * (np.asarray(p_to, float) - np.asarray(p_from, float))
+    plat = np.broadcast_to(plat, (n, k, 3))
+    ok = np.asarray(valid_batch(inter.reshape(-1, 4, 3), plat.reshape(-1, 3)), dtype=bool).reshape(n, k)
+    return (~ok).sum(axis=0)
+
+
 def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker, scene,
                        attempt: int, time_limit: float):
     from . import sampling  # the only module that imports ompl
@@ -496,12 +515,13 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
         q, depth = queue[0]
         k += 1
 
-        def goal_sampler(g, n, q=q, near=cur_b):
-            # valid placements for q, taken up in the order nearest the bases, nearest first:
-            # a goal across the platform from its base is a long detour for the planner
+        def goal_sampler(g, n, q=q, near=cur_b, from_p=cur_p):
+            # valid placements for q, taken up in the order nearest the bases; those that the
+            # straight move from the bases (platform moving along) reaches with fewer invalid
+            # states first (the same side of every post for each cable), then the nearest
             found, _ = valid_placements(strict, q, g, n=max(2000, 100 * n), mu_min=mu_min, aim=True)
             found, moved = match_slots(found, near)
-            return found[np.argsort(moved, kind="stable")[:n]]
+            return found[np.lexsort((moved, _straight_misses(found, near, from_p, q, valid_batch)))[:n]]
 
         z_lo = max(0.05, min(cur_p[2], q[2]) - 0.3)
         z_hi = min(H - 0.05, max(cur_p[2], q[2]) + 0.2)
@@ -526,7 +546,7 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
                                         iterations=o["iterations"], simplify=o["simplify"],
                                         seed=int(opts.seed) + 1000 * i + 100 * attempt + k, mu_min=mu_min,
                                         goal_tolerance=o["goal_tolerance"], debug=o["debug"],
-                                        improve_rounds=o["improve_rounds"])
+                                        improve_rounds=o["improve_rounds"], direct=o["direct"])
         except PlanningFailed as exc:
             if depth < o["splits"]:
                 # a sub-problem too hard for the budget: aim half-way first

@@ -930,7 +930,7 @@ def plan_segment(problem: SegmentProblem, *, planner: str = DEFAULT_PLANNER, bas
                  turning_radius: float = 0.3, objective: str = "mu", time_limit: float | None = 5.0,
                  iterations: int | None = None, simplify: bool = True, seed: int = 0,
                  mu_min: float = 0.0, goal_tolerance: float = 0.02, debug: bool = False,
-                 improve_rounds: int | None = None) -> SegmentResult:
+                 improve_rounds: int | None = None, direct: bool = True) -> SegmentResult:
     """Plan one segment with an OMPL geometric planner.
 
     Parameters
@@ -971,6 +971,10 @@ def plan_segment(problem: SegmentProblem, *, planner: str = DEFAULT_PLANNER, bas
     improve_rounds : int or None
         Number of improvement rounds after solving (with ``simplify``), overriding the defaults
         above; they still stop at ``time_limit``.
+    direct : bool
+        For a planner that stops at its first solution (RRTConnect, RRT), first try the single
+        motion from the start to each goal state of the pool (in the sampler's order) and take
+        the first valid one without searching (``stats["direct"]``, 0 iterations).
 
     Returns
     -------
@@ -994,7 +998,7 @@ def plan_segment(problem: SegmentProblem, *, planner: str = DEFAULT_PLANNER, bas
     try:
         return _plan(problem, sb, sp, gp, planner, info, base_model, float(turning_radius), objective,
                      time_limit, iterations, bool(simplify), int(seed), float(mu_min), float(goal_tolerance),
-                     improve_rounds)
+                     improve_rounds, bool(direct))
     finally:
         ou.setLogLevel(previous_level)
 
@@ -1047,8 +1051,19 @@ class _Setup:
         self.ev.release()
 
 
+def _direct_path(setup: "_Setup", gp: np.ndarray):
+    """The path start -> goal state of the pool, for the first pool placement (in the sampler's
+    order) whose single motion from the start is valid; None when there is none."""
+    goal_state = setup.si.allocState()
+    for pool_bases in setup.pool:
+        arrays_to_state(pool_bases, gp, goal_state)
+        if setup.ev.motion(setup.start, goal_state)[0]:
+            return og.PathGeometric(setup.si, [setup.start, goal_state])
+    return None
+
+
 def _plan(problem, sb, sp, gp, planner_name, info, base_model, turning_radius, objective, time_limit,
-          iterations, simplify, seed, mu_min, goal_tolerance, improve_rounds=None) -> SegmentResult:
+          iterations, simplify, seed, mu_min, goal_tolerance, improve_rounds=None, direct=True) -> SegmentResult:
     t_begin = time.perf_counter()
     ou.RNG.setSeed(seed + 1)    # before any sampler or planner exists; OMPL ignores seed 0
     rng = np.random.default_rng(seed)
@@ -1056,7 +1071,7 @@ def _plan(problem, sb, sp, gp, planner_name, info, base_model, turning_radius, o
                    mu_min=mu_min, goal_tolerance=goal_tolerance, rng=rng)
     try:
         result = _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup, t_begin,
-                        improve_rounds)
+                        improve_rounds, direct)
         result.stats.update(base_model=base_model, turning_radius=turning_radius, objective=objective, seed=seed)
         return result
     finally:
@@ -1064,7 +1079,7 @@ def _plan(problem, sb, sp, gp, planner_name, info, base_model, turning_radius, o
 
 
 def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup: _Setup,
-           t_begin: float, improve_rounds: int | None = None) -> SegmentResult:
+           t_begin: float, improve_rounds: int | None = None, direct: bool = True) -> SegmentResult:
     ss, si, ev, obj, goal = setup.ss, setup.si, setup.ev, setup.obj, setup.goal
     pl = info.allocate(si)
     _configure(pl, planner_name, info)
@@ -1076,11 +1091,14 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
         solve_limit = SOLVE_SHARE * time_limit
     progress = _Progress(pl, info, solve_limit, iterations)
     t0 = progress.t0
-    ss.solve(ob.PlannerTerminationCondition(progress))
+    # a planner that stops at its first solution: try the direct motion to each goal state first
+    direct = _direct_path(setup, gp) if direct and not info.optimizing else None
+    if direct is None:
+        ss.solve(ob.PlannerTerminationCondition(progress))
     solve_time = time.perf_counter() - t0
-    exact = bool(ss.haveExactSolutionPath())
-    n_iter = progress.iteration_count()
-    tree_states, tree_edges = _tree(si, pl)
+    exact = direct is not None or bool(ss.haveExactSolutionPath())
+    n_iter = progress.iteration_count() if direct is None else 0
+    tree_states, tree_edges = _tree(si, pl) if direct is None else (2, [])
     if not exact:
         budget = (f"{iterations} iterations" if progress.stopped_by == "iterations"
                   else f"{solve_time:.2f} s")
@@ -1089,7 +1107,7 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
             segment=None,
             reason=f"{planner_name}: no exact solution within {budget} ({tree_states} tree states)")
 
-    path = og.PathGeometric(ss.getSolutionPath())
+    path = direct if direct is not None else og.PathGeometric(ss.getSolutionPath())
     raw_cost = _path_cost(path, obj)
     if progress.first_solution_s is None:
         progress.first_solution_s = solve_time
@@ -1175,6 +1193,7 @@ def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simp
         "simplify_time_s": simplify_time,
         "simplified": simplified,
         "exact": True,
+        "direct": direct is not None,
         "goal_closing": closing,
         "cost": _path_cost(path, obj),
         "mu_min": float(mu.min()),

@@ -321,9 +321,10 @@ def test_narrow_gap_sampling_planner_succeeds():
     plan = plan_scene(scene, _options("ompl:RRTConnect", 0, iterations=20000, time_limit=60.0, turning_radius=0.1))
     assert _gate(plan, scene)
     assert _loop_stats(plan, scene.robot)[0] > 0
-    # the bases really crossed the wall at x = 3.5 m: all four start west of it and end east
+    # the bases really crossed the wall at x = 3.5 m: all four start west of it, and at least three
+    # filed through the 0.3 m passage (a fourth may stay west, its cable over the low wall)
     b = np.asarray(plan["samples"]["bases"])
-    assert (b[0, :, 0] < 3.5).all() and (b[-1, :, 0] > 3.5).all()
+    assert (b[0, :, 0] < 3.5).all() and (b[-1, :, 0] > 3.5).sum() >= 3
 
 
 def test_narrow_gap_greedy_solves_or_fails_cleanly(record_property):

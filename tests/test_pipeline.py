@@ -641,7 +641,7 @@ def test_failing_sub_problems_are_halved_up_to_splits_times(tmp_path, monkeypatc
     assert min(round(float(np.linalg.norm(b - a)), 6) for a, b, _ in calls) == 0.2
 
 
-def test_goal_placements_are_offered_nearest_the_bases_first(tmp_path, monkeypatch):
+def test_goal_placements_are_offered_easiest_to_reach_first(tmp_path, monkeypatch):
     from mcdpr_ompl import sampling
     start = [[2.4, 2.4, 0.785], [3.6, 2.4, 2.356], [3.6, 3.6, -2.356], [2.4, 3.6, -0.785]]
     scene = _two_waypoint_scene(tmp_path, [2.8, 3.0, 0.8], [3.2, 3.0, 0.8], start)
@@ -658,9 +658,21 @@ def test_goal_placements_are_offered_nearest_the_bases_first(tmp_path, monkeypat
         plan_scene(scene, PlanOptions(planner="ompl", ompl={"splits": 0, "attempts": 1}))
     g, b = seen["goals"], seen["start"]
     assert g.shape[0] == 20
-    moved = np.hypot(g[..., 0] - b[None, :, 0], g[..., 1] - b[None, :, 1]).sum(axis=1)
-    assert (np.diff(moved) >= -1e-12).all()
     checker = CollisionChecker.from_scene(scene)
     q = seen["q"]
+    moved = np.hypot(g[..., 0] - b[None, :, 0], g[..., 1] - b[None, :, 1]).sum(axis=1)
+    # misses of the straight move (8 interior states, platform moving from the start along)
+    p0 = scene.waypoint_array[0]
+    misses = []
+    for goal in g:
+        bad = 0
+        for f in np.arange(1, 9) / 9:
+            st = b + f * (goal - b)
+            st[:, 2] = b[:, 2] + f * ((goal[:, 2] - b[:, 2] + math.pi) % (2 * math.pi) - math.pi)
+            pf = p0 + f * (q - p0)
+            bad += int(checker.violations(st, pf) != 0 or capacity_margin(st, pf, scene.robot) <= 0)
+        misses.append(bad)
+    keys = list(zip(misses, moved))
+    assert all(k0[0] < k1[0] or (k0[0] == k1[0] and k0[1] <= k1[1] + 1e-12) for k0, k1 in zip(keys, keys[1:]))
     assert (checker.violations(g, np.broadcast_to(q, (20, 3))) == 0).all()
     assert (capacity_margin(g, np.broadcast_to(q, (20, 3)), scene.robot) > 0).all()

@@ -481,6 +481,22 @@ def test_wall_clock_budget_solves_and_keeps_the_output_rules():
 def test_loose_goal_tolerance_path_is_closed_exactly_on_the_goal(seed, few_rounds):
     # with a 0.15 m tolerance RRT stops short of the goal platform: the end must be closed
     problem = make_problem()
-    r = S.plan_segment(problem, planner="RRT", iterations=300, time_limit=60.0, seed=seed, goal_tolerance=0.15)
-    assert r.stats["goal_closing"] != "none"
+    r = S.plan_segment(problem, planner="RRT", iterations=300, time_limit=60.0, seed=seed, goal_tolerance=0.15,
+                       direct=False)
+    assert r.stats["goal_closing"] != "none" and not r.stats["direct"]
     check_result(problem, r)
+
+
+def test_direct_motion_is_taken_when_valid_and_only_by_first_solution_planners(few_rounds):
+    # open floor, 1 m: the single motion from the start to a pooled goal state is valid
+    problem = make_problem()
+    r = S.plan_segment(problem, planner="RRTConnect", iterations=2000, seed=3)
+    assert r.stats["direct"] and r.stats["iterations"] == 0
+    check_result(problem, r)
+    searched = S.plan_segment(problem, planner="RRTConnect", iterations=2000, seed=3, direct=False)
+    assert not searched.stats["direct"] and searched.stats["iterations"] > 0
+    check_result(problem, searched)
+    # an optimising planner spends its budget: it never takes the shortcut
+    opt = S.plan_segment(problem, planner="RRTstar", iterations=300, seed=3)
+    assert not opt.stats["direct"] and opt.stats["iterations"] >= 300
+
