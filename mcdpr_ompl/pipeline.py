@@ -464,13 +464,19 @@ def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: C
                                   f"{cap:.1f} s used up", segment=i, reason="time limit")
 
 
-def _straight_misses(goals, bases, p_from, p_to, valid_batch, n: int = 8) -> np.ndarray:
+#: Ranking of the sampling planner's goal placements: one newton of µ along the straight move
+#: to a placement is worth this much less base travel [m/N].
+GOAL_MU_WORTH = 0.1
+
+
+def _straight_misses(goals, bases, p_from, p_to, valid_batch, mu_batch, n: int = 8):
     """How many of ``n`` interior states of the straight move (bases -> each goal placement,
-    platform p_from -> p_to, all linear) are invalid -> int (k,). Headings interpolate along the
-    shortest turn; this only ranks goals, the planner checks its own motions."""
+    platform p_from -> p_to, all linear) are invalid -> int (k,), and the smallest µ over them
+    -> (k,) [N]. Headings interpolate along the shortest turn; this only ranks goals, the
+    planner checks its own motions."""
     k = goals.shape[0]
     if k == 0:
-        return np.zeros(0, dtype=np.int64)
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
     f = (np.arange(1, n + 1) / (n + 1))[:, None, None, None]                     # (n, 1, 1, 1)
     b0 = np.broadcast_to(np.asarray(bases, float), goals.shape)
     dyaw = (goals[..., 2] - b0[..., 2] + np.pi) % (2 * np.pi) - np.pi
@@ -478,8 +484,10 @@ def _straight_misses(goals, bases, p_from, p_to, valid_batch, n: int = 8) -> np.
     inter[..., 2] = b0[None, ..., 2] + f[..., 0] * dyaw[None]                     # (n, k, 4, 3)
     plat = np.asarray(p_from, float) + f[:, :, 0, 0, None] * (np.asarray(p_to, float) - np.asarray(p_from, float))
     plat = np.broadcast_to(plat, (n, k, 3))
-    ok = np.asarray(valid_batch(inter.reshape(-1, 4, 3), plat.reshape(-1, 3)), dtype=bool).reshape(n, k)
-    return (~ok).sum(axis=0)
+    ib, ip = inter.reshape(-1, 4, 3), plat.reshape(-1, 3)
+    ok = np.asarray(valid_batch(ib, ip), dtype=bool).reshape(n, k)
+    mu = np.asarray(mu_batch(ib, ip), dtype=np.float64).reshape(n, k)
+    return (~ok).sum(axis=0), mu.min(axis=0)
 
 
 def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker, scene,
@@ -516,12 +524,14 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
         k += 1
 
         def goal_sampler(g, n, q=q, near=cur_b, from_p=cur_p):
-            # valid placements for q, taken up in the order nearest the bases; those that the
-            # straight move from the bases (platform moving along) reaches with fewer invalid
-            # states first (the same side of every post for each cable), then the nearest
+            # valid placements for q, taken up in the order nearest the bases. Fewest invalid
+            # states on the straight move from the bases first (platform moving along: the same
+            # side of every post for each cable), then the shortest move, each newton of µ along
+            # it counting as GOAL_MU_WORTH metres less
             found, _ = valid_placements(strict, q, g, n=max(2000, 100 * n), mu_min=mu_min, aim=True)
             found, moved = match_slots(found, near)
-            return found[np.lexsort((moved, _straight_misses(found, near, from_p, q, valid_batch)))[:n]]
+            misses, worst = _straight_misses(found, near, from_p, q, valid_batch, mu_batch)
+            return found[np.lexsort((moved - GOAL_MU_WORTH * np.minimum(worst, 10.0), misses))[:n]]
 
         z_lo = max(0.05, min(cur_p[2], q[2]) - 0.3)
         z_hi = min(H - 0.05, max(cur_p[2], q[2]) + 0.2)

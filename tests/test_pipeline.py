@@ -663,16 +663,20 @@ def test_goal_placements_are_offered_easiest_to_reach_first(tmp_path, monkeypatc
     moved = np.hypot(g[..., 0] - b[None, :, 0], g[..., 1] - b[None, :, 1]).sum(axis=1)
     # misses of the straight move (8 interior states, platform moving from the start along)
     p0 = scene.waypoint_array[0]
-    misses = []
-    for goal in g:
-        bad = 0
+    from mcdpr_ompl.pipeline import GOAL_MU_WORTH
+    misses, score = [], []
+    for goal, m in zip(g, moved):
+        bad, worst = 0, math.inf
         for f in np.arange(1, 9) / 9:
             st = b + f * (goal - b)
             st[:, 2] = b[:, 2] + f * ((goal[:, 2] - b[:, 2] + math.pi) % (2 * math.pi) - math.pi)
             pf = p0 + f * (q - p0)
-            bad += int(checker.violations(st, pf) != 0 or capacity_margin(st, pf, scene.robot) <= 0)
+            mu = float(capacity_margin(st, pf, scene.robot))
+            bad += int(checker.violations(st, pf) != 0 or mu <= 0)
+            worst = min(worst, mu)
         misses.append(bad)
-    keys = list(zip(misses, moved))
+        score.append(m - GOAL_MU_WORTH * min(worst, 10.0))
+    keys = list(zip(misses, score))
     assert all(k0[0] < k1[0] or (k0[0] == k1[0] and k0[1] <= k1[1] + 1e-12) for k0, k1 in zip(keys, keys[1:]))
     assert (checker.violations(g, np.broadcast_to(q, (20, 3))) == 0).all()
     assert (capacity_margin(g, np.broadcast_to(q, (20, 3)), scene.robot) > 0).all()
