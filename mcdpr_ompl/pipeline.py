@@ -171,13 +171,12 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     variants = _greedy_variants(opts.greedy)
     # fast attempts first; then the bases re-placed around pieces of the line (the platform held
     # while they move); the slower coordination against Algorithm 2's own curve last
-    plans = ([(gp, False) for gp in variants] + [(variants[0], piece) for piece in RELAY_PIECES]
-             + [(variants[0], True)])
+    plans = [(gp, False) for gp in variants] + [(variants[0], "relay"), (variants[0], True)]
     for attempt, (gp, mode) in enumerate(plans):
         t0 = clock()
         try:
-            if isinstance(mode, float):
-                b, p, m, info, times = _greedy_relay(i, start, p0, p1, checker, replace(opts, greedy=gp), clock, mode)
+            if mode == "relay":
+                b, p, m, info, times = _best_relay(i, start, p0, p1, checker, replace(opts, greedy=gp), clock)
             else:
                 b, p, m, info, times = _greedy_segment_once(i, start, p0, p1, checker, replace(opts, greedy=gp),
                                                             clock, allow_coordination=mode)
@@ -193,8 +192,24 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     raise first_error
 
 
-#: Piece lengths [m] of the relay fallback (:func:`_greedy_relay`), tried in this order.
+#: Piece lengths [m] of the relay fallback (:func:`_greedy_relay`); the relay of largest µ min is kept.
 RELAY_PIECES = (1.0, 0.5)
+
+
+def _best_relay(i, start, p0, p1, checker, opts: PlanOptions, clock):
+    """:func:`_greedy_relay` with every piece length of :data:`RELAY_PIECES`; the relay of largest µ min."""
+    best, first_error = None, None
+    for piece in RELAY_PIECES:
+        try:
+            out = _greedy_relay(i, start, p0, p1, checker, opts, clock, piece)
+        except PlanningFailed as exc:
+            first_error = first_error or exc
+            continue
+        if best is None or out[2].min() > best[2].min():
+            best = out
+    if best is None:
+        raise first_error
+    return best
 
 
 def _greedy_relay(i, start, p0, p1, checker, opts: PlanOptions, clock, piece: float):
@@ -362,7 +377,7 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
 #: sub-problem (reproducible) and ``time_limit`` caps each segment in wall-clock seconds. A
 #: sub-problem that fails is halved (a target half-way first), at most ``splits`` times; a
 #: segment that still fails is planned again with new seeds, ``attempts`` times in all.
-OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 30.0, "iterations": 20000, "base_model": "reeds-shepp",
+OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 60.0, "iterations": 20000, "base_model": "reeds-shepp",
                  "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
                  "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.4, "improve_rounds": 0,
                  "attempts": 3, "splits": 2, "direct": True}
