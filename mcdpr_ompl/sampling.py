@@ -24,6 +24,9 @@ Design (see ``shared/reference/libraries.md`` for the measured facts of the ompl
   reverses inside a step (inserted so that every step follows the base's heading, then
   re-validated): every consecutive pair is within 0.05 m of path length per base and 0.02 m
   for the platform, and every state is valid.
+* **Direct motion first.** A planner that stops at its first solution (RRTConnect, RRT) first
+  checks the single motion from the start to each pooled goal state, in the sampler's order, and
+  takes the first valid one without a search (``direct=False`` turns this off).
 * **Planning** = ``solve()`` with the chosen OMPL planner (default RRTConnect), then, with
   ``simplify``, OMPL's ``PathSimplifier`` (shortcutting) and improvement rounds of
   ``perturbPath`` accepted only when the objective improves; each round is checked here again.
