@@ -45,13 +45,27 @@ def _positive_int(text: str) -> int:
     return v
 
 
+#: Largest seed accepted (the sampling planner derives its per-sub-problem OMPL seeds from it).
+MAX_SEED = 2**31 - 1
+
+
 def _seed(text: str) -> int:
     try:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {text!r}")
+    if not 0 <= v <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected a seed in [0, {MAX_SEED}], got {text!r}")
+    return v
+
+
+def _finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return v
 
 
@@ -302,7 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-turns", action="store_true", help="greedy: no in-place turn candidates")
     c.add_argument("--platform-3d", action="store_true", help="platform path: 3-D neighbourhood")
     c.add_argument("--no-smooth", action="store_true", help="skip the B-spline smoothing stage")
-    c.add_argument("--mu-min", type=float, default=0.0, metavar="N", help="required µ margin [N]")
+    c.add_argument("--mu-min", type=_finite_float, default=0.0, metavar="N", help="required µ margin [N]")
     c.add_argument("--via-spacing", type=_positive_float, metavar="M",
                    help="insert via points every M metres along clearance-maximising routes (paper, section 4)")
     c.add_argument("--no-timings", action="store_true",

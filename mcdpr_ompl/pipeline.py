@@ -14,6 +14,7 @@ gate raises :class:`~mcdpr_ompl.errors.PlanningFailed`; it is never returned as 
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
@@ -569,7 +570,8 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
                                         turning_radius=o["turning_radius"], objective=o["objective"],
                                         time_limit=remaining if math.isfinite(remaining) else None,
                                         iterations=o["iterations"], simplify=o["simplify"],
-                                        seed=int(opts.seed) + 1000 * i + 100 * attempt + k, mu_min=mu_min,
+                                        seed=(int(opts.seed) + 1000 * i + 100 * attempt + k) % (2**32 - 1),
+                                        mu_min=mu_min,
                                         goal_tolerance=o["goal_tolerance"], debug=o["debug"],
                                         improve_rounds=o["improve_rounds"], direct=o["direct"])
         except PlanningFailed as exc:
@@ -645,6 +647,10 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     """
     if opts.planner not in ("greedy", "ompl"):
         raise InputError(f"planner: expected 'greedy' or 'ompl', got {opts.planner!r}")
+    if not _number(opts.mu_min):
+        raise InputError(f"mu_min: expected a finite number [N], got {opts.mu_min!r}")
+    if isinstance(opts.seed, bool) or not isinstance(opts.seed, numbers.Integral) or not 0 <= opts.seed <= 2**31 - 1:
+        raise InputError(f"seed: expected an integer in [0, 2**31 - 1], got {opts.seed!r}")
     clock = time.perf_counter
     t_start = clock()
     rng = np.random.default_rng(opts.seed)

@@ -680,3 +680,23 @@ def test_goal_placements_are_offered_easiest_to_reach_first(tmp_path, monkeypatc
     assert all(k0[0] < k1[0] or (k0[0] == k1[0] and k0[1] <= k1[1] + 1e-12) for k0, k1 in zip(keys, keys[1:]))
     assert (checker.violations(g, np.broadcast_to(q, (20, 3))) == 0).all()
     assert (capacity_margin(g, np.broadcast_to(q, (20, 3)), scene.robot) > 0).all()
+
+
+@pytest.mark.parametrize("argv, what", [
+    (["--mu-min", "nan"], "--mu-min"), (["--mu-min", "inf"], "--mu-min"),
+    (["--seed", "99999999999"], "--seed"), (["--planner", "ompl", "--seed", "4294967290"], "--seed"),
+])
+def test_cli_rejects_non_finite_margins_and_huge_seeds(argv, what, tmp_path, capsys):
+    out = tmp_path / "p.json"
+    with pytest.raises(SystemExit) as e:
+        raise SystemExit(main(["plan", str(SCENES / "open_floor.toml"), "--plan-out", str(out)] + argv))
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert what in err and "Traceback" not in err and not out.exists()
+
+
+@pytest.mark.parametrize("kw", [{"mu_min": float("nan")}, {"seed": -1}, {"seed": 2**31}, {"seed": True}, {"seed": 1.5}])
+def test_plan_options_are_checked(kw):
+    from mcdpr_ompl.errors import InputError
+    with pytest.raises(InputError):
+        plan_scene(load_scene(SCENES / "open_floor.toml"), PlanOptions(**kw))
