@@ -167,13 +167,13 @@ def _cmd_plan(args) -> int:
     out = Path(args.plan_out) if args.plan_out else None
     if out is not None and not (out.parent if str(out.parent) else Path(".")).is_dir():
         raise InputError(f"--plan-out: folder {out.parent} does not exist")
-    progress = None
     bar = None
     if not args.quiet:
         from .recording import progress_bar
         bar = progress_bar(len(scene.waypoints) - 1, label=f"{scene.name} [{args.planner}]", enabled=True)
 
-        def progress(stage, i, n):
+    def progress(stage, i, n):
+        if bar is not None:
             bar(i, n)
     try:
         plan = plan_scene(scene, opts, progress=progress)

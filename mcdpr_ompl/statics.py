@@ -374,7 +374,7 @@ def _mu_chunk(b: np.ndarray, p: np.ndarray, robot: Robot, w: dict, out: np.ndarr
 
 def _mu_all_parallel(ux, uy, uz, rx, ry, rz, robot):
     # n = z x u if u is not vertical, else x axis
-    nx, ny, nz = -uy, ux, np.zeros_like(ux)
+    nx, ny = -uy, ux
     norm = np.hypot(nx, ny)
     vert = norm < 1e-9
     nx = np.where(vert, 1.0, nx / np.where(vert, 1.0, norm))

@@ -15,11 +15,10 @@ from mcdpr_ompl.errors import PlanningFailed
 from mcdpr_ompl.geometry import CollisionChecker
 from mcdpr_ompl.greedy import GreedyParams, base_search, candidate_steps
 from mcdpr_ompl.pipeline import PlanOptions, plan_scene
-from mcdpr_ompl.planfile import plan_to_json, read_plan, write_plan
+from mcdpr_ompl.planfile import read_plan, write_plan
 from mcdpr_ompl.platform_path import PlatformParams, coordinate, platform_path, straight_curve
-from mcdpr_ompl.robot import Robot
 from mcdpr_ompl.scene import load_scene, parse_scene
-from mcdpr_ompl.smoothing import RawPath, _assemble, smooth_path, turn_then_drive
+from mcdpr_ompl.smoothing import _assemble, smooth_path, turn_then_drive
 from mcdpr_ompl.statics import capacity_margin
 from mcdpr_ompl.validation import heading_errors, validate_samples
 
