@@ -699,3 +699,29 @@ def test_plan_options_are_checked(kw):
     from mcdpr_ompl.errors import InputError
     with pytest.raises(InputError):
         plan_scene(load_scene(SCENES / "open_floor.toml"), PlanOptions(**kw))
+
+
+def test_platform_that_arrives_early_stays_on_the_way_point_when_it_can():
+    from mcdpr_ompl.platform_path import _settle
+    scene = load_scene(SCENES / "open_floor.toml")
+    checker = CollisionChecker.from_scene(scene)
+    T = 40
+    square = np.array([[2.4, 2.4, 0.785], [3.6, 2.4, 2.356], [3.6, 3.6, -2.356], [2.4, 3.6, -0.785]])
+    bases = np.broadcast_to(square, (T, 4, 3)).copy()
+    p0, p1 = np.array([2.9, 3.0, 0.8]), np.array([3.1, 3.0, 0.8])
+    plat = np.empty((T, 3))
+    plat[:11] = p0 + np.linspace(0, 1, 11)[:, None] * (p1 - p0)      # arrives at sample 10 ...
+    plat[11:] = p1 + np.array([0.0, 0.05, 0.0]) * np.sin(np.linspace(0, np.pi, T - 11))[:, None]   # ... leaves, returns
+    plat[-1] = p1
+    mu = capacity_margin(bases, plat, scene.robot)
+    held, mu_h = _settle(bases, plat, mu, p1, checker)
+    assert np.array_equal(held[:11], plat[:11]) and (held[10:] == p1).all()
+    assert np.array_equal(mu_h, capacity_margin(bases, held, scene.robot))
+    # holding would be worse than leaving (µ <= 0 there, while the path as planned keeps more): unchanged
+    far = bases.copy()
+    far[20:, 0, :2] = [4.2, 2.6]           # every base east of the platform: it cannot be held
+    far[20:, 3, :2] = [4.2, 3.4]
+    mu_far = np.where(np.arange(T) >= 10, 50.0, capacity_margin(far, plat, scene.robot))
+    assert capacity_margin(far[20:], np.broadcast_to(p1, (T - 20, 3)), scene.robot).min() <= 0
+    kept, _ = _settle(far, plat, mu_far, p1, checker)
+    assert np.array_equal(kept, plat)
