@@ -170,9 +170,12 @@ def _greedy_segment(i, start, p0, p1, checker, opts: PlanOptions, clock):
     first_error = None
     t_failed = 0.0
     variants = _greedy_variants(opts.greedy)
-    # fast attempts first; then the bases re-placed around pieces of the line (the platform held
-    # while they move); the slower coordination against Algorithm 2's own curve last
-    plans = [(gp, False) for gp in variants] + [(variants[0], "relay"), (variants[0], True)]
+    # the user's parameters and the finer sub-targets first; then the relay (bases re-placed around
+    # pieces of the line while the platform is held); then the other climb variants (measured: the
+    # same 80 of 100 random scenes solved either way, warehouse_posts 9.8 -> 5.3 s); the slower
+    # coordination against Algorithm 2's own curve last
+    plans = ([(gp, False) for gp in variants[:2]] + [(variants[0], "relay")] + [(gp, False) for gp in variants[2:]]
+             + [(variants[0], True)])
     for attempt, (gp, mode) in enumerate(plans):
         t0 = clock()
         try:
