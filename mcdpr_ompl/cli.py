@@ -14,6 +14,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import InputError, McdprError, PlanningFailed
+from .pipeline import MAX_SEED
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INVALID = 0, 1, 2
 PLANNERS = ("greedy", "ompl")
@@ -51,10 +52,6 @@ def _positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
     return v
-
-
-#: Largest seed accepted (the sampling planner derives its per-sub-problem OMPL seeds from it).
-MAX_SEED = 2**31 - 1
 
 
 def _seed(text: str) -> int:

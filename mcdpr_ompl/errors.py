@@ -6,7 +6,10 @@ The command line maps them onto exit codes: :class:`InputError` (and its subclas
 
 from __future__ import annotations
 
-__all__ = ["McdprError", "InputError", "SceneError", "PlanFileError", "PlanningFailed"]
+import math
+
+__all__ = ["McdprError", "InputError", "SceneError", "PlanFileError", "PlanningFailed",
+           "is_number", "is_integer", "check_rules"]
 
 
 class McdprError(Exception):
@@ -40,3 +43,23 @@ class PlanningFailed(McdprError):
         super().__init__(message)
         self.segment = segment
         self.reason = reason or message
+
+
+# ------------------------------------------------------------------ option checks shared by the parameter tables
+def is_number(v) -> bool:
+    """A finite int or float, not a bool."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def is_integer(v) -> bool:
+    """A Python int, not a bool."""
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def check_rules(prefix: str, value, rules) -> None:
+    """Raise :class:`InputError` ``"{prefix}.{name}: must be {what}, got {v!r}"`` for the first rule
+    ``(name, ok, what)`` of ``rules`` whose value ``value(name)`` fails ``ok``."""
+    for name, ok, what in rules:
+        v = value(name)
+        if not ok(v):
+            raise InputError(f"{prefix}.{name}: must be {what}, got {v!r}")

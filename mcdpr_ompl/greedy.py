@@ -84,24 +84,16 @@ class GreedyParams:
     base_clearance: float = 0.0
 
     def __post_init__(self):
-        from .errors import InputError
+        from .errors import InputError, check_rules, is_integer, is_number
 
-        def number(v):
-            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-        def integer(v):
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        rules = [(n, lambda v: number(v) and v > 0, "a finite number > 0")
+        rules = [(n, lambda v: is_number(v) and v > 0, "a finite number > 0")
                  for n in ("base_step", "min_step", "turn_angle", "mu_tol", "max_reach")]
-        rules += [(n, lambda v: number(v) and v >= 0, "a finite number >= 0") for n in ("sub_length", "base_clearance")]
-        rules += [("expansions", lambda v: integer(v) and v >= 0, "an integer >= 0")]
-        rules += [(n, lambda v: integer(v) and v >= 1, "an integer >= 1") for n in ("max_iterations", "chunk")]
+        rules += [(n, lambda v: is_number(v) and v >= 0, "a finite number >= 0")
+                  for n in ("sub_length", "base_clearance")]
+        rules += [("expansions", lambda v: is_integer(v) and v >= 0, "an integer >= 0")]
+        rules += [(n, lambda v: is_integer(v) and v >= 1, "an integer >= 1") for n in ("max_iterations", "chunk")]
         rules += [(n, lambda v: isinstance(v, bool), "true or false") for n in ("turn_in_place", "refine", "approach")]
-        for name, ok, what in rules:
-            v = getattr(self, name)
-            if not ok(v):
-                raise InputError(f"greedy.{name}: must be {what}, got {v!r}")
+        check_rules("greedy", lambda name: getattr(self, name), rules)
         if self.min_step > self.base_step:
             raise InputError(f"greedy.min_step ({self.min_step}) must be <= greedy.base_step ({self.base_step})")
 
@@ -324,24 +316,19 @@ def _cable_hits(checker: CollisionChecker, poses: np.ndarray, targets: np.ndarra
     return hit.sum(axis=0).astype(np.int64)
 
 
-def geodesic_field(checker: CollisionChecker, goal_xy, *, resolution: float = 0.05, cable_to=None):
-    """Shortest-path distance [m] to ``goal_xy`` for a base centre, around the inflated obstacles.
+def geodesic_fields(checker: CollisionChecker, goals_xy, *, resolution: float = 0.05, cable_to=None) -> list:
+    """Shortest-path distances [m] to each of ``goals_xy`` (k, 2) for a base centre, around the
+    inflated obstacles.
 
     An 8-connected grid over the floor whose free nodes are the base centres allowed by
     ``checker.base_free_xy`` (and, with ``cable_to`` (3,), whose cable to that platform position
-    clears every obstacle); distances by ``scipy.sparse.csgraph.dijkstra``.
+    clears every obstacle); distances by one ``scipy.sparse.csgraph.dijkstra`` call.
 
     Returns
     -------
-    callable ``f(xy (..., 2)) -> (...)`` — the distance at the nearest grid node, ``inf`` where
-    blocked or unreachable.
+    list of k callables ``f(xy (..., 2)) -> (...)`` — the distance at the nearest grid node, ``inf``
+    where blocked or unreachable.
     """
-    return geodesic_fields(checker, np.asarray(goal_xy, dtype=np.float64)[None, :2], resolution=resolution,
-                           cable_to=cable_to)[0]
-
-
-def geodesic_fields(checker: CollisionChecker, goals_xy, *, resolution: float = 0.05, cable_to=None) -> list:
-    """:func:`geodesic_field` for several goals (k, 2) on one grid (one Dijkstra call) -> k callables."""
     from scipy.sparse.csgraph import dijkstra
 
     from .waypoints import grid_graph

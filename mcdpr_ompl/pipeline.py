@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import InputError, PlanningFailed
+from .errors import InputError, PlanningFailed, check_rules, is_integer, is_number
 from .geometry import CollisionChecker, describe
 from .greedy import BaseSearchResult, GreedyParams, approach_search, base_search
 from .placement import best_placement, match_slots, segment_placement
@@ -36,6 +36,10 @@ from .validation import (BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, 
 __all__ = ["PlanOptions", "plan_scene", "initial_placement"]
 
 Progress = Callable[[str, int, int], None]
+
+
+#: Largest seed of a run (the sampling planner derives its per-sub-problem OMPL seeds from it).
+MAX_SEED = 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -249,13 +253,9 @@ def _greedy_relay(i, start, p0, p1, checker, opts: PlanOptions, clock, piece: fl
     res = _merge_searches(parts)
     bases_out, plat_out = [start[None]], [p0[None]]
     for k, kf in enumerate(holds):
-        sp = None
-        for smooth in ([True, False] if opts.smooth else [False]):
-            raw = turn_then_drive(kf)
-            raw.platform = np.broadcast_to(pts[k], (raw.samples.shape[0], 3)).copy()
-            sp = smooth_path(raw, checker, enabled=smooth, check_platform=True)
-            if (capacity_margin(sp.bases, pts[k], checker.robot) > opts.mu_min).all():
-                break
+        raw = turn_then_drive(kf)
+        raw.platform = np.broadcast_to(pts[k], (raw.samples.shape[0], 3)).copy()
+        sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True, mu_min=opts.mu_min)
         park = sp.bases[-1]
         m_line = max(2, int(math.ceil(float(np.linalg.norm(pts[k + 1] - pts[k])) / opts.platform.step - 1e-9)) + 1)
         line = pts[k] + np.linspace(0.0, 1.0, m_line)[:, None] * (pts[k + 1] - pts[k])
@@ -352,10 +352,7 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
             break
     else:
         sp, bases, pp = last
-        bad = np.flatnonzero(pp.mu <= opts.mu_min)
-        mask = checker.violations(bases, pp.platform)
-        why = (f"µ <= {opts.mu_min} N at {bad.size} samples (min {pp.mu.min():.2f} N)" if bad.size
-               else "collision: " + ", ".join(describe(int(np.bitwise_or.reduce(mask)))))
+        why = _segment_problem(bases, pp.platform, pp.mu, checker, opts.mu_min)
         raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): platform path failed: {why}",
                              segment=i, reason=why)
     info = {
@@ -399,31 +396,21 @@ def ompl_options(opts: PlanOptions) -> dict:
     if unknown:
         raise InputError(f"planner.ompl: unknown key(s) {', '.join(unknown)}; known: {', '.join(OMPL_DEFAULTS)}")
     o = {**OMPL_DEFAULTS, **opts.ompl}
-    for key, ok, what in _OMPL_RULES:
-        if not ok(o[key]):
-            raise InputError(f"planner.ompl.{key}: must be {what}, got {o[key]!r}")
+    check_rules("planner.ompl", o.__getitem__, _OMPL_RULES)
     return o
-
-
-def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _integer(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
 
 
 #: Type rules of the options this module reads itself (the others are checked by :mod:`.sampling`).
 _OMPL_RULES = (
-    ("time_limit", lambda v: v is None or (_number(v) and v > 0), "a number of seconds > 0 (or none)"),
-    ("iterations", lambda v: v is None or (_integer(v) and v >= 1), "an integer >= 1 (or none)"),
-    ("sub_length", lambda v: _number(v) and v >= 0, "a number of metres >= 0"),
-    ("region_margin", lambda v: _number(v) and v >= 0, "a number of metres >= 0"),
-    ("goal_tolerance", lambda v: _number(v) and v > 0, "a number of metres > 0"),
-    ("turning_radius", lambda v: _number(v) and v > 0, "a number of metres > 0"),
-    ("improve_rounds", lambda v: _integer(v) and v >= 0, "an integer >= 0"),
-    ("attempts", lambda v: _integer(v) and v >= 1, "an integer >= 1"),
-    ("splits", lambda v: _integer(v) and v >= 0, "an integer >= 0"),
+    ("time_limit", lambda v: v is None or (is_number(v) and v > 0), "a number of seconds > 0 (or none)"),
+    ("iterations", lambda v: v is None or (is_integer(v) and v >= 1), "an integer >= 1 (or none)"),
+    ("sub_length", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
+    ("region_margin", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
+    ("goal_tolerance", lambda v: is_number(v) and v > 0, "a number of metres > 0"),
+    ("turning_radius", lambda v: is_number(v) and v > 0, "a number of metres > 0"),
+    ("improve_rounds", lambda v: is_integer(v) and v >= 0, "an integer >= 0"),
+    ("attempts", lambda v: is_integer(v) and v >= 1, "an integer >= 1"),
+    ("splits", lambda v: is_integer(v) and v >= 0, "an integer >= 0"),
     ("simplify", lambda v: isinstance(v, bool), "true or false"),
     ("debug", lambda v: isinstance(v, bool), "true or false"),
     ("direct", lambda v: isinstance(v, bool), "true or false"),
@@ -650,10 +637,10 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     """
     if opts.planner not in ("greedy", "ompl"):
         raise InputError(f"planner: expected 'greedy' or 'ompl', got {opts.planner!r}")
-    if not _number(opts.mu_min):
+    if not is_number(opts.mu_min):
         raise InputError(f"mu_min: expected a finite number [N], got {opts.mu_min!r}")
-    if isinstance(opts.seed, bool) or not isinstance(opts.seed, numbers.Integral) or not 0 <= opts.seed <= 2**31 - 1:
-        raise InputError(f"seed: expected an integer in [0, 2**31 - 1], got {opts.seed!r}")
+    if isinstance(opts.seed, bool) or not isinstance(opts.seed, numbers.Integral) or not 0 <= opts.seed <= MAX_SEED:
+        raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {opts.seed!r}")
     clock = time.perf_counter
     t_start = clock()
     rng = np.random.default_rng(opts.seed)

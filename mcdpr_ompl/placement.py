@@ -106,11 +106,13 @@ def _radii(checker: CollisionChecker, platform) -> tuple[float, float]:
     return r_min, float(np.clip(5.0 * drop, r_min + 0.3, 2.2))
 
 
-def _candidates(checker: CollisionChecker, p: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
-    """Half the placements in the height-adapted ring, half in the wide default ring."""
+def _candidates(checker: CollisionChecker, p: np.ndarray, rng: np.random.Generator, n: int,
+                widen: float = 0.0) -> np.ndarray:
+    """Half the placements in the height-adapted ring, half in the wide default ring; both rings'
+    outer radius ``widen`` [m] larger (room for a platform that moves)."""
     lo, hi = _radii(checker, p)
-    return np.concatenate([random_placements(rng, p, n - n // 2, r_min=lo, r_max=hi),
-                           random_placements(rng, p, n // 2)])
+    return np.concatenate([random_placements(rng, p, n - n // 2, r_min=lo, r_max=hi + widen),
+                           random_placements(rng, p, n // 2, r_max=2.2 + widen)])
 
 
 def valid_placements(checker: CollisionChecker, platform, rng: np.random.Generator, n: int = 4000,
@@ -189,10 +191,7 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
     k = max(2, int(math.ceil(length / spacing)) + 1)
     line = p0 + np.linspace(0.0, 1.0, k)[:, None] * (p1 - p0)                   # (k, 3)
     mid = 0.5 * (p0 + p1)
-    lo, hi = _radii(checker, mid)
-    half = 0.5 * length
-    cand = np.concatenate([random_placements(rng, mid, n - n // 2, r_min=lo, r_max=hi + half),
-                           random_placements(rng, mid, n // 2, r_max=2.2 + half)])
+    cand = _candidates(checker, mid, rng, n, widen=0.5 * length)
     cand[::2] = aim_headings(cand[::2], mid, checker.robot, rng)
     worst = np.full(cand.shape[0], np.inf)
     alive = np.arange(cand.shape[0])

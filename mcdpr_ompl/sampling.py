@@ -65,6 +65,7 @@ from ompl import util as ou
 
 from .errors import InputError, PlanningFailed
 from .robot import N_BASES, Robot
+from .smoothing import ARC_HEADING_LIMIT_DEG
 
 __all__ = [
     "SegmentProblem",
@@ -116,7 +117,7 @@ _STEP_SLACK = 1.0 - 1e-9
 _BOUNDS_TOL = 1e-9
 #: Steps whose motion is more than this off the base's heading line get a cusp inserted [rad]
 #: (the plan format allows 10 deg).
-_HEADING_FIX = math.radians(8.0)
+_HEADING_FIX = math.radians(ARC_HEADING_LIMIT_DEG)
 #: Sparse tree output: at most this many platform edges.
 MAX_TREE_EDGES = 2000
 

@@ -47,7 +47,7 @@ SMOOTH_HEADING_LIMIT_DEG = 5.0
 MAX_TURN_STEP_DEG = 10.0
 #: A translating step whose motion is at most this far off the line of its mean heading [deg]
 #: is kept as it is, whatever its heading change (an arc; the plan format allows 10°). The
-#: sampling planner's dense paths meet it (its cusp fix uses the same 8°).
+#: sampling planner's dense paths meet it (its cusp fix and :func:`repair_headings` use it too).
 ARC_HEADING_LIMIT_DEG = 8.0
 
 
@@ -402,7 +402,8 @@ def smooth_path(raw: RawPath, checker: CollisionChecker, *, enabled: bool = True
     return SmoothPath(bases, plat, smooth, repairs)
 
 
-def repair_headings(bases: np.ndarray, platform: np.ndarray | None = None, *, limit_deg: float = 8.0):
+def repair_headings(bases: np.ndarray, platform: np.ndarray | None = None, *,
+                    limit_deg: float = ARC_HEADING_LIMIT_DEG):
     """Make every translating step a motion along the base's heading.
 
     Where a base's motion between two samples lies more than ``limit_deg`` off the line of its
