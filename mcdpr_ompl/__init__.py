@@ -13,9 +13,8 @@ from .statics import (
 
 from .scene import Obstacle, Scene, Waypoint, load_scene, parse_scene
 from .geometry import CollisionChecker, Rule
-from .greedy import GreedyParams
-from .platform_path import PlatformParams
-from .pipeline import PlanOptions, plan_scene
+from .options import GreedyParams, OmplOptions, PlanOptions, PlatformParams, SmoothingOptions
+from .pipeline import plan_scene
 from .validation import ValidationReport, validate_samples
 from .planfile import read_plan, write_plan
 
@@ -46,6 +45,8 @@ __all__ = [
     "GreedyParams",
     "PlatformParams",
     "PlanOptions",
+    "OmplOptions",
+    "SmoothingOptions",
     "plan_scene",
     "ValidationReport",
     "validate_samples",

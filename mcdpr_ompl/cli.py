@@ -9,12 +9,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 from . import __version__
 from .errors import InputError, McdprError, PlanningFailed
-from .pipeline import MAX_SEED
+from .options import MAX_SEED
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INVALID = 0, 1, 2
 PLANNERS = ("greedy", "ompl")
@@ -109,36 +108,20 @@ def _cmd_check(args) -> int:
 
 
 def _plan_options(args, scene):
-    from .greedy import GreedyParams
-    from .pipeline import PlanOptions
-    from .platform_path import PlatformParams
+    """PlanOptions for ``mcdpr plan``: the scene's ``[planner.*]`` tables, the flags on top."""
+    from .options import PlanOptions
 
-    table = dict(scene.planner.get("greedy", {}))
-    gp_fields = set(GreedyParams.__dataclass_fields__)
-    pp_keys = {"platform_step": "step", "platform_neighbourhood": "neighbourhood", "platform_slack": "slack"}
-    unknown = sorted(set(table) - gp_fields - set(pp_keys))
-    if unknown:
-        raise InputError(f"{scene.source}: planner.greedy: unknown key(s) {', '.join(unknown)}")
-    try:
-        gp = GreedyParams(**{k: v for k, v in table.items() if k in gp_fields})
-        pp = PlatformParams(**{pp_keys[k]: v for k, v in table.items() if k in pp_keys})
-    except TypeError as exc:
-        raise InputError(f"{scene.source}: planner.greedy: {exc}") from None
-    over = {}
+    greedy, platform, ompl = {}, {}, {}
     if args.base_step is not None:
-        over["base_step"] = args.base_step
-        if gp.min_step > args.base_step:
-            over["min_step"] = args.base_step
+        greedy["base_step"] = args.base_step
     if args.max_iterations is not None:
-        over["max_iterations"] = args.max_iterations
+        greedy["max_iterations"] = args.max_iterations
     if args.no_turns:
-        over["turn_in_place"] = False
-    gp = replace(gp, **over)
+        greedy["turn_in_place"] = False
     if args.platform_step is not None:
-        pp = replace(pp, step=args.platform_step)
+        platform["step"] = args.platform_step
     if args.platform_3d:
-        pp = replace(pp, neighbourhood="3d")
-    ompl = dict(scene.planner.get("ompl", {}))
+        platform["neighbourhood"] = "3d"
     for key in ("ompl_planner", "time_limit", "iterations", "base_model", "turning_radius", "objective"):
         v = getattr(args, key, None)
         if v is not None:
@@ -147,8 +130,9 @@ def _plan_options(args, scene):
         ompl["simplify"] = False
     if args.log_level == "debug":
         ompl["debug"] = True
-    return PlanOptions(planner=args.planner, greedy=gp, platform=pp, smooth=not args.no_smooth, seed=args.seed,
-                       timings=not args.no_timings, ompl=ompl, mu_min=args.mu_min)
+    return PlanOptions.from_scene(scene, planner=args.planner, greedy=greedy, platform=platform, ompl=ompl,
+                                  smoothing={"enabled": not args.no_smooth}, seed=args.seed,
+                                  timings=not args.no_timings, mu_min=args.mu_min)
 
 
 def _cmd_plan(args) -> int:

@@ -1,7 +1,7 @@
 """Comparison of planners on scenes: seeded runs, independent re-check, tables and benchmark logs.
 
 :func:`run_comparison` plans every scene with every planner spec — ``"greedy"`` or
-``"ompl:<Name>"`` (an OMPL planner of :data:`mcdpr_ompl.sampling.PLANNERS`, e.g.
+``"ompl:<Name>"`` (an OMPL planner of :data:`mcdpr_ompl.options.OMPL_PLANNERS`, e.g.
 ``"ompl:RRTstar"``). The greedy planner is deterministic, so it runs **once** per scene (with
 ``seed``); a sampling planner runs ``runs`` times with seeds ``seed, seed + 1, ...``.
 
@@ -22,7 +22,7 @@ table, and OMPL benchmark logs that ``ompl_benchmark_statistics LOG... -d DB`` (
 ompl wheel) turns into an SQLite database — one log file (one experiment) per scene, since that
 parser reads one experiment per file.
 
-Budgets of the sampling planners, as in :data:`mcdpr_ompl.pipeline.OMPL_DEFAULTS`: ``iterations``
+Budgets of the sampling planners, as in :class:`mcdpr_ompl.options.OmplOptions`: ``iterations``
 bounds each sub-problem (reproducible), ``time_limit`` [s] caps each segment in wall-clock
 seconds; an argument left at None keeps its default. A run is reproducible when the iteration
 budget, not the wall-clock cap, ends every solve. The greedy planner ignores both.
@@ -47,7 +47,8 @@ import numpy as np
 
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker
-from .pipeline import OMPL_DEFAULTS, PlanOptions, path_lengths, plan_scene
+from .options import OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict
+from .pipeline import path_lengths, plan_scene
 from .planfile import atomic_write_text
 from .scene import Scene, load_scene
 from .statics import capacity_margin
@@ -67,7 +68,7 @@ Progress = Callable[[int, int, "RunRecord"], None]
 def parse_planner_spec(spec: str) -> tuple[str, str | None]:
     """``"greedy"`` -> ``("greedy", None)``; ``"ompl:RRTstar"`` -> ``("ompl", "RRTstar")``.
 
-    ``"ompl"`` alone means the default OMPL planner (``OMPL_DEFAULTS["planner"]``); the comparison
+    ``"ompl"`` alone means the default OMPL planner (``OmplOptions().planner``); the comparison
     then labels it ``"ompl:<Name>"``. Unknown names are an :class:`InputError` listing the choices.
     """
     if not isinstance(spec, str):
@@ -76,11 +77,10 @@ def parse_planner_spec(spec: str) -> tuple[str, str | None]:
     if s == "greedy":
         return "greedy", None
     if s == "ompl" or s.startswith("ompl:"):
-        name = s[5:].strip() if s.startswith("ompl:") else OMPL_DEFAULTS["planner"]
-        from .sampling import PLANNERS  # imports ompl only when an OMPL planner is asked for
-        if name not in PLANNERS:
+        name = s[5:].strip() if s.startswith("ompl:") else OmplOptions.planner
+        if name not in OMPL_PLANNERS:
             raise InputError(f"planner spec {spec!r}: unknown OMPL planner {name!r}; choose one of "
-                             f"{', '.join(PLANNERS)}")
+                             f"{', '.join(OMPL_PLANNERS)}")
         return "ompl", name
     raise InputError(f"planner spec {spec!r}: expected 'greedy' or 'ompl:<Name>' (e.g. 'ompl:RRTConnect')")
 
@@ -482,10 +482,10 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     runs : seeded runs of each sampling planner per scene (seeds ``seed .. seed + runs - 1``);
         the greedy planner runs once (seed ``seed``).
     time_limit [s], iterations : budget of the sampling planners (see the module doc); None keeps
-        the default of ``OMPL_DEFAULTS``.
+        the default of :class:`~mcdpr_ompl.options.OmplOptions`.
     seed : first seed.
     progress : called as ``progress(done, total, record)`` after each run.
-    ompl : further sampling-planner options (keys of ``OMPL_DEFAULTS``, e.g. ``base_model``);
+    ompl : further sampling-planner options (fields of :class:`~mcdpr_ompl.options.OmplOptions`, e.g. ``base_model``);
         ``planner``, ``time_limit`` and ``iterations`` come from the arguments.
     plan_options : base :class:`PlanOptions` (greedy/platform parameters, smoothing, mu_min);
         its planner, seed, timings and ompl fields are replaced per run.
@@ -514,9 +514,9 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     clash = sorted({"planner", "time_limit", "iterations"} & set(extra))
     if clash:
         raise InputError(f"compare: ompl options {clash} come from the planner spec and the budget arguments")
-    unknown = sorted(set(extra) - set(OMPL_DEFAULTS))
+    unknown = sorted(set(extra) - set(option_dict(OmplOptions())))
     if unknown:
-        raise InputError(f"compare: unknown ompl option(s) {', '.join(unknown)}; known: {', '.join(OMPL_DEFAULTS)}")
+        raise InputError(f"compare: unknown ompl option(s) {', '.join(unknown)}; known: {', '.join(option_dict(OmplOptions()))}")
     budget = {}
     if time_limit is not None:
         budget["time_limit"] = float(time_limit)
@@ -534,7 +534,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
                 jobs.append((sc, spec, kind, k, replace(base_opts, planner=kind, seed=int(seed) + k, timings=True,
                                                         ompl=o)))
     config = {"runs": int(runs), "time_limit": time_limit, "iterations": iterations, "seed": int(seed),
-              "ompl": extra, "ompl_resolved": {k: v for k, v in {**OMPL_DEFAULTS, **extra, **budget}.items()
+              "ompl": extra, "ompl_resolved": {k: v for k, v in {**option_dict(OmplOptions()), **extra, **budget}.items()
                                                if k != "planner"},
               "date": datetime.now().strftime("%Y-%m-%d %H:%M:%S"), "host": socket.gethostname()}
     info = {sc.name: {"path": str(sc.source), "obstacles": len(sc.obstacles), "waypoints": len(sc.waypoints)}

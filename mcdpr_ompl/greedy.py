@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry import CollisionChecker
+from .motion import wrap_angle
+from .options import GreedyParams
 from .robot import Robot
 from .statics import capacity_margin
 
@@ -38,64 +40,6 @@ _MOVES = (
     (3 * math.pi / 4, -math.pi / 4),  # backward-left: turn -45°, drive in reverse
     (-3 * math.pi / 4, math.pi / 4),  # backward-right
 )
-
-
-@dataclass(frozen=True)
-class GreedyParams:
-    """Parameters of the greedy base search (command line ``--base-step`` etc., or ``[planner.greedy]``).
-
-    base_step [m] : initial grid radius d_j of every base.
-    min_step [m] : floor of the step-size reduction.
-    max_iterations : k_max per segment.
-    turn_in_place : offer in-place turns as candidates (not in the paper).
-    turn_angle [rad] : angle of those turns.
-    refine : when µ stalls, halve every step (down to min_step) before stopping.
-    mu_tol [N] : smallest increase of µ that counts as an improvement.
-    chunk : combinations collision-checked at a time, best µ first.
-    expansions : when µ is still <= 0 at a local maximum, retry with a grid 2x, 4x, ... wider
-        (this many times) before stopping (not in the paper).
-    approach : when the climb towards p_{i+1} stalls at µ <= 0, drive the bases towards the best
-        placement found for p_{i+1} along shortest paths around the obstacles
-        (:func:`approach_search`), then climb again (not in the paper).
-    max_reach [m] : a base does not step farther than this (horizontally) from the platform
-        target unless the step brings it closer, and a base beyond it is pulled back first
-        (after the cable count, before µ): long cables sweep through the clutter.
-    base_clearance [m] : extra distance the bases keep from obstacles and from each other while
-        planning (the validation gate itself asks for none); e.g. 0.01 for a centimetre of safety
-        at the price of longer paths (case study: 1.09 s instead of 0.87 s).
-    sub_length [m] : a segment whose platform travel exceeds this is searched towards
-        intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
-        after the other (0: the paper's single target). Each intermediate placement must have
-        µ > 0 at its target, which keeps the bases' path feasible for the platform in between.
-    """
-
-    base_step: float = 0.25
-    min_step: float = 0.05
-    max_iterations: int = 60
-    turn_in_place: bool = True
-    turn_angle: float = math.pi / 4
-    refine: bool = True
-    mu_tol: float = 1e-3
-    chunk: int = 64
-    sub_length: float = 0.5
-    expansions: int = 2
-    approach: bool = True
-    max_reach: float = 2.5
-    base_clearance: float = 0.0
-
-    def __post_init__(self):
-        from .errors import InputError, check_rules, is_integer, is_number
-
-        rules = [(n, lambda v: is_number(v) and v > 0, "a finite number > 0")
-                 for n in ("base_step", "min_step", "turn_angle", "mu_tol", "max_reach")]
-        rules += [(n, lambda v: is_number(v) and v >= 0, "a finite number >= 0")
-                  for n in ("sub_length", "base_clearance")]
-        rules += [("expansions", lambda v: is_integer(v) and v >= 0, "an integer >= 0")]
-        rules += [(n, lambda v: is_integer(v) and v >= 1, "an integer >= 1") for n in ("max_iterations", "chunk")]
-        rules += [(n, lambda v: isinstance(v, bool), "true or false") for n in ("turn_in_place", "refine", "approach")]
-        check_rules("greedy", lambda name: getattr(self, name), rules)
-        if self.min_step > self.base_step:
-            raise InputError(f"greedy.min_step ({self.min_step}) must be <= greedy.base_step ({self.base_step})")
 
 
 @dataclass
@@ -146,7 +90,7 @@ def candidate_steps(pose: np.ndarray, step: float, *, turn_in_place: bool = True
         out.append((x, y, th + turn_angle))
         out.append((x, y, th - turn_angle))
     arr = np.array(out)
-    arr[:, 2] = (arr[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    arr[:, 2] = wrap_angle(arr[:, 2])
     return arr
 
 
@@ -290,7 +234,7 @@ def _move_poses(cur: np.ndarray, combos: np.ndarray, drive_step: float = 0.05) -
     """Poses along the turn-then-drive motion from ``cur`` (4, 3) to each of ``combos`` (C, 4, 3):
     half-turned and turned, then along the drive at most ``drive_step`` [m] apart, arrived last
     -> list of arrays (C, 4, 3)."""
-    dyaw = (combos[..., 2] - cur[None, :, 2] + math.pi) % (2 * math.pi) - math.pi
+    dyaw = wrap_angle(combos[..., 2] - cur[None, :, 2])
     half = np.broadcast_to(cur, combos.shape).copy()
     half[..., 2] = cur[None, :, 2] + 0.5 * dyaw
     turned = half.copy()

@@ -14,55 +14,28 @@ gate raises :class:`~mcdpr_ompl.errors.PlanningFailed`; it is never returned as 
 from __future__ import annotations
 
 import math
-import numbers
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Callable
 
 import numpy as np
 
-from .errors import InputError, PlanningFailed, check_rules, is_integer, is_number
+from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
-from .greedy import BaseSearchResult, GreedyParams, approach_search, base_search
+from .greedy import BaseSearchResult, approach_search, base_search
 from .placement import best_placement, match_slots, segment_placement
 from .planfile import FORMAT
-from .platform_path import PlatformParams, coordinate, platform_path, samples_needed, straight_curve
+from .options import GreedyParams, PlanOptions
+from .platform_path import coordinate, platform_path, samples_needed, straight_curve
 from .scene import Scene
 from .smoothing import RawPath, densify, repair_headings, smooth_path, turn_then_drive
 from .statics import capacity_margin
-from .validation import (BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, base_steps, heading_errors,
-                         validate_samples)
+from .motion import BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, base_steps, heading_errors, wrap_angle
+from .validation import validate_samples
 
 __all__ = ["PlanOptions", "plan_scene", "initial_placement"]
 
 Progress = Callable[[str, int, int], None]
-
-
-#: Largest seed of a run (the sampling planner derives its per-sub-problem OMPL seeds from it).
-MAX_SEED = 2**31 - 1
-
-
-@dataclass(frozen=True)
-class PlanOptions:
-    """Options of one planning run.
-
-    planner : "greedy" or "ompl".
-    greedy : GreedyParams; platform : PlatformParams.
-    smooth : use the B-spline smoothing stage (else the raw paths, still checked).
-    seed : seed of every random choice (numpy Generator, OMPL's RNG).
-    timings : put wall-clock times in the plan (omit them for byte-identical plan files).
-    ompl : keyword options for :func:`mcdpr_ompl.sampling.plan_segment`.
-    mu_min [N] : the plan must keep µ above this.
-    """
-
-    planner: str = "greedy"
-    greedy: GreedyParams = field(default_factory=GreedyParams)
-    platform: PlatformParams = field(default_factory=PlatformParams)
-    smooth: bool = True
-    seed: int = 0
-    timings: bool = True
-    ompl: dict = field(default_factory=dict)
-    mu_min: float = 0.0
 
 
 def initial_placement(scene: Scene, checker: CollisionChecker, rng: np.random.Generator) -> tuple[np.ndarray, float]:
@@ -255,7 +228,7 @@ def _greedy_relay(i, start, p0, p1, checker, opts: PlanOptions, clock, piece: fl
     for k, kf in enumerate(holds):
         raw = turn_then_drive(kf)
         raw.platform = np.broadcast_to(pts[k], (raw.samples.shape[0], 3)).copy()
-        sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True, mu_min=opts.mu_min)
+        sp = smooth_path(raw, checker, enabled=opts.smoothing.enabled, check_platform=True, mu_min=opts.mu_min)
         park = sp.bases[-1]
         m_line = max(2, int(math.ceil(float(np.linalg.norm(pts[k + 1] - pts[k])) / opts.platform.step - 1e-9)) + 1)
         line = pts[k] + np.linspace(0.0, 1.0, m_line)[:, None] * (pts[k + 1] - pts[k])
@@ -320,7 +293,7 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
     t_smooth = t_plat = 0.0
     last = None
     coordinated = False
-    for smooth in ([True, False] if opts.smooth else [False]):
+    for smooth in ([True, False] if opts.smoothing.enabled else [False]):
         ta = clock()
         sp = smooth_path(raw, checker, enabled=smooth)
         bases, _ = densify(sp.bases, None, samples_needed(p0, p1, opts.platform))
@@ -371,53 +344,10 @@ def _greedy_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, al
     return bases, pp.platform, pp.mu, info, times
 
 
-#: Default options of the sampling planner (``--planner ompl``); the scene's ``[planner.ompl]``
-#: table and the command line override them. Each segment is split into sub-problems
-#: ``sub_length`` apart along a clearance-maximising route (:mod:`.waypoints`): short problems
-#: are easy for uniform sampling, which these bindings cannot replace. ``iterations`` bounds each
-#: sub-problem (reproducible) and ``time_limit`` caps each segment in wall-clock seconds. A
-#: sub-problem that fails is halved (a target half-way first), at most ``splits`` times; a
-#: segment that still fails is planned again with new seeds, ``attempts`` times in all.
-OMPL_DEFAULTS = {"planner": "RRTConnect", "time_limit": 60.0, "iterations": 20000, "base_model": "reeds-shepp",
-                 "turning_radius": 0.3, "objective": "mu", "simplify": True, "debug": False,
-                 "goal_tolerance": 0.02, "region_margin": 1.5, "sub_length": 0.4, "improve_rounds": 0,
-                 "attempts": 3, "splits": 2, "direct": True}
-
-
 #: Extra base clearance inside the sampling planner's validity checker [m]: states are at most
 #: 0.05 m apart per base, and a 5 mm margin makes the straight moves between checked states
 #: collision-free too (along a chord the distance stays >= sqrt(d^2 - 0.05^2/4)).
 OMPL_BASE_MARGIN = 0.005
-
-
-def ompl_options(opts: PlanOptions) -> dict:
-    """The sampling planner's options: defaults, then ``opts.ompl`` (unknown keys are an InputError)."""
-    unknown = sorted(set(opts.ompl) - set(OMPL_DEFAULTS))
-    if unknown:
-        raise InputError(f"planner.ompl: unknown key(s) {', '.join(unknown)}; known: {', '.join(OMPL_DEFAULTS)}")
-    o = {**OMPL_DEFAULTS, **opts.ompl}
-    check_rules("planner.ompl", o.__getitem__, _OMPL_RULES)
-    return o
-
-
-#: Type rules of the options this module reads itself (the others are checked by :mod:`.sampling`).
-_OMPL_RULES = (
-    ("time_limit", lambda v: v is None or (is_number(v) and v > 0), "a number of seconds > 0 (or none)"),
-    ("iterations", lambda v: v is None or (is_integer(v) and v >= 1), "an integer >= 1 (or none)"),
-    ("sub_length", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
-    ("region_margin", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
-    ("goal_tolerance", lambda v: is_number(v) and v > 0, "a number of metres > 0"),
-    ("turning_radius", lambda v: is_number(v) and v > 0, "a number of metres > 0"),
-    ("improve_rounds", lambda v: is_integer(v) and v >= 0, "an integer >= 0"),
-    ("attempts", lambda v: is_integer(v) and v >= 1, "an integer >= 1"),
-    ("splits", lambda v: is_integer(v) and v >= 0, "an integer >= 0"),
-    ("simplify", lambda v: isinstance(v, bool), "true or false"),
-    ("debug", lambda v: isinstance(v, bool), "true or false"),
-    ("direct", lambda v: isinstance(v, bool), "true or false"),
-    ("planner", lambda v: isinstance(v, str), "an OMPL planner name"),
-    ("base_model", lambda v: isinstance(v, str), "'reeds-shepp' or 'dubins'"),
-    ("objective", lambda v: isinstance(v, str), "'mu', 'length' or 'mu+length'"),
-)
 
 
 def _keyframes_every(bases: np.ndarray, spacing: float) -> np.ndarray:
@@ -451,11 +381,11 @@ def _ompl_targets(scene, p0, p1, sub_length):
 
 def _ompl_segment(i, start, p0, p1, checker, opts: PlanOptions, clock, strict: CollisionChecker, scene):
     """The sampling planner on one segment; a failed attempt is retried with the next seeds."""
-    o = ompl_options(opts)
+    o = opts.ompl
     t0 = clock()
     first = None
-    cap = math.inf if o["time_limit"] is None else float(o["time_limit"])
-    for attempt in range(max(1, int(o["attempts"]))):
+    cap = math.inf if o.time_limit is None else float(o.time_limit)
+    for attempt in range(max(1, int(o.attempts))):
         left = cap - (clock() - t0)
         if left <= 0.05:
             break
@@ -485,7 +415,7 @@ def _straight_misses(goals, bases, p_from, p_to, valid_batch, mu_batch, n: int =
         return np.zeros(0, dtype=np.int64), np.zeros(0)
     f = (np.arange(1, n + 1) / (n + 1))[:, None, None, None]                     # (n, 1, 1, 1)
     b0 = np.broadcast_to(np.asarray(bases, float), goals.shape)
-    dyaw = (goals[..., 2] - b0[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    dyaw = wrap_angle(goals[..., 2] - b0[..., 2])
     inter = b0[None] + f * (goals - b0)[None]
     inter[..., 2] = b0[None, ..., 2] + f[..., 0] * dyaw[None]                     # (n, k, 4, 3)
     plat = np.asarray(p_from, float) + f[:, :, 0, 0, None] * (np.asarray(p_to, float) - np.asarray(p_from, float))
@@ -501,7 +431,7 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
     from . import sampling  # the only module that imports ompl
     from .placement import valid_placements
     robot = checker.robot
-    o = ompl_options(opts)
+    o = opts.ompl
     mu_min = opts.mu_min
 
     # the planner asks for validity and then µ of the same states: compute µ once
@@ -518,7 +448,7 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
         return (strict.violations(b, p) == 0) & (mu > mu_min)
 
     H = robot.exit_height
-    targets = _ompl_targets(scene, np.asarray(p0, float), np.asarray(p1, float), o["sub_length"])
+    targets = _ompl_targets(scene, np.asarray(p0, float), np.asarray(p1, float), o.sub_length)
     t0 = clock()
     deadline = t0 + time_limit
     cur_b, cur_p = np.asarray(start, float), np.asarray(p0, float)
@@ -543,7 +473,7 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
         z_hi = min(H - 0.05, max(cur_p[2], q[2]) + 0.2)
         # sample where the robot can be useful: a box around the sub-problem and the bases
         pts = np.vstack([cur_p[:2], q[:2], cur_b[:, :2]])
-        margin = o["region_margin"]
+        margin = o.region_margin
         fx0, fy0, fx1, fy1 = checker.bounds
         lo = np.minimum(pts.min(axis=0) - margin, pts.min(axis=0) - robot.base_radius)
         hi = np.maximum(pts.max(axis=0) + margin, pts.max(axis=0) + robot.base_radius)
@@ -556,16 +486,16 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
             raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}): time limit used up after {len(stats_list)} "
                                  f"sub-problems, {len(queue)} left", segment=i, reason="time limit")
         try:
-            res = sampling.plan_segment(problem, planner=o["planner"], base_model=o["base_model"],
-                                        turning_radius=o["turning_radius"], objective=o["objective"],
+            res = sampling.plan_segment(problem, planner=o.planner, base_model=o.base_model,
+                                        turning_radius=o.turning_radius, objective=o.objective,
                                         time_limit=remaining if math.isfinite(remaining) else None,
-                                        iterations=o["iterations"], simplify=o["simplify"],
+                                        iterations=o.iterations, simplify=o.simplify,
                                         seed=(int(opts.seed) + 1000 * i + 100 * attempt + k) % (2**32 - 1),
                                         mu_min=mu_min,
-                                        goal_tolerance=o["goal_tolerance"], debug=o["debug"],
-                                        improve_rounds=o["improve_rounds"], direct=o["direct"])
+                                        goal_tolerance=o.goal_tolerance, debug=o.debug,
+                                        improve_rounds=o.improve_rounds, direct=o.direct)
         except PlanningFailed as exc:
-            if depth < o["splits"]:
+            if depth < o.splits:
                 # a sub-problem too hard for the budget: aim half-way first
                 queue.insert(0, (0.5 * (cur_p + q), depth + 1))
                 queue[1] = (q, depth + 1)
@@ -574,7 +504,7 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
             raise PlanningFailed(f"segment {i} (way-point {i} -> {i + 1}), towards {where}: {exc}", segment=i,
                                  reason=getattr(exc, "reason", str(exc))) from None
         b = res.bases.copy()
-        b[:, :, 2] = (b[:, :, 2] + np.pi) % (2 * np.pi) - np.pi
+        b[:, :, 2] = wrap_angle(b[:, :, 2])
         parts_b.append(b[1:])
         parts_p.append(res.platform[1:])
         stats_list.append(res.stats)
@@ -583,10 +513,10 @@ def _ompl_segment_once(i, start, p0, p1, checker, opts: PlanOptions, clock, stri
     t1 = clock()
     bases, platform = repair_headings(np.concatenate(parts_b), np.concatenate(parts_p))
     raw = RawPath(bases, _keyframes_every(bases, 0.3), platform)
-    sp = smooth_path(raw, checker, enabled=opts.smooth, check_platform=True, mu_min=mu_min)
+    sp = smooth_path(raw, checker, enabled=opts.smoothing.enabled, check_platform=True, mu_min=mu_min)
     b, plat = sp.bases, sp.platform
     mu = capacity_margin(b, plat, robot)
-    if not _segment_ok(b, plat, mu, checker, mu_min) and opts.smooth:
+    if not _segment_ok(b, plat, mu, checker, mu_min) and opts.smoothing.enabled:
         sp = smooth_path(raw, checker, enabled=False, check_platform=True)
         b, plat = sp.bases, sp.platform
         mu = capacity_margin(b, plat, robot)
@@ -635,12 +565,8 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
         naming the segment, the way-point and the reason, when no feasible plan is found or
         the validation gate rejects the result.
     """
-    if opts.planner not in ("greedy", "ompl"):
-        raise InputError(f"planner: expected 'greedy' or 'ompl', got {opts.planner!r}")
-    if not is_number(opts.mu_min):
-        raise InputError(f"mu_min: expected a finite number [N], got {opts.mu_min!r}")
-    if isinstance(opts.seed, bool) or not isinstance(opts.seed, numbers.Integral) or not 0 <= opts.seed <= MAX_SEED:
-        raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {opts.seed!r}")
+    if not isinstance(opts, PlanOptions):
+        raise InputError(f"opts: expected a PlanOptions, got {type(opts).__name__}")
     clock = time.perf_counter
     t_start = clock()
     rng = np.random.default_rng(opts.seed)
@@ -723,7 +649,7 @@ def plan_scene(scene: Scene, opts: PlanOptions = PlanOptions(), *, progress: Pro
     return {
         "format": FORMAT,
         "scene": scene.name,
-        "planner": "greedy" if opts.planner == "greedy" else f"ompl:{ompl_options(opts)['planner']}",
+        "planner": opts.label,
         "robot": scene.robot.to_dict(),
         "waypoints": wps,
         "tasks": [w.task for w in scene.waypoints],

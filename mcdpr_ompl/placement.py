@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from .geometry import CollisionChecker
+from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement"]
 
@@ -69,7 +70,7 @@ def aim_headings(placements: np.ndarray, platform, robot, rng: np.random.Generat
     toward = np.arctan2(p[:, None, 1] - out[..., 1], p[:, None, 0] - out[..., 0])    # (n, 4)
     pick = vertex[rng.integers(0, vertex.size, out.shape[:2])]
     yaw = toward - pick + rng.uniform(-jitter, jitter, out.shape[:2])
-    out[..., 2] = (yaw + math.pi) % (2 * math.pi) - math.pi
+    out[..., 2] = wrap_angle(yaw)
     return out
 
 

@@ -17,35 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import CollisionChecker
+from .options import PlatformParams
 from .statics import capacity_margin
 
 __all__ = ["PlatformParams", "PlatformPathResult", "samples_needed", "platform_path", "coordinate", "straight_curve"]
 
 _DIRS8 = np.array([(math.cos(a), math.sin(a), 0.0) for a in np.arange(8) * math.pi / 4])
-
-
-@dataclass(frozen=True)
-class PlatformParams:
-    """Parameters of Algorithm 2.
-
-    step [m] : d_MP, the platform's largest displacement per sample (<= 0.02, the plan format's limit).
-    neighbourhood : "planar" (8 horizontal directions, height scheduled) or "3d" (also up/down).
-    slack : the segment gets ``slack`` times the minimum number of samples the platform needs,
-        so that it has room to detour towards better µ.
-    """
-
-    step: float = 0.016
-    neighbourhood: str = "planar"
-    slack: float = 1.5
-
-    def __post_init__(self):
-        from .errors import InputError
-        if not (isinstance(self.step, (int, float)) and 0 < self.step <= 0.02):
-            raise InputError(f"platform step must be in (0, 0.02] m, got {self.step!r}")
-        if self.neighbourhood not in ("planar", "3d"):
-            raise InputError(f"platform neighbourhood must be 'planar' or '3d', got {self.neighbourhood!r}")
-        if not (isinstance(self.slack, (int, float)) and self.slack >= 1.0):
-            raise InputError(f"platform slack must be >= 1, got {self.slack!r}")
 
 
 @dataclass

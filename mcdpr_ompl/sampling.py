@@ -65,7 +65,8 @@ from ompl import util as ou
 
 from .errors import InputError, PlanningFailed
 from .robot import N_BASES, Robot
-from .smoothing import ARC_HEADING_LIMIT_DEG
+from .motion import ARC_HEADING_LIMIT_DEG
+from .options import BASE_MODELS, OBJECTIVES, check_combination
 
 __all__ = [
     "SegmentProblem",
@@ -123,8 +124,6 @@ MAX_TREE_EDGES = 2000
 
 #: Planner used when none is named (see plan_segment).
 DEFAULT_PLANNER = "RRTConnect"
-BASE_MODELS = ("reeds-shepp", "dubins")
-OBJECTIVES = ("mu", "length", "mu+length")
 
 
 # --------------------------------------------------------------------------------------------
@@ -212,65 +211,6 @@ _INFO = {
 
 #: OMPL planner name -> allocator ``(SpaceInformation) -> Planner`` (the names this module runs).
 PLANNERS: dict[str, Callable] = {name: info.allocate for name, info in _INFO.items()}
-
-# Planners OMPL has (or had) that cannot run here, with the reason.
-_REFUSED_PLANNERS = {
-    "KPIECE1": "it needs motion checks that report the last valid state, which a Python motion "
-               "validator cannot provide in these bindings",
-    "BKPIECE1": "it needs motion checks that report the last valid state, which a Python motion "
-                "validator cannot provide in these bindings",
-    "LBKPIECE1": "it needs motion checks that report the last valid state, which a Python motion "
-                 "validator cannot provide in these bindings",
-    "AORRTC": "on this compound space it reports an exact solution that is a zero-length path at "
-              "the goal (ompl issue #1420), and it segfaults on the Dubins space",
-    "PRM": "it grows its roadmap in a second C++ thread that needs the GIL for the Python validity "
-           "checks while solve() holds it: the solve hangs past its time limit",
-    "PRMstar": "it grows its roadmap in a second C++ thread that needs the GIL for the Python "
-               "validity checks while solve() holds it: the solve hangs past its time limit",
-    "FMT": "on this 15-D compound space it overran its time limit (4.8 s of 2 s) and found no "
-           "solution in the tests of the ompl 2.0.1 wheel",
-    "BFMT": "on this 15-D compound space it overran its time limit and found no solution in the "
-            "tests of the ompl 2.0.1 wheel",
-    "ABITstar": "it is not in the ompl 2.0.1 Python wheel",
-    "AITstar": "it is not in the ompl 2.0.1 Python wheel",
-    "EITstar": "it is not in the ompl 2.0.1 Python wheel",
-    "LazyPRMstar": "it is not in the ompl 2.0.1 Python wheel",
-    "TRRT": "it is not in the ompl 2.0.1 Python wheel",
-    "SPARS": "it is not in the ompl 2.0.1 Python wheel",
-    "SST": "it is not in the ompl 2.0.1 Python wheel",
-}
-
-def check_combination(planner: str, base_model: str, objective: str) -> None:
-    """Refuse, before anything is built, a combination these bindings cannot run.
-
-    Parameters
-    ----------
-    planner : str
-        OMPL planner name, one of :data:`PLANNERS`.
-    base_model : str
-        ``"reeds-shepp"`` or ``"dubins"``.
-    objective : str
-        ``"mu"``, ``"length"`` or ``"mu+length"``.
-
-    Raises
-    ------
-    InputError
-        Unknown name, or a planner known to crash, hang or return wrong paths with these
-        bindings (AORRTC: zero-length "solutions", segfault on Dubins; PRM/PRMstar: GIL
-        deadlock; KPIECE family: needs ``lastValid`` motion checks; FMT/BFMT: overrun), with
-        the reason. Every planner of :data:`PLANNERS` runs with both base models and all
-        objectives.
-    """
-    if not isinstance(planner, str) or planner not in PLANNERS:
-        if isinstance(planner, str) and planner in _REFUSED_PLANNERS:
-            raise InputError(f"planner {planner!r} is not supported: {_REFUSED_PLANNERS[planner]}; "
-                             f"choose one of {', '.join(PLANNERS)}")
-        raise InputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
-    if base_model not in BASE_MODELS:
-        raise InputError(f"unknown base_model {base_model!r}; choose one of {', '.join(BASE_MODELS)}")
-    if objective not in OBJECTIVES:
-        raise InputError(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")
-
 
 # --------------------------------------------------------------------------------------------
 # state conversion (the single boundary between OMPL states and numpy)

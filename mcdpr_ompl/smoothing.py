@@ -31,28 +31,24 @@ from scipy.interpolate import BSpline
 
 from .geometry import CollisionChecker
 from .statics import capacity_margin
-from .validation import IN_PLACE_TOL, heading_errors
+from .motion import (ARC_HEADING_LIMIT_DEG, IN_PLACE_TOL, SMOOTH_BASE_STEP, SMOOTH_HEADING_LIMIT_DEG,
+                     SMOOTH_PLATFORM_STEP, heading_errors, wrap_angle)
 
 __all__ = ["RawPath", "SmoothPath", "smooth_path", "turn_then_drive", "densify", "insert_turns", "MAX_STEP"]
 
 #: Translation of any base between consecutive samples [m] (the format allows 0.05).
-MAX_STEP = 0.04
+MAX_STEP = SMOOTH_BASE_STEP
 #: Platform displacement between consecutive samples [m] (the format allows 0.02).
-MAX_PLATFORM_STEP = 0.016
+MAX_PLATFORM_STEP = SMOOTH_PLATFORM_STEP
 #: Heading change of a translating base between consecutive samples [deg].
 MAX_TURN_MOVING_DEG = 6.0
-#: A smoothed step whose motion is further than this off its heading line is repaired [deg].
-SMOOTH_HEADING_LIMIT_DEG = 5.0
 #: Heading change per in-place turning sample [deg].
 MAX_TURN_STEP_DEG = 10.0
-#: A translating step whose motion is at most this far off the line of its mean heading [deg]
-#: is kept as it is, whatever its heading change (an arc; the plan format allows 10°). The
-#: sampling planner's dense paths meet it (its cusp fix and :func:`repair_headings` use it too).
-ARC_HEADING_LIMIT_DEG = 8.0
-
-
-def _wrap(a):
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
+# SMOOTH_HEADING_LIMIT_DEG (a smoothed step further off its heading line is repaired) and
+# ARC_HEADING_LIMIT_DEG (a translating step at most this far off the line of its mean heading is
+# kept as it is, whatever its heading change: an arc; the sampling planner's dense paths meet it,
+# and so do its cusp fix and repair_headings) are margins inside the format's 10 deg, defined in
+# mcdpr_ompl.motion.
 
 
 @dataclass
@@ -89,11 +85,11 @@ class SmoothPath:
 def _turn_samples(pose: np.ndarray, yaw_to: np.ndarray) -> np.ndarray:
     """In-place turn of the bases ``pose`` (4, 3) to ``yaw_to`` (4,), steps of at most
     :data:`MAX_TURN_STEP_DEG` -> samples (n, 4, 3), the last one at ``yaw_to`` (n >= 1)."""
-    dyaw = _wrap(yaw_to - pose[:, 2])
+    dyaw = wrap_angle(yaw_to - pose[:, 2])
     n = max(1, int(math.ceil(np.abs(dyaw).max() / math.radians(MAX_TURN_STEP_DEG))))
     f = (np.arange(1, n + 1) / n)[:, None]
     turn = np.repeat(pose[None], n, axis=0).copy()
-    turn[:, :, 2] = _wrap(pose[:, 2][None, :] + f * dyaw[None, :])
+    turn[:, :, 2] = wrap_angle(pose[:, 2][None, :] + f * dyaw[None, :])
     return turn
 
 
@@ -112,7 +108,7 @@ def insert_turns(bases: np.ndarray, platform: np.ndarray | None = None):
     bases : ndarray, shape (T', 4, 3); platform : ndarray (T', 3) or None; origin : ndarray of int (T',)
         index of the input sample each output sample comes from (turn samples map to a).
     """
-    dyaw = _wrap(np.diff(bases[:, :, 2], axis=0))                 # (T-1, 4)
+    dyaw = wrap_angle(np.diff(bases[:, :, 2], axis=0))                 # (T-1, 4)
     big = np.abs(dyaw).max(axis=1) > math.radians(MAX_TURN_MOVING_DEG)
     # a step along a circular arc (motion along the mean heading: e.g. a Reeds-Shepp arc of the
     # sampling planner, already checked) and a short turn in place are fine as they are
@@ -136,10 +132,10 @@ def insert_turns(bases: np.ndarray, platform: np.ndarray | None = None):
         chord = np.arctan2(d[:, 1], d[:, 0])
         # a base whose chord is off the line of b's heading turns onto the chord instead, drives
         # it, and turns to b's heading on arrival
-        off = np.abs(_wrap(chord - sb[:, 2]))
+        off = np.abs(wrap_angle(chord - sb[:, 2]))
         off = np.minimum(off, np.pi - off)
         split = (np.hypot(d[:, 0], d[:, 1]) > IN_PLACE_TOL) & (off > math.radians(SMOOTH_HEADING_LIMIT_DEG))
-        chord = np.where(np.abs(_wrap(chord - sa[:, 2])) > np.pi / 2, _wrap(chord + np.pi), chord)
+        chord = np.where(np.abs(wrap_angle(chord - sa[:, 2])) > np.pi / 2, wrap_angle(chord + np.pi), chord)
         mid = np.where(split, chord, sb[:, 2])
         turn = _turn_samples(sa, mid)
         out_b.append(turn)
@@ -191,12 +187,12 @@ def turn_then_drive(keyframes: np.ndarray) -> RawPath:
     count = 1
     for k in range(kf.shape[0] - 1):
         a, b = kf[k], kf[k + 1]
-        dyaw = _wrap(b[:, 2] - a[:, 2])
+        dyaw = wrap_angle(b[:, 2] - a[:, 2])
         nt = int(math.ceil(np.abs(dyaw).max() / math.radians(MAX_TURN_STEP_DEG) - 1e-12))
         if nt > 0:
             f = (np.arange(1, nt + 1) / nt)[:, None]
             turn = np.repeat(a[None], nt, axis=0).copy()
-            turn[:, :, 2] = _wrap(a[:, 2][None] + f * dyaw[None])
+            turn[:, :, 2] = wrap_angle(a[:, 2][None] + f * dyaw[None])
             pieces.append(turn)
             count += nt
         dist = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]).max()
@@ -212,7 +208,7 @@ def turn_then_drive(keyframes: np.ndarray) -> RawPath:
             count += 1
         kidx.append(count - 1)
     samples = np.concatenate(pieces)
-    samples[:, :, 2] = _wrap(samples[:, :, 2])
+    samples[:, :, 2] = wrap_angle(samples[:, :, 2])
     return RawPath(samples, np.asarray(kidx, dtype=np.int64))
 
 
@@ -236,7 +232,7 @@ def densify(bases: np.ndarray, platform: np.ndarray | None, n_total: int):
     a, b = bases[i0], bases[i0 + 1]
     out = a.copy()
     out[:, :, :2] = a[:, :, :2] + f[:, :, None] * (b[:, :, :2] - a[:, :, :2])
-    out[:, :, 2] = _wrap(a[:, :, 2] + f * _wrap(b[:, :, 2] - a[:, :, 2]))
+    out[:, :, 2] = wrap_angle(a[:, :, 2] + f * wrap_angle(b[:, :, 2] - a[:, :, 2]))
     out[-1] = bases[-1]
     plat = None
     if platform is not None:
@@ -275,7 +271,7 @@ def _run_samples(kf: np.ndarray, kplat: np.ndarray | None, start_yaw: np.ndarray
         step = np.linalg.norm(np.diff(xy, axis=0), axis=2).max(axis=1)
         vel = der(s)[:, :8].reshape(-1, 4, 2)
         ang = np.arctan2(vel[..., 1], vel[..., 0])
-        dang = np.abs(_wrap(np.diff(ang, axis=0)))
+        dang = np.abs(wrap_angle(np.diff(ang, axis=0)))
         dang = np.minimum(dang, np.pi - dang)
         speed = np.linalg.norm(vel, axis=2)
         moving = (speed[:-1] > 1e-9) & (speed[1:] > 1e-9)
@@ -297,9 +293,9 @@ def _run_samples(kf: np.ndarray, kplat: np.ndarray | None, start_yaw: np.ndarray
     scale = max(1e-12, float(speed.max()))
     for i in range(xy.shape[0]):
         th = tang[i]
-        d = _wrap(th - prev)
+        d = wrap_angle(th - prev)
         flip = np.abs(d) > np.pi / 2
-        cand = np.where(flip, _wrap(th + np.pi), th)
+        cand = np.where(flip, wrap_angle(th + np.pi), th)
         hold = speed[i] <= 1e-9 * scale
         prev = np.where(hold, prev, cand)
         yaw[i] = prev
@@ -430,8 +426,8 @@ def repair_headings(bases: np.ndarray, platform: np.ndarray | None = None, *,
         d = b[:, :2] - a[:, :2]
         chord = np.arctan2(d[:, 1], d[:, 0])
         # the chord's line orientation closest to the current heading (forward or reverse)
-        flip = np.abs(_wrap(chord - a[:, 2])) > np.pi / 2
-        chord = np.where(flip, _wrap(chord + np.pi), chord)
+        flip = np.abs(wrap_angle(chord - a[:, 2])) > np.pi / 2
+        chord = np.where(flip, wrap_angle(chord + np.pi), chord)
         s1 = a.copy()
         s1[offend, 2] = chord[offend]
         s2 = b.copy()

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .motion import wrap_angle
 from .robot import GRAVITY, N_BASES, Robot
 from .statics import (
     cable_vectors,
@@ -223,15 +224,11 @@ def _stop_samples(platform, seg, wp, tasks):
     return stops, sorted(set(dwells))
 
 
-def _wrap(a):
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def _interval_motion(bases, platform, lengths):
     """Per-interval increments: signed base travel (K,4), yaw (K,4), length (K,4), platform (K,3)."""
     d = np.diff(bases[:, :, :2], axis=0)
     dist = np.linalg.norm(d, axis=2)
-    dyaw = _wrap(np.diff(bases[:, :, 2], axis=0))
+    dyaw = wrap_angle(np.diff(bases[:, :, 2], axis=0))
     heading = bases[:-1, :, 2] + 0.5 * dyaw
     along = d[..., 0] * np.cos(heading) + d[..., 1] * np.sin(heading)
     lin = np.where(along < 0.0, -dist, dist)
@@ -839,7 +836,7 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     if n > 1:
         d = np.diff(b[:, :, :2], axis=0)
         dist = np.hypot(d[..., 0], d[..., 1])
-        dyaw = (np.diff(b[:, :, 2], axis=0) + np.pi) % (2.0 * np.pi) - np.pi
+        dyaw = wrap_angle(np.diff(b[:, :, 2], axis=0))
         dpv = np.diff(p, axis=0)
         msgs += [
             _worst(dist / dt[:, None], robot.base_speed_max, tol, "base speed (finite difference)", "m/s", t),

@@ -16,33 +16,16 @@ Rules (``shared/reference/formats.md``):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .geometry import CollisionChecker, describe
+from .motion import BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, base_steps, heading_errors
 from .statics import capacity_margin
 
-__all__ = [
-    "BASE_SPACING",
-    "PLATFORM_SPACING",
-    "HEADING_TOLERANCE_DEG",
-    "Violation",
-    "ValidationReport",
-    "validate_samples",
-    "heading_errors",
-    "base_steps",
-]
+__all__ = ["Violation", "ValidationReport", "validate_samples"]
 
-#: Largest base displacement between consecutive samples [m].
-BASE_SPACING = 0.05
-#: Largest platform displacement between consecutive samples [m].
-PLATFORM_SPACING = 0.02
-#: Largest angle between a base's motion and the line of its mean heading [deg].
-HEADING_TOLERANCE_DEG = 10.0
-#: Translation below which a base counts as turning in place [m].
-IN_PLACE_TOL = 1e-9
 _SPACING_TOL = 1e-9
 _WAYPOINT_TOL = 1e-9
 _MU_TOL = 1e-6
@@ -91,39 +74,6 @@ class ValidationReport:
             return "plan valid"
         parts = ", ".join(f"{k}: {v}" for k, v in sorted(self.counts.items()))
         return f"plan INVALID ({parts})"
-
-
-def _wrap(a):
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def base_steps(bases: np.ndarray) -> np.ndarray:
-    """Planar displacement of every base between consecutive samples: (T, 4, 3) -> (T-1, 4) [m]."""
-    d = np.diff(bases[:, :, :2], axis=0)
-    return np.hypot(d[..., 0], d[..., 1])
-
-
-def heading_errors(bases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Angle between each base's motion and the line of its mean heading, per consecutive pair.
-
-    Parameters
-    ----------
-    bases : ndarray, shape (T, 4, 3)
-
-    Returns
-    -------
-    error_deg : ndarray, shape (T-1, 4) — angle in [0, 90] degrees (0 where the base does not translate)
-    moved : ndarray of bool, shape (T-1, 4) — the base translates between the samples
-    """
-    d = np.diff(bases[:, :, :2], axis=0)
-    dist = np.hypot(d[..., 0], d[..., 1])
-    yaw = bases[:, :, 2]
-    mean = yaw[:-1] + 0.5 * _wrap(yaw[1:] - yaw[:-1])
-    motion = np.arctan2(d[..., 1], d[..., 0])
-    diff = np.abs(_wrap(motion - mean))                    # [0, pi]
-    err = np.minimum(diff, np.pi - diff)                   # line, forward or backward
-    moved = dist > IN_PLACE_TOL
-    return np.where(moved, np.degrees(err), 0.0), moved
 
 
 def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChecker, *,
@@ -225,7 +175,3 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     rep.add("mu-stored", bad, seg, lambda i: f"stored µ {mu[i]:.6f} N differs from recomputed {mu_true[i]:.6f} N")
     return rep
 
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -20,7 +20,8 @@ from mcdpr_ompl.platform_path import PlatformParams, coordinate, platform_path, 
 from mcdpr_ompl.scene import load_scene, parse_scene
 from mcdpr_ompl.smoothing import _assemble, smooth_path, turn_then_drive
 from mcdpr_ompl.statics import capacity_margin
-from mcdpr_ompl.validation import heading_errors, validate_samples
+from mcdpr_ompl.motion import heading_errors
+from mcdpr_ompl.validation import validate_samples
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "scenes"
@@ -380,7 +381,7 @@ def test_holding_parked_bases_keeps_a_slow_start_along_the_heading():
     # sampling planner, paper_fig4 seed 6: a base started a real motion with steps of 6e-10 m
     # growing to 2e-9 m; freezing each sub-nanometre step made one 1e-8 m jump 51° off its heading
     from mcdpr_ompl.pipeline import _hold_still
-    from mcdpr_ompl.validation import heading_errors
+    from mcdpr_ompl.motion import heading_errors
     rng = np.random.default_rng(2)
     T = 200
     bases = np.zeros((T, 4, 3))
@@ -539,7 +540,7 @@ def test_aimed_headings_find_more_valid_placements_for_a_high_platform():
 # ------------------------------------------------------------------ in-place turns inserted by the smoothing stage
 def test_inserted_turns_drive_along_the_chord_when_it_is_off_the_new_heading():
     from mcdpr_ompl.smoothing import insert_turns
-    from mcdpr_ompl.validation import heading_errors
+    from mcdpr_ompl.motion import heading_errors
     a = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 2.0, 0.0], [0.0, 2.0, 0.0]])
     b = a.copy()
     b[0, :2] += [0.03, 0.03]          # base 0 drives at 45° but ends with heading 120°

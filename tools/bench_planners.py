@@ -12,7 +12,7 @@
    scene and planner (seeded by the scene's seed). Prints a markdown table.
 
 Budgets of the sampling planners: ``--iterations`` per sub-problem and ``--time-limit`` [s] per
-segment (defaults: ``mcdpr_ompl.pipeline.OMPL_DEFAULTS``).
+segment (defaults: ``mcdpr_ompl.OmplOptions``).
 Runs are serial, in this process; times are wall clock on this machine.
 
 Usage::
@@ -42,7 +42,7 @@ from random_scene import generate  # noqa: E402
 
 from mcdpr_ompl.compare import run_comparison  # noqa: E402
 from mcdpr_ompl.errors import InputError  # noqa: E402
-from mcdpr_ompl.pipeline import OMPL_DEFAULTS  # noqa: E402
+from mcdpr_ompl.options import OmplOptions  # noqa: E402
 from mcdpr_ompl.scene import parse_scene  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -107,8 +107,8 @@ def scaling_study(args) -> str:
                          f"{np.median(t):.2f} | {np.percentile(t, 25):.2f}–{np.percentile(t, 75):.2f} | "
                          f"{_fmt(float(np.median(ts)) if ts.size else math.nan)} | {100 * seg:.0f} % |")
     _log(f"scaling study: {time.perf_counter() - t0:.1f} s")
-    it = args.iterations if args.iterations is not None else OMPL_DEFAULTS["iterations"]
-    tl = args.time_limit if args.time_limit is not None else OMPL_DEFAULTS["time_limit"]
+    it = args.iterations if args.iterations is not None else OmplOptions.iterations
+    tl = args.time_limit if args.time_limit is not None else OmplOptions.time_limit
     budget = f"{it} iterations per sub-problem, {tl:g} s per segment"
     lines += ["", f"Random scenes (tools/random_scene.py) on a {args.floor[0]:g} m x {args.floor[1]:g} m floor, "
                   f"{args.scenes_per_setting} scenes per setting, one run per scene and planner; sampling budget: "

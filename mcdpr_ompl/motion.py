@@ -1,0 +1,101 @@
+"""Motion maths and the plan format's motion limits: the bottom layer every stage imports.
+
+The plan format (``docs/formats.md``) bounds what happens between two consecutive samples:
+no base moves more than :data:`BASE_SPACING`, the platform no more than
+:data:`PLATFORM_SPACING`, and every base moves along its heading line (within
+:data:`HEADING_TOLERANCE_DEG`) or turns in place. They are defined here once. The planners keep
+deliberate margins inside them, each a named constant derived from its limit, so that rounding
+and re-sampling cannot push a planned path over the line the gate draws.
+
+Angles are in radians unless a name ends in ``_DEG``; arrays have the batch axis first, bases
+``(T, 4, 3)`` = x [m], y [m], yaw [rad].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "BASE_SPACING",
+    "PLATFORM_SPACING",
+    "HEADING_TOLERANCE_DEG",
+    "IN_PLACE_TOL",
+    "SPACING_MARGIN",
+    "SMOOTH_BASE_STEP",
+    "SMOOTH_PLATFORM_STEP",
+    "ARC_HEADING_LIMIT_DEG",
+    "SMOOTH_HEADING_LIMIT_DEG",
+    "wrap_angle",
+    "base_steps",
+    "heading_errors",
+]
+
+# ---------------------------------------------------------------------------------- format limits
+#: Largest base displacement between consecutive samples [m].
+BASE_SPACING = 0.05
+#: Largest platform displacement between consecutive samples [m].
+PLATFORM_SPACING = 0.02
+#: Largest angle between a base's motion and the line of its mean heading [deg].
+HEADING_TOLERANCE_DEG = 10.0
+#: Translation below which a base counts as turning in place [m].
+IN_PLACE_TOL = 1e-9
+
+# ------------------------------------------------------------------- margins inside those limits
+#: Share of a spacing limit that the smoothing stage and Algorithm 2 use by default.
+SPACING_MARGIN = 0.8
+#: Base translation per smoothed sample [m]: 0.04, inside :data:`BASE_SPACING`.
+SMOOTH_BASE_STEP = round(BASE_SPACING * SPACING_MARGIN, 12)
+#: Platform displacement per smoothed sample and Algorithm 2's default d_MP [m]: 0.016, inside
+#: :data:`PLATFORM_SPACING`.
+SMOOTH_PLATFORM_STEP = round(PLATFORM_SPACING * SPACING_MARGIN, 12)
+#: A translating step at most this far off the line of its mean heading is kept as it is (an
+#: arc) [deg]: 8, two degrees inside :data:`HEADING_TOLERANCE_DEG`.
+ARC_HEADING_LIMIT_DEG = HEADING_TOLERANCE_DEG - 2.0
+#: A smoothed step further than this off its heading line is repaired [deg]: 5, half the
+#: tolerance.
+SMOOTH_HEADING_LIMIT_DEG = HEADING_TOLERANCE_DEG / 2.0
+
+
+# ------------------------------------------------------------------------------------------ maths
+def wrap_angle(a):
+    """Wrap angles to [-pi, pi) [rad]: array-like (any shape) -> same shape (a float for a float)."""
+    if isinstance(a, float):
+        return (a + np.pi) % (2.0 * np.pi) - np.pi
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def base_steps(bases: np.ndarray) -> np.ndarray:
+    """Planar displacement of every base between consecutive samples: (T, 4, 3) -> (T-1, 4) [m]."""
+    d = np.diff(bases[:, :, :2], axis=0)
+    return np.hypot(d[..., 0], d[..., 1])
+
+
+def heading_errors(bases: np.ndarray, *, moved_tol: float = IN_PLACE_TOL,
+                   degrees: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Angle between each base's motion and the line of its mean heading, per consecutive pair.
+
+    Parameters
+    ----------
+    bases : ndarray, shape (T, 4, 3)
+    moved_tol : float [m]
+        A base translating by no more than this between two samples turns in place (error 0).
+    degrees : bool
+        Errors in degrees (default) or radians.
+
+    Returns
+    -------
+    error : ndarray, shape (T-1, 4)
+        In [0, 90] degrees (or [0, pi/2] rad): forward or backward along the heading line both
+        count as 0; 0 where the base does not translate.
+    moved : ndarray of bool, shape (T-1, 4)
+        The base translates between the samples.
+    """
+    d = np.diff(bases[:, :, :2], axis=0)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    yaw = bases[:, :, 2]
+    mean = yaw[:-1] + 0.5 * wrap_angle(yaw[1:] - yaw[:-1])
+    motion = np.arctan2(d[..., 1], d[..., 0])
+    diff = np.abs(wrap_angle(motion - mean))               # [0, pi]
+    err = np.minimum(diff, np.pi - diff)                   # line, forward or backward
+    moved = dist > moved_tol
+    return np.where(moved, np.degrees(err) if degrees else err, 0.0), moved

@@ -1,0 +1,411 @@
+"""Every option of a planning run, in one place: frozen dataclasses, checked when built.
+
+:class:`PlanOptions` is the one owner. The command line, ``mcdpr compare`` and the Python API
+all build it with :meth:`PlanOptions.from_scene`, which reads a scene's ``[planner.greedy]`` and
+``[planner.ompl]`` tables and applies the caller's overrides on top, so the same scene and the
+same flags give the same plan everywhere. ``mcdpr check`` validates those tables with the same
+code.
+
+Nothing here imports ``ompl``: the names of the OMPL planners that run (and of those that are
+refused, with the reason) are plain data, so options can be checked before OMPL is loaded.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+from .errors import InputError, check_rules, is_integer, is_number
+from .motion import PLATFORM_SPACING, SMOOTH_PLATFORM_STEP
+
+__all__ = [
+    "MAX_SEED",
+    "GreedyParams",
+    "PlatformParams",
+    "OmplOptions",
+    "SmoothingOptions",
+    "PlanOptions",
+    "OMPL_PLANNERS",
+    "REFUSED_OMPL_PLANNERS",
+    "BASE_MODELS",
+    "OBJECTIVES",
+    "check_combination",
+]
+
+#: Largest seed of a run (the sampling planner derives its per-sub-problem OMPL seeds from it).
+MAX_SEED = 2**31 - 1
+
+
+# ------------------------------------------------------------------------------------- greedy
+@dataclass(frozen=True)
+class GreedyParams:
+    """Parameters of the greedy base search (command line ``--base-step`` etc., or ``[planner.greedy]``).
+
+    base_step [m] : initial grid radius d_j of every base.
+    min_step [m] : floor of the step-size reduction.
+    max_iterations : k_max per segment.
+    turn_in_place : offer in-place turns as candidates (not in the paper).
+    turn_angle [rad] : angle of those turns.
+    refine : when µ stalls, halve every step (down to min_step) before stopping.
+    mu_tol [N] : smallest increase of µ that counts as an improvement.
+    chunk : combinations collision-checked at a time, best µ first.
+    expansions : when µ is still <= 0 at a local maximum, retry with a grid 2x, 4x, ... wider
+        (this many times) before stopping (not in the paper).
+    approach : when the climb towards p_{i+1} stalls at µ <= 0, drive the bases towards the best
+        placement found for p_{i+1} along shortest paths around the obstacles
+        (:func:`~mcdpr_ompl.greedy.approach_search`), then climb again (not in the paper).
+    max_reach [m] : a base does not step farther than this (horizontally) from the platform
+        target unless the step brings it closer, and a base beyond it is pulled back first
+        (after the cable count, before µ): long cables sweep through the clutter.
+    base_clearance [m] : extra distance the bases keep from obstacles and from each other while
+        planning (the validation gate itself asks for none); e.g. 0.01 for a centimetre of safety
+        at the price of longer paths.
+    sub_length [m] : a segment whose platform travel exceeds this is searched towards
+        intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
+        after the other (0: the paper's single target). Each intermediate placement must have
+        µ > 0 at its target, which keeps the bases' path feasible for the platform in between.
+    """
+
+    base_step: float = 0.25
+    min_step: float = 0.05
+    max_iterations: int = 60
+    turn_in_place: bool = True
+    turn_angle: float = math.pi / 4
+    refine: bool = True
+    mu_tol: float = 1e-3
+    chunk: int = 64
+    sub_length: float = 0.5
+    expansions: int = 2
+    approach: bool = True
+    max_reach: float = 2.5
+    base_clearance: float = 0.0
+
+    def __post_init__(self):
+        rules = [(n, lambda v: is_number(v) and v > 0, "a finite number > 0")
+                 for n in ("base_step", "min_step", "turn_angle", "mu_tol", "max_reach")]
+        rules += [(n, lambda v: is_number(v) and v >= 0, "a finite number >= 0")
+                  for n in ("sub_length", "base_clearance")]
+        rules += [("expansions", lambda v: is_integer(v) and v >= 0, "an integer >= 0")]
+        rules += [(n, lambda v: is_integer(v) and v >= 1, "an integer >= 1") for n in ("max_iterations", "chunk")]
+        rules += [(n, lambda v: isinstance(v, bool), "true or false") for n in ("turn_in_place", "refine", "approach")]
+        check_rules("greedy", lambda name: getattr(self, name), rules)
+        if self.min_step > self.base_step:
+            raise InputError(f"greedy.min_step ({self.min_step}) must be <= greedy.base_step ({self.base_step})")
+
+
+@dataclass(frozen=True)
+class PlatformParams:
+    """Parameters of Algorithm 2 (the platform path of the greedy planner).
+
+    step [m] : d_MP, the platform's largest displacement per sample (<= 0.02, the plan format's
+        limit; default 0.016, the smoothing margin inside it).
+    neighbourhood : "planar" (8 horizontal directions, height scheduled) or "3d" (also up/down).
+    slack : the segment gets ``slack`` times the minimum number of samples the platform needs,
+        so that it has room to detour towards better µ.
+    """
+
+    step: float = SMOOTH_PLATFORM_STEP
+    neighbourhood: str = "planar"
+    slack: float = 1.5
+
+    def __post_init__(self):
+        if not (isinstance(self.step, (int, float)) and 0 < self.step <= PLATFORM_SPACING):
+            raise InputError(f"platform step must be in (0, {PLATFORM_SPACING}] m, got {self.step!r}")
+        if self.neighbourhood not in ("planar", "3d"):
+            raise InputError(f"platform neighbourhood must be 'planar' or '3d', got {self.neighbourhood!r}")
+        if not (isinstance(self.slack, (int, float)) and self.slack >= 1.0):
+            raise InputError(f"platform slack must be >= 1, got {self.slack!r}")
+
+
+#: Keys of ``[planner.greedy]`` that set :class:`PlatformParams` fields.
+PLATFORM_KEYS = {"platform_step": "step", "platform_neighbourhood": "neighbourhood", "platform_slack": "slack"}
+
+
+# --------------------------------------------------------------------------------------- ompl
+#: OMPL planners the sampling planner runs (``--ompl-planner``).
+OMPL_PLANNERS = ("RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "SORRTstar", "BITstar")
+#: OMPL planners that stop at their first solution (the others optimise until the budget ends).
+FIRST_SOLUTION_PLANNERS = ("RRTConnect", "RRT")
+BASE_MODELS = ("reeds-shepp", "dubins")
+OBJECTIVES = ("mu", "length", "mu+length")
+
+_LAST_VALID = ("it needs motion checks that report the last valid state, which a Python motion validator "
+               "cannot provide in these bindings")
+_GIL = ("it grows its roadmap in a second C++ thread that needs the GIL for the Python validity checks while "
+        "solve() holds it: the solve hangs past its time limit")
+_NOT_IN_WHEEL = "it is not in the ompl 2.0.1 Python wheel"
+#: Planners OMPL has (or had) that cannot run here, with the reason (see ``docs/ompl_notes.md``).
+REFUSED_OMPL_PLANNERS = {
+    "KPIECE1": _LAST_VALID,
+    "BKPIECE1": _LAST_VALID,
+    "LBKPIECE1": _LAST_VALID,
+    "AORRTC": "on this compound space it reports an exact solution that is a zero-length path at "
+              "the goal (ompl issue #1420), and it segfaults on the Dubins space",
+    "PRM": _GIL,
+    "PRMstar": _GIL,
+    "FMT": "on this 15-D compound space it overran its time limit (4.8 s of 2 s) and found no "
+           "solution in the tests of the ompl 2.0.1 wheel",
+    "BFMT": "on this 15-D compound space it overran its time limit and found no solution in the "
+            "tests of the ompl 2.0.1 wheel",
+    **{name: _NOT_IN_WHEEL for name in ("ABITstar", "AITstar", "EITstar", "LazyPRMstar", "TRRT", "SPARS", "SST")},
+}
+
+
+def check_combination(planner: str, base_model: str, objective: str) -> None:
+    """Refuse, before anything is built, a combination these bindings cannot run.
+
+    Parameters
+    ----------
+    planner : str
+        OMPL planner name, one of :data:`OMPL_PLANNERS`.
+    base_model : str
+        ``"reeds-shepp"`` or ``"dubins"``.
+    objective : str
+        ``"mu"``, ``"length"`` or ``"mu+length"``.
+
+    Raises
+    ------
+    InputError
+        Unknown name, or a planner known to crash, hang or return wrong paths with these
+        bindings (:data:`REFUSED_OMPL_PLANNERS`), with the reason. Every planner of
+        :data:`OMPL_PLANNERS` runs with both base models and all objectives.
+    """
+    if not isinstance(planner, str) or planner not in OMPL_PLANNERS:
+        if isinstance(planner, str) and planner in REFUSED_OMPL_PLANNERS:
+            raise InputError(f"planner {planner!r} is not supported: {REFUSED_OMPL_PLANNERS[planner]}; "
+                             f"choose one of {', '.join(OMPL_PLANNERS)}")
+        raise InputError(f"unknown planner {planner!r}; choose one of {', '.join(OMPL_PLANNERS)}")
+    if base_model not in BASE_MODELS:
+        raise InputError(f"unknown base_model {base_model!r}; choose one of {', '.join(BASE_MODELS)}")
+    if objective not in OBJECTIVES:
+        raise InputError(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")
+
+
+_OMPL_RULES = (
+    ("time_limit", lambda v: v is None or (is_number(v) and v > 0), "a number of seconds > 0 (or none)"),
+    ("iterations", lambda v: v is None or (is_integer(v) and v >= 1), "an integer >= 1 (or none)"),
+    ("sub_length", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
+    ("region_margin", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
+    ("goal_tolerance", lambda v: is_number(v) and v > 0, "a number of metres > 0"),
+    ("turning_radius", lambda v: is_number(v) and v >= 0.02, "a number of metres >= 0.02"),
+    ("improve_rounds", lambda v: v is None or (is_integer(v) and v >= 0), "an integer >= 0"),
+    ("attempts", lambda v: is_integer(v) and v >= 1, "an integer >= 1"),
+    ("splits", lambda v: is_integer(v) and v >= 0, "an integer >= 0"),
+    ("simplify", lambda v: isinstance(v, bool), "true or false"),
+    ("debug", lambda v: isinstance(v, bool), "true or false"),
+    ("direct", lambda v: isinstance(v, bool), "true or false"),
+    ("planner", lambda v: isinstance(v, str), "an OMPL planner name"),
+    ("base_model", lambda v: isinstance(v, str), "'reeds-shepp' or 'dubins'"),
+    ("objective", lambda v: isinstance(v, str), "'mu', 'length' or 'mu+length'"),
+)
+
+
+@dataclass(frozen=True)
+class OmplOptions:
+    """Options of the sampling planner (``--planner ompl``; scene table ``[planner.ompl]``).
+
+    planner : OMPL planner name, one of :data:`OMPL_PLANNERS`.
+    time_limit [s] : wall-clock cap of one segment (None: no cap; not reproducible when it binds).
+    iterations : iteration budget of each sub-problem's ``solve()`` (reproducible; None: none).
+    base_model : ``"reeds-shepp"`` (forward and backward) or ``"dubins"`` (forward only).
+    turning_radius [m] : minimum turning radius of the bases (>= 0.02).
+    objective : ``"mu"`` (maximise the smallest µ), ``"length"`` or ``"mu+length"``.
+    simplify : run OMPL's path simplifier (and the improvement rounds) on each solution.
+    debug : let OMPL print its own INFO/DEBUG messages.
+    goal_tolerance [m] : platform distance at which a sub-problem's goal is reached (the path is
+        then closed exactly on the goal).
+    region_margin [m] : the sampled region is the box around the sub-problem's platform targets
+        and the bases, grown by this much.
+    sub_length [m] : a segment is split into sub-problems about this far apart along a
+        clearance-maximising route (0: one problem per segment).
+    improve_rounds : improvement rounds after solving (perturbation + vertex reduction); None
+        lets the planner choose from its budget.
+    attempts : a segment that fails is planned again with the next seeds, this many times in all.
+    splits : a sub-problem that fails is halved (a target half-way first) at most this many times.
+    direct : first-solution planners first try the direct motion to each pooled goal state.
+    """
+
+    planner: str = "RRTConnect"
+    time_limit: float | None = 60.0
+    iterations: int | None = 20000
+    base_model: str = "reeds-shepp"
+    turning_radius: float = 0.3
+    objective: str = "mu"
+    simplify: bool = True
+    debug: bool = False
+    goal_tolerance: float = 0.02
+    region_margin: float = 1.5
+    sub_length: float = 0.4
+    improve_rounds: int | None = 0
+    attempts: int = 3
+    splits: int = 2
+    direct: bool = True
+
+    def __post_init__(self):
+        check_rules("planner.ompl", lambda name: getattr(self, name), _OMPL_RULES)
+        check_combination(self.planner, self.base_model, self.objective)
+
+    @property
+    def first_solution(self) -> bool:
+        """The planner stops at its first solution (RRTConnect, RRT)."""
+        return self.planner in FIRST_SOLUTION_PLANNERS
+
+
+# ---------------------------------------------------------------------------------- smoothing
+@dataclass(frozen=True)
+class SmoothingOptions:
+    """Options of the shared smoothing stage.
+
+    enabled : replace the raw planner paths by re-checked B-splines where they stay valid (else
+        the raw paths, still checked).
+    """
+
+    enabled: bool = True
+
+    def __post_init__(self):
+        if not isinstance(self.enabled, bool):
+            raise InputError(f"smoothing.enabled: must be true or false, got {self.enabled!r}")
+
+
+# ----------------------------------------------------------------------------------- the run
+PLANNER_KINDS = ("greedy", "ompl")
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Options of one planning run; build it with :meth:`from_scene` to honour the scene's tables.
+
+    planner : "greedy" or "ompl".
+    greedy : :class:`GreedyParams`; platform : :class:`PlatformParams`.
+    ompl : :class:`OmplOptions` (a mapping of its fields is accepted and checked).
+    smoothing : :class:`SmoothingOptions`.
+    seed : seed of every random choice (numpy Generator, OMPL's RNG), in [0, :data:`MAX_SEED`].
+    timings : put wall-clock times in the plan (omit them for byte-identical plan files).
+    mu_min [N] : the plan must keep µ above this.
+    """
+
+    planner: str = "greedy"
+    greedy: GreedyParams = field(default_factory=GreedyParams)
+    platform: PlatformParams = field(default_factory=PlatformParams)
+    ompl: OmplOptions = field(default_factory=OmplOptions)
+    smoothing: SmoothingOptions = field(default_factory=SmoothingOptions)
+    seed: int = 0
+    timings: bool = True
+    mu_min: float = 0.0
+
+    def __post_init__(self):
+        if self.planner not in PLANNER_KINDS:
+            raise InputError(f"planner: expected 'greedy' or 'ompl', got {self.planner!r}")
+        if not is_number(self.mu_min):
+            raise InputError(f"mu_min: expected a finite number [N], got {self.mu_min!r}")
+        if not is_integer(self.seed) or not 0 <= self.seed <= MAX_SEED:
+            raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {self.seed!r}")
+        for name, cls in (("greedy", GreedyParams), ("platform", PlatformParams), ("ompl", OmplOptions),
+                          ("smoothing", SmoothingOptions)):
+            value = getattr(self, name)
+            if isinstance(value, dict):
+                object.__setattr__(self, name, _build(cls, value, "planner.ompl" if name == "ompl" else name))
+            elif not isinstance(value, cls):
+                raise InputError(f"{name}: expected a {cls.__name__} or a mapping, got {type(value).__name__}")
+
+    @property
+    def label(self) -> str:
+        """The planner as a plan file names it: ``"greedy"`` or ``"ompl:<Name>"``."""
+        return "greedy" if self.planner == "greedy" else f"ompl:{self.ompl.planner}"
+
+    @classmethod
+    def from_scene(cls, scene, **overrides) -> "PlanOptions":
+        """The options for ``scene``: defaults, then its ``[planner.*]`` tables, then ``overrides``.
+
+        Parameters
+        ----------
+        scene : Scene
+            Its ``planner`` tables: ``greedy`` (the fields of :class:`GreedyParams` plus
+            ``platform_step``, ``platform_neighbourhood``, ``platform_slack``) and ``ompl`` (the
+            fields of :class:`OmplOptions`).
+        **overrides
+            Fields of :class:`PlanOptions`. ``greedy``, ``platform``, ``ompl`` and ``smoothing``
+            may be mappings of some of their fields, applied over the scene's values (an
+            instance replaces them whole). A ``base_step`` override below the resulting
+            ``min_step`` lowers ``min_step`` with it, unless ``min_step`` is overridden too.
+
+        Returns
+        -------
+        PlanOptions
+
+        Raises
+        ------
+        InputError
+            Unknown keys or bad values, naming the scene file and the table.
+        """
+        greedy, platform, ompl = table_options(scene)
+        unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
+        if unknown:
+            raise InputError(f"PlanOptions: unknown option(s) {', '.join(unknown)}")
+        parts = {"greedy": greedy, "platform": platform, "ompl": ompl, "smoothing": {}}
+        for name, base in parts.items():
+            over = overrides.pop(name, None)
+            if over is None:
+                continue
+            if isinstance(over, dict):
+                if name == "greedy" and "base_step" in over and "min_step" not in over \
+                        and is_number(over["base_step"]) and base.get("min_step", GreedyParams.min_step) > over["base_step"]:
+                    over = {**over, "min_step": over["base_step"]}
+                parts[name] = {**base, **over}
+            else:
+                parts[name] = over
+        return cls(**parts, **overrides)
+
+
+def _build(cls, values: dict, prefix: str):
+    """``cls(**values)`` with unknown keys and type errors reported as InputError."""
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise InputError(f"{prefix}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    try:
+        return cls(**values)
+    except TypeError as exc:
+        raise InputError(f"{prefix}: {exc}") from None
+
+
+def table_options(scene) -> tuple[dict, dict, dict]:
+    """The scene's ``[planner.greedy]`` and ``[planner.ompl]`` tables as checked field mappings.
+
+    Returns (greedy fields, platform fields, ompl fields); each is checked by building its
+    dataclass, so a bad table fails here (InputError naming the scene file and the key).
+    """
+    source = getattr(scene, "source", "<scene>")
+    tables = getattr(scene, "planner", None) or {}
+    table = dict(tables.get("greedy", {}))
+    greedy_known = {f.name for f in fields(GreedyParams)}
+    unknown = sorted(set(table) - greedy_known - set(PLATFORM_KEYS))
+    if unknown:
+        raise InputError(f"{source}: planner.greedy: unknown key(s) {', '.join(unknown)}")
+    greedy = {k: v for k, v in table.items() if k in greedy_known}
+    platform = {PLATFORM_KEYS[k]: v for k, v in table.items() if k in PLATFORM_KEYS}
+    ompl = dict(tables.get("ompl", {}))
+    try:
+        _build(GreedyParams, greedy, "planner.greedy")
+        _build(PlatformParams, platform, "planner.greedy")
+        _build(OmplOptions, ompl, "planner.ompl")
+    except InputError as exc:
+        raise InputError(f"{source}: {exc}") from None
+    return greedy, platform, ompl
+
+
+def option_dict(value: Any) -> dict:
+    """The fields of an options dataclass as a plain mapping (for records and run identities)."""
+    return {f.name: getattr(value, f.name) for f in fields(value)}
+
+
+def replace_options(opts: PlanOptions, **changes) -> PlanOptions:
+    """``dataclasses.replace`` for :class:`PlanOptions`, where ``ompl`` etc. may be partial mappings."""
+    out = {}
+    for name, value in changes.items():
+        current = getattr(opts, name)
+        if isinstance(value, dict) and not isinstance(current, dict):
+            value = replace(current, **value)
+        out[name] = value
+    return replace(opts, **out)
