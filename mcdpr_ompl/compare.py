@@ -47,7 +47,7 @@ import numpy as np
 
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker
-from .options import OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict
+from .options import OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
 from .pipeline import path_lengths, plan_scene
 from .planfile import atomic_write_text
 from .scene import Scene, load_scene
@@ -355,13 +355,14 @@ def _ompl_log(res: ComparisonResult, scene: str) -> str:
     info = res.scene_info.get(scene, {})
     rows = [r for r in res.rows if r.scene == scene]
     planners = [p for p in res.planners if any(r.planner == p for r in rows)]
-    tl = c.get("ompl_resolved", {}).get("time_limit") or 0.0
+    resolved = info.get("ompl_resolved", c.get("ompl_resolved", {}))
+    tl = resolved.get("time_limit") or 0.0
     out = [f"mcdpr_ompl version {__version__}",
            f"Experiment {_token(scene)}",
            "3 experiment properties",
            f"obstacles INTEGER = {info.get('obstacles', 0)}",
            f"waypoints INTEGER = {info.get('waypoints', 0)}",
-           f"iterations INTEGER = {c.get('ompl_resolved', {}).get('iterations') or 0}",
+           f"iterations INTEGER = {resolved.get('iterations') or 0}",
            f"Running on {_token(c.get('host', 'unknown'))}",
            f"Starting at {c.get('date', '')}",
            "<<<|",
@@ -383,7 +384,7 @@ def _ompl_log(res: ComparisonResult, scene: str) -> str:
         kind, name = p.split(":", 1) if ":" in p else (p, None)
         common = {"deterministic": int(kind == "greedy")}
         if kind == "ompl":
-            common.update({k: v for k, v in c.get("ompl_resolved", {}).items()})
+            common.update(resolved)
             common["planner"] = name
         out.append(p)
         out.append(f"{len(common)} common properties")
@@ -487,8 +488,10 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     progress : called as ``progress(done, total, record)`` after each run.
     ompl : further sampling-planner options (fields of :class:`~mcdpr_ompl.options.OmplOptions`, e.g. ``base_model``);
         ``planner``, ``time_limit`` and ``iterations`` come from the arguments.
-    plan_options : base :class:`PlanOptions` (greedy/platform parameters, smoothing, mu_min);
-        its planner, seed, timings and ompl fields are replaced per run.
+    plan_options : base :class:`PlanOptions` (greedy/platform parameters, smoothing, mu_min); its
+        planner, seed and timings are replaced per run and the OMPL budget and ``ompl`` options
+        merged in. Default: ``PlanOptions.from_scene(scene)`` for each scene, so a scene's
+        ``[planner.*]`` tables apply exactly as in ``mcdpr plan``.
 
     Returns
     -------
@@ -500,8 +503,6 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
         Unknown planner specs or option keys, bad budgets, unreadable or duplicate scenes
         (all checked before the first run).
     """
-    from dataclasses import replace
-
     _check_budget(time_limit, iterations, runs, seed)
     if isinstance(planners, str):
         planners = [planners]
@@ -523,7 +524,13 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     if iterations is not None:
         budget["iterations"] = int(iterations)
     scenes = _scenes(scene_paths)
-    base_opts = plan_options or PlanOptions()
+
+    def options(sc, kind, k, o):
+        # the scene's [planner.*] tables as `mcdpr plan` reads them, unless the caller gave options
+        over = dict(planner=kind, seed=int(seed) + k, timings=True, ompl=o)
+        if plan_options is not None:
+            return replace_options(plan_options, **over)
+        return PlanOptions.from_scene(sc, **over)
 
     jobs = []
     for sc in scenes:
@@ -531,14 +538,16 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
             n = 1 if kind == "greedy" else int(runs)
             for k in range(n):
                 o = {**extra, **budget, "planner": name} if kind == "ompl" else {}
-                jobs.append((sc, spec, kind, k, replace(base_opts, planner=kind, seed=int(seed) + k, timings=True,
-                                                        ompl=o)))
+                jobs.append((sc, spec, kind, k, options(sc, kind, k, o)))
     config = {"runs": int(runs), "time_limit": time_limit, "iterations": iterations, "seed": int(seed),
               "ompl": extra, "ompl_resolved": {k: v for k, v in {**option_dict(OmplOptions()), **extra, **budget}.items()
                                                if k != "planner"},
               "date": datetime.now().strftime("%Y-%m-%d %H:%M:%S"), "host": socket.gethostname()}
     info = {sc.name: {"path": str(sc.source), "obstacles": len(sc.obstacles), "waypoints": len(sc.waypoints)}
             for sc in scenes}
+    for sc, _, kind, _, opts in jobs:
+        if kind == "ompl":
+            info[sc.name]["ompl_resolved"] = {k: v for k, v in option_dict(opts.ompl).items() if k != "planner"}
     checkers = {sc.name: CollisionChecker.from_scene(sc) for sc in scenes}
     rows: list[RunRecord] = []
     clock = time.perf_counter

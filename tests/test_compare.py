@@ -347,3 +347,31 @@ def test_both_planners_fail_cleanly_on_a_waypoint_inside_a_pillar(spec):
     assert info.value.segment == 0 and "obstacle" in info.value.reason
     (r,) = [r for r in run_comparison([INFEASIBLE / "waypoint_in_pillar.toml"], [spec], 1, 5.0, 500).rows]
     assert (r.outcome, r.success, r.failure_segment) == ("failed", False, 0)
+
+
+def test_compare_and_plan_read_the_scene_tables_alike(tmp_path):
+    """`mcdpr compare` and `mcdpr plan` run a scene with [planner.*] tables with the same options,
+    so they give the same plan (greedy and the sampling planner under an iteration budget)."""
+    from mcdpr_ompl.cli import main
+    from mcdpr_ompl.planfile import read_plan
+
+    text = OPEN.read_text() + ("\n[planner.greedy]\nbase_step = 0.2\nsub_length = 0.3\n"
+                               "\n[planner.ompl]\nsub_length = 0.7\nturning_radius = 0.25\n")
+    scene_file = tmp_path / "tables.toml"
+    scene_file.write_text(text)
+    res = run_comparison([scene_file], PLANNERS, runs=1, iterations=ITER, time_limit=TLIM, seed=1)
+    assert [r.outcome for r in res.rows] == ["solved", "solved"]
+    for rec, extra in zip(res.rows, (["--planner", "greedy"], ["--planner", "ompl", "--iterations", str(ITER),
+                                                                 "--time-limit", str(TLIM)])):
+        out = tmp_path / f"{extra[1]}.json"
+        assert main(["plan", str(scene_file), "--plan-out", str(out), "--seed", "1", "--no-timings", "--quiet",
+                     *extra]) == 0
+        plan = read_plan(out)
+        # the tables matter: without them the same planner and seed plan something else
+        plain = plan_scene(load_scene(OPEN), _options(rec.planner, 1, iterations=ITER, time_limit=TLIM))
+        assert plain["stats"]["n_samples"] != plan["stats"]["n_samples"] or \
+            plain["stats"]["mu_min"] != plan["stats"]["mu_min"]
+        assert rec.n_samples == plan["stats"]["n_samples"]
+        assert rec.mu_min == plan["stats"]["mu_min"]
+        assert rec.mu_mean == plan["stats"]["mu_mean"]
+        assert rec.platform_path_length == plan["stats"]["platform_path_length"]
