@@ -1,55 +1,49 @@
-"""mcdpr_ompl: path planning for Mobile Cable-Driven Parallel Robots (MoPICK)."""
+"""mcdpr_ompl: path planning for Mobile Cable-Driven Parallel Robots (MoPICK).
 
-from .errors import InputError, McdprError, PlanFileError, PlanningFailed, SceneError
-from .robot import GRAVITY, Robot
-from .statics import (
-    TensionDistribution,
-    cable_vectors,
-    capacity_margin,
-    capacity_margin_one,
-    tension_caps_from_tipping,
-    tension_distribution,
-)
+The public names below are loaded on first use (PEP 562), so ``import mcdpr_ompl`` and the
+command line's start-up (``mcdpr --help``, ``mcdpr replay``) load neither ompl, scipy nor shapely.
 
-from .scene import Obstacle, Scene, Waypoint, load_scene, parse_scene
-from .geometry import CollisionChecker, Rule
-from .options import GreedyParams, OmplOptions, PlanOptions, PlatformParams, SmoothingOptions
-from .pipeline import plan_scene
-from .validation import ValidationReport, validate_samples
-from .planfile import read_plan, write_plan
+    from mcdpr_ompl import PlanOptions, load_scene, plan_scene
+    plan = plan_scene("scenes/paper_fig4.toml")          # a validated Plan
+    plan.write("paper_fig4.json")
+"""
+
+from importlib import import_module
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "__version__",
-    "GRAVITY",
-    "Robot",
-    "McdprError",
-    "InputError",
-    "SceneError",
-    "PlanFileError",
-    "PlanningFailed",
-    "cable_vectors",
-    "capacity_margin",
-    "capacity_margin_one",
-    "tension_caps_from_tipping",
-    "tension_distribution",
-    "TensionDistribution",
-    "Scene",
-    "Obstacle",
-    "Waypoint",
-    "load_scene",
-    "parse_scene",
-    "CollisionChecker",
-    "Rule",
-    "GreedyParams",
-    "PlatformParams",
-    "PlanOptions",
-    "OmplOptions",
-    "SmoothingOptions",
-    "plan_scene",
-    "ValidationReport",
-    "validate_samples",
-    "read_plan",
-    "write_plan",
-]
+#: public name -> module that defines it
+_NAMES = {
+    "GRAVITY": "robot", "Robot": "robot",
+    "McdprError": "errors", "InputError": "errors", "SceneError": "errors", "PlanFileError": "errors",
+    "PlanningFailed": "errors",
+    "cable_vectors": "statics", "capacity_margin": "statics", "capacity_margin_one": "statics",
+    "tension_caps_from_tipping": "statics", "tension_distribution": "statics", "TensionDistribution": "statics",
+    "Scene": "scene", "Obstacle": "scene", "Waypoint": "scene", "load_scene": "scene", "parse_scene": "scene",
+    "CollisionChecker": "geometry", "Rule": "geometry",
+    "ValidityEvaluator": "evaluator",
+    "GreedyParams": "options", "PlatformParams": "options", "OmplOptions": "options",
+    "SmoothingOptions": "options", "PlanOptions": "options",
+    "Plan": "plan", "Samples": "plan", "SegmentRecord": "plan", "PlanStats": "plan", "GreedyHistory": "plan",
+    "OmplHistory": "plan", "read_plan": "plan", "write_plan": "plan",
+    "SegmentTask": "task", "SegmentPlan": "task", "SegmentPlanner": "task", "Status": "task",
+    "plan_scene": "pipeline",
+    "ValidationReport": "validation", "validate_samples": "validation", "validate_plan": "validation",
+    "run_comparison": "compare",
+    "time_parameterise": "trajectory", "export_trajectory": "trajectory",
+}
+
+__all__ = ["__version__", *_NAMES]
+
+
+def __getattr__(name: str):
+    module = _NAMES.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mcdpr_ompl' has no attribute {name!r}")
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)

@@ -137,7 +137,6 @@ def _plan_options(args, scene):
 
 def _cmd_plan(args) -> int:
     from .pipeline import plan_scene
-    from .planfile import write_plan
     from .scene import load_scene
 
     scene = load_scene(args.scene)
@@ -162,19 +161,17 @@ def _cmd_plan(args) -> int:
         if bar is not None:
             bar.close()
     if not args.quiet:
-        print(f"{scene.name}: {opts.planner} planner, {len(plan['segments'])} segments, "
-              f"{plan['stats']['n_samples']} samples")
-        for s in plan["segments"]:
-            t = s.get("time_s")
-            tt = f", {sum(t.values()):.3f} s" if t else ""
-            print(f"  segment {s['from']}->{s['to']}: {s['iterations']:3d} iterations, "
-                  f"µ {s['mu_before']:7.2f} -> {s['mu_after']:6.2f} N, min along path {s['mu_min']:.2f} N{tt}")
-        st = plan["stats"]
-        tt = f", planning {st['plan_time_s']:.3f} s" if "plan_time_s" in st else ""
-        print(f"  total: µ min {st['mu_min']:.2f} N, µ mean {st['mu_mean']:.2f} N, platform path "
-              f"{st['platform_path_length']:.2f} m{tt}; validation gate passed")
+        print(f"{scene.name}: {opts.planner} planner, {len(plan.segments)} segments, {plan.stats.n_samples} samples")
+        for s in plan.segments:
+            tt = f", {sum(s.time_s.values()):.3f} s" if s.time_s else ""
+            print(f"  segment {s.index}->{s.to}: {s.iterations:3d} iterations, "
+                  f"µ {s.mu_before:7.2f} -> {s.mu_after:6.2f} N, min along path {s.mu_min:.2f} N{tt}")
+        st = plan.stats
+        tt = f", planning {st.plan_time_s:.3f} s" if st.plan_time_s is not None else ""
+        print(f"  total: µ min {st.mu_min:.2f} N, µ mean {st.mu_mean:.2f} N, platform path "
+              f"{st.platform_path_length:.2f} m{tt}; validation gate passed")
     if out is not None:
-        write_plan(out, plan)
+        plan.write(out)
         if not args.quiet:
             print(f"plan written to {out}")
     if args.rrd is not None:
@@ -190,26 +187,22 @@ def _cmd_plan(args) -> int:
 
 def _cmd_verify(args) -> int:
     from .geometry import CollisionChecker
-    from .planfile import read_plan, samples_arrays
+    from .plan import read_plan
     from .scene import load_scene
     from .validation import validate_samples
 
     scene = load_scene(args.scene)
     plan = read_plan(args.plan)
-    samples = samples_arrays(plan, str(args.plan))
-    import numpy as np
+    samples = plan.samples
     problems = []
-    if plan.get("scene") != scene.name:
-        problems.append(f"plan is for scene {plan.get('scene')!r}, not {scene.name!r}")
-    try:
-        wps = np.asarray(plan["waypoints"], dtype=float)
-    except (TypeError, ValueError):
-        wps = None
-    if wps is None or wps.ndim != 2 or wps.shape[1:] != (3,) or not _scene_points_in_order(scene.waypoint_array, wps):
+    if plan.scene != scene.name:
+        problems.append(f"plan is for scene {plan.scene!r}, not {scene.name!r}")
+    wps = plan.waypoints
+    if wps.shape[0] < 2 or not _scene_points_in_order(scene.waypoint_array, wps):
         problems.append("plan way-points do not contain the scene's way-points in order "
                         "(extra via points are allowed)")
         wps = scene.waypoint_array
-    if plan.get("robot") != scene.robot.to_dict():
+    if plan.robot != scene.robot:
         problems.append("plan robot parameters differ from the scene's")
     rep = validate_samples(samples, wps, CollisionChecker.from_scene(scene))
     if problems or not rep.ok:
@@ -221,7 +214,7 @@ def _cmd_verify(args) -> int:
         if rep.counts:
             print("  counts: " + ", ".join(f"{k} {v}" for k, v in sorted(rep.counts.items())))
         return EXIT_INFEASIBLE
-    print(f"{args.plan}: valid ({samples['t'].size} samples, µ min {samples['mu'].min():.2f} N)")
+    print(f"{args.plan}: valid ({len(samples)} samples, µ min {samples.mu.min():.2f} N)")
     return EXIT_OK
 
 
@@ -236,7 +229,7 @@ def _scene_points_in_order(scene_wps, plan_wps) -> bool:
 
 
 def _cmd_plot(args) -> int:
-    from .planfile import read_plan
+    from .plan import read_plan
     from .plotting import plot_plan
 
     plan = read_plan(args.plan)
@@ -252,13 +245,11 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from .planfile import read_plan
-    from .robot import Robot
+    from .plan import read_plan
     from .trajectory import export_plan_file
 
     plan = read_plan(args.plan)
-    robot = Robot.from_dict(plan["robot"])
-    traj = export_plan_file(plan, robot, args.output, fmt=args.format, dwell=args.dwell)
+    traj = export_plan_file(plan, plan.robot, args.output, fmt=args.format, dwell=args.dwell)
     print(f"trajectory written to {args.output}: {len(traj.t)} steps, duration {traj.t[-1]:.2f} s")
     return EXIT_OK
 

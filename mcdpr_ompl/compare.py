@@ -48,7 +48,8 @@ import numpy as np
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker
 from .options import OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
-from .pipeline import path_lengths, plan_scene
+from .motion import path_lengths
+from .pipeline import plan_scene
 from .planfile import atomic_write_text
 from .scene import Scene, load_scene
 from .statics import capacity_margin
@@ -421,14 +422,14 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
                          failure_segment=-1, failure_reason=f"{type(exc).__name__}: {exc}")
     dt = clock() - t0
     try:
-        s = plan["samples"]
+        s = plan.samples
         rep = validate_samples(s, scene.waypoint_array, checker)
-        bases = np.asarray(s["bases"], dtype=np.float64)
-        plat = np.asarray(s["platform"], dtype=np.float64)
+        bases = np.asarray(s.bases, dtype=np.float64)
+        plat = np.asarray(s.platform, dtype=np.float64)
         mu = capacity_margin(bases, plat, scene.robot)
         lb, lp = path_lengths(bases, plat)
         ok, why = rep.ok, ("" if rep.ok else f"re-check: {rep.first(1)[0]} ({rep.summary()})")
-        first = [seg.get("history", {}).get("time_to_first_solution_s") for seg in plan.get("segments", [])]
+        first = [getattr(seg.history, "time_to_first_solution_s", None) for seg in plan.segments]
         first_s = (float(sum(first)) if kind == "ompl" and first and all(isinstance(x, (int, float)) for x in first)
                    else math.nan)
         vals = dict(first_solution_s=first_s, mu_min=float(mu.min()), mu_mean=float(mu.mean()),

@@ -28,6 +28,7 @@ __all__ = [
     "wrap_angle",
     "base_steps",
     "heading_errors",
+    "path_lengths",
 ]
 
 # ---------------------------------------------------------------------------------- format limits
@@ -99,3 +100,13 @@ def heading_errors(bases: np.ndarray, *, moved_tol: float = IN_PLACE_TOL,
     err = np.minimum(diff, np.pi - diff)                   # line, forward or backward
     moved = dist > moved_tol
     return np.where(moved, np.degrees(err) if degrees else err, 0.0), moved
+
+
+def path_lengths(bases: np.ndarray, platform: np.ndarray) -> tuple[np.ndarray, float]:
+    """Per-base planar path lengths (4,) [m] and the platform's 3-D path length [m] of a dense path.
+
+    bases (T, 4, 3), platform (T, 3).
+    """
+    lb = base_steps(bases).sum(axis=0)
+    lp = float(np.linalg.norm(np.diff(platform, axis=0), axis=1).sum())
+    return lb, lp

@@ -27,11 +27,13 @@ _DIRS8 = np.array([(math.cos(a), math.sin(a), 0.0) for a in np.arange(8) * math.
 
 @dataclass
 class PlatformPathResult:
-    """platform (T, 3) [m]; mu (T,) [N]; blocked: samples where no candidate was collision-free."""
+    """platform (T, 3) [m]; mu (T,) [N]; blocked: samples where no candidate was collision-free;
+    bases (T, 4, 3) or None: the re-timed bases of :func:`coordinate` (None: the bases given)."""
 
     platform: np.ndarray
     mu: np.ndarray
     blocked: int
+    bases: np.ndarray | None = None
 
 
 def samples_needed(p_start, p_goal, params: PlatformParams) -> int:
@@ -188,8 +190,8 @@ def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) 
 
     Returns
     -------
-    PlatformPathResult with the re-timed bases in an extra attribute ``bases``, or None when
-    every coordination meets a collision.
+    PlatformPathResult with the re-timed bases in ``bases``, or None when every coordination
+    meets a collision.
     """
     robot = checker.robot
     S, L = bases.shape[0], curve.shape[0]
@@ -218,9 +220,7 @@ def coordinate(bases: np.ndarray, curve: np.ndarray, checker: CollisionChecker) 
     path.reverse()
     si = np.array([p[0] for p in path])
     li = np.array([p[1] for p in path])
-    res = PlatformPathResult(curve[li].copy(), mu[si, li].copy(), 0)
-    res.bases = bases[si].copy()
-    return res
+    return PlatformPathResult(curve[li].copy(), mu[si, li].copy(), 0, bases[si].copy())
 
 
 def _widest_path(val: np.ndarray):

@@ -3,8 +3,8 @@
 :func:`plot_plan` draws the paper's two summary views side by side: a top view like Fig. 4 (floor,
 obstacles with their footprints inflated by the base radius, way-points, the four base paths and
 the platform path) and the capacity margin µ per search iteration of every segment like
-Fig. 3(e) (from ``segments[i]["history"]["mu"]``; µ along the segment's samples when a segment has
-no such history). Only the non-interactive API is used (``matplotlib.figure.Figure`` with the Agg
+Fig. 3(e) (from each greedy segment's :class:`~mcdpr_ompl.plan.GreedyHistory`; µ along the
+segment's samples for the others). Only the non-interactive API is used (``matplotlib.figure.Figure`` with the Agg
 canvas), so no display and no pyplot state are involved.
 """
 
@@ -17,17 +17,19 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .recording import BASE_COLORS, PlanArrays, _greedy_history, _temp_name, plan_arrays
+from .planfile import sibling_temp_path
+from .plan import GreedyHistory, Plan, as_plan
+from .recording import BASE_COLORS
 
 __all__ = ["plot_plan"]
 
 _TASK_MARKERS = {"pick": ("^", "#00aa00"), "place": ("v", "#005adc"), "via": ("o", "#969696"), None: ("D", "#e68c00")}
 
 
-def _draw_top(ax, pa: PlanArrays) -> None:
+def _draw_top(ax, pa: Plan) -> None:
     from matplotlib.patches import Circle, Rectangle
 
-    xmin, ymin, xmax, ymax = (float(v) for v in pa.bounds)
+    xmin, ymin, xmax, ymax = (float(v) for v in pa.floor_bounds())
     ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, facecolor="#f7f7f2", edgecolor="#555555", lw=1.2))
     r_base = pa.robot.base_radius
     for name, c, r, h in zip(pa.obstacle_names, pa.obstacle_centers, pa.obstacle_radii, pa.obstacle_heights):
@@ -38,15 +40,15 @@ def _draw_top(ax, pa: PlanArrays) -> None:
     colors = BASE_COLORS / 255.0
     if pa.n_samples:
         for j in range(4):
-            xy = pa.bases[:, j, :2]
+            xy = pa.samples.bases[:, j, :2]
             ax.plot(xy[:, 0], xy[:, 1], color=colors[j], lw=1.6, label=f"base {j + 1}")
             ax.add_patch(Circle(xy[0], r_base, facecolor="none", edgecolor=colors[j], lw=1.0))
             ax.add_patch(Circle(xy[-1], r_base, facecolor=colors[j], edgecolor=colors[j], lw=1.0, alpha=0.35))
             for k in (0, -1):                     # headings at the start and at the end
-                yaw = pa.bases[k, j, 2]
+                yaw = pa.samples.bases[k, j, 2]
                 ax.annotate("", xy[k] + 1.6 * r_base * np.array([math.cos(yaw), math.sin(yaw)]), xy[k],
                             arrowprops={"arrowstyle": "->", "color": colors[j], "lw": 1.0})
-        ax.plot(pa.platform[:, 0], pa.platform[:, 1], color="black", lw=1.8, label="platform")
+        ax.plot(pa.samples.platform[:, 0], pa.samples.platform[:, 1], color="black", lw=1.8, label="platform")
     for i, (wp, task) in enumerate(zip(pa.waypoints, pa.tasks)):
         marker, color = _TASK_MARKERS.get(task, _TASK_MARKERS[None])
         ax.plot(wp[0], wp[1], marker=marker, color=color, ms=9, mec="black", mew=0.8, ls="none", zorder=5)
@@ -64,27 +66,27 @@ def _draw_top(ax, pa: PlanArrays) -> None:
         ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
 
 
-def _draw_mu(ax, pa: PlanArrays) -> None:
+def _draw_mu(ax, pa: Plan) -> None:
     cmap_colors = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666"]
     x_kinds = set()
     for i, seg in enumerate(pa.segments):
-        hist = seg.get("history") or {}
-        label = f"segment {seg.get('from', i)}→{seg.get('to', i + 1)}"
+        hist = seg.history
+        label = f"segment {seg.index}→{seg.to}"
         color = cmap_colors[i % len(cmap_colors)]
-        if isinstance(hist, dict) and "mu" in hist:
-            mu = _greedy_history(hist, i)[0]
+        if isinstance(hist, GreedyHistory):
+            mu = hist.mu
             ax.plot(np.arange(mu.shape[0]), mu, marker="o", ms=3, lw=1.4, color=color, label=label)
             x_kinds.add("iteration")
             continue
-        rows = pa.segment == i
-        if not rows.any() and "sample_start" in seg and "sample_stop" in seg:
+        rows = pa.samples.segment == i
+        if not rows.any() and seg.sample_stop > seg.sample_start:
             rows = np.zeros(pa.n_samples, dtype=bool)
-            rows[int(seg["sample_start"]):int(seg["sample_stop"])] = True
+            rows[seg.sample_start:seg.sample_stop] = True
         if rows.any():
-            ax.plot(np.arange(int(rows.sum())), pa.mu[rows], lw=1.4, color=color, ls="--", label=f"{label} (samples)")
+            ax.plot(np.arange(int(rows.sum())), pa.samples.mu[rows], lw=1.4, color=color, ls="--", label=f"{label} (samples)")
             x_kinds.add("sample")
     if not pa.segments and pa.n_samples:
-        ax.plot(np.arange(pa.n_samples), pa.mu, lw=1.4, color="black", label="µ along the samples")
+        ax.plot(np.arange(pa.n_samples), pa.samples.mu, lw=1.4, color="black", label="µ along the samples")
         x_kinds.add("sample")
     ax.axhline(0.0, color="#aa0000", lw=0.8, ls=":")
     ax.set_xlabel(" / ".join(sorted(x_kinds)) or "iteration")
@@ -95,14 +97,13 @@ def _draw_mu(ax, pa: PlanArrays) -> None:
         ax.legend(fontsize=7, framealpha=0.85)
 
 
-def plot_plan(plan: dict, out_path, *, dpi: float = 150) -> Path:
+def plot_plan(plan: Plan | dict, out_path, *, dpi: float = 150) -> Path:
     """Draw a plan's top view (Fig. 4 style) and µ per iteration (Fig. 3(e) style) to a file.
 
     Parameters
     ----------
-    plan : dict
-        Plan dict (formats.md + CONTRACTS.md); checked by
-        :func:`mcdpr_ompl.recording.plan_arrays`.
+    plan : Plan
+        (or a plan-format mapping, read with :meth:`Plan.from_dict <mcdpr_ompl.plan.Plan.from_dict>`).
     out_path : str or Path
         Image file in an existing directory; the suffix picks the format (png, pdf, svg, ...).
         Written atomically (temporary file in the same directory, then renamed).
@@ -132,7 +133,7 @@ def plot_plan(plan: dict, out_path, *, dpi: float = 150) -> Path:
         raise InputError(f"figure path {str(out)!r}: directory {str(out.parent)!r} does not exist")
     if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not math.isfinite(dpi) or not 10 <= dpi <= 1200:
         raise InputError(f"dpi: expected a number in 10..1200, got {dpi!r}")
-    pa = plan_arrays(plan)
+    pa = as_plan(plan)
 
     fig = Figure(figsize=(13.0, 5.5), layout="constrained")
     FigureCanvasAgg(fig)
@@ -140,12 +141,13 @@ def plot_plan(plan: dict, out_path, *, dpi: float = 150) -> Path:
     _draw_top(ax_top, pa)
     _draw_mu(ax_mu, pa)
     title = " · ".join(s for s in (pa.scene, pa.planner) if s)
-    mu_min = pa.stats.get("mu_min", float(pa.mu.min()) if pa.n_samples else None)
-    if isinstance(mu_min, (int, float)):
+    mu_min = pa.stats.mu_min if math.isfinite(pa.stats.mu_min) else (float(pa.samples.mu.min()) if pa.n_samples
+                                                                     else None)
+    if mu_min is not None:
         title += f"   (µ_min = {mu_min:.2f} N, {pa.n_samples} samples)"
     fig.suptitle(title or "plan", fontsize=11)
 
-    tmp = _temp_name(out, out.suffix)
+    tmp = sibling_temp_path(out, out.suffix)
     try:
         fig.savefig(tmp, dpi=dpi, format=fmt)
         os.replace(tmp, out)

@@ -3,8 +3,7 @@
 The only module of the package that imports ``rerun`` (rerun-sdk 0.41.0), and only inside the
 functions that need it, so ``import mcdpr_ompl.recording`` stays cheap.
 
-Everything is built from the plan dict (``shared/reference/formats.md`` plus the optional keys of
-``docs/CONTRACTS.md``). Entity tree of a recording (application id ``"mcdpr_ompl"``):
+Everything is built from a :class:`~mcdpr_ompl.plan.Plan` (``docs/formats.md``). Entity tree of a recording (application id ``"mcdpr_ompl"``):
 
 static (visible at every time)
     ``world`` (right-handed, z up), ``world/floor``, ``world/obstacles/<name>`` (cylinders of real
@@ -12,20 +11,20 @@ static (visible at every time)
     z = 0), ``world/waypoints`` (labels = task names), ``world/paths/{platform,bases}`` (the whole
     planned paths, faint), and the same scene drawn top-down under ``top/...``.
 timeline ``sample`` (sample index; plus ``time``, a duration in seconds, when
-``plan["stats"]["timed"]``)
+``plan.stats.timed``)
     ``world/bases/<j>`` (footprint cylinder and mast up to the exit point) with ``.../heading``,
     ``world/cables/<j>`` (exit point (x_j, y_j, exit_height) to the platform, coloured by the tension margin: green in
     the middle of [t_min, c_j], yellow, red at a bound, magenta out of bounds; tensions from
     :func:`mcdpr_ompl.statics.tension_distribution`), ``world/platform``, ``world/trails`` (paths
     so far, refreshed at <= 100 key samples, <= 200 vertices each), ``plots/mu`` (µ [N], one
-    value per sample, exactly ``samples["mu"]``), ``plots/tensions/<j>`` [N]; 2-D twins under
+    value per sample, exactly ``plan.samples.mu``), ``plots/tensions/<j>`` [N]; 2-D twins under
     ``top/``.
 timeline ``iteration`` (the search; segments one after the other)
-    greedy segments (history with ``"mu"``): ``plots/search_mu`` (µ of configuration k at
+    greedy segments (a :class:`~mcdpr_ompl.plan.GreedyHistory`): ``plots/search_mu`` (µ of configuration k at
     iteration k), ``world/search/bases`` (configuration k, with headings), ``world/search/steps``
     (the chosen step k-1 -> k, shown at iteration k) and ``world/search/candidates`` (every
     candidate of that step: with K - 1 candidate lists, list k-1 at iteration k; with K lists,
-    list k at iteration k); OMPL segments (history with ``"tree_edges"`` / ``"best_cost"``):
+    list k at iteration k); OMPL segments (an :class:`~mcdpr_ompl.plan.OmplHistory`):
     ``world/search/tree/<i>`` (the sparse tree, cumulative, at <= 20 snapshots) and
     ``plots/search_cost`` (best cost per recorded improvement). Top-view twins under ``top/search``.
 
@@ -45,21 +44,18 @@ import shutil
 import subprocess
 import sys
 import time
-import uuid
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
 import numpy as np
 
 from .errors import InputError
-from .robot import Robot
+from .planfile import sibling_temp_path
+from .plan import GreedyHistory, OmplHistory, Plan, as_plan
 
 __all__ = [
     "APPLICATION_ID",
     "BASE_COLORS",
-    "PlanArrays",
-    "plan_arrays",
     "write_recording",
     "replay",
     "viewer_executable",
@@ -81,210 +77,6 @@ _TREE_SNAPSHOTS = 20       # cumulative snapshots of an OMPL tree
 _TREE_MAX_EDGES = 5000     # larger trees are stride-subsampled
 _CIRCLE = 48               # vertices of a drawn circle
 _BODY_HEIGHT = 0.2         # drawn height of a base body [m]
-
-
-# --------------------------------------------------------------------------------------- plan view
-@dataclass(frozen=True)
-class PlanArrays:
-    """A plan dict checked and converted to numpy arrays (what the recording and the plots draw).
-
-    Attributes
-    ----------
-    scene, planner : str
-    robot : Robot
-    bounds : ndarray, shape (4,)
-        Floor xmin, ymin, xmax, ymax [m] (from the data extents when the plan has no floor).
-    obstacle_names : tuple of str (unique)
-    obstacle_centers : ndarray, shape (M, 2) [m]
-    obstacle_radii, obstacle_heights : ndarray, shape (M,) [m]
-    waypoints : ndarray, shape (L, 3) [m]
-    tasks : tuple of (str or None), length L
-    t : ndarray, shape (T,)
-        Path parameter, or seconds when ``timed``.
-    segment : ndarray of int, shape (T,)
-    bases : ndarray, shape (T, 4, 3)
-        x [m], y [m], yaw [rad].
-    platform : ndarray, shape (T, 3) [m]
-    mu : ndarray, shape (T,) [N]
-    timed : bool
-    segments : tuple of dict
-        The plan's segment records, unchanged.
-    stats : dict
-    """
-
-    scene: str
-    planner: str
-    robot: Robot
-    bounds: np.ndarray
-    obstacle_names: tuple
-    obstacle_centers: np.ndarray
-    obstacle_radii: np.ndarray
-    obstacle_heights: np.ndarray
-    waypoints: np.ndarray
-    tasks: tuple
-    t: np.ndarray
-    segment: np.ndarray
-    bases: np.ndarray
-    platform: np.ndarray
-    mu: np.ndarray
-    timed: bool
-    segments: tuple
-    stats: dict
-
-    @property
-    def n_samples(self) -> int:
-        return int(self.mu.shape[0])
-
-
-def _array(value: Any, name: str, shape: tuple, *, dtype=np.float64) -> np.ndarray:
-    """Convert to a finite array whose shape matches ``shape`` (None = any length)."""
-    try:
-        a = np.asarray(value, dtype=dtype)
-    except (TypeError, ValueError):
-        raise InputError(f"plan: {name} must be a numeric array of shape {_fmt(shape)}") from None
-    if a.size == 0 and len(shape) > 1 and a.ndim == 1:
-        a = a.reshape((0,) + tuple(s or 0 for s in shape[1:]))
-    if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
-        raise InputError(f"plan: {name}: expected shape {_fmt(shape)}, got {a.shape}")
-    if a.dtype.kind == "f" and not np.isfinite(a).all():
-        raise InputError(f"plan: {name}: every value must be finite (got NaN or inf)")
-    return a
-
-
-def _fmt(shape: tuple) -> str:
-    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-
-
-def plan_arrays(plan: dict) -> PlanArrays:
-    """Check a plan dict and convert it to :class:`PlanArrays`.
-
-    Accepts JSON-loaded plans (lists) and in-process plans (numpy arrays). ``samples`` may be
-    absent or empty (a failed plan): T = 0.
-
-    Raises
-    ------
-    InputError
-        Naming the key and the rule, on a missing key, a wrong shape, a non-finite value or
-        inconsistent sample counts.
-    """
-    if not isinstance(plan, dict):
-        raise InputError(f"plan: expected a dict, got {type(plan).__name__}")
-    try:
-        robot = Robot.from_dict(plan["robot"]) if plan.get("robot") is not None else Robot()
-    except TypeError as exc:
-        raise InputError(f"plan: robot: {exc}") from None
-
-    samples = plan.get("samples") or {}
-    if not isinstance(samples, dict):
-        raise InputError("plan: samples must be a mapping")
-    if samples and "mu" in samples:
-        mu = _array(samples["mu"], "samples.mu", (None,))
-        n = mu.shape[0]
-        missing = [k for k in ("bases", "platform") if k not in samples]
-        if missing:
-            raise InputError(f"plan: samples: missing key(s) {', '.join(missing)}")
-        bases = _array(samples["bases"], "samples.bases", (n, 4, 3))
-        platform = _array(samples["platform"], "samples.platform", (n, 3))
-        t = _array(samples["t"], "samples.t", (n,)) if "t" in samples else np.arange(n, dtype=np.float64)
-        seg = _array(samples["segment"], "samples.segment", (n,)) if "segment" in samples else np.zeros(n)
-        if np.any(seg != np.round(seg)):
-            raise InputError("plan: samples.segment: expected integer segment indices")
-        seg = seg.astype(np.int64)
-    elif samples:
-        raise InputError("plan: samples: missing key 'mu'")
-    else:
-        n = 0
-        mu, t, seg = np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64)
-        bases, platform = np.zeros((0, 4, 3)), np.zeros((0, 3))
-
-    wps = _array(plan.get("waypoints", []), "waypoints", (None, 3))
-    tasks = plan.get("tasks")
-    if tasks is None:
-        tasks = [None] * wps.shape[0]
-    if not isinstance(tasks, (list, tuple)) or len(tasks) != wps.shape[0]:
-        raise InputError(f"plan: tasks: expected a list of {wps.shape[0]} task names (or null)")
-    tasks = tuple(None if tk is None else str(tk) for tk in tasks)
-
-    obstacles = plan.get("obstacles") or []
-    if not isinstance(obstacles, (list, tuple)):
-        raise InputError("plan: obstacles must be a list")
-    names, centers, radii, heights = [], [], [], []
-    for i, ob in enumerate(obstacles):
-        if not isinstance(ob, dict) or "center" not in ob or "radius" not in ob:
-            raise InputError(f"plan: obstacles[{i}]: expected a mapping with center and radius")
-        c = _array(ob["center"], f"obstacles[{i}].center", (2,))
-        r = float(_array(ob["radius"], f"obstacles[{i}].radius", ()))
-        h = float(_array(ob.get("height", 2.0), f"obstacles[{i}].height", ()))
-        if r <= 0.0 or h <= 0.0:
-            raise InputError(f"plan: obstacles[{i}]: radius and height must be > 0")
-        name = str(ob.get("name") or f"obstacle-{i}")
-        if name in names:
-            name = f"{name}-{i}"
-        names.append(name)
-        centers.append(c)
-        radii.append(r)
-        heights.append(h)
-    centers_a = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
-
-    floor = plan.get("floor") or {}
-    if "bounds" in floor:
-        bounds = _array(floor["bounds"], "floor.bounds", (4,))
-        if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
-            raise InputError("plan: floor.bounds: expected xmin < xmax and ymin < ymax")
-    else:
-        xy = np.concatenate([bases[:, :, :2].reshape(-1, 2), platform[:, :2], wps[:, :2], centers_a])
-        if xy.shape[0] == 0:
-            bounds = np.array([0.0, 0.0, 1.0, 1.0])
-        else:
-            lo, hi = xy.min(axis=0) - 1.0, xy.max(axis=0) + 1.0
-            bounds = np.array([lo[0], lo[1], hi[0], hi[1]])
-
-    segments = plan.get("segments") or []
-    if not isinstance(segments, (list, tuple)) or not all(isinstance(s, dict) for s in segments):
-        raise InputError("plan: segments must be a list of mappings")
-    stats = plan.get("stats") or {}
-    if not isinstance(stats, dict):
-        raise InputError("plan: stats must be a mapping")
-    return PlanArrays(
-        scene=str(plan.get("scene", "")), planner=str(plan.get("planner", "")), robot=robot,
-        bounds=bounds, obstacle_names=tuple(names), obstacle_centers=centers_a,
-        obstacle_radii=np.asarray(radii, dtype=np.float64), obstacle_heights=np.asarray(heights, dtype=np.float64),
-        waypoints=wps, tasks=tasks, t=t, segment=seg, bases=bases, platform=platform, mu=mu,
-        timed=bool(stats.get("timed", False)), segments=tuple(segments), stats=stats,
-    )
-
-
-def _greedy_history(hist: dict, i: int):
-    """(mu (K,), bases (K,4,3) or None, candidates, first candidate iteration).
-
-    ``candidates`` is None or a list of (C, 3) arrays [x, y, base index], one per search step:
-    K - 1 of them (the candidates evaluated from configuration k, shown at iteration k + 1 with
-    the chosen step k -> k + 1; first iteration 1) or K (shown at iteration k; first 0).
-    """
-    mu = _array(hist["mu"], f"segments[{i}].history.mu", (None,))
-    k = mu.shape[0]
-    bases = None
-    if hist.get("bases") is not None and len(hist["bases"]) > 0:
-        bases = _array(hist["bases"], f"segments[{i}].history.bases", (k, 4, 3))
-    cands = None
-    first = 0
-    raw = hist.get("candidates")
-    if raw is not None and len(raw) > 0:
-        if len(raw) not in (k - 1, k):
-            raise InputError(f"plan: segments[{i}].history.candidates: expected {k - 1} (or {k}) search steps "
-                             f"for {k} iterations, got {len(raw)}")
-        first = k - len(raw)
-        cands = []
-        for it, per_base in enumerate(raw):
-            if len(per_base) != 4:
-                raise InputError(f"plan: segments[{i}].history.candidates[{it}]: expected one list per base (4)")
-            rows = []
-            for j, pts in enumerate(per_base):
-                name = f"segments[{i}].history.candidates[{it}][{j}]"
-                a = _array(pts, name, (None, 2)) if len(pts) else np.zeros((0, 2))
-                rows.append(np.column_stack([a, np.full(a.shape[0], j)]))
-            cands.append(np.concatenate(rows))
-    return mu, bases, cands, first
 
 
 # --------------------------------------------------------------------------------------- helpers
@@ -365,15 +157,10 @@ def _segments(pairs: np.ndarray) -> Any:
     return _strips(pairs.reshape(-1, pairs.shape[-1]), np.full(pairs.shape[0], 2))
 
 
-def _temp_name(out: Path, suffix: str) -> Path:
-    """A fresh hidden name next to ``out`` (created by the writer, so the umask applies)."""
-    return out.with_name(f".{out.stem}.{os.getpid()}.{uuid.uuid4().hex[:12]}{suffix}")
-
-
-def _default_recording_id(pa: PlanArrays) -> str:
+def _default_recording_id(pa: Plan) -> str:
     h = hashlib.sha256()
-    h.update(f"{pa.scene}\0{pa.planner}\0{pa.stats.get('seed')}\0{pa.n_samples}".encode())
-    for a in (pa.t, pa.bases, pa.platform, pa.mu, pa.waypoints):
+    h.update(f"{pa.scene}\0{pa.planner}\0{pa.stats.seed}\0{pa.n_samples}".encode())
+    for a in (pa.samples.t, pa.samples.bases, pa.samples.platform, pa.samples.mu, pa.waypoints):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
     return "plan-" + h.hexdigest()[:20]
 
@@ -397,8 +184,8 @@ def _entity(rr, *parts: str) -> str:
     return "/".join(rr.escape_entity_path_part(p) for p in parts)
 
 
-def _blueprint(rrb, pa: PlanArrays, include_search: bool):
-    xmin, ymin, xmax, ymax = (float(v) for v in pa.bounds)
+def _blueprint(rrb, pa: Plan, include_search: bool):
+    xmin, ymin, xmax, ymax = (float(v) for v in pa.floor_bounds())
     w, h = xmax - xmin, ymax - ymin
     cx, cy = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
     eye = rrb.EyeControls3D(position=[cx - 0.9 * w, cy - 1.1 * h, 0.9 * max(w, h)], look_target=[cx, cy, 0.5],
@@ -421,9 +208,9 @@ def _blueprint(rrb, pa: PlanArrays, include_search: bool):
     )
 
 
-def _log_scene(wr: _Writer, pa: PlanArrays) -> None:
+def _log_scene(wr: _Writer, pa: Plan) -> None:
     rr = wr.rr
-    xmin, ymin, xmax, ymax = (float(v) for v in pa.bounds)
+    xmin, ymin, xmax, ymax = (float(v) for v in pa.floor_bounds())
     rect = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax], [xmin, ymin]])
     grey = [120, 120, 120]
     wr.static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
@@ -454,16 +241,16 @@ def _log_scene(wr: _Writer, pa: PlanArrays) -> None:
                                                show_labels=True, draw_order=6.0))
     if pa.n_samples >= 2:
         faint_b = np.concatenate([BASE_COLORS, np.full((4, 1), 90, dtype=np.uint8)], axis=1)
-        base_xyz = np.concatenate([pa.bases[:, :, :2], np.full(pa.bases.shape[:2] + (1,), 0.005)], axis=2)
-        wr.static("world/paths/platform", rr.LineStrips3D([pa.platform], colors=[[20, 20, 20, 90]], radii=0.008))
+        base_xyz = np.concatenate([pa.samples.bases[:, :, :2], np.full(pa.samples.bases.shape[:2] + (1,), 0.005)], axis=2)
+        wr.static("world/paths/platform", rr.LineStrips3D([pa.samples.platform], colors=[[20, 20, 20, 90]], radii=0.008))
         wr.static("world/paths/bases", rr.LineStrips3D([base_xyz[:, j] for j in range(4)], colors=faint_b, radii=0.008))
-        wr.static("top/paths/platform", rr.LineStrips2D([_flip(pa.platform)], colors=[[20, 20, 20, 90]], radii=0.01,
+        wr.static("top/paths/platform", rr.LineStrips2D([_flip(pa.samples.platform)], colors=[[20, 20, 20, 90]], radii=0.01,
                                                         draw_order=3.0))
-        wr.static("top/paths/bases", rr.LineStrips2D([_flip(pa.bases[:, j]) for j in range(4)], colors=faint_b,
+        wr.static("top/paths/bases", rr.LineStrips2D([_flip(pa.samples.bases[:, j]) for j in range(4)], colors=faint_b,
                                                      radii=0.01, draw_order=3.0))
 
 
-def _log_motion(wr: _Writer, pa: PlanArrays) -> None:
+def _log_motion(wr: _Writer, pa: Plan) -> None:
     from .statics import tension_distribution
 
     rr = wr.rr
@@ -474,18 +261,18 @@ def _log_motion(wr: _Writer, pa: PlanArrays) -> None:
     def index(rows: np.ndarray) -> list:
         cols = [rr.TimeColumn("sample", sequence=sample[rows])]
         if pa.timed:
-            cols.append(rr.TimeColumn("time", duration=pa.t[rows]))
+            cols.append(rr.TimeColumn("time", duration=pa.samples.t[rows]))
         return cols
 
     every = index(slice(None))
-    xy = pa.bases[:, :, :2]
-    yaw = pa.bases[:, :, 2]
+    xy = pa.samples.bases[:, :, :2]
+    yaw = pa.samples.bases[:, :, 2]
     heading = np.stack([np.cos(yaw), np.sin(yaw)], axis=2)                  # (T, 4, 2)
     h = robot.exit_height
-    td = tension_distribution(pa.bases, pa.platform, robot)
+    td = tension_distribution(pa.samples.bases, pa.samples.platform, robot)
     cable_rgb = _margin_colors(td.tensions, td.caps, robot.tension_min)      # (T, 4, 3)
     exits = np.concatenate([xy, np.full((T, 4, 1), h)], axis=2)             # (T, 4, 3)
-    plat = pa.platform
+    plat = pa.samples.platform
 
     for j in range(4):
         color = BASE_COLORS[j]
@@ -528,7 +315,7 @@ def _log_motion(wr: _Writer, pa: PlanArrays) -> None:
     wr.columns("top/cables", every, rr.LineStrips2D.columns(
         strips=_segments(top_strips.reshape(T * 4, 2, 2)), colors=cable_rgb.reshape(T * 4, 3)).partition(np.full(T, 4)))
 
-    ok = pa.mu > 0.0
+    ok = pa.samples.mu > 0.0
     plat_rgb = np.where(ok[:, None], _PLATFORM_COLOR, np.array([220, 0, 0], dtype=np.uint8))
     wr.static("world/platform", rr.Points3D.from_fields(radii=[0.06], labels=["platform"]))
     wr.columns("world/platform", every, rr.Points3D.columns(positions=plat, colors=plat_rgb))
@@ -549,10 +336,10 @@ def _log_motion(wr: _Writer, pa: PlanArrays) -> None:
         strips=_strips(_flip(verts), lengths), colors=np.tile(trail_rgb, (n_keys, 1))).partition(np.full(n_keys, 5)))
 
     wr.static("plots/mu", rr.SeriesLines(colors=[[20, 20, 20]], names=["µ [N]"], widths=[2.0]))
-    wr.columns("plots/mu", every, rr.Scalars.columns(scalars=pa.mu))
+    wr.columns("plots/mu", every, rr.Scalars.columns(scalars=pa.samples.mu))
 
 
-def _log_search(wr: _Writer, pa: PlanArrays) -> None:
+def _log_search(wr: _Writer, pa: Plan) -> None:
     rr = wr.rr
     offset = 0
     mu_it, mu_val = [], []
@@ -561,18 +348,17 @@ def _log_search(wr: _Writer, pa: PlanArrays) -> None:
     conf_it, conf_rows = [], []
     step_it, step_o, step_v = [], [], []
     for i, seg in enumerate(pa.segments):
-        hist = seg.get("history") or {}
-        if not isinstance(hist, dict):
-            raise InputError(f"plan: segments[{i}].history must be a mapping")
-        if "mu" in hist:
-            mu, bases, cands, first = _greedy_history(hist, i)
+        hist = seg.history
+        if isinstance(hist, GreedyHistory):
+            mu, bases, first = hist.mu, hist.bases, hist.first_candidate_iteration
             k = mu.shape[0]
             its = offset + np.arange(k, dtype=np.int64)
             mu_it.append(its)
             mu_val.append(mu)
-            if cands is not None:
+            if hist.candidates is not None:
                 cand_it.append(its[first:])
-                cand_rows.extend(cands)
+                cand_rows.extend(np.concatenate([np.column_stack([a, np.full(a.shape[0], j)])
+                                                 for j, a in enumerate(per_base)]) for per_base in hist.candidates)
             if bases is not None:
                 conf_it.append(its)
                 conf_rows.append(bases)
@@ -581,9 +367,9 @@ def _log_search(wr: _Writer, pa: PlanArrays) -> None:
                     step_o.append(bases[:-1, :, :2])
                     step_v.append(np.diff(bases[:, :, :2], axis=0))
             offset += k
-        elif "tree_edges" in hist or "best_cost" in hist:
-            edges = _array(hist.get("tree_edges", []), f"segments[{i}].history.tree_edges", (None, 2, 3))
-            cost = _array(hist.get("best_cost", []), f"segments[{i}].history.best_cost", (None, 2))
+        elif isinstance(hist, OmplHistory):
+            edges = hist.tree_edges
+            cost = hist.best_cost if hist.best_cost is not None else np.zeros((0, 2))
             span = max(cost.shape[0], min(_TREE_SNAPSHOTS, edges.shape[0]), 1)
             if cost.shape[0]:
                 cost_it.append(offset + np.arange(cost.shape[0], dtype=np.int64))
@@ -662,13 +448,13 @@ def _log_tree(wr: _Writer, i: int, edges: np.ndarray, offset: int, span: int) ->
     wr.columns(f"top/search/tree/{i}", idx, rr.LineStrips2D.columns(strips=_segments(_flip(strips))).partition(counts))
 
 
-def _log_properties(wr: _Writer, pa: PlanArrays) -> None:
+def _log_properties(wr: _Writer, pa: Plan) -> None:
     rr = wr.rr
     name = " · ".join(s for s in (pa.scene, pa.planner) if s) or "mcdpr plan"
     wr.rec.send_recording_name(name)
     values: dict[str, Any] = {"scene": pa.scene, "planner": pa.planner, "n_samples": pa.n_samples}
     for key in ("success", "mu_min", "mu_mean", "plan_time_s", "platform_path_length", "seed", "timed"):
-        v = pa.stats.get(key)
+        v = getattr(pa.stats, key)
         if isinstance(v, (bool, int, float, str)) and not (isinstance(v, float) and not math.isfinite(v)):
             values[key] = v
     wr.rec.send_property("plan", rr.AnyValues(**values))
@@ -689,7 +475,7 @@ def _check_output_path(path) -> Path:
     return p
 
 
-def write_recording(path, plan: dict, *, include_search: bool = True, recording_id: str | None = None) -> Path:
+def write_recording(path, plan: Plan | dict, *, include_search: bool = True, recording_id: str | None = None) -> Path:
     """Write a rerun recording of a plan straight to a file, atomically.
 
     The file holds the recording (entity tree in the module docstring) and a default blueprint
@@ -701,8 +487,8 @@ def write_recording(path, plan: dict, *, include_search: bool = True, recording_
     ----------
     path : str or Path
         Output file, ``*.rrd``, in an existing directory.
-    plan : dict
-        Plan dict (formats.md + CONTRACTS.md); lists or numpy arrays.
+    plan : Plan
+        (or a plan-format mapping, read with :meth:`Plan.from_dict <mcdpr_ompl.plan.Plan.from_dict>`).
     include_search : bool
         Also log the search histories on the ``iteration`` timeline.
     recording_id : str, optional
@@ -716,10 +502,10 @@ def write_recording(path, plan: dict, *, include_search: bool = True, recording_
     Raises
     ------
     InputError
-        Bad path or plan (see :func:`plan_arrays`), or rerun logging disabled (``RERUN=off``).
+        Bad path or plan (see :meth:`Plan.from_dict <mcdpr_ompl.plan.Plan.from_dict>`), or rerun logging disabled (``RERUN=off``).
     """
     out = _check_output_path(path)
-    pa = plan_arrays(plan)
+    pa = as_plan(plan)
     if recording_id is None:
         recording_id = _default_recording_id(pa)
     elif not isinstance(recording_id, str) or not recording_id:
@@ -728,7 +514,7 @@ def write_recording(path, plan: dict, *, include_search: bool = True, recording_
     import rerun as rr
     import rerun.blueprint as rrb
 
-    tmp = _temp_name(out, ".tmp")
+    tmp = sibling_temp_path(out, ".tmp")
     rec = None
     try:
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)

@@ -16,7 +16,7 @@ at most :data:`MAX_STEP` of translation and :data:`MAX_TURN_MOVING_DEG` of headi
 translating sample.
 
 Every smoothed sample and every straight move between samples is re-checked with the scene's
-:class:`~mcdpr_ompl.geometry.CollisionChecker`; spans where the spline collides fall back to the
+:class:`~mcdpr_ompl.evaluator.ValidityEvaluator`; spans where the spline collides fall back to the
 raw path, and the check is repeated until the whole curve is collision-free. The curve handed on
 has always been checked.
 """
@@ -29,8 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BSpline
 
-from .geometry import CollisionChecker
-from .statics import capacity_margin
+from .evaluator import ValidityEvaluator
 from .motion import (ARC_HEADING_LIMIT_DEG, IN_PLACE_TOL, SMOOTH_BASE_STEP, SMOOTH_HEADING_LIMIT_DEG,
                      SMOOTH_PLATFORM_STEP, heading_errors, wrap_angle)
 
@@ -350,24 +349,25 @@ def _assemble(raw: RawPath, smooth_span: np.ndarray):
     return bases, plat, span[origin]
 
 
-def smooth_path(raw: RawPath, checker: CollisionChecker, *, enabled: bool = True,
-                check_platform: bool = False, mu_min: float | None = None) -> SmoothPath:
+def smooth_path(raw: RawPath, evaluator: ValidityEvaluator, *, enabled: bool = True,
+                check_platform: bool = False, check_mu: bool = False) -> SmoothPath:
     """Smooth a raw path with B-splines, re-check it, fall back to the raw path where needed.
 
     Parameters
     ----------
     raw : RawPath — valid raw motion and its keyframes.
-    checker : CollisionChecker of the scene.
+    evaluator : ValidityEvaluator of the run (its collision checker and µ threshold).
     enabled : False returns the raw path (with in-place turns inserted where needed).
     check_platform : also check cables and platform (when the raw path carries the platform).
-    mu_min [N] : with ``check_platform``, a smoothed span must also keep µ above this (the raw
-        path is assumed to); None does not look at µ.
+    check_mu : with ``check_platform``, a smoothed span must also keep µ above the evaluator's
+        ``mu_min`` (the raw path is assumed to).
 
     Returns
     -------
     SmoothPath — every sample and every straight move between samples is collision-free
     (as far as the raw path was).
     """
+    checker = evaluator.checker
     K = raw.keyframe_index.size
     smooth = np.full(max(K - 1, 0), bool(enabled) and K >= 3)
     repairs = 0
@@ -381,9 +381,7 @@ def smooth_path(raw: RawPath, checker: CollisionChecker, *, enabled: bool = True
         # differential drive: the spline must not make a base slide sideways (tight cusps)
         bad[1:] |= heading_errors(bases)[0].max(axis=1) > SMOOTH_HEADING_LIMIT_DEG
         if check_platform and plat is not None:
-            bad |= checker.violations(bases, plat) != 0
-            if mu_min is not None:
-                bad |= capacity_margin(bases, plat, checker.robot) <= mu_min
+            bad |= ~evaluator.valid(bases, plat) if check_mu else checker.violations(bases, plat) != 0
         if not bad.any():
             break
         spans = np.unique(span[bad])

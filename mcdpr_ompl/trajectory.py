@@ -1,6 +1,6 @@
 """From path to trajectory: time parameterisation, tensions along the path, export.
 
-A plan (``shared/reference/formats.md``) holds dense samples of a geometric path: bases
+A plan (``docs/formats.md``) holds dense samples of a geometric path: bases
 ``(T, 4, 3)``, platform ``(T, 3)``, µ ``(T,)``, ``segment (T,)`` and ``t (T,)`` as a path
 parameter. :func:`time_parameterise` gives every sample a time such that the motion limits of the
 :class:`~mcdpr_ompl.robot.Robot` hold (base linear speed and acceleration, base yaw rate, winch
@@ -17,22 +17,20 @@ Conventions: SI units (m, rad, N, s); batch (time) axis first; base ``j`` of the
 
 from __future__ import annotations
 
-import copy
 import io
 import json
 import math
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from .errors import InputError
 from .motion import wrap_angle
+from .plan import Plan, as_plan
 from .robot import GRAVITY, N_BASES, Robot
 from .statics import (
     cable_vectors,
     capacity_margin,
-    check_configurations,
     tension_caps_from_tipping,
     tension_distribution,
 )
@@ -153,56 +151,13 @@ class Trajectory:
 
 
 # ---------------------------------------------------------------------------------------- input
-def _plan_samples(plan: Any):
-    if not isinstance(plan, dict):
-        raise InputError(f"plan: expected a dict, got {type(plan).__name__}")
-    samples = plan.get("samples")
-    if not isinstance(samples, dict):
-        raise InputError("plan.samples: missing or not a mapping")
-    for key in ("bases", "platform", "segment"):
-        if key not in samples:
-            raise InputError(f"plan.samples.{key}: missing")
-    try:
-        raw_b = np.shape(samples["bases"])
-        raw_p = np.shape(samples["platform"])
-    except ValueError:
-        raise InputError("plan.samples: bases and platform must be rectangular arrays") from None
-    if len(raw_b) != 3 or len(raw_p) != 2 or raw_b[0] != raw_p[0]:
-        raise InputError(f"plan.samples: bases {raw_b} and platform {raw_p} must have shapes (T, 4, 3) and (T, 3)")
-    try:
-        bases, platform = check_configurations(samples["bases"], samples["platform"])
-    except InputError as exc:
-        raise InputError(f"plan.samples: {exc}") from None
-    n = bases.shape[0]
-    if n < 1:
+def _plan_samples(plan):
+    """(bases (T, 4, 3), platform (T, 3), segment (T,), way-points (L, 3), tasks, µ (T,)) of a plan."""
+    p = as_plan(plan)
+    if len(p.samples) < 1:
         raise InputError("plan.samples: no samples")
-    try:
-        seg = np.asarray(samples["segment"], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError("plan.samples.segment: expected integers") from None
-    if seg.shape != (n,) or not np.isfinite(seg).all() or np.any(seg != np.round(seg)):
-        raise InputError(f"plan.samples.segment: expected {n} integers, got shape {seg.shape}")
-    wps = plan.get("waypoints", [])
-    try:
-        wp = np.asarray(wps, dtype=np.float64).reshape(-1, 3) if len(wps) else np.zeros((0, 3))
-    except (TypeError, ValueError):
-        raise InputError("plan.waypoints: expected a list of [x, y, z]") from None
-    if not np.isfinite(wp).all():
-        raise InputError("plan.waypoints: every value must be finite")
-    tasks = plan.get("tasks")
-    if tasks is None:
-        tasks = [None] * wp.shape[0]
-    if not isinstance(tasks, (list, tuple)) or len(tasks) != wp.shape[0]:
-        raise InputError(f"plan.tasks: expected {wp.shape[0]} entries (one per way-point), got {tasks!r}")
-    mu = samples.get("mu")
-    if mu is not None:
-        try:
-            mu = np.asarray(mu, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise InputError("plan.samples.mu: expected numbers") from None
-        if mu.shape != (n,) or not np.isfinite(mu).all():
-            raise InputError(f"plan.samples.mu: expected {n} finite numbers, got shape {mu.shape}")
-    return np.array(bases), np.array(platform), seg.astype(np.int64), wp, list(tasks), mu
+    s = p.samples
+    return np.array(s.bases), np.array(s.platform), s.segment.astype(np.int64), p.waypoints, list(p.tasks), s.mu
 
 
 def _stop_samples(platform, seg, wp, tasks):
@@ -511,7 +466,7 @@ def _rest_to_rest_time(ds, qlin, qp, robot: Robot):
     return np.where(ds >= inv, trapezoid, triangle)
 
 
-def time_parameterise(plan: dict, robot: Robot, *, dwell: float = 0.0) -> Trajectory:
+def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) -> Trajectory:
     """Fastest timing of a plan's samples within the robot's motion limits.
 
     Discretisation. The path is piecewise linear between samples in every coordinate (base x, y,
@@ -560,9 +515,9 @@ def time_parameterise(plan: dict, robot: Robot, *, dwell: float = 0.0) -> Trajec
 
     Parameters
     ----------
-    plan : dict
-        Plan with ``samples`` {bases (T, 4, 3), platform (T, 3), segment (T,), mu (T,)},
-        ``waypoints`` (L, 3) and ``tasks`` (L,), as in ``formats.md``.
+    plan : Plan
+        Its samples (bases, platform, segment, µ), way-points and tasks (a plan-format mapping is
+        read with :meth:`Plan.from_dict <mcdpr_ompl.plan.Plan.from_dict>`).
     robot : Robot
         Motion limits and statics parameters.
     dwell : float, optional
@@ -670,13 +625,13 @@ def time_parameterise(plan: dict, robot: Robot, *, dwell: float = 0.0) -> Trajec
 
 
 # ---------------------------------------------------------------------------------- outputs
-def timed_plan(plan: dict, traj: Trajectory) -> dict:
-    """A copy of ``plan`` whose ``samples.t`` are the seconds of ``traj``.
+def timed_plan(plan: Plan | dict, traj: Trajectory) -> Plan:
+    """A copy of ``plan`` (a :class:`~mcdpr_ompl.plan.Plan`) whose ``samples.t`` are the seconds of ``traj``.
 
     ``stats`` gains ``timed = True``, ``duration_s`` [s], ``dwell_s`` [s] and ``stop_samples``
     (plan sample indices where the robot is at rest; at a pick/place stop it arrives at
-    ``samples.t[i]`` and leaves ``dwell_s`` later). ``samples.t`` keeps the input's type (a list
-    stays a list). The input plan is not modified.
+    ``samples.t[i]`` and leaves ``dwell_s`` later), all in ``stats.extra``. The input plan is not
+    modified.
 
     Raises
     ------
@@ -692,16 +647,10 @@ def timed_plan(plan: dict, traj: Trajectory) -> dict:
     if (np.abs(bases[traj.sample] - traj.bases).max() > WAYPOINT_TOL
             or np.abs(platform[traj.sample] - traj.platform).max() > WAYPOINT_TOL):
         raise InputError("traj: its configurations are not this plan's samples")
-    out = copy.deepcopy(plan)
-    old_t = plan["samples"].get("t")
-    st = np.asarray(traj.sample_times, dtype=np.float64)
-    out["samples"]["t"] = st.tolist() if (old_t is None or isinstance(old_t, (list, tuple))) else st.copy()
-    stats = out.get("stats")
-    stats = dict(stats) if isinstance(stats, dict) else {}
-    stats.update(timed=True, duration_s=traj.duration, dwell_s=float(traj.dwell),
-                 stop_samples=sorted({int(s) for s in traj.sample[traj.stop]}))
-    out["stats"] = stats
-    return out
+    p = as_plan(plan)
+    st = np.asarray(traj.sample_times, dtype=np.float64).copy()
+    return p.with_samples(replace(p.samples, t=st), timed=True, duration_s=traj.duration, dwell_s=float(traj.dwell),
+                          stop_samples=sorted({int(s) for s in traj.sample[traj.stop]}))
 
 
 def trajectory_table(traj: Trajectory) -> np.ndarray:
@@ -909,7 +858,7 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     return problems
 
 
-def export_plan_file(plan: dict, robot: Robot, out_path, *, fmt: str = "csv", dwell: float = 0.0) -> Trajectory:
+def export_plan_file(plan: Plan | dict, robot: Robot, out_path, *, fmt: str = "csv", dwell: float = 0.0) -> Trajectory:
     """Time a plan, check the result and write it: the command line's ``--trajectory-out``.
 
     Runs :func:`time_parameterise`, then :func:`check_trajectory` (default tolerance), then

@@ -1,6 +1,6 @@
 """The validation gate shared by every planner: the rules of the plan format, checked on every sample.
 
-Rules (``shared/reference/formats.md``):
+Rules (``docs/formats.md``):
 
 * the platform passes exactly through every way-point, in order (segment i runs from way-point i
   to way-point i+1; its last sample is way-point i+1; the first sample of the plan is way-point 0);
@@ -17,6 +17,7 @@ Rules (``shared/reference/formats.md``):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Mapping
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from .geometry import CollisionChecker, describe
 from .motion import BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, base_steps, heading_errors
 from .statics import capacity_margin
 
-__all__ = ["Violation", "ValidationReport", "validate_samples"]
+__all__ = ["Violation", "ValidationReport", "validate_samples", "validate_plan"]
 
 _SPACING_TOL = 1e-9
 _WAYPOINT_TOL = 1e-9
@@ -82,8 +83,8 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
 
     Parameters
     ----------
-    samples : dict with ``bases`` (T, 4, 3), ``platform`` (T, 3), ``mu`` (T,), ``segment`` (T,),
-        ``t`` (T,) — array-likes.
+    samples : Samples (:class:`~mcdpr_ompl.plan.Samples`), or a mapping with ``bases`` (T, 4, 3),
+        ``platform`` (T, 3), ``mu`` (T,), ``segment`` (T,), ``t`` (T,) — array-likes.
     waypoints : array-like, shape (L, 3)
     checker : CollisionChecker of the scene (its robot is used for µ).
     swept : also check every base's straight move between consecutive samples.
@@ -93,13 +94,14 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     ValidationReport
     """
     rep = ValidationReport()
+    get = samples.__getitem__ if isinstance(samples, Mapping) else lambda k: getattr(samples, k)
     try:
-        bases = np.asarray(samples["bases"], dtype=np.float64)
-        plat = np.asarray(samples["platform"], dtype=np.float64)
-        mu = np.asarray(samples["mu"], dtype=np.float64)
-        seg = np.asarray(samples["segment"])
-        t = np.asarray(samples["t"], dtype=np.float64)
-    except (KeyError, TypeError, ValueError) as exc:
+        bases = np.asarray(get("bases"), dtype=np.float64)
+        plat = np.asarray(get("platform"), dtype=np.float64)
+        mu = np.asarray(get("mu"), dtype=np.float64)
+        seg = np.asarray(get("segment"))
+        t = np.asarray(get("t"), dtype=np.float64)
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
         rep.violations.append(Violation("format", -1, -1, f"samples unreadable: {exc}"))
         return rep
     wps = np.asarray(waypoints, dtype=np.float64)
@@ -175,3 +177,8 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     rep.add("mu-stored", bad, seg, lambda i: f"stored µ {mu[i]:.6f} N differs from recomputed {mu_true[i]:.6f} N")
     return rep
 
+
+
+def validate_plan(plan, checker: CollisionChecker, *, swept: bool = True) -> ValidationReport:
+    """:func:`validate_samples` of a :class:`~mcdpr_ompl.plan.Plan` against its own way-points."""
+    return validate_samples(plan.samples, plan.waypoints, checker, swept=swept)

@@ -11,7 +11,8 @@ per run into OUT_DIR. Running it on two commits in one environment (``git worktr
 
 - the samples (``t``, ``segment``, ``bases``, ``platform``, ``mu``) must be identical to the bit;
 - every statistic and every per-segment key of DIR_A must exist in DIR_B with the same value
-  (keys that DIR_B adds are allowed; wall-clock times are left out by ``--no-timings``).
+  at every depth (keys that DIR_B adds are allowed; wall-clock times are left out by
+  ``--no-timings``).
 
 ``diff`` exits 0 when every plan matches, 1 otherwise (each difference printed).
 """
@@ -59,7 +60,12 @@ def plan_all(out: Path, src: Path, iterations: int) -> int:
 
 
 def _same(a, b) -> bool:
-    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    """b holds a: equal values, where every mapping of b has at least the keys of a (added keys allowed)."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and all(k in b and _same(v, b[k]) for k, v in a.items())
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return json.dumps(a) == json.dumps(b)
 
 
 def diff_plans(a: dict, b: dict) -> list[str]:

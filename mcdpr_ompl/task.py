@@ -1,0 +1,107 @@
+"""The planner interface: one segment task in, one segment plan (with a status) out.
+
+Both planners implement :class:`SegmentPlanner`: the greedy adapter
+(:class:`~mcdpr_ompl.greedy_planner.GreedySegmentPlanner`: Algorithm 1 + 2, its ladder of
+variants, the relay) and the OMPL adapter
+(:class:`~mcdpr_ompl.sampling.planner.OmplSegmentPlanner`: sub-problems, goal pool, halving,
+attempts). :mod:`.pipeline` hands each a :class:`SegmentTask` per way-point pair and assembles the
+:class:`SegmentPlan` results; a failure is a status with a reason, not an exception, in the
+spirit of OMPL's ``PlannerStatus``.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from .options import PlanOptions
+from .plan import History
+
+__all__ = ["Status", "SegmentTask", "SegmentPlan", "SegmentPlanner"]
+
+
+class Status(enum.Enum):
+    """Outcome of a segment planner (like OMPL's ``PlannerStatus``, reduced to what callers act on)."""
+
+    SOLVED = "solved"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class SegmentTask:
+    """Move the platform from way-point ``index`` (``p_from``) to ``index + 1`` (``p_to``).
+
+    index : int — the way-point pair.
+    start_bases : ndarray, shape (4, 3) — x [m], y [m], yaw [rad]; valid with ``p_from``.
+    p_from, p_to : ndarray, shape (3,) [m].
+    scene : Scene — floor, obstacles, robot (the sampling planner routes its sub-problems on it).
+    options : PlanOptions — the run's options.
+    clock : () -> seconds — the run's clock (``time.perf_counter``).
+    """
+
+    index: int
+    start_bases: np.ndarray
+    p_from: np.ndarray
+    p_to: np.ndarray
+    scene: object
+    options: PlanOptions
+    clock: Callable[[], float]
+
+    def where(self) -> str:
+        """``"segment i (way-point i -> i+1)"``, for messages."""
+        return f"segment {self.index} (way-point {self.index} -> {self.index + 1})"
+
+
+@dataclass
+class SegmentPlan:
+    """What a segment planner returns.
+
+    status : Status
+    bases : ndarray (K, 4, 3); platform : ndarray (K, 3); mu : ndarray (K,) [N]
+        The dense segment, row 0 the task's start, the last platform row exactly ``p_to``
+        (None when failed).
+    iterations : int; mu_before, mu_after [N] : see :class:`~mcdpr_ompl.plan.SegmentRecord`.
+    history : GreedyHistory or OmplHistory.
+    details : dict — the planner's own statistics for the segment record.
+    times : dict — seconds per stage (``base_search``, ``smoothing``, ``platform_path``, ...).
+    message : str — when failed: what failed, naming the segment and the rule.
+    reason : str — when failed: the short reason (the rule or the budget).
+    """
+
+    status: Status
+    bases: np.ndarray | None = None
+    platform: np.ndarray | None = None
+    mu: np.ndarray | None = None
+    iterations: int = 0
+    mu_before: float = float("nan")
+    mu_after: float = float("nan")
+    history: History | None = None
+    details: dict = field(default_factory=dict)
+    times: dict = field(default_factory=dict)
+    message: str = ""
+    reason: str = ""
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED
+
+    @classmethod
+    def failed(cls, message: str, reason: str = "", **kw) -> "SegmentPlan":
+        return cls(Status.FAILED, message=message, reason=reason or message, **kw)
+
+
+class SegmentPlanner(Protocol):
+    """A planner of one segment at a time.
+
+    ``label`` names it in plans (``"greedy"``, ``"ompl:RRTConnect"``); ``checker`` is the
+    collision checker it plans with (the initial placement is searched with it).
+    """
+
+    label: str
+    checker: object
+
+    def plan(self, task: SegmentTask) -> SegmentPlan:
+        ...
