@@ -69,11 +69,13 @@ def _cmd_check(args) -> int:
     import numpy as np
 
     from .geometry import CollisionChecker
+    from .options import PlanOptions
     from .placement import best_placement
     from .scene import load_scene
     from .statics import capacity_margin
 
     scene = load_scene(args.scene)
+    PlanOptions.from_scene(scene)          # the [planner.*] tables, checked as `mcdpr plan` checks them
     checker = CollisionChecker.from_scene(scene)
     rng = np.random.default_rng(args.seed)
     xmin, ymin, xmax, ymax = scene.bounds

@@ -39,26 +39,12 @@ Every test is an exact analytic one, no polygonal approximation of a circle and 
   ``|Q_xy(t) - c_m|``, a convex quadratic in ``t``, has its minimum over that interval below ``R_m``.
 
 Work is vectorised over (batch, 4 bases or cables, M obstacles) with numpy, in chunks of about
-32 768 pair elements so that the work arrays stay in cache (2.5x faster than unchunked at
-10 000 configurations). Measured with ``tools/bench_geometry.py`` (one thread, 2-core machine,
-20 obstacles on 8 m x 7 m): ``violations`` ~0.6 million configurations/s at batch 10 000,
-~0.35-0.45 million/s at batch 100 and ~22 000 calls/s for one configuration (a dedicated
-single-configuration path; numpy call overhead dominates, so batch queries where possible);
-``swept_violations`` ~0.7 million four-base motions/s at batch 10 000, ~13 000 calls/s for one.
-
-Use of shapely 2 (same benchmark):
-
-* Floor: a prepared ``shapely.box`` with ``intersects_xy`` costs about 0.037 µs per point against
-  0.0025 µs for four numpy comparisons (15x slower), and ``contains_xy`` would exclude the
-  boundary; the floor is therefore tested with numpy comparisons, not shapely.
-* Obstacle pruning: a :class:`shapely.STRtree` of the obstacles' bounding boxes inflated by
-  ``R_m + r + base_margin`` is queried with the envelopes of the base motions, of the cables'
-  floor shadows ``A_xy -> P_xy`` (which contain the base centres) or with the base points; only
-  the candidate (item, obstacle) pairs go through the exact tests. The pruning is conservative
-  (a box contains its disk), so the answers are identical to the dense ones (tested). At 20
-  obstacles the dense kernel is 1.5-2x faster than the tree; they break even near 50 obstacles
-  and at 200-1000 obstacles the tree is 2.5-4x (violations) and 4-15x (swept motions) faster,
-  so ``prune="auto"`` uses the tree from :data:`STRTREE_MIN_OBSTACLES` = 64 obstacles on.
+32 768 pair elements so that the work arrays stay in cache. The floor is tested with numpy
+comparisons; a :class:`shapely.STRtree` of the obstacles' bounding boxes inflated by
+``R_m + r + base_margin`` prunes the candidate (item, obstacle) pairs from
+:data:`STRTREE_MIN_OBSTACLES` = 64 obstacles on (``prune="auto"``). The pruning is conservative (a
+box contains its disk), so its answers are identical to the dense ones (tested). The measurements
+behind these choices are in ``docs/benchmarks.md``.
 
 Empty obstacle lists work (only the floor, base-base and platform-bounds rules can fail); empty
 batches give empty results.

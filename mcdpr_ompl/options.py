@@ -132,8 +132,8 @@ OBJECTIVES = ("mu", "length", "mu+length")
 
 _LAST_VALID = ("it needs motion checks that report the last valid state, which a Python motion validator "
                "cannot provide in these bindings")
-_GIL = ("it grows its roadmap in a second C++ thread that needs the GIL for the Python validity checks while "
-        "solve() holds it: the solve hangs past its time limit")
+_GIL = ("it grows its roadmap in a second C++ thread that needs the GIL while solve() holds it; with the Python "
+        "termination condition and objective this planner uses, the solve hangs past its time limit")
 _NOT_IN_WHEEL = "it is not in the ompl 2.0.1 Python wheel"
 #: Planners OMPL has (or had) that cannot run here, with the reason (see ``docs/ompl_notes.md``).
 REFUSED_OMPL_PLANNERS = {

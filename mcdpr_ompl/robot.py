@@ -1,4 +1,4 @@
-"""The MoPICK robot model: every parameter of ``shared/reference/statics.md``, validated.
+"""The MoPICK robot model: every parameter of ``docs/statics.md``, validated.
 
 Conventions (used throughout the package): SI units (m, rad, N, kg, s); points are rows; batch
 axes come first; a base pose is ``(x, y, yaw)`` with the base's x axis along its heading and the

@@ -1,4 +1,4 @@
-"""Scene files: floor, robot, obstacles, way-points, start placement (``shared/reference/formats.md``).
+"""Scene files: floor, robot, obstacles, way-points, start placement (``docs/formats.md``).
 
 A scene is a TOML file read with the standard library's :mod:`tomllib`. :func:`load_scene` and
 :func:`parse_scene` check every rule of the format and return a frozen :class:`Scene`; a scene

@@ -2,7 +2,7 @@
 
 Rasheed, Long, Marquez-Gamez, Caro, "Path Planning of a Mobile Cable-Driven Parallel Robot in a
 Constrained Environment", CableCon 2019, eqs. (1)-(8); conventions of
-``shared/reference/statics.md``. Pure numpy (plus a plain-Python single-pose path), no other
+``docs/statics.md``. Pure numpy (plus a plain-Python single-pose path), no other
 dependency.
 
 Arrays: ``bases`` has shape ``(..., 4, 3)`` holding x [m], y [m], yaw [rad] per base;

@@ -496,9 +496,8 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) ->
     ṡ_{k+1}) is convex in x, a log-barrier Newton method (tridiagonal systems) then refines it to
     the optimum of the linear constraints (relative duality gap 1e-6), and a few rounds of
     re-tightening the corner bounds at the current profile (``_time_law``) refine it further,
-    every round feasible. This shortens the greedy timing by 3 % on the synthetic test plan (9 %
-    when its pick and place are via points) and by 13 % on a greedy plan of
-    ``scenes/open_floor.toml`` (840 samples, 103.3 s -> 90.3 s). Yaw rate and winch speed have no acceleration
+    every round feasible (how much this shortens real plans: ``docs/benchmarks.md``). Yaw rate and
+    winch speed have no acceleration
     limit. An interval that both starts and ends at rest is covered bang-bang in s (constant
     maximal s̈ then -s̈, capped at ṡ = 1).
 

@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 
 from mcdpr_ompl.errors import PlanningFailed  # noqa: E402
 from mcdpr_ompl.pipeline import PlanOptions, plan_scene  # noqa: E402
-from mcdpr_ompl.planfile import plan_to_json, write_plan  # noqa: E402
+from mcdpr_ompl.plan import plan_to_json, write_plan  # noqa: E402
 from mcdpr_ompl.scene import load_scene, parse_scene  # noqa: E402
 
 PAPER_MIN = 109.9 + 15.92
@@ -64,14 +64,14 @@ def main(argv=None) -> int:
         t, plan = _run(paper, PlanOptions(seed=0), tmp / "p.json")
         times.append(t)
     med = statistics.median(times)
-    st = plan["stats"]["stage_time_s"]
+    st = plan.stats.stage_time_s
     print("### Greedy planner on `scenes/paper_fig4.toml`\n")
     print("| quantity | value |\n|---|---|")
     print(f"| whole pipeline, median of {args.repeats} | {med:.3f} s (min {min(times):.3f}, max {max(times):.3f}) |")
     for k, v in st.items():
         print(f"| stage: {k.replace('_', ' ')} (last run) | {v:.3f} s |")
-    print(f"| samples | {plan['stats']['n_samples']} |")
-    print(f"| µ min / mean along the path | {plan['stats']['mu_min']:.2f} N / {plan['stats']['mu_mean']:.2f} N |")
+    print(f"| samples | {plan.stats.n_samples} |")
+    print(f"| µ min / mean along the path | {plan.stats.mu_min:.2f} N / {plan.stats.mu_mean:.2f} N |")
     print(f"| paper (MATLAB): 109.9 min + 15.92 min | {PAPER_MIN * 60:.0f} s |")
     print(f"| speed-up over the paper | {PAPER_MIN * 60 / med:,.0f}x |\n")
 
@@ -102,8 +102,8 @@ def main(argv=None) -> int:
         except PlanningFailed as exc:
             print(f"| {seed} | failed: {exc.reason} | | |")
             continue
-        ttf = ", ".join(f"{s['history'].get('time_to_first_solution_s', float('nan')):.2f}" for s in p["segments"])
-        print(f"| {seed} | {t:.2f} | {ttf} | {p['stats']['mu_min']:.2f} |")
+        ttf = ", ".join(f"{s.history.time_to_first_solution_s:.2f}" for s in p.segments)
+        print(f"| {seed} | {t:.2f} | {ttf} | {p.stats.mu_min:.2f} |")
     print()
 
     # 4. reproducibility

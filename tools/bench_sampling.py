@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from mcdpr_ompl import sampling as S
-from mcdpr_ompl.errors import PlanningFailed
+from mcdpr_ompl.options import OmplOptions
 from mcdpr_ompl.geometry import CollisionChecker
 from mcdpr_ompl.robot import Robot
 from mcdpr_ompl.statics import capacity_margin
@@ -84,10 +84,10 @@ def main() -> None:
             rows = []
             for seed in range(args.seeds):
                 t0 = time.perf_counter()
-                try:
-                    r = S.plan_segment(problem, planner=planner, time_limit=args.time_limit, seed=seed,
-                                       objective=args.objective, base_model=args.base_model)
-                except PlanningFailed:
+                opts = OmplOptions(planner=planner, time_limit=args.time_limit, iterations=None, improve_rounds=None,
+                                   objective=args.objective, base_model=args.base_model)
+                r = S.plan_segment(problem, opts, seed=seed)
+                if not r.solved:
                     rows.append([math.nan] * 5)
                     continue
                 st = r.stats

@@ -18,8 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mcdpr_ompl.pipeline import PlanOptions, plan_scene  # noqa: E402
-from mcdpr_ompl.planfile import read_plan  # noqa: E402
-from mcdpr_ompl.robot import Robot  # noqa: E402
+from mcdpr_ompl.plan import read_plan  # noqa: E402
 from mcdpr_ompl.scene import load_scene  # noqa: E402
 from mcdpr_ompl.trajectory import check_trajectory, time_parameterise  # noqa: E402
 
@@ -34,12 +33,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     plan = read_plan(args.plan) if args.plan else plan_scene(load_scene(ROOT / "scenes" / "paper_fig4.toml"),
                                                              PlanOptions(seed=0))
-    robot = Robot.from_dict(plan["robot"])
+    robot = plan.robot
     t0 = time.perf_counter()
     base = time_parameterise(plan, robot, dwell=args.dwell)
     t_param = time.perf_counter() - t0
     assert not check_trajectory(base, robot), check_trajectory(base, robot)
-    print(f"{plan['scene']}: {plan['stats']['n_samples']} samples, time parameterisation {t_param:.2f} s\n")
+    print(f"{plan.scene}: {plan.stats.n_samples} samples, time parameterisation {t_param:.2f} s\n")
     print("| limits | value | task duration [s] | change |\n|---|---|---:|---:|")
     print(f"| defaults | | {base.duration:.1f} | |")
     for name in LIMITS:

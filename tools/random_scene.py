@@ -1,4 +1,4 @@
-"""Seeded generator of random, valid scene files (TOML, ``shared/reference/formats.md``).
+"""Seeded generator of random, valid scene files (TOML, ``docs/formats.md``).
 
 A scene has a rectangular floor (sides drawn from ``size_range``), ``n_obstacles`` vertical
 cylinders of two kinds — **low tables** (radius 0.25–0.5 m, height 0.4–0.85 m: cables and the
