@@ -320,8 +320,7 @@ def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_
         return SegmentResult.failed("no valid goal base placement found for the goal platform",
                                     "goal_bases_sampler gave no valid placement for the goal platform")
     try:
-        result = _solve(problem, sb, sp, gp, options.planner, info, time_limit, options.iterations,
-                        bool(options.simplify), setup, t_begin, options.improve_rounds, bool(options.direct))
+        result = _solve(problem, options, info, setup, time_limit, t_begin, sb, sp, gp)
         result.stats.update(base_model=options.base_model, turning_radius=float(options.turning_radius),
                             objective=options.objective, seed=seed)
         return result
@@ -329,8 +328,11 @@ def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_
         setup.release()
 
 
-def _solve(problem, sb, sp, gp, planner_name, info, time_limit, iterations, simplify, setup: _Setup,
-           t_begin: float, improve_rounds: int | None = None, direct: bool = True) -> SegmentResult:
+def _solve(problem: SegmentProblem, options: OmplOptions, info, setup: _Setup, time_limit, t_begin: float,
+           sb, sp, gp) -> SegmentResult:
+    """Solve, simplify, close on the goal, densify and re-check one set-up problem."""
+    planner_name, iterations, improve_rounds = options.planner, options.iterations, options.improve_rounds
+    simplify, direct = bool(options.simplify), bool(options.direct)
     ss, si, ev, obj, goal = setup.ss, setup.si, setup.ev, setup.obj, setup.goal
     pl = info.allocate(si)
     _configure(pl, planner_name, info)
