@@ -101,7 +101,7 @@ LAYERS = [
     ["greedy", "platform_path", "placement", "smoothing"],
     ["greedy_planner", "sampling"],
     ["pipeline"],
-    ["recording", "plotting", "trajectory", "compare"],
+    ["recording", "plotting", "trajectory", "quality", "compare"],
     ["cli", "__init__"],
 ]
 
