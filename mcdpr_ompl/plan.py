@@ -54,7 +54,7 @@ def _array(value: Any, name: str, shape: tuple, *, dtype=np.float64) -> np.ndarr
 
 
 def _fmt(shape: tuple) -> str:
-    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+    return str(tuple("N" if s is None else s for s in shape)).replace("'", "")
 
 
 def _jsonable(obj: Any):
@@ -245,9 +245,9 @@ class OmplHistory:
         d = dict(d)
         d.pop("kind", None)
         kw = {}
-        for name in ("planner",):
-            if name in d:
-                kw[name] = None if d[name] is None else str(d.pop(name))
+        if "planner" in d:
+            v = d.pop("planner")
+            kw["planner"] = None if v is None else str(v)
         for name in ("sub_problems", "iterations", "tree_states", "motion_checks", "n_states"):
             if name in d:
                 kw[name] = int(d.pop(name) or 0)
@@ -285,11 +285,14 @@ def _history_from_dict(d: Any, planner: str, where: str) -> History | None:
     kind = d.get("kind") or ("greedy" if planner == "greedy" else "ompl" if planner.startswith("ompl") else None)
     if kind is None:            # a plan file of unknown origin: the greedy history is the one with µ per iteration
         kind = "greedy" if "mu" in d else "ompl"
-    if kind == "greedy":
-        return GreedyHistory.from_dict(d, where)
-    if kind == "ompl":
-        return OmplHistory.from_dict(d, where)
-    raise InputError(f"{where}.kind: expected 'greedy' or 'ompl', got {kind!r}")
+    if kind not in ("greedy", "ompl"):
+        raise InputError(f"{where}.kind: expected 'greedy' or 'ompl', got {kind!r}")
+    try:
+        return (GreedyHistory if kind == "greedy" else OmplHistory).from_dict(d, where)
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"{where}: malformed value ({exc})") from None
 
 
 # ---------------------------------------------------------------------------------- segments
@@ -415,6 +418,8 @@ class PlanStats:
                     kw[k] = int(kw[k])
             if "base_path_length" in kw:
                 kw["base_path_length"] = _array(kw["base_path_length"], f"{where}.base_path_length", (None,))
+        except InputError:
+            raise
         except (TypeError, ValueError) as exc:
             raise InputError(f"{where}: {exc}") from None
         return cls(**kw, extra=d)

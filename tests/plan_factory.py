@@ -1,10 +1,15 @@
 """A realistic synthetic plan dict for the recording and plotting tests.
 
-The plan follows ``shared/reference/formats.md`` plus the optional keys of ``docs/CONTRACTS.md``
-(floor, obstacles, tasks, segments with history, stats). It is plausible, not planned: the four
-bases keep a 1.5 m square around the platform, turn in place at the start of each segment and
-then drive along their headings (bases 1 and 3 backwards); µ is the real capacity margin of every
-sample (``mcdpr_ompl.statics.capacity_margin``). It need not pass the validation gate.
+The plan is a plan-format mapping (``mcdpr-plan/1``, ``docs/formats.md`` including its optional
+keys: floor, obstacles, tasks, segments with history, stats), kept as plain JSON data so that the
+consumers' reading of mappings (``mcdpr_ompl.plan.Plan.from_dict``) is exercised too. Each segment
+names its planner and each history its ``kind`` ("greedy" / "ompl"), as files written now do;
+``legacy=True`` leaves both out, as in files written before the typed plan.
+
+It is plausible, not planned: the four bases keep a 1.5 m square around the platform, turn in
+place at the start of each segment and then drive along their headings (bases 1 and 3
+backwards); µ is the real capacity margin of every sample (``mcdpr_ompl.statics.capacity_margin``).
+It need not pass the validation gate.
 """
 
 from __future__ import annotations
@@ -52,6 +57,7 @@ def _greedy_history(rng, end_bases, platform, robot, *, iterations):
             per_base.append(pts.tolist())
         candidates.append(per_base)
     return {
+        "kind": "greedy",
         "mu": mu.tolist(),
         "bases": bases.tolist(),
         "step_sizes": step_sizes.tolist(),
@@ -75,6 +81,9 @@ def _ompl_history(rng, a, b, *, n_edges):
     times = np.sort(rng.uniform(0.02, 0.5, 8))
     cost = float(np.linalg.norm(b - a)) * (1.6 - 0.5 * (1.0 - np.exp(-np.arange(8) / 3.0)))
     return {
+        "kind": "ompl",
+        "planner": "RRTstar",
+        "sub_problems": 1,
         "iterations": 40 * n_edges,
         "tree_states": n_edges + 1,
         "time_to_first_solution_s": float(times[0]),
@@ -83,7 +92,8 @@ def _ompl_history(rng, a, b, *, n_edges):
     }
 
 
-def make_plan(n_samples: int = 400, seed: int = 0, *, timed: bool = False, history: str = "greedy") -> dict:
+def make_plan(n_samples: int = 400, seed: int = 0, *, timed: bool = False, history: str = "greedy",
+              legacy: bool = False) -> dict:
     """Build a plausible plan dict (JSON-like: lists, floats, ints, str, None).
 
     Parameters
@@ -95,7 +105,10 @@ def make_plan(n_samples: int = 400, seed: int = 0, *, timed: bool = False, histo
     timed : bool
         Samples ``t`` in seconds (0.05 s apart) and ``stats["timed"] = True``; else t = index.
     history : {"greedy", "ompl", "none"}
-        Kind of per-segment search history.
+        Kind of per-segment search history ("none": the segments have no ``history`` key).
+    legacy : bool
+        Leave out the segments' ``planner`` and the histories' ``kind`` (the format before the
+        typed plan: the planner is then the plan's own ``planner``). Same data otherwise.
 
     Returns
     -------
@@ -143,6 +156,7 @@ def make_plan(n_samples: int = 400, seed: int = 0, *, timed: bool = False, histo
     mu = capacity_margin(bases, platform, robot)
     t = np.arange(n_samples) * 0.05 if timed else np.arange(n_samples, dtype=float)
 
+    planner = "greedy" if history != "ompl" else "ompl:RRTstar"
     segments = []
     start = 0
     for i, n in enumerate(sizes):
@@ -154,13 +168,20 @@ def make_plan(n_samples: int = 400, seed: int = 0, *, timed: bool = False, histo
             hist = _ompl_history(rng, wps[i], wps[i + 1], n_edges=150)
             its = hist["iterations"]
         else:
-            hist = {}
+            hist = None
             its = 0
-        segments.append({
-            "from": i, "to": i + 1, "sample_start": start, "sample_stop": stop, "iterations": its,
-            "mu_before": float(hist["mu"][0]) if history == "greedy" else float(mu[start]),
-            "mu_after": float(mu[stop - 1]), "time_s": {"search": 0.1 * (i + 1)}, "history": hist,
-        })
+        rec = {
+            "from": i, "to": i + 1, "planner": planner, "sample_start": start, "sample_stop": stop,
+            "iterations": its, "mu_before": float(hist["mu"][0]) if history == "greedy" else float(mu[start]),
+            "mu_after": float(mu[stop - 1]), "time_s": {"search": 0.1 * (i + 1)},
+        }
+        if hist is not None:
+            rec["history"] = hist
+        if legacy:
+            rec.pop("planner")
+            if hist is not None:
+                hist.pop("kind")
+        segments.append(rec)
         start = stop
 
     base_len = np.linalg.norm(np.diff(bases[:, :, :2], axis=0), axis=2).sum(axis=0)
@@ -174,7 +195,7 @@ def make_plan(n_samples: int = 400, seed: int = 0, *, timed: bool = False, histo
     return {
         "format": "mcdpr-plan/1",
         "scene": "factory",
-        "planner": "greedy" if history != "ompl" else "ompl:RRTstar",
+        "planner": planner,
         "robot": robot.to_dict(),
         "waypoints": wps.tolist(),
         "tasks": list(TASKS),

@@ -2,14 +2,16 @@
 
 The comparison's records are checked against an independent replay: every run is planned again
 with :func:`plan_scene` (greedy is deterministic, the sampling planner is reproducible under an
-iteration budget), re-checked with the validation gate, and µ and the path lengths are recomputed
-with plain loops. The OMPL benchmark log is parsed by OMPL's own ``ompl_benchmark_statistics``
-script and the SQLite database it writes is queried directly.
+iteration budget), re-checked with the independent plan oracle (``tests/oracle.py``:
+:func:`check_plan`, which shares no code with the library's validation gate), and µ and the path
+lengths are recomputed with plain loops. The OMPL benchmark log is parsed by OMPL's own
+``ompl_benchmark_statistics`` script and the SQLite database it writes is queried directly.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import shutil
@@ -21,14 +23,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcdpr_ompl import compare as compare_mod
-from mcdpr_ompl.compare import compare_main, parse_planner_spec, run_comparison
-from mcdpr_ompl.errors import InputError, PlanningFailed
-from mcdpr_ompl.geometry import CollisionChecker
-from mcdpr_ompl.pipeline import PlanOptions, plan_scene
-from mcdpr_ompl.scene import load_scene
-from mcdpr_ompl.statics import capacity_margin_one
-from mcdpr_ompl.validation import validate_samples
+sys.path.insert(0, str(Path(__file__).parent))
+
+from oracle import check_plan  # noqa: E402
+
+from mcdpr_ompl import compare as compare_mod  # noqa: E402
+from mcdpr_ompl.compare import compare_main, parse_planner_spec, run_comparison  # noqa: E402
+from mcdpr_ompl.errors import InputError, PlanningFailed  # noqa: E402
+from mcdpr_ompl.options import OmplOptions  # noqa: E402
+from mcdpr_ompl.pipeline import PlanOptions, plan_scene  # noqa: E402
+from mcdpr_ompl.plan import Plan  # noqa: E402
+from mcdpr_ompl.scene import load_scene  # noqa: E402
+from mcdpr_ompl.statics import capacity_margin_one  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "scenes"
@@ -52,15 +58,10 @@ def _options(spec: str, seed: int, **ompl) -> PlanOptions:
     return PlanOptions(planner="ompl", seed=seed, ompl={"planner": name, **ompl})
 
 
-def _gate(plan: dict, scene) -> bool:
-    """Independent re-check: the scene's own way-points, a fresh collision checker."""
-    return validate_samples(plan["samples"], scene.waypoint_array, CollisionChecker.from_scene(scene)).ok
-
-
-def _loop_stats(plan: dict, robot):
+def _loop_stats(plan: Plan, robot):
     """µ min / mean (one sample at a time) and path lengths (plain loops) of a plan."""
-    b = np.asarray(plan["samples"]["bases"], float)
-    p = np.asarray(plan["samples"]["platform"], float)
+    b = np.asarray(plan.samples.bases, float)
+    p = np.asarray(plan.samples.platform, float)
     mus = [capacity_margin_one(b[k], p[k], robot) for k in range(b.shape[0])]
     base_total = 0.0
     plat = 0.0
@@ -91,23 +92,19 @@ def test_rows_are_one_greedy_run_and_n_seeded_sampling_runs(comparison):
 
 
 def test_success_and_statistics_match_an_independent_replay(comparison):
+    # both planners solve open_floor (README: 1/1 greedy, 10/10 RRTConnect): every run must succeed
     scene = load_scene(OPEN)
     for r in comparison.rows:
-        try:
-            plan = plan_scene(scene, _options(r.planner, r.seed, iterations=ITER, time_limit=TLIM, **FAST))
-        except PlanningFailed:
-            assert not r.success and r.outcome == "failed"
-            continue
-        assert r.success == _gate(plan, scene)
-        assert r.outcome == ("solved" if r.success else "invalid")
+        plan = plan_scene(scene, _options(r.planner, r.seed, iterations=ITER, time_limit=TLIM, **FAST))
+        assert check_plan(plan, scene) == [], (r.planner, r.seed)
+        assert r.success and r.outcome == "solved" and r.failure_reason == ""
         mu_min, mu_mean, base_total, plat = _loop_stats(plan, scene.robot)
         assert r.mu_min == pytest.approx(mu_min, rel=1e-7, abs=1e-9)
         assert r.mu_mean == pytest.approx(mu_mean, rel=1e-7, abs=1e-9)
         assert r.base_path_length_total == pytest.approx(base_total, rel=1e-9)
         assert r.platform_path_length == pytest.approx(plat, rel=1e-9)
-        assert r.n_samples == len(plan["samples"]["mu"])
-        assert r.segments_solved == (r.segments if r.success else 0)
-    assert any(r.success for r in comparison.rows)      # open floor: something must be solved
+        assert r.n_samples == len(plan.samples) == plan.stats.n_samples
+        assert r.segments_solved == r.segments == len(plan.segments)
 
 
 def test_summary_counts_and_medians(comparison):
@@ -225,10 +222,9 @@ def test_a_corrupted_plan_is_recorded_invalid_not_success(monkeypatch):
 
     def corrupt(scene, opts):
         plan = real(scene, opts)
-        plat = np.array(plan["samples"]["platform"], float)
+        plat = np.array(plan.samples.platform, float)
         plat[len(plat) // 2] += [0.5, 0.0, 0.0]          # a 0.5 m jump: breaks the sample spacing
-        plan["samples"]["platform"] = plat
-        return plan
+        return plan.with_samples(dataclasses.replace(plan.samples, platform=plat))
 
     monkeypatch.setattr(compare_mod, "plan_scene", corrupt)
     (r,) = run_comparison([OPEN], ["greedy"], 1, None, None).rows
@@ -257,7 +253,8 @@ def test_planner_specs():
     assert parse_planner_spec("greedy") == ("greedy", None)
     assert parse_planner_spec("ompl:RRTstar") == ("ompl", "RRTstar")
     assert parse_planner_spec(" ompl:BITstar ") == ("ompl", "BITstar")
-    assert parse_planner_spec("ompl") == ("ompl", "RRTConnect")      # OMPL_DEFAULTS["planner"]
+    assert parse_planner_spec("ompl") == ("ompl", "RRTConnect")      # the default planner
+    assert OmplOptions().planner == "RRTConnect"
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -286,9 +283,11 @@ def test_duplicate_scene_names_are_rejected():
 
 
 # ------------------------------------------------------------------ comparative tests: planners x scenes
-# (name, scene, sampling budget: iterations per sub-problem). With 3000 iterations the sampling
-# planner solved open_floor, paper_fig4 and warehouse_posts (seed 0, 2-15 s); custom_robot it did
-# not solve within 25 s, so it gets a small budget there (a clean failure in about 2 s).
+# (name, scene, sampling budget: iterations per sub-problem). The README: both planners solve every
+# shipped scene. The sampling planner runs without a wall-clock cap here, so that the iteration budget
+# alone ends every solve and the run is reproducible on a loaded machine; measured with seed 0:
+# open_floor 0.2 s, paper_fig4 1.4 s, warehouse_posts 4.4 s at 3000 iterations, custom_robot 21 s at
+# 1000 (its hard case: a thin set of valid states).
 CASES = [
     ("open_floor", SCENES / "open_floor.toml", 3000),
     ("custom_robot", SCENES / "custom_robot.toml", 1000),
@@ -299,16 +298,12 @@ CASES = [
 
 @pytest.mark.parametrize("spec", PLANNERS)
 @pytest.mark.parametrize("name, path, iterations", CASES, ids=[c[0] for c in CASES])
-def test_every_returned_plan_passes_the_gate_or_the_failure_is_clean(spec, name, path, iterations):
+def test_both_planners_solve_every_shipped_scene(spec, name, path, iterations):
     scene = load_scene(path)
-    try:
-        plan = plan_scene(scene, _options(spec, 0, iterations=iterations, time_limit=TLIM))
-    except PlanningFailed as exc:
-        assert isinstance(exc.segment, int) and 0 <= exc.segment < len(scene.waypoints) - 1
-        assert isinstance(exc.reason, str) and exc.reason.strip()
-        return
-    assert _gate(plan, scene)
-    assert plan["planner"] == spec
+    plan = plan_scene(scene, _options(spec, 0, iterations=iterations, time_limit=None))
+    assert check_plan(plan, scene) == []
+    assert plan.planner == spec and plan.stats.success
+    assert len(plan.segments) == len(scene.waypoints) - 1
     mu_min = _loop_stats(plan, scene.robot)[0]
     assert mu_min > 0
 
@@ -319,24 +314,20 @@ def test_narrow_gap_sampling_planner_succeeds():
     # wall-clock cap is generous, so the iteration budget ends every solve: reproducible.
     scene = load_scene(SCENES / "narrow_gap.toml")
     plan = plan_scene(scene, _options("ompl:RRTConnect", 0, iterations=20000, time_limit=60.0, turning_radius=0.1))
-    assert _gate(plan, scene)
+    assert check_plan(plan, scene) == []
     assert _loop_stats(plan, scene.robot)[0] > 0
     # the bases really crossed the wall at x = 3.5 m: all four start west of it, and at least three
     # filed through the 0.3 m passage (a fourth may stay west, its cable over the low wall)
-    b = np.asarray(plan["samples"]["bases"])
+    b = np.asarray(plan.samples.bases)
     assert (b[0, :, 0] < 3.5).all() and (b[-1, :, 0] > 3.5).sum() >= 3
 
 
-def test_narrow_gap_greedy_solves_or_fails_cleanly(record_property):
+def test_narrow_gap_greedy_solves():
+    # README: the greedy planner solves narrow_gap (1/1, deterministic)
     scene = load_scene(SCENES / "narrow_gap.toml")
-    try:
-        plan = plan_scene(scene, PlanOptions(planner="greedy", seed=0))
-    except PlanningFailed as exc:
-        record_property("greedy_narrow_gap", f"failed: segment {exc.segment}: {exc.reason}")
-        assert isinstance(exc.segment, int) and exc.reason.strip()
-        return
-    record_property("greedy_narrow_gap", "solved")
-    assert _gate(plan, scene)
+    plan = plan_scene(scene, PlanOptions(planner="greedy", seed=0))
+    assert check_plan(plan, scene) == []
+    assert plan.planner == "greedy" and _loop_stats(plan, scene.robot)[0] > 0
 
 
 @pytest.mark.parametrize("spec", PLANNERS)
@@ -353,7 +344,7 @@ def test_compare_and_plan_read_the_scene_tables_alike(tmp_path):
     """`mcdpr compare` and `mcdpr plan` run a scene with [planner.*] tables with the same options,
     so they give the same plan (greedy and the sampling planner under an iteration budget)."""
     from mcdpr_ompl.cli import main
-    from mcdpr_ompl.planfile import read_plan
+    from mcdpr_ompl.plan import read_plan
 
     text = OPEN.read_text() + ("\n[planner.greedy]\nbase_step = 0.2\nsub_length = 0.3\n"
                                "\n[planner.ompl]\nsub_length = 0.7\nturning_radius = 0.25\n")
@@ -367,11 +358,11 @@ def test_compare_and_plan_read_the_scene_tables_alike(tmp_path):
         assert main(["plan", str(scene_file), "--plan-out", str(out), "--seed", "1", "--no-timings", "--quiet",
                      *extra]) == 0
         plan = read_plan(out)
+        assert isinstance(plan, Plan) and plan.planner == rec.planner
         # the tables matter: without them the same planner and seed plan something else
         plain = plan_scene(load_scene(OPEN), _options(rec.planner, 1, iterations=ITER, time_limit=TLIM))
-        assert plain["stats"]["n_samples"] != plan["stats"]["n_samples"] or \
-            plain["stats"]["mu_min"] != plan["stats"]["mu_min"]
-        assert rec.n_samples == plan["stats"]["n_samples"]
-        assert rec.mu_min == plan["stats"]["mu_min"]
-        assert rec.mu_mean == plan["stats"]["mu_mean"]
-        assert rec.platform_path_length == plan["stats"]["platform_path_length"]
+        assert plain.stats.n_samples != plan.stats.n_samples or plain.stats.mu_min != plan.stats.mu_min
+        assert rec.n_samples == plan.stats.n_samples == len(plan.samples)
+        assert rec.mu_min == plan.stats.mu_min
+        assert rec.mu_mean == plan.stats.mu_mean
+        assert rec.platform_path_length == plan.stats.platform_path_length

@@ -18,6 +18,9 @@ from mcdpr_ompl.errors import InputError
 from mcdpr_ompl.geometry import CollisionChecker, Rule, describe
 from mcdpr_ompl.robot import Robot
 
+import oracle
+from oracle import circle_points, max_relative_speed, unit
+
 ROBOT = Robot()
 R_BASE = ROBOT.base_radius
 H_EXIT = ROBOT.exit_height
@@ -43,10 +46,6 @@ def make_checker(margin: float = 0.0, prune: str = "dense", obstacles=OBSTACLES)
                             prune=prune)
 
 
-def unit(angle):
-    return np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-
-
 def decide(depth, tol):
     """+1 colliding (depth > tol), -1 free (depth < -tol), 0 undecided."""
     return np.where(depth > tol, 1, np.where(depth < -tol, -1, 0))
@@ -64,86 +63,17 @@ def check_agreement(predicted_hit, verdict, *, min_each=0.15, max_undecided=0.05
 
 
 # ============================================================================ brute forces
+# (in tests/oracle.py, shared with its plan checker; bound here to this file's robot and floor)
 def brute_cable_depth(bases, platform, obstacles, n_samples=2000):
-    """Max over 2000 points of each cable of the depth min(R - d_xy, z, h - z) into each cylinder.
-
-    Returns depth (N, 4, M) and the sampling resolution (N, 4): the depth is 1-Lipschitz in the
-    point, so the true maximum differs from the sampled one by at most half the point spacing.
-    """
-    n = bases.shape[0]
-    a = np.concatenate([bases[..., :2], np.full((n, 4, 1), H_EXIT)], axis=-1)        # (N, 4, 3)
-    p = platform[:, None, :]
-    s = np.linspace(0.0, 1.0, n_samples)
-    depth = np.empty((n, 4, len(obstacles)))
-    for m, (cx, cy, rad, hgt) in enumerate(obstacles):
-        for i in range(0, n, 200):
-            pts = a[i:i + 200, :, None, :] + s[:, None] * (p[i:i + 200, :, None, :] - a[i:i + 200, :, None, :])
-            dxy = np.hypot(pts[..., 0] - cx, pts[..., 1] - cy)
-            z = pts[..., 2]
-            depth[i:i + 200, :, m] = np.minimum(np.minimum(rad - dxy, z), hgt - z).max(axis=-1)
-    length = np.linalg.norm(p - a, axis=-1)
-    return depth, 0.5 * length / (n_samples - 1) + 1e-9
-
-
-def circle_points(center, radius, n=1000):
-    ang = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
-    return np.asarray(center)[..., None, :] + radius * unit(ang)
+    return oracle.brute_cable_depth(bases, platform, obstacles, n_samples, exit_height=H_EXIT)
 
 
 def brute_base_depths(xy, obstacles, margin):
-    """Depths of sets of four footprints, from 1000 points on each footprint circle (sag 2.5e-6 m).
-
-    xy (N, 4, 2). Returns floor depth (N,) (> 0: some footprint point leaves the floor),
-    obstacle depth (N,) and pair depth (N,), each the max over bases/pairs.
-    """
-    q = circle_points(xy, R_BASE)                                  # (N, 4, K, 2)
-    x0, y0, x1, y1 = BOUNDS
-    inside = np.minimum.reduce([q[..., 0] - x0, x1 - q[..., 0], q[..., 1] - y0, y1 - q[..., 1]])
-    floor = -inside.min(axis=(-1, -2))
-    obst = np.full(xy.shape[0], -np.inf)
-    for cx, cy, rad, _ in obstacles:
-        d = np.hypot(q[..., 0] - cx, q[..., 1] - cy).min(axis=-1)        # nearest footprint point
-        boundary = rad + margin - d                                      # > 0: a point inside
-        contained = R_BASE - np.hypot(xy[..., 0] - cx, xy[..., 1] - cy)  # obstacle centre in footprint
-        obst = np.maximum(obst, np.maximum(boundary, np.where(contained > 0, 1.0, -np.inf)).max(axis=-1))
-    pair = np.full(xy.shape[0], -np.inf)
-    for i in range(4):
-        for k in range(i + 1, 4):
-            d = np.hypot(q[:, i, :, 0] - xy[:, k, None, 0], q[:, i, :, 1] - xy[:, k, None, 1]).min(axis=-1)
-            pair = np.maximum(pair, R_BASE + margin - d)                 # disk k inflated by the margin
-    return floor, obst, pair
+    return oracle.brute_base_depths(xy, obstacles, margin, base_radius=R_BASE, bounds=BOUNDS)
 
 
 def brute_swept(start, end, obstacles, margin, n_samples=1001):
-    """Depths of simultaneous straight motions from positions at n_samples values of s.
-
-    Returns floor, obstacle, pair depths, each (N,), and their resolutions (N,).
-    """
-    s = np.linspace(0.0, 1.0, n_samples)[:, None, None]
-    floor = np.empty(start.shape[0])
-    obst = np.empty(start.shape[0])
-    pair = np.empty(start.shape[0])
-    x0, y0, x1, y1 = BOUNDS
-    for i in range(start.shape[0]):
-        pos = start[i] + s * (end[i] - start[i])                      # (S, 4, 2)
-        out = np.maximum.reduce([x0 + R_BASE - pos[..., 0], pos[..., 0] - (x1 - R_BASE),
-                                 y0 + R_BASE - pos[..., 1], pos[..., 1] - (y1 - R_BASE)])
-        floor[i] = out.max()
-        if len(obstacles):
-            d = np.hypot(pos[..., None, 0] - obstacles[:, 0], pos[..., None, 1] - obstacles[:, 1])
-            obst[i] = (obstacles[:, 2] + R_BASE + margin - d).max()
-        else:
-            obst[i] = -np.inf
-        pd = [np.hypot(*(pos[:, j] - pos[:, k]).T).min() for j in range(4) for k in range(j + 1, 4)]
-        pair[i] = 2 * R_BASE + margin - min(pd)
-    step = np.linalg.norm(end - start, axis=-1).max(axis=-1) / (n_samples - 1)
-    rel = max_relative_speed(start, end) / (n_samples - 1)
-    return floor, obst, pair, 0.5 * step + 1e-9, 0.5 * rel + 1e-9
-
-
-def max_relative_speed(start, end):
-    v = end - start
-    return np.max([np.linalg.norm(v[:, j] - v[:, k], axis=-1) for j in range(4) for k in range(j + 1, 4)], axis=0)
+    return oracle.brute_swept(start, end, obstacles, margin, n_samples, base_radius=R_BASE, bounds=BOUNDS)
 
 
 # ============================================================================ generators

@@ -4,8 +4,9 @@ The property test plans 100 seeded random scenes (3–5 m floors, 0–3 obstacle
 in two worker processes: the greedy planner with its defaults on all 100 (about 2 s per scene on
 average, most of it in the failing ones); the sampling planner (RRTConnect, its default pipeline
 with a small budget: 500 iterations per sub-problem, 3 s per segment) on the first 50, which hold
-every combination of obstacle and way-point counts (about 1 s per scene). Whatever a planner returns must be a plan that passes the validation gate (re-checked
-here, in the test process, against the scene's own way-points) or a clean
+every combination of obstacle and way-point counts (about 1 s per scene). Whatever a planner returns
+must be a plan that passes the independent plan oracle (``tests/oracle.py``: :func:`check_plan`,
+re-checked here, in the test process, against the scene's own way-points) or a clean
 :class:`~mcdpr_ompl.errors.PlanningFailed` naming a segment and a reason; never an invalid plan,
 never another exception.
 """
@@ -16,6 +17,7 @@ import importlib.util
 import math
 import multiprocessing
 import os
+import sys
 import tomllib
 import traceback
 from concurrent.futures import ProcessPoolExecutor
@@ -25,11 +27,14 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from mcdpr_ompl.errors import InputError, PlanningFailed
-from mcdpr_ompl.geometry import CollisionChecker
-from mcdpr_ompl.scene import parse_scene
-from mcdpr_ompl.statics import capacity_margin_one
-from mcdpr_ompl.validation import validate_samples
+sys.path.insert(0, str(Path(__file__).parent))
+
+from oracle import check_plan  # noqa: E402
+
+from mcdpr_ompl.errors import InputError, PlanningFailed  # noqa: E402
+from mcdpr_ompl.plan import Plan  # noqa: E402
+from mcdpr_ompl.scene import parse_scene  # noqa: E402
+from mcdpr_ompl.statics import capacity_margin_one  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("random_scene", ROOT / "tools" / "random_scene.py")
@@ -113,7 +118,7 @@ def test_cli_writes_the_generated_scene(tmp_path, capsys):
 
 # ------------------------------------------------------------------ property: valid plan or clean failure
 def _plan_one(k: int, config: str):
-    """Worker: plan random scene k. Returns ("plan", samples) / ("failed", segment, reason) / ("error", text)."""
+    """Worker: plan random scene k. Returns ("plan", plan JSON) / ("failed", segment, reason) / ("error", text)."""
     from mcdpr_ompl.pipeline import PlanOptions, plan_scene
     seed, n_obst, n_wp = scene_args(k)
     scene = parse_scene(generate(seed, n_obst, n_wp))
@@ -125,8 +130,7 @@ def _plan_one(k: int, config: str):
         return ("failed", exc.segment, exc.reason)
     except Exception:  # noqa: BLE001 — reported as a test failure in the parent
         return ("error", traceback.format_exc())
-    s = plan["samples"]
-    return ("plan", {key: np.asarray(s[key]) for key in ("t", "segment", "bases", "platform", "mu")})
+    return ("plan", plan.to_json())
 
 
 @pytest.fixture(scope="module")
@@ -153,11 +157,12 @@ def test_random_scenes_give_valid_plans_or_clean_failures(outcomes, planner):
             assert isinstance(reason, str) and reason.strip(), k
             failed += 1
             continue
-        samples = out[1]
-        rep = validate_samples(samples, scene.waypoint_array, CollisionChecker.from_scene(scene))
-        assert rep.ok, f"scene {k}, {planner}: invalid plan returned: {rep.first(3)}"
+        plan = Plan.from_json(out[1], f"scene {k}, {planner}")
+        assert plan.planner == ("greedy" if planner == "greedy" else f"ompl:{OMPL_BUDGET['planner']}")
+        problems = check_plan(plan, scene, seed=k)
+        assert problems == [], f"scene {k}, {planner}: invalid plan returned: {problems[:3]}"
         # µ recomputed one sample at a time (plain-Python implementation) stays positive
-        b, p = samples["bases"], samples["platform"]
+        b, p = plan.samples.bases, plan.samples.platform
         assert min(capacity_margin_one(b[i], p[i], scene.robot) for i in range(len(p))) > 0
         solved += 1
     # the study is not vacuous: plans are returned (and, over 100 scenes, failures occur too)

@@ -1,4 +1,10 @@
-"""Rerun recordings: read back with rerun.chunk.RrdReader and compared with the plan dict."""
+"""Rerun recordings: read back with rerun.chunk.RrdReader and compared with the plan's data.
+
+The recordings are written from a typed :class:`~mcdpr_ompl.plan.Plan` (the consumers' input);
+the expected values come from the synthetic plan-format dict it was read from (``plan_factory``),
+so they do not go through the code under test. Plan-format mappings are still accepted (and
+checked by ``Plan.from_dict``): the bad-input tests pass mutated dicts.
+"""
 
 from __future__ import annotations
 
@@ -16,6 +22,7 @@ from plan_factory import OBSTACLES, TASKS, make_plan  # noqa: E402
 
 from mcdpr_ompl import recording  # noqa: E402
 from mcdpr_ompl.errors import InputError  # noqa: E402
+from mcdpr_ompl.plan import GreedyHistory, OmplHistory, Plan, Samples  # noqa: E402
 from mcdpr_ompl.recording import ProgressBar, progress_bar, replay, write_recording  # noqa: E402
 
 from rerun.chunk import RrdReader  # noqa: E402
@@ -48,9 +55,29 @@ def static(reader, entity, component):
     return vals[-1]
 
 
+def content(reader):
+    """Every logged row of a recording, without row ids: {(entity, static, columns): [rows...]}."""
+    out = {}
+    for c in reader.stream():
+        rb = c.to_record_batch()
+        names = tuple(n for n in rb.schema.names if n != "rerun.controls.RowId")
+        key = (str(c.entity_path), bool(c.is_static), names)
+        out.setdefault(key, []).extend(zip(*(rb.column(n).to_pylist() for n in names)))
+    return out
+
+
 @pytest.fixture(scope="module")
-def plan():
+def data():
+    """The plan-format dict (plain JSON data): the oracle of every test."""
     return make_plan(400, seed=0)
+
+
+@pytest.fixture(scope="module")
+def plan(data):
+    """The typed plan read from ``data``: what the recordings are written from."""
+    p = Plan.from_dict(data)
+    assert isinstance(p, Plan) and all(isinstance(s.history, GreedyHistory) for s in p.segments)
+    return p
 
 
 @pytest.fixture(scope="module")
@@ -81,15 +108,15 @@ def test_recording_ids_and_entity_tree(rrd, plan):
     assert "time" not in names                # the plan is not timed
 
 
-def test_mu_series_is_exactly_the_plan_mu(rrd, plan):
+def test_mu_series_is_exactly_the_plan_mu(rrd, data):
     idx, rows = temporal(rrd, "/plots/mu", "Scalars:scalars", "sample")
-    mu = np.array(plan["samples"]["mu"])
+    mu = np.array(data["samples"]["mu"])
     np.testing.assert_array_equal(idx, np.arange(mu.shape[0]))
     assert all(len(r) == 1 for r in rows)
     np.testing.assert_array_equal(np.array([r[0] for r in rows]), mu)   # float64 kept exactly
 
 
-def test_scene_geometry_matches_the_plan(rrd, plan):
+def test_scene_geometry_matches_the_plan(rrd, data):
     for ob in OBSTACLES:
         e = f"/world/obstacles/{ob['name']}"
         (center,) = static(rrd, e, "Cylinders3D:centers")
@@ -97,22 +124,22 @@ def test_scene_geometry_matches_the_plan(rrd, plan):
         assert static(rrd, e, "Cylinders3D:lengths") == pytest.approx([ob["height"]])
         assert static(rrd, e, "Cylinders3D:radii") == pytest.approx([ob["radius"]])
     assert static(rrd, "/world/waypoints", "Points3D:labels") == list(TASKS)
-    np.testing.assert_allclose(static(rrd, "/world/waypoints", "Points3D:positions"), plan["waypoints"], rtol=1e-6)
+    np.testing.assert_allclose(static(rrd, "/world/waypoints", "Points3D:positions"), data["waypoints"], rtol=1e-6)
     floor = np.array(static(rrd, "/world/floor", "LineStrips3D:strips")[0])
-    xmin, ymin, xmax, ymax = plan["floor"]["bounds"]
+    xmin, ymin, xmax, ymax = data["floor"]["bounds"]
     assert floor[:, 0].min() == xmin and floor[:, 0].max() == xmax and floor[:, 1].max() == ymax
     np.testing.assert_array_equal(floor[0], floor[-1])                  # closed polygon
     inflated = static(rrd, "/world/inflated", "LineStrips3D:strips")
-    base_radius = plan["robot"]["base_radius"]
+    base_radius = data["robot"]["base_radius"]
     for ob, ring in zip(OBSTACLES, inflated):
         d = np.linalg.norm(np.array(ring)[:, :2] - ob["center"], axis=1)
         np.testing.assert_allclose(d, ob["radius"] + base_radius, rtol=1e-5)
 
 
-def test_cables_run_from_exit_points_to_the_platform(rrd, plan):
-    bases = np.array(plan["samples"]["bases"])
-    platform = np.array(plan["samples"]["platform"])
-    h = plan["robot"]["exit_height"]
+def test_cables_run_from_exit_points_to_the_platform(rrd, data):
+    bases = np.array(data["samples"]["bases"])
+    platform = np.array(data["samples"]["platform"])
+    h = data["robot"]["exit_height"]
     for j in range(4):
         idx, rows = temporal(rrd, f"/world/cables/{j}", "LineStrips3D:strips", "sample")
         np.testing.assert_array_equal(idx, np.arange(len(platform)))
@@ -124,33 +151,33 @@ def test_cables_run_from_exit_points_to_the_platform(rrd, plan):
         assert len(colors) == len(platform)
 
 
-def test_tension_series_balance_the_platform_weight(rrd, plan):
+def test_tension_series_balance_the_platform_weight(rrd, data):
     """Independent check: sum_j t_j u_j = (0, 0, m_p g) with u_j computed here from the plan."""
-    bases = np.array(plan["samples"]["bases"])
-    platform = np.array(plan["samples"]["platform"])
-    h = plan["robot"]["exit_height"]
+    bases = np.array(data["samples"]["bases"])
+    platform = np.array(data["samples"]["platform"])
+    h = data["robot"]["exit_height"]
     a = np.concatenate([bases[:, :, :2], np.full(bases.shape[:2] + (1,), h)], axis=2)
     u = a - platform[:, None]
     u /= np.linalg.norm(u, axis=2, keepdims=True)
     t = np.stack([np.array([r[0] for r in temporal(rrd, f"/plots/tensions/{j}", "Scalars:scalars", "sample")[1]])
                   for j in range(4)], axis=1)                            # (T, 4)
     wrench = np.einsum("tj,tjk->tk", t, u)
-    np.testing.assert_allclose(wrench, np.broadcast_to([0, 0, plan["robot"]["platform_mass"] * G], wrench.shape),
+    np.testing.assert_allclose(wrench, np.broadcast_to([0, 0, data["robot"]["platform_mass"] * G], wrench.shape),
                                atol=1e-6)
-    assert (t >= plan["robot"]["tension_min"] - 1e-9).all() and (t <= plan["robot"]["tension_max"] + 1e-9).all()
+    assert (t >= data["robot"]["tension_min"] - 1e-9).all() and (t <= data["robot"]["tension_max"] + 1e-9).all()
 
 
-def test_top_view_is_the_floor_plan_with_y_negated(rrd, plan):
-    platform = np.array(plan["samples"]["platform"])
+def test_top_view_is_the_floor_plan_with_y_negated(rrd, data):
+    platform = np.array(data["samples"]["platform"])
     _, rows = temporal(rrd, "/top/platform", "Points2D:positions", "sample")
     np.testing.assert_allclose(np.array([r[0] for r in rows]), platform[:, :2] * [1, -1], atol=1e-5)
     _, rows = temporal(rrd, "/top/bases/2", "Points2D:positions", "sample")
-    bases = np.array(plan["samples"]["bases"])
+    bases = np.array(data["samples"]["bases"])
     np.testing.assert_allclose(np.array([r[0] for r in rows]), bases[:, 2, :2] * [1, -1], atol=1e-5)
 
 
-def test_trails_grow_along_the_paths_and_end_at_the_last_sample(rrd, plan):
-    platform = np.array(plan["samples"]["platform"])
+def test_trails_grow_along_the_paths_and_end_at_the_last_sample(rrd, data):
+    platform = np.array(data["samples"]["platform"])
     idx, rows = temporal(rrd, "/world/trails", "LineStrips3D:strips", "sample")
     assert idx[0] == 0 and idx[-1] == len(platform) - 1
     assert 2 <= len(idx) <= 100
@@ -166,8 +193,8 @@ def test_trails_grow_along_the_paths_and_end_at_the_last_sample(rrd, plan):
     assert lengths == sorted(lengths)
 
 
-def test_greedy_search_on_the_iteration_timeline(rrd, plan):
-    hist = [s["history"] for s in plan["segments"]]
+def test_greedy_search_on_the_iteration_timeline(rrd, data):
+    hist = [s["history"] for s in data["segments"]]
     mu = np.concatenate([h["mu"] for h in hist])
     idx, rows = temporal(rrd, "/plots/search_mu", "Scalars:scalars", "iteration")
     np.testing.assert_array_equal(idx, np.arange(mu.shape[0]))
@@ -192,14 +219,16 @@ def test_greedy_search_on_the_iteration_timeline(rrd, plan):
 
 
 def test_ompl_search_tree_and_best_cost(tmp_path):
-    plan = make_plan(200, seed=3, history="ompl")
+    data = make_plan(200, seed=3, history="ompl")
+    plan = Plan.from_dict(data)
+    assert all(isinstance(s.history, OmplHistory) for s in plan.segments)
     path = write_recording(tmp_path / "ompl.rrd", plan)
     r = RrdReader(path)
-    costs = np.concatenate([np.array(s["history"]["best_cost"])[:, 1] for s in plan["segments"]])
+    costs = np.concatenate([np.array(s["history"]["best_cost"])[:, 1] for s in data["segments"]])
     idx, rows = temporal(r, "/plots/search_cost", "Scalars:scalars", "iteration")
     np.testing.assert_array_equal([x[0] for x in rows], costs)
     assert (np.diff(idx) > 0).all()
-    for i, seg in enumerate(plan["segments"]):
+    for i, seg in enumerate(data["segments"]):
         edges = np.array(seg["history"]["tree_edges"])
         idx, rows = temporal(r, f"/world/search/tree/{i}", "LineStrips3D:strips", "iteration")
         assert 1 < len(rows) <= 20
@@ -216,10 +245,46 @@ def test_without_search_there_is_no_iteration_timeline(tmp_path, plan):
 
 
 def test_timed_plan_has_a_time_timeline_in_seconds(tmp_path):
-    plan = make_plan(120, seed=1, timed=True)
-    r = RrdReader(write_recording(tmp_path / "timed.rrd", plan))
+    data = make_plan(120, seed=1, timed=True)
+    r = RrdReader(write_recording(tmp_path / "timed.rrd", Plan.from_dict(data)))
     idx, _ = temporal(r, "/plots/mu", "Scalars:scalars", "time")
-    np.testing.assert_allclose(idx * 1e-9, plan["samples"]["t"], atol=1e-9)     # stored as duration[ns]
+    np.testing.assert_allclose(idx * 1e-9, data["samples"]["t"], atol=1e-9)     # stored as duration[ns]
+    # the same samples, not timed: no time timeline
+    untimed = {**data, "stats": {**data["stats"], "timed": False}}
+    names = {c.name for c in RrdReader(write_recording(tmp_path / "untimed.rrd", untimed)).store().schema()
+             .index_columns()}
+    assert "time" not in names and "sample" in names
+
+
+def test_a_time_parameterised_plan_records_its_seconds(tmp_path):
+    """timed_plan returns a Plan; its recording is on the trajectory's seconds."""
+    from mcdpr_ompl.trajectory import time_parameterise, timed_plan
+
+    line = _line_plan(120)
+    traj = time_parameterise(line, line.robot, dwell=0.0)
+    timed = timed_plan(line, traj)
+    assert isinstance(timed, Plan) and timed.stats.timed
+    r = RrdReader(write_recording(tmp_path / "traj.rrd", timed))
+    idx, _ = temporal(r, "/plots/mu", "Scalars:scalars", "time")
+    np.testing.assert_allclose(idx * 1e-9, traj.sample_times, atol=1e-9)
+    assert idx[-1] * 1e-9 == pytest.approx(traj.duration, abs=1e-9)
+
+
+def _line_plan(n):
+    """A Plan of the whole robot translating 1.5 m along +x in n steps (from a factory plan's robot)."""
+    d = make_plan(40, seed=0, history="none")
+    k = np.arange(n + 1)[:, None]
+    platform = np.column_stack([1.0 + 1.5 * k[:, 0] / n, np.full(n + 1, 3.0), np.full(n + 1, 0.8)])
+    offsets = np.array([[-0.75, -0.75], [0.75, -0.75], [0.75, 0.75], [-0.75, 0.75]])
+    bases = np.zeros((n + 1, 4, 3))
+    bases[:, :, :2] = platform[:, None, :2] + offsets
+    plan = Plan.from_dict({**d, "waypoints": [platform[0].tolist(), platform[-1].tolist()], "tasks": [None, None],
+                           "segments": [{"from": 0, "to": 1, "planner": "greedy"}], "obstacles": []})
+    from mcdpr_ompl.statics import capacity_margin
+
+    mu = capacity_margin(bases, platform, plan.robot)
+    return plan.with_samples(Samples(np.arange(n + 1.0), np.zeros(n + 1, dtype=np.int64), bases, platform, mu),
+                             n_samples=n + 1, timed=False)
 
 
 def test_blueprint_has_3d_2d_and_time_series_views(rrd):
@@ -239,24 +304,62 @@ def test_blueprint_has_3d_2d_and_time_series_views(rrd):
     assert timeline == ["sample"]
 
 
-def test_failed_plan_without_samples_still_records_scene_and_search(tmp_path, plan):
-    failed = {k: v for k, v in plan.items() if k != "samples"}
-    failed["stats"] = {"success": False}
+@pytest.mark.parametrize("as_dict", [False, True], ids=["plan", "dict"])
+def test_failed_plan_without_samples_still_records_scene_and_search(tmp_path, data, plan, as_dict):
+    if as_dict:
+        failed = {k: v for k, v in data.items() if k != "samples"}
+        failed["stats"] = {"success": False}
+    else:
+        failed = plan.with_samples(Samples.empty(), success=False)
+        assert len(failed.samples) == 0 and not failed.stats.success
     r = RrdReader(write_recording(tmp_path / "failed.rrd", failed))
     paths = set(r.store().schema().entity_paths())
     assert {"/world/floor", "/world/waypoints", "/plots/search_mu"} <= paths
     assert "/plots/mu" not in paths and "/world/platform" not in paths
+    idx, rows = temporal(r, "/plots/search_mu", "Scalars:scalars", "iteration")
+    np.testing.assert_array_equal([x[0] for x in rows], np.concatenate([s["history"]["mu"] for s in data["segments"]]))
 
 
-def test_default_recording_id_depends_only_on_the_plan(tmp_path, plan):
-    a = RrdReader(write_recording(tmp_path / "a.rrd", plan)).recordings()[0].recording_id
-    b = RrdReader(write_recording(tmp_path / "b.rrd", plan)).recordings()[0].recording_id
-    c = RrdReader(write_recording(tmp_path / "c.rrd", make_plan(400, seed=1))).recordings()[0].recording_id
-    assert a == b != c
+def test_a_plan_and_its_mapping_give_the_same_recording(tmp_path, data, plan):
+    """The consumers read a mapping with Plan.from_dict: same rows as from the typed plan."""
+    from_plan = content(RrdReader(write_recording(tmp_path / "p.rrd", plan, recording_id="same")))
+    from_dict = content(RrdReader(write_recording(tmp_path / "d.rrd", data, recording_id="same")))
+    from_numpy = content(RrdReader(write_recording(tmp_path / "n.rrd", plan.to_dict(), recording_id="same")))
+    assert from_plan.keys() == from_dict.keys() == from_numpy.keys()
+    assert from_plan == from_dict == from_numpy
+    # the comparison is not vacuous: another plan's rows differ
+    other = content(RrdReader(write_recording(tmp_path / "o.rrd", make_plan(400, seed=1), recording_id="same")))
+    assert other != from_plan
+
+
+@pytest.mark.parametrize("history", ["greedy", "ompl"])
+def test_a_legacy_plan_dict_gives_the_same_search_timeline(tmp_path, history):
+    """Segments without "planner" and histories without "kind" (files written before the typed
+    plan): the planner is the plan's own, and the search is recorded as before."""
+    new, old = make_plan(200, seed=5, history=history), make_plan(200, seed=5, history=history, legacy=True)
+    assert all("planner" not in s and "kind" not in s["history"] for s in old["segments"])
+    a = content(RrdReader(write_recording(tmp_path / "new.rrd", new, recording_id="x")))
+    b = content(RrdReader(write_recording(tmp_path / "old.rrd", old, recording_id="x")))
+    search = [k for k in a if "search" in k[0]]
+    assert len(search) >= 2
+    assert a == b
+
+
+def test_default_recording_id_depends_only_on_the_plan(tmp_path, data, plan):
+    def rid(name, p):
+        return RrdReader(write_recording(tmp_path / name, p)).recordings()[0].recording_id
+
+    a = rid("a.rrd", plan)
+    b = rid("b.rrd", plan)
+    from_dict = rid("d.rrd", data)
+    from_file = rid("f.rrd", Plan.from_json(plan.to_json()))
+    c = rid("c.rrd", make_plan(400, seed=1))
+    assert a == b == from_dict == from_file != c
+    assert a.startswith("plan-")
 
 
 def test_5000_sample_plan_stays_small(tmp_path):
-    plan = make_plan(5000, seed=2, timed=True)
+    plan = Plan.from_dict(make_plan(5000, seed=2, timed=True))
     path = write_recording(tmp_path / "big.rrd", plan)
     assert path.stat().st_size < 20e6
     idx, _ = temporal(RrdReader(path), "/plots/mu", "Scalars:scalars", "sample")
@@ -290,31 +393,49 @@ def test_interrupted_write_leaves_no_file_and_no_temp(tmp_path, plan, monkeypatc
 
 def _bad(plan, mutate):
     p = {k: (dict(v) if isinstance(v, dict) else v) for k, v in plan.items()}
+    p["segments"] = [{**s, "history": dict(s["history"])} for s in p["segments"]]
     mutate(p)
     return p
 
 
+def _hist(p, i=0):
+    return p["segments"][i]["history"]
+
+
 @pytest.mark.parametrize("mutate, match", [
-    (lambda p: p["samples"].pop("mu"), "samples: missing key 'mu'"),
-    (lambda p: p["samples"].pop("bases"), "missing key.*bases"),
-    (lambda p: p["samples"].update(mu=p["samples"]["mu"][:-1] + [float("nan")]), "finite"),
+    (lambda p: p["samples"].pop("mu"), r"^plan\.samples: missing key 'mu'$"),
+    (lambda p: p["samples"].pop("bases"), r"^plan\.samples: missing key\(s\) 'bases'$"),
+    (lambda p: p["samples"].update(mu=p["samples"]["mu"][:-1] + [float("nan")]),
+     r"^plan\.samples\.mu: every value must be finite"),
     (lambda p: p["samples"].update(platform=p["samples"]["platform"][:-3]),
-     r"samples.platform: expected shape \(400, 3\)"),
-    (lambda p: p["samples"].update(bases=np.zeros((400, 3, 3))), r"samples.bases: expected shape \(400, 4, 3\)"),
-    (lambda p: p.update(tasks=["pick"]), "tasks"),
-    (lambda p: p.update(obstacles=[{"center": [1, 1], "radius": -1.0}]), "radius and height must be > 0"),
-    (lambda p: p.update(floor={"bounds": [0, 0, -1, 5]}), "xmin < xmax"),
+     r"^plan\.samples\.platform: expected shape \(400, 3\), got \(397, 3\)$"),
+    (lambda p: p["samples"].update(bases=np.zeros((400, 3, 3))),
+     r"^plan\.samples\.bases: expected shape \(400, 4, 3\), got \(400, 3, 3\)$"),
+    (lambda p: p["samples"].update(segment=[0.5] * 400), r"^plan\.samples\.segment: expected integer"),
+    (lambda p: p.update(tasks=["pick"]), r"^plan\.tasks: expected 3 entries"),
+    (lambda p: p.update(obstacles=[{"center": [1, 1], "radius": -1.0}]),
+     r"^plan\.obstacles\[0\]: radius and height must be > 0$"),
+    (lambda p: p.update(floor={"bounds": [0, 0, -1, 5]}), r"^plan\.floor\.bounds: expected xmin < xmax"),
     (lambda p: p.update(robot={"base_radius": -2.0}), "base_radius"),
-], ids=["no-mu", "no-bases", "nan-mu", "short-platform", "bases-shape", "tasks", "obstacle", "floor", "robot"])
-def test_bad_plan_raises_input_error_and_writes_nothing(tmp_path, plan, mutate, match):
+    (lambda p: _hist(p).update(kind="astar"), r"^plan\.segments\[0\]\.history\.kind: expected 'greedy' or 'ompl'"),
+    (lambda p: _hist(p, 1).update(bases=_hist(p, 1)["bases"][:-1]),
+     r"^plan\.segments\[1\]\.history\.bases: expected shape \(\d+, 4, 3\)"),
+    (lambda p: _hist(p).update(step_sizes=[[0.1, 0.1, 0.1]] * len(_hist(p)["mu"])),
+     r"^plan\.segments\[0\]\.history\.step_sizes: expected shape \(\d+, 4\)"),
+], ids=["no-mu", "no-bases", "nan-mu", "short-platform", "bases-shape", "segment-float", "tasks", "obstacle",
+        "floor", "robot", "history-kind", "history-bases", "history-steps"])
+def test_bad_plan_raises_input_error_and_writes_nothing(tmp_path, data, mutate, match):
+    bad = _bad(data, mutate)
     with pytest.raises(InputError, match=match):
-        write_recording(tmp_path / "x.rrd", _bad(plan, mutate))
+        write_recording(tmp_path / "x.rrd", bad)
     assert os.listdir(tmp_path) == []
+    with pytest.raises(InputError, match=match):          # the same check as reading the mapping
+        Plan.from_dict(bad)
 
 
-def test_candidates_may_have_one_entry_per_iteration(tmp_path, plan):
+def test_candidates_may_have_one_entry_per_iteration(tmp_path, data):
     """K lists (one per iteration) are shown at iteration k; K - 1 (one per step) at k + 1."""
-    p = {**plan, "segments": [dict(s) for s in plan["segments"]]}
+    p = {**data, "segments": [dict(s) for s in data["segments"]]}
     for s in p["segments"]:
         h = dict(s["history"])
         h["candidates"] = h["candidates"][:1] + h["candidates"]      # K lists
@@ -325,16 +446,19 @@ def test_candidates_may_have_one_entry_per_iteration(tmp_path, plan):
     np.testing.assert_array_equal(idx, np.arange(n_its))
     for s in p["segments"]:
         s["history"]["candidates"] = s["history"]["candidates"][:3]
-    with pytest.raises(InputError, match=r"candidates: expected \d+ \(or \d+\) search steps"):
+    k = len(p["segments"][0]["history"]["mu"])
+    with pytest.raises(InputError, match=rf"^plan\.segments\[0\]\.history\.candidates: expected {k - 1} \(or {k}\) "
+                                         rf"search steps for {k} iterations, got 3$"):
         write_recording(tmp_path / "bad.rrd", p)
+    assert sorted(os.listdir(tmp_path)) == ["k.rrd"]
 
 
-def test_numpy_plan_gives_the_same_recording_content(tmp_path, plan):
-    arr = {**plan, "samples": {k: np.asarray(v) for k, v in plan["samples"].items()},
-           "waypoints": np.asarray(plan["waypoints"])}
+def test_numpy_plan_gives_the_same_recording_content(tmp_path, data):
+    arr = {**data, "samples": {k: np.asarray(v) for k, v in data["samples"].items()},
+           "waypoints": np.asarray(data["waypoints"])}
     r = RrdReader(write_recording(tmp_path / "np.rrd", arr, recording_id="np"))
     _, rows = temporal(r, "/plots/mu", "Scalars:scalars", "sample")
-    np.testing.assert_array_equal([x[0] for x in rows], plan["samples"]["mu"])
+    np.testing.assert_array_equal([x[0] for x in rows], data["samples"]["mu"])
 
 
 def test_output_file_mode_follows_the_umask(tmp_path, plan):

@@ -17,9 +17,12 @@ import pytest
 from ompl import base as ob   # test oracle only: OMPL's own interpolation and distances
 
 from mcdpr_ompl import sampling as S
-from mcdpr_ompl.errors import InputError, PlanningFailed
+from mcdpr_ompl.errors import InputError
+from mcdpr_ompl.options import OmplOptions
 from mcdpr_ompl.robot import Robot
+from mcdpr_ompl.sampling import solve
 from mcdpr_ompl.statics import capacity_margin
+from mcdpr_ompl.task import Status
 
 ROBOT = Robot()
 BOUNDS = (0.0, 0.0, 4.0, 4.0)
@@ -28,6 +31,16 @@ Z_RANGE = (0.3, 1.0)
 SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 YAWS = np.array([math.pi / 4, -math.pi / 4, math.pi / 4, -math.pi / 4])
 BASE_TOL = 1e-9
+
+
+def ompl(**fields) -> OmplOptions:
+    """OmplOptions with the former plan_segment keyword defaults for the budget fields.
+
+    The old ``plan_segment(problem, planner=..., ...)`` defaulted to ``iterations=None`` and
+    ``improve_rounds=None`` (OmplOptions: 20000 and 0); the old ``time_limit=5.0`` default is
+    passed to plan_segment explicitly at each call.
+    """
+    return OmplOptions(**{"iterations": None, "improve_rounds": None, **fields})
 
 
 def make_checks(pillars=()):
@@ -97,13 +110,13 @@ def pillar_problem():
 @pytest.fixture
 def few_rounds(monkeypatch):
     """Two improvement rounds instead of IMPROVE_ROUNDS: same code path, faster tests."""
-    monkeypatch.setattr(S, "IMPROVE_ROUNDS", 2)
+    monkeypatch.setattr(solve, "IMPROVE_ROUNDS", 2)
 
 
 @pytest.fixture
 def setup():
     problem = make_problem(pillars=((2.0, 3.1, 0.12),))
-    st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
+    st = solve._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
                   goal_tolerance=0.02, rng=np.random.default_rng(0))
     yield problem, st
     st.release()
@@ -215,7 +228,7 @@ def test_motion_crossing_an_obstacle_is_rejected_though_both_ends_are_valid():
     end[0, :2] -= 0.6 * np.array([math.cos(start[0, 2]), math.sin(start[0, 2])])
     mid = 0.5 * (start[0, :2] + end[0, :2])
     problem = dataclasses.replace(make_problem(pillars=((mid[0], mid[1], 0.03),)), start_bases=start)
-    st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
+    st = solve._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
                   goal_tolerance=0.02, rng=np.random.default_rng(0))
     try:
         plat = np.array([1.5, 2.0, 0.75])
@@ -274,7 +287,7 @@ def test_min_mu_motion_cost_is_min_over_interpolated_states(setup):
 @pytest.mark.parametrize("objective", ["length", "mu+length"])
 def test_additive_objectives_motion_cost(objective):
     problem = make_problem()
-    st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective=objective, mu_min=0.5,
+    st = solve._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective=objective, mu_min=0.5,
                   goal_tolerance=0.02, rng=np.random.default_rng(0))
     try:
         bases = around((1.5, 2.0))
@@ -322,7 +335,7 @@ def test_goal_pool_drops_invalid_placements_from_the_sampler():
         return good
 
     problem = make_problem(sampler=sloppy)
-    st = S._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
+    st = solve._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
                   goal_tolerance=0.02, rng=np.random.default_rng(0))
     try:
         assert len(st.pool) == S.GOAL_POOL_SIZE
@@ -331,10 +344,21 @@ def test_goal_pool_drops_invalid_placements_from_the_sampler():
         st.release()
 
 
-def test_no_goal_placement_raises_planning_failed():
+def test_no_goal_placement_is_a_failed_result():
     problem = make_problem(sampler=lambda rng, n: np.zeros((0, 4, 3)))
-    with pytest.raises(PlanningFailed, match="goal base placement"):
-        S.plan_segment(problem, planner="RRTConnect", iterations=10)
+    r = S.plan_segment(problem, ompl(planner="RRTConnect", iterations=10), time_limit=5.0)
+    assert isinstance(r, S.SegmentResult)
+    assert r.status is Status.FAILED and not r.solved
+    assert r.bases is None and r.platform is None
+    assert "goal base placement" in r.message
+    assert "goal_bases_sampler" in r.reason
+
+
+def test_setup_without_a_goal_placement_raises_no_goal_and_keeps_nothing():
+    problem = make_problem(sampler=lambda rng, n: np.zeros((0, 4, 3)))
+    with pytest.raises(solve._NoGoal):
+        solve._Setup(problem, base_model="reeds-shepp", turning_radius=0.3, objective="mu", mu_min=0.0,
+                     goal_tolerance=0.02, rng=np.random.default_rng(0))
 
 
 # ------------------------------------------------------------------------------ refusals
@@ -353,41 +377,69 @@ def test_no_goal_placement_raises_planning_failed():
 def test_unsupported_combinations_are_refused(planner, base_model, objective, match):
     with pytest.raises(InputError, match=match):
         S.check_combination(planner, base_model, objective)
-    # plan_segment refuses before building anything (AORRTC on Dubins would segfault the process)
+    # the options refuse before anything is built (AORRTC on Dubins would segfault the process):
+    # plan_segment only takes a checked OmplOptions
     with pytest.raises(InputError, match=match):
-        S.plan_segment(make_problem(), planner=planner, base_model=base_model, objective=objective,
-                       iterations=5)
+        OmplOptions(planner=planner, base_model=base_model, objective=objective, iterations=5)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(time_limit=None, iterations=None), "budget"),
+def test_plan_segment_takes_only_checked_options():
+    for bad in ({"planner": "AORRTC", "base_model": "dubins"}, "RRTConnect", None):
+        with pytest.raises(InputError, match="OmplOptions"):
+            S.plan_segment(make_problem(), bad, time_limit=5.0)
+
+
+@pytest.mark.parametrize("fields, match", [
     (dict(iterations=0), "iterations"),
+    (dict(iterations=2.5), "iterations"),
     (dict(turning_radius=0.0), "turning_radius"),
+    (dict(turning_radius=0.01), "turning_radius"),
     (dict(goal_tolerance=-1.0), "goal_tolerance"),
-    (dict(seed=-1), "seed"),
+    (dict(goal_tolerance=0.0), "goal_tolerance"),
+    (dict(time_limit=-1.0), "time_limit"),
+    (dict(time_limit=0.0), "time_limit"),
+    (dict(improve_rounds=-1), "improve_rounds"),
+    (dict(simplify="yes"), "simplify"),
+    (dict(direct=1), "direct"),
 ])
-def test_bad_options_raise_input_error(kwargs, match):
+def test_bad_option_fields_raise_input_error(fields, match):
+    with pytest.raises(InputError, match=rf"planner\.ompl\.{match}"):
+        ompl(planner="RRTConnect", **fields)
+
+
+@pytest.mark.parametrize("fields, kwargs, match", [
+    (dict(iterations=None), dict(time_limit=None), "budget"),
+    (dict(iterations=10), dict(time_limit=-1.0), "time_limit"),
+    (dict(iterations=10), dict(time_limit=math.inf), "time_limit"),
+    (dict(iterations=10), dict(seed=-1), "seed"),
+    (dict(iterations=10), dict(seed=1.5), "seed"),
+    (dict(iterations=10), dict(mu_min=math.nan), "mu_min"),
+])
+def test_bad_plan_segment_arguments_raise_input_error(fields, kwargs, match):
     with pytest.raises(InputError, match=match):
-        S.plan_segment(make_problem(), planner="RRTConnect", **kwargs)
+        S.plan_segment(make_problem(), ompl(planner="RRTConnect", **fields), **{"time_limit": 5.0, **kwargs})
 
 
 def test_invalid_start_or_bad_shapes_raise_input_error():
     problem = make_problem()
+    opts = ompl(planner="RRTConnect", iterations=5)
     bad = dataclasses.replace(problem, start_bases=around((1.5, 2.0), 0.1))   # bases overlap
     with pytest.raises(InputError, match="not a valid state"):
-        S.plan_segment(bad, planner="RRTConnect", iterations=5)
+        S.plan_segment(bad, opts, time_limit=5.0)
     bad = dataclasses.replace(problem, start_bases=np.zeros((3, 3)))
     with pytest.raises(InputError, match=r"\(4, 3\)"):
-        S.plan_segment(bad, planner="RRTConnect", iterations=5)
+        S.plan_segment(bad, opts, time_limit=5.0)
     bad = dataclasses.replace(problem, goal_platform=np.array([2.5, 2.0, 1.5]))
     with pytest.raises(InputError, match="outside"):
-        S.plan_segment(bad, planner="RRTConnect", iterations=5)
+        S.plan_segment(bad, opts, time_limit=5.0)
 
 
-def test_budget_too_small_raises_planning_failed():
-    with pytest.raises(PlanningFailed, match="no exact solution") as info:
-        S.plan_segment(pillar_problem(), planner="RRTstar", iterations=3, time_limit=30.0)
-    assert info.value.segment is None and "RRTstar" in info.value.reason
+def test_budget_too_small_is_a_failed_result():
+    r = S.plan_segment(pillar_problem(), ompl(planner="RRTstar", iterations=3), time_limit=30.0)
+    assert r.status is Status.FAILED and not r.solved
+    assert r.bases is None and r.platform is None
+    assert "no exact solution" in r.message and "3 iterations" in r.message
+    assert "RRTstar" in r.reason
 
 
 # ------------------------------------------------------------------------------ solving
@@ -402,6 +454,7 @@ def heading_rule_violations(bases, max_deg=10.0):
 
 
 def check_result(problem, result):
+    assert result.solved and result.status is Status.SOLVED, result.message
     b, p = result.bases, result.platform
     assert b.ndim == 3 and b.shape[1:] == (4, 3) and p.shape == (len(b), 3) and len(b) >= 2
     np.testing.assert_array_equal(b[0], problem.start_bases)
@@ -422,7 +475,7 @@ def check_result(problem, result):
 @pytest.mark.parametrize("planner, iterations", [("RRTConnect", 2000), ("RRTstar", 150)])
 def test_open_floor_problem_is_solved_densely_and_validly(planner, iterations, few_rounds):
     problem = make_problem()
-    r = S.plan_segment(problem, planner=planner, iterations=iterations, time_limit=60.0, seed=2)
+    r = S.plan_segment(problem, ompl(planner=planner, iterations=iterations), time_limit=60.0, seed=2)
     check_result(problem, r)
     st = r.stats
     assert st["planner"] == planner and st["exact"] is True
@@ -437,7 +490,7 @@ def test_open_floor_problem_is_solved_densely_and_validly(planner, iterations, f
 
 def test_dubins_bases_only_drive_forward(few_rounds):
     problem = make_problem()
-    r = S.plan_segment(problem, planner="RRTConnect", base_model="dubins", iterations=3000, time_limit=60.0,
+    r = S.plan_segment(problem, ompl(planner="RRTConnect", base_model="dubins", iterations=3000), time_limit=60.0,
                        seed=1)
     check_result(problem, r)
     d = np.diff(r.bases[:, :, :2], axis=0)
@@ -449,10 +502,11 @@ def test_dubins_bases_only_drive_forward(few_rounds):
 
 def test_same_seed_same_arrays_different_seed_different_arrays(few_rounds):
     problem = make_problem()
-    kw = dict(planner="RRTstar", iterations=120, time_limit=60.0)
-    r1 = S.plan_segment(problem, seed=5, **kw)
-    r2 = S.plan_segment(problem, seed=5, **kw)
-    r3 = S.plan_segment(problem, seed=6, **kw)
+    opts = ompl(planner="RRTstar", iterations=120)
+    r1 = S.plan_segment(problem, opts, seed=5, time_limit=60.0)
+    r2 = S.plan_segment(problem, opts, seed=5, time_limit=60.0)
+    r3 = S.plan_segment(problem, opts, seed=6, time_limit=60.0)
+    assert r1.solved and r2.solved and r3.solved
     np.testing.assert_array_equal(r1.bases, r2.bases)
     np.testing.assert_array_equal(r1.platform, r2.platform)
     assert r1.stats["iterations"] == r2.stats["iterations"] == 120
@@ -461,9 +515,9 @@ def test_same_seed_same_arrays_different_seed_different_arrays(few_rounds):
 
 def test_simplification_never_lowers_the_minimum_mu(few_rounds):
     problem = make_problem(pillars=((2.0, 3.1, 0.12),))
-    kw = dict(planner="RRTConnect", iterations=2000, time_limit=60.0, seed=3)
-    raw = S.plan_segment(problem, simplify=False, **kw)
-    improved = S.plan_segment(problem, simplify=True, **kw)
+    kw = dict(time_limit=60.0, seed=3)
+    raw = S.plan_segment(problem, ompl(planner="RRTConnect", iterations=2000, simplify=False), **kw)
+    improved = S.plan_segment(problem, ompl(planner="RRTConnect", iterations=2000, simplify=True), **kw)
     check_result(problem, raw)
     check_result(problem, improved)
     assert raw.stats["simplified"] is False
@@ -472,7 +526,7 @@ def test_simplification_never_lowers_the_minimum_mu(few_rounds):
 
 def test_wall_clock_budget_solves_and_keeps_the_output_rules():
     problem = make_problem()
-    r = S.plan_segment(problem, planner="RRTConnect", time_limit=1.0, seed=4)
+    r = S.plan_segment(problem, ompl(planner="RRTConnect"), time_limit=1.0, seed=4)
     check_result(problem, r)
     assert r.stats["stopped_by"] == "planner"       # RRTConnect ends at its first solution
 
@@ -481,8 +535,8 @@ def test_wall_clock_budget_solves_and_keeps_the_output_rules():
 def test_loose_goal_tolerance_path_is_closed_exactly_on_the_goal(seed, few_rounds):
     # with a 0.15 m tolerance RRT stops short of the goal platform: the end must be closed
     problem = make_problem()
-    r = S.plan_segment(problem, planner="RRT", iterations=300, time_limit=60.0, seed=seed, goal_tolerance=0.15,
-                       direct=False)
+    r = S.plan_segment(problem, ompl(planner="RRT", iterations=300, goal_tolerance=0.15, direct=False),
+                       time_limit=60.0, seed=seed)
     assert r.stats["goal_closing"] != "none" and not r.stats["direct"]
     check_result(problem, r)
 
@@ -490,13 +544,14 @@ def test_loose_goal_tolerance_path_is_closed_exactly_on_the_goal(seed, few_round
 def test_direct_motion_is_taken_when_valid_and_only_by_first_solution_planners(few_rounds):
     # open floor, 1 m: the single motion from the start to a pooled goal state is valid
     problem = make_problem()
-    r = S.plan_segment(problem, planner="RRTConnect", iterations=2000, seed=3)
+    r = S.plan_segment(problem, ompl(planner="RRTConnect", iterations=2000), seed=3, time_limit=5.0)
     assert r.stats["direct"] and r.stats["iterations"] == 0
     check_result(problem, r)
-    searched = S.plan_segment(problem, planner="RRTConnect", iterations=2000, seed=3, direct=False)
+    searched = S.plan_segment(problem, ompl(planner="RRTConnect", iterations=2000, direct=False), seed=3,
+                              time_limit=5.0)
     assert not searched.stats["direct"] and searched.stats["iterations"] > 0
     check_result(problem, searched)
     # an optimising planner spends its budget: it never takes the shortcut
-    opt = S.plan_segment(problem, planner="RRTstar", iterations=300, seed=3)
+    opt = S.plan_segment(problem, ompl(planner="RRTstar", iterations=300), seed=3, time_limit=5.0)
     assert not opt.stats["direct"] and opt.stats["iterations"] >= 300
 

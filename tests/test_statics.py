@@ -1,6 +1,6 @@
 """Tests of ``mcdpr_ompl.statics`` against oracles that share no code with it.
 
-Oracles (all written here from the paper's definitions, eqs. 1-8, and ``statics.md``):
+Oracles (in ``tests/oracle.py``, written from the paper's definitions, eqs. 1-8, and ``statics.md``):
 
 * tipping caps from eq. 5 literally: world-frame contact points, centre of gravity, weight and
   cable direction, 3-D cross products; the cap is -alpha/beta where beta > 0;
@@ -18,11 +18,8 @@ import math
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linprog
-from scipy.spatial import ConvexHull
 
 from mcdpr_ompl.errors import InputError
 from mcdpr_ompl.robot import Robot
@@ -33,8 +30,8 @@ from mcdpr_ompl.statics import (
     tension_caps_from_tipping,
     tension_distribution,
 )
+from oracle import G, oracle_caps, oracle_closest_tensions, oracle_directions, oracle_hull_mu, oracle_lp_margin
 
-G = 9.81  # statics.md
 SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 
 DEFAULT = Robot()
@@ -44,147 +41,6 @@ VARIANT = Robot(tension_min=1.0, tension_max=25.0, rws_half_width=(2.0, 0.5, 1.5
                 wheel_contacts=((0.25, -0.05), (-0.1, 0.2), (-0.15, -0.2)), platform_mass=1.5,
                 base_mass=10.0, exit_height=1.4, base_com_height=0.4)
 ROBOTS = {"default": DEFAULT, "variant": VARIANT}
-
-
-# ---------------------------------------------------------------------------------- oracles
-def oracle_directions(bases, platform, robot):
-    """Unit cable vectors u_j = (a_j - p)/|a_j - p| (eq. 1), shape (N, 4, 3); zero for a zero cable."""
-    bases = np.asarray(bases, float)
-    platform = np.asarray(platform, float)
-    a = np.concatenate([bases[..., :2], np.full(bases.shape[:-1] + (1,), robot.exit_height)], axis=-1)
-    d = a - platform[:, None, :]
-    length = np.linalg.norm(d, axis=-1, keepdims=True)
-    return np.divide(d, length, out=np.zeros_like(d), where=length > 0)
-
-
-def oracle_caps(bases, platform, robot):
-    """Upper tension bounds from eq. 5 written out in 3-D, shape (N, 4).
-
-    m_oj = e_oj . ((g_j - c_oj) x w_gj) + e_oj . ((c_oj - p) x u_j) t_j <= 0 for every edge o,
-    with the contact points c_oj turned by the base's yaw, w_gj = (0, 0, -m_b g).
-    """
-    bases = np.asarray(bases, float)
-    platform = np.asarray(platform, float)
-    u = oracle_directions(bases, platform, robot)                      # (N, 4, 3)
-    contacts = np.asarray(robot.wheel_contacts)                         # (K, 2) base frame
-    c, s = np.cos(bases[..., 2])[..., None], np.sin(bases[..., 2])[..., None]
-    cx = bases[..., 0, None] + c * contacts[:, 0] - s * contacts[:, 1]  # (N, 4, K)
-    cy = bases[..., 1, None] + s * contacts[:, 0] + c * contacts[:, 1]
-    pts = np.stack([cx, cy, np.zeros_like(cx)], axis=-1)                # (N, 4, K, 3)
-    edge = np.roll(pts, -1, axis=2) - pts
-    edge /= np.linalg.norm(edge, axis=-1, keepdims=True)
-    cog = np.concatenate([bases[..., :2], np.full(bases.shape[:-1] + (1,), robot.base_com_height)],
-                         axis=-1)[:, :, None, :]
-    weight = np.array([0.0, 0.0, -robot.base_mass * G])
-    alpha = np.einsum("nbki,nbki->nbk", edge, np.cross(cog - pts, weight))
-    beta = np.einsum("nbki,nbki->nbk", edge, np.cross(pts - platform[:, None, None, :], u[:, :, None, :]))
-    assert (alpha < 0).all(), "centre of gravity must be inside the footprint"
-    with np.errstate(divide="ignore"):
-        cap = np.where(beta > 0, -alpha / np.where(beta > 0, beta, 1.0), np.inf).min(axis=2)
-    return np.minimum(cap, robot.tension_max)
-
-
-def rws_vertices(robot):
-    """The 8 vertices of the Required Wrench Set box around +m_p g z (the force the cables apply)."""
-    f0 = np.array([0.0, 0.0, robot.platform_mass * G])
-    return np.array([f0 + np.array(sg) * np.array(robot.rws_half_width)
-                     for sg in itertools.product((-1.0, 1.0), repeat=3)])
-
-
-def _margin_lp_block(Ws, caps, wrenches, tmin):
-    """max s subject to W t_d = f_d, t_min + s <= t_d <= c - s, for each pose of a block.
-
-    The poses share no variable, so maximising the sum of the s maximises each one.
-    Returns the optimal s per pose, or None if the block LP is not optimal.
-    """
-    k, nv = len(Ws), 4 * len(wrenches) + 1
-    eq_blocks, ub_blocks, b_eq, b_ub = [], [], [], []
-    for W, cap in zip(Ws, caps):
-        eq = np.zeros((3 * len(wrenches), nv))
-        ub = np.zeros((8 * len(wrenches), nv))
-        for d, f in enumerate(wrenches):
-            eq[3 * d:3 * d + 3, 4 * d:4 * d + 4] = W
-            b_eq.extend(f)
-            for j in range(4):
-                ub[8 * d + j, 4 * d + j] = -1.0      # -t_j + s <= -t_min
-                ub[8 * d + 4 + j, 4 * d + j] = 1.0   # t_j + s <= c_j
-            ub[8 * d:8 * d + 8, -1] = 1.0
-            b_ub.extend([-tmin] * 4 + list(cap))
-        eq_blocks.append(sp.csr_matrix(eq))
-        ub_blocks.append(sp.csr_matrix(ub))
-    cost = np.zeros(k * nv)
-    cost[nv - 1::nv] = -1.0
-    res = linprog(cost, A_ub=sp.block_diag(ub_blocks, format="csr"), b_ub=np.array(b_ub),
-                  A_eq=sp.block_diag(eq_blocks, format="csr"), b_eq=np.array(b_eq),
-                  bounds=(None, None), method="highs-ds",
-                  options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
-    if res.status != 0:
-        return None
-    return res.x[nv - 1::nv]
-
-
-def oracle_lp_margin(bases, platform, robot, wrenches=None, block=60):
-    """LP oracle: the largest common tension margin s (per pose) balancing every wrench.
-
-    s > 0 iff every wrench lies in the interior of the AWS; -inf when W t = f has no solution.
-    """
-    wrenches = rws_vertices(robot) if wrenches is None else np.atleast_2d(wrenches)
-    W = np.swapaxes(oracle_directions(bases, platform, robot), 1, 2)
-    caps = oracle_caps(bases, platform, robot)
-    out = np.empty(len(W))
-    for start in range(0, len(W), block):
-        sl = slice(start, start + block)
-        s = _margin_lp_block(W[sl], caps[sl], wrenches, robot.tension_min)
-        if s is None:  # one pose cannot balance the wrench: solve them one by one
-            s = [_margin_lp_block(W[i:i + 1], caps[i:i + 1], wrenches, robot.tension_min) for i in
-                 range(*sl.indices(len(W)))]
-            s = [-np.inf if v is None else v[0] for v in s]
-        out[sl] = s
-    return out
-
-
-def oracle_hull_mu(bases, platform, robot, caps=None):
-    """µ via qhull: min over RWS vertices and hull facets of the signed facet distance (one pose).
-
-    ``caps`` (4,) replaces the tipping caps of eq. 5 as the upper tension bounds when given.
-    """
-    W = oracle_directions(bases[None], platform[None], robot)[0].T
-    if caps is None:
-        caps = oracle_caps(bases[None], platform[None], robot)[0]
-    corners = np.array(list(itertools.product((0, 1), repeat=4)), float)
-    t = robot.tension_min + corners * (caps - robot.tension_min)
-    hull = ConvexHull(t @ W.T)
-    normals, offsets = hull.equations[:, :3], hull.equations[:, 3]   # n.x + b <= 0 inside
-    dist = -(rws_vertices(robot) @ normals.T + offsets)
-    return dist.min()
-
-
-def oracle_closest_tensions(W, f, lo, hi):
-    """argmin |t - mid|^2 s.t. W t = f, lo <= t <= hi, by enumerating every active set (81)."""
-    mid = 0.5 * (lo + hi)
-    best, best_t = np.inf, None
-    for state in itertools.product((0, 1, 2), repeat=4):   # free, at lo, at hi
-        t = mid.copy()
-        fixed = np.array([s != 0 for s in state])
-        for j, s in enumerate(state):
-            if s == 1:
-                t[j] = lo[j]
-            elif s == 2:
-                t[j] = hi[j]
-        free = ~fixed
-        rhs = f - W[:, fixed] @ t[fixed]
-        if free.any():
-            Wf = W[:, free]
-            delta = np.linalg.lstsq(Wf, rhs - Wf @ mid[free], rcond=None)[0]
-            t[free] = mid[free] + delta
-        if np.linalg.norm(W @ t - f) > 1e-9:
-            continue
-        if (t < lo - 1e-12).any() or (t > hi + 1e-12).any():
-            continue
-        obj = np.sum((t - mid) ** 2)
-        if obj < best:
-            best, best_t = obj, t
-    return best_t
 
 
 # ---------------------------------------------------------------------------------- samples

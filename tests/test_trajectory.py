@@ -4,6 +4,9 @@ Oracles used here share no code with the module: closed-form trapezoid / triangl
 profiles of a straight move, exact scaling laws (halving speed limits doubles the duration),
 finite differences of the exported CSV rows, and the force balance recomputed from the exported
 positions and tensions.
+
+The synthetic plans are plan-format dicts (the consumers read mappings with ``Plan.from_dict``);
+``timed_plan`` returns a typed :class:`~mcdpr_ompl.plan.Plan`.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 import pytest
 
 from mcdpr_ompl.errors import InputError
+from mcdpr_ompl.plan import Plan
 from mcdpr_ompl.robot import GRAVITY, Robot
 from mcdpr_ompl.statics import capacity_margin
 from mcdpr_ompl.trajectory import (
@@ -308,7 +312,7 @@ def test_duplicated_waypoint_samples_are_one_row_and_carry_the_dwell():
     traj = time_parameterise(plan, robot, dwell=0.3)
     assert check_trajectory(traj, robot) == []
     timed = timed_plan(plan, traj)
-    t = np.array(timed["samples"]["t"])
+    t = timed.samples.t
     assert t.shape == (n,) and np.all(np.diff(t) > 0.0)
     seg = np.array(plan["samples"]["segment"])
     for w in (1, 2):          # the last sample of segment w-1 and the first of segment w are the way-point
@@ -421,18 +425,59 @@ def test_timed_plan_holds_seconds_and_leaves_the_input_alone():
     traj = time_parameterise(plan, robot, dwell=0.25)
     out = timed_plan(plan, traj)
     assert json.dumps(plan, sort_keys=True) == before
-    t = out["samples"]["t"]
-    assert isinstance(t, list) and len(t) == len(plan["samples"]["t"])
+    assert isinstance(out, Plan)
+    t = out.samples.t
+    assert t.shape == (len(plan["samples"]["t"]),)
     assert t[0] == 0.0 and np.all(np.diff(t) > 0.0)
-    assert out["stats"]["timed"] is True and out["stats"]["success"] is True
-    assert out["stats"]["duration_s"] == pytest.approx(traj.t[-1])
-    assert out["stats"]["dwell_s"] == 0.25
-    assert out["stats"]["stop_samples"] == [0, 50, 120, 130]
+    np.testing.assert_array_equal(t, traj.sample_times)
+    # only the times change: the configurations are the plan's
+    np.testing.assert_array_equal(out.samples.bases, np.array(plan["samples"]["bases"]))
+    np.testing.assert_array_equal(out.samples.platform, np.array(plan["samples"]["platform"]))
+    np.testing.assert_array_equal(out.samples.segment, plan["samples"]["segment"])
+    assert out.stats.timed is True and out.timed and out.stats.success is True
+    assert out.stats.extra["duration_s"] == pytest.approx(traj.t[-1])
+    assert out.stats.extra["dwell_s"] == 0.25
+    # the first and last samples, the pick (end of segment 0: sample 50) and the place (end of
+    # segment 1: 50 + 30 + 40 = 120) of the synthetic plan (131 samples)
+    assert out.stats.extra["stop_samples"] == [0, 50, 120, 130]
     # the pick sample is reached at its arrival time; the next sample follows after the dwell
     assert t[51] - t[50] > 0.25
-    json.dumps(out, allow_nan=False)
-    with pytest.raises(InputError, match="samples"):
+    # the file form: plain JSON, the timing in "stats"
+    doc = json.loads(out.to_json())
+    assert doc["stats"]["timed"] is True and doc["stats"]["dwell_s"] == 0.25
+    assert doc["stats"]["stop_samples"] == [0, 50, 120, 130]
+    assert doc["samples"]["t"] == t.tolist()
+    with pytest.raises(InputError, match=r"^traj: made for a plan of 131 samples, this plan has 201$"):
         timed_plan(line_plan(robot), traj)
+
+
+def test_timed_plan_of_a_typed_plan_leaves_it_alone_and_reads_back(tmp_path):
+    robot = Robot()
+    plan = Plan.from_dict(synthetic_plan(robot))
+    t_before = plan.samples.t.copy()
+    traj = time_parameterise(plan, robot, dwell=0.25)
+    out = timed_plan(plan, traj)
+    np.testing.assert_array_equal(plan.samples.t, t_before)             # the input keeps its path parameter
+    assert plan.stats.timed is False and "duration_s" not in plan.stats.extra
+    assert out.stats.timed is True
+    back = Plan.read(out.write(tmp_path / "timed.json"))
+    np.testing.assert_array_equal(back.samples.t, traj.sample_times)
+    assert back.stats.timed is True and back.stats.extra["stop_samples"] == [0, 50, 120, 130]
+    # a timed plan has the same geometry: timing it again gives the same trajectory
+    again = time_parameterise(back, robot, dwell=0.25)
+    np.testing.assert_array_equal(again.t, traj.t)
+    np.testing.assert_array_equal(again.sample_times, traj.sample_times)
+
+
+def test_a_typed_plan_and_its_mapping_time_alike():
+    robot = Robot()
+    plan = synthetic_plan(robot)
+    a = time_parameterise(plan, robot, dwell=0.1)
+    b = time_parameterise(Plan.from_dict(plan), robot, dwell=0.1)
+    c = time_parameterise(Plan.from_json(json.dumps(plan)), robot, dwell=0.1)
+    for name in ("t", "bases", "platform", "base_speed", "tension", "sample_times"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        np.testing.assert_array_equal(getattr(a, name), getattr(c, name), err_msg=name)
 
 
 def test_json_export_holds_the_same_rows_as_csv(tmp_path):
@@ -474,12 +519,22 @@ def test_export_is_atomic(tmp_path, monkeypatch):
 
 def test_export_plan_file_writes_a_checked_trajectory(tmp_path):
     robot = Robot()
-    plan = json.loads(json.dumps(synthetic_plan(robot)))       # as read back from a plan file
+    data = synthetic_plan(robot)
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(data))
+    plan = Plan.read(path)                                     # as read back from a plan file
     out = tmp_path / "traj.csv"
     traj = export_plan_file(plan, robot, out, fmt="csv", dwell=0.5)
     assert isinstance(traj, Trajectory) and check_trajectory(traj, robot) == []
     _, cols = read_csv(out)
     assert len(cols["t_s"]) == len(traj) and cols["t_s"][-1] == traj.t[-1]
+    np.testing.assert_allclose(cols["platform_x_m"][[0, -1]], [data["samples"]["platform"][0][0],
+                                                                 data["samples"]["platform"][-1][0]], rtol=0,
+                               atol=1e-12)
+    # the plan-format mapping gives the same rows
+    out2 = tmp_path / "traj2.csv"
+    export_plan_file(data, robot, out2, fmt="csv", dwell=0.5)
+    assert out2.read_bytes() == out.read_bytes()
 
 
 def test_export_plan_file_refuses_a_plan_whose_tensions_are_infeasible(tmp_path):
@@ -510,9 +565,11 @@ def test_bad_inputs_raise_clear_errors(tmp_path):
         export_trajectory(traj, tmp_path / "x.txt", fmt="xml")
     with pytest.raises(InputError, match="does not exist"):
         export_trajectory(traj, tmp_path / "missing" / "x.csv")
+    n = len(plan["samples"]["mu"])
     bad = json.loads(json.dumps(plan))
     bad["samples"]["bases"] = bad["samples"]["bases"][:-1]
-    with pytest.raises(InputError, match="plan.samples"):
+    with pytest.raises(InputError,
+                       match=rf"^plan\.samples\.bases: expected shape \({n}, 4, 3\), got \({n - 1}, 4, 3\)$"):
         time_parameterise(bad, robot)
     bad = json.loads(json.dumps(plan))
     bad["waypoints"][1] = [9.0, 9.0, 0.5]
@@ -520,12 +577,14 @@ def test_bad_inputs_raise_clear_errors(tmp_path):
         time_parameterise(bad, robot)
     bad = json.loads(json.dumps(plan))
     bad["tasks"] = ["pick"]
-    with pytest.raises(InputError, match="plan.tasks"):
+    with pytest.raises(InputError, match=r"^plan\.tasks: expected 4 entries"):
         time_parameterise(bad, robot)
     with pytest.raises(InputError, match="another robot"):
         time_parameterise(plan, Robot(tension_max=12.0))
-    with pytest.raises(InputError, match="samples"):
+    with pytest.raises(InputError, match=r"^plan\.samples: missing or not a mapping"):
         time_parameterise({"samples": "none"}, robot)
+    with pytest.raises(InputError, match=r"^plan\.samples: no samples"):
+        time_parameterise({**plan, "samples": {}}, robot)
 
 
 def test_limits_are_the_only_robot_change_that_keeps_a_plan_valid():
@@ -546,7 +605,7 @@ def test_a_plan_that_does_not_move_is_one_row():
     traj = time_parameterise(plan, robot)
     assert len(traj) == 1 and traj.duration == 0.0
     assert check_trajectory(traj, robot) == []
-    assert timed_plan(plan, traj)["samples"]["t"] == [0.0] * 5
+    assert timed_plan(plan, traj).samples.t.tolist() == [0.0] * 5
     plan["tasks"] = ["pick", None]
     dwelling = time_parameterise(plan, robot, dwell=0.7)
     assert len(dwelling) == 2 and dwelling.duration == pytest.approx(0.7)

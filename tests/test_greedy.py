@@ -1,0 +1,110 @@
+"""The greedy planner (``mcdpr_ompl.greedy``, ``mcdpr_ompl.greedy_planner``): candidate steps, the
+base search of Algorithm 1, the held approach and the relay fallback on warehouse_posts."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mcdpr_ompl import CollisionChecker, GreedyParams, PlanOptions, capacity_margin, load_scene, plan_scene
+from mcdpr_ompl.greedy import approach_search, base_search, candidate_steps
+from mcdpr_ompl.placement import segment_placement
+from mcdpr_ompl.smoothing import turn_then_drive
+from oracle import cable_hits, check_plan, oracle_lp_margin
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "scenes"
+
+# Bases found by the greedy planner at way-point 5 of warehouse_posts: two of them north of the
+# shelving row, their cables threaded between post-a5 and post-a6. Following the platform west
+# would sweep those cables through post-a5; the relay must take the bases through the gap first.
+WAREHOUSE_WP5 = np.array([[7.45, 2.11, 2.57], [6.31, 3.37, 1.89], [8.15, 2.76, -2.87], [7.53, 1.07, 1.61]])
+
+
+def _angle_to_line(direction, heading):
+    d = (direction - heading + math.pi) % (2 * math.pi) - math.pi
+    d = abs(d)
+    return min(d, math.pi - d)
+
+
+def _obstacles(scene) -> np.ndarray:
+    return np.array([(o.center[0], o.center[1], o.radius, o.height) for o in scene.obstacles]).reshape(-1, 4)
+
+
+# ------------------------------------------------------------------------------- candidates
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.5, math.pi])
+def test_candidates_respect_differential_drive(yaw):
+    pose = np.array([1.0, 2.0, yaw])
+    c = candidate_steps(pose, 0.3, turn_in_place=True)
+    assert np.allclose(c[0, :2], pose[:2]) and _angle_to_line(c[0, 2], yaw) < 1e-12   # stay first
+    moving = 0
+    for x, y, th in c[1:]:
+        d = math.hypot(x - 1.0, y - 2.0)
+        turn = abs((th - yaw + math.pi) % (2 * math.pi) - math.pi)
+        assert turn <= math.pi / 4 + 1e-12
+        if d > 1e-12:
+            moving += 1
+            assert d == pytest.approx(0.3)
+            # the motion lies along the new heading (forward or reverse): never sideways
+            assert _angle_to_line(math.atan2(y - 2.0, x - 1.0), th) < 1e-9
+    assert moving == 6                                    # forward, backward, four diagonals
+    # no candidate moves perpendicular to the current heading
+    for x, y, _ in c[1:]:
+        if math.hypot(x - 1.0, y - 2.0) > 0:
+            assert _angle_to_line(math.atan2(y - 2.0, x - 1.0), yaw) <= math.pi / 4 + 1e-9
+
+
+# ------------------------------------------------------------------------------- base search
+def test_base_search_increases_mu_and_avoids_obstacles():
+    scene = load_scene(SCENES / "paper_fig4.toml")
+    checker = CollisionChecker.from_scene(scene)
+    start = np.asarray(scene.start)
+    target = scene.waypoint_array[1]
+    res = base_search(start, target, checker, GreedyParams())
+    assert np.all(np.diff(res.mu) > 0)                     # strictly climbing, as Algorithm 1
+    assert res.mu[-1] > 0 > res.mu[0]
+    assert np.isclose(res.mu[-1], capacity_margin(res.keyframes[-1], target))
+    assert (checker.base_violations(res.keyframes) == 0).all()
+    sw = checker.swept_violations(res.keyframes[:-1, :, :2], res.keyframes[1:, :, :2])
+    assert (sw == 0).all()
+
+
+# ------------------------------------------------------------------ relay fallback (warehouse posts)
+def test_held_approach_threads_the_bases_through_the_gap_holding_the_platform():
+    scene = load_scene(SCENES / "warehouse_posts.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p0 = scene.waypoint_array[5]
+    assert checker.violations(WAREHOUSE_WP5, p0) == 0 and capacity_margin(WAREHOUSE_WP5, p0, scene.robot) > 0
+    goal, _ = segment_placement(checker, p0, p0 + np.array([-1.0, -0.1, 0.0]), np.random.default_rng(1),
+                                near=WAREHOUSE_WP5)
+    assert goal is not None and (goal[:, 1] < 2.4).sum() >= 3    # slots in the south aisle (2 bases start there)
+    res = approach_search(WAREHOUSE_WP5, goal, p0, checker, GreedyParams(), anchor=p0, hold=True)
+    raw = turn_then_drive(res.keyframes)
+    plat = np.broadcast_to(p0, (raw.samples.shape[0], 3))
+    assert (oracle_lp_margin(raw.samples, plat, scene.robot) > 0).all()
+    assert not cable_hits(raw.samples, plat, _obstacles(scene), scene.robot.exit_height, 400).any()
+    end = res.keyframes[-1]
+    # the bases went all the way (as close as the 5 cm grid floor allows), the north ones through the gap
+    d = np.hypot(end[:, None, 0] - goal[None, :, 0], end[:, None, 1] - goal[None, :, 1]).min(axis=1)
+    assert d.max() <= 0.1
+    assert (end[:, 1] < 2.4).sum() >= 3
+
+
+def test_greedy_plans_warehouse_posts_with_the_relay():
+    scene = load_scene(SCENES / "warehouse_posts.toml")
+    plan = plan_scene(scene, PlanOptions(seed=0, timings=False))     # the README: solved, 6/6 segments
+    assert plan.stats.success and len(plan.segments) == len(scene.waypoints) - 1
+    assert check_plan(plan, scene) == []
+    s = plan.samples
+    assert not cable_hits(s.bases, s.platform, _obstacles(scene), scene.robot.exit_height, 400).any()
+    relayed = [seg for seg in plan.segments if seg.details.get("relay_pieces")]
+    assert relayed and relayed[0].index == 5
+    assert all(seg.planner == "greedy" for seg in plan.segments)
+    # in the relay the platform only moves while the bases stand still
+    a, b = relayed[0].sample_start, relayed[0].sample_stop
+    moving_p = np.linalg.norm(np.diff(s.platform[a:b], axis=0), axis=1) > 0
+    moving_b = np.abs(np.diff(s.bases[a:b], axis=0)).max(axis=(1, 2)) > 0
+    assert moving_p.any() and not (moving_p & moving_b).any()

@@ -1,0 +1,85 @@
+"""Base placements (``mcdpr_ompl.placement``): placements that hold a whole line, slot matching,
+headings aimed so that a wheel contact points at the platform."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mcdpr_ompl import CollisionChecker, load_scene
+from mcdpr_ompl.placement import aim_headings, match_slots, random_placements, segment_placement, valid_placements
+from oracle import cable_hits, oracle_lp_margin
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+# Bases found by the greedy planner at way-point 5 of warehouse_posts (see test_greedy.py).
+WAREHOUSE_WP5 = np.array([[7.45, 2.11, 2.57], [6.31, 3.37, 1.89], [8.15, 2.76, -2.87], [7.53, 1.07, 1.61]])
+
+
+def test_segment_placement_holds_the_whole_line_and_prefers_nearby_bases():
+    scene = load_scene(SCENES / "warehouse_posts.toml")
+    checker = CollisionChecker.from_scene(scene)
+    obstacles = np.array([(o.center[0], o.center[1], o.radius, o.height) for o in scene.obstacles])
+    p0, p1 = scene.waypoint_array[5], scene.waypoint_array[5] + np.array([-0.5, -0.05, -0.02])
+    best, mu_best = segment_placement(checker, p0, p1, np.random.default_rng(3))
+    near, mu_near = segment_placement(checker, p0, p1, np.random.default_rng(3), near=WAREHOUSE_WP5)
+    line = p0 + np.linspace(0.0, 1.0, 6)[:, None] * (p1 - p0)       # the 0.1 m points the search checks
+    for g, m in ((best, mu_best), (near, mu_near)):
+        assert g is not None and m > 0
+        bb = np.broadcast_to(g, (line.shape[0], 4, 3))
+        assert (oracle_lp_margin(bb, line, scene.robot) > 0).all()
+        assert not cable_hits(bb, line, obstacles, scene.robot.exit_height, 400).any()
+        assert (checker.base_violations(bb) == 0).all()
+    assert mu_near >= 0.5 * mu_best - 1e-12
+
+    def moved(g):     # bases matched to slots in the best order
+        return min(sum(np.hypot(*(g[p[j], :2] - WAREHOUSE_WP5[j, :2])) for j in range(4))
+                   for p in itertools.permutations(range(4)))
+    assert moved(near) <= moved(best) + 1e-12
+
+
+def test_match_slots_finds_the_least_displacement_order():
+    rng = np.random.default_rng(11)
+    bases = rng.uniform(0, 5, (4, 3))
+    cand = rng.uniform(0, 5, (30, 4, 3))
+    got, moved = match_slots(cand, bases)
+    for c, g, m in zip(cand, got, moved):
+        costs = {}
+        for order in itertools.permutations(range(4)):
+            costs[order] = sum(math.dist(c[order[j], :2], bases[j, :2]) for j in range(4))
+        assert m == pytest.approx(min(costs.values()), abs=1e-12)
+        # the same four slots, reordered
+        assert sorted(map(tuple, g.tolist())) == sorted(map(tuple, c.tolist()))
+        assert sum(math.dist(g[j, :2], bases[j, :2]) for j in range(4)) == pytest.approx(m, abs=1e-12)
+
+
+def test_aimed_headings_point_a_wheel_contact_at_the_platform():
+    robot = load_scene(SCENES / "custom_robot.toml").robot
+    rng = np.random.default_rng(5)
+    p = np.array([3.0, 2.0, 1.2])
+    cand = random_placements(rng, p, 50)
+    aimed = aim_headings(cand, p, robot, rng, jitter=0.0)
+    assert np.array_equal(aimed[..., :2], cand[..., :2])
+    contacts = np.array(robot.wheel_contacts)
+    for pose in aimed.reshape(-1, 3):
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        world = contacts @ np.array([[c, s], [-s, c]])          # rotate each contact by the heading
+        to_p = math.atan2(p[1] - pose[1], p[0] - pose[0])
+        ang = np.arctan2(world[:, 1], world[:, 0])
+        assert np.abs((ang - to_p + math.pi) % (2 * math.pi) - math.pi).min() < 1e-9
+
+
+def test_aimed_headings_find_more_valid_placements_for_a_high_platform():
+    # custom robot (rectangular footprint, heavy bases), platform 0.25 m under the cable exits
+    scene = load_scene(SCENES / "custom_robot.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p = scene.waypoint_array[2]
+    plain, _ = valid_placements(checker, p, np.random.default_rng(0), n=6000)
+    aimed, mu = valid_placements(checker, p, np.random.default_rng(0), n=6000, aim=True)
+    assert aimed.shape[0] >= 3 * max(plain.shape[0], 1)
+    assert (mu > 0).all() and (checker.violations(aimed, np.broadcast_to(p, (aimed.shape[0], 3))) == 0).all()
+    assert (oracle_lp_margin(aimed[:20], np.broadcast_to(p, (min(20, aimed.shape[0]), 3)), scene.robot) > 0).all()
