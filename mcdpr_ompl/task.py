@@ -20,7 +20,7 @@ import numpy as np
 from .options import PlanOptions
 from .plan import History
 
-__all__ = ["Status", "SegmentTask", "SegmentPlan", "SegmentPlanner"]
+__all__ = ["Status", "Outcome", "SegmentTask", "SegmentPlan", "SegmentPlanner"]
 
 
 class Status(enum.Enum):
@@ -28,6 +28,19 @@ class Status(enum.Enum):
 
     SOLVED = "solved"
     FAILED = "failed"
+
+
+class Outcome:
+    """What a planner answers besides its path: ``status`` (a :class:`Status`), and when it failed a
+    ``message`` (what failed, naming the segment and the rule) and a short ``reason``."""
+
+    status: Status
+    message: str
+    reason: str
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED
 
 
 @dataclass(frozen=True)
@@ -56,7 +69,7 @@ class SegmentTask:
 
 
 @dataclass
-class SegmentPlan:
+class SegmentPlan(Outcome):
     """What a segment planner returns.
 
     status : Status
@@ -83,10 +96,6 @@ class SegmentPlan:
     times: dict = field(default_factory=dict)
     message: str = ""
     reason: str = ""
-
-    @property
-    def solved(self) -> bool:
-        return self.status is Status.SOLVED
 
     @classmethod
     def failed(cls, message: str, reason: str = "", **kw) -> "SegmentPlan":

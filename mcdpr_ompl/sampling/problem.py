@@ -8,7 +8,7 @@ from typing import Callable
 import numpy as np
 
 from ..robot import Robot
-from ..task import Status
+from ..task import Outcome, Status
 
 __all__ = ["SegmentProblem", "SegmentResult"]
 
@@ -47,7 +47,7 @@ class SegmentProblem:
 
 
 @dataclass
-class SegmentResult:
+class SegmentResult(Outcome):
     """A planned segment, densely sampled.
 
     Attributes
@@ -73,10 +73,6 @@ class SegmentResult:
     status: Status = Status.SOLVED
     message: str = ""
     reason: str = ""
-
-    @property
-    def solved(self) -> bool:
-        return self.status is Status.SOLVED
 
     @classmethod
     def failed(cls, message: str, reason: str = "", stats: dict | None = None) -> "SegmentResult":
