@@ -581,11 +581,56 @@ def viewer_executable() -> str | None:
 
 
 def _run(cmd: Sequence[str]) -> int:
-    """Run the viewer in the foreground; Ctrl-C stops it and counts as success."""
+    """Run the viewer in the foreground until it ends; Ctrl-C, SIGTERM and SIGHUP stop it (and count as
+    success): the viewer is terminated with this process, never left serving on its own."""
+    import signal
+
+    # its own process group: the `rerun` entry point is a Python script that starts the viewer binary,
+    # and the whole group must go when this process is stopped
+    child = subprocess.Popen(list(cmd), start_new_session=True)
+
+    def forward(signum, frame):
+        raise KeyboardInterrupt
+
+    caught = [s for s in (signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None]
+    previous = {s: signal.signal(s, forward) for s in caught}
     try:
-        return subprocess.run(list(cmd), check=False).returncode
+        return child.wait()
     except KeyboardInterrupt:
         return 0
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        _stop_group(child)
+
+
+def _stop_group(child: subprocess.Popen) -> None:
+    """SIGTERM to the child's process group, SIGKILL after 5 s; waits for the child."""
+    import signal
+
+    for sig, wait in ((signal.SIGTERM, 5.0), (signal.SIGKILL, None)):
+        try:
+            os.killpg(child.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            child.wait(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def _check_ports_free(*ports: int) -> None:
+    """InputError when a port on 127.0.0.1 is already taken (the web viewer needs ``port`` and ``port + 1``)."""
+    import socket
+
+    for port in ports:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                raise InputError(f"port {port} is busy on 127.0.0.1; choose another with --port (the web viewer "
+                                 f"uses --port and --port + 1)") from None
 
 
 def replay(path, *, web: bool = False, port: int = 9090) -> int:
@@ -610,7 +655,7 @@ def replay(path, *, web: bool = False, port: int = 9090) -> int:
     Raises
     ------
     InputError
-        Missing file, not an ``.rrd``, or a bad port.
+        Missing file, not an ``.rrd``, a bad port, or (``web``) ``port`` or ``port + 1`` already in use.
     """
     rrd = _check_rrd(path)
     if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65534:
@@ -629,6 +674,7 @@ def replay(path, *, web: bool = False, port: int = 9090) -> int:
     if not web:
         return _run([exe, str(rrd)])
     grpc = port + 1
+    _check_ports_free(port, grpc)
     cmd = [exe, str(rrd), "--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(port), "--port", str(grpc)]
     url = f"http://127.0.0.1:{port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy"
     print(f"Serving the rerun web viewer at {url}  (bound to 127.0.0.1 only; Ctrl-C to stop)", flush=True)
