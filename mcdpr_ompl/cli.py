@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -39,8 +40,8 @@ def _positive_float(text: str) -> float:
     return _number(text, "a finite number > 0", lambda v: v > 0)
 
 
-def _finite_float(text: str) -> float:
-    return _number(text, "a finite number", lambda v: True)
+def _nonnegative_float(text: str) -> float:
+    return _number(text, "a finite number >= 0", lambda v: v >= 0)
 
 
 def _positive_int(text: str) -> int:
@@ -137,18 +138,47 @@ def _plan_options(args, scene):
                                   timings=not args.no_timings, mu_min=args.mu_min)
 
 
+#: flags of `mcdpr plan` that only one planner reads: flag -> (attribute, planner)
+_PLANNER_FLAGS = {
+    "--base-step": ("base_step", "greedy"), "--platform-step": ("platform_step", "greedy"),
+    "--max-iterations": ("max_iterations", "greedy"), "--no-turns": ("no_turns", "greedy"),
+    "--platform-3d": ("platform_3d", "greedy"),
+    "--ompl-planner": ("ompl_planner", "ompl"), "--time-limit": ("time_limit", "ompl"),
+    "--iterations": ("iterations", "ompl"), "--base-model": ("base_model", "ompl"),
+    "--turning-radius": ("turning_radius", "ompl"), "--objective": ("objective", "ompl"),
+    "--no-simplify": ("no_simplify", "ompl"),
+}
+
+
+def _warn_unused_flags(args) -> None:
+    for flag, (attr, planner) in _PLANNER_FLAGS.items():
+        v = getattr(args, attr, None)
+        if planner != args.planner and v not in (None, False):
+            print(f"mcdpr: warning: {flag} applies to --planner {planner} only; ignored with --planner {args.planner}",
+                  file=sys.stderr)
+
+
 def _cmd_plan(args) -> int:
     from .pipeline import plan_scene
+    from .planfile import check_output, sibling_temp_path
     from .scene import load_scene
 
+    # every output is checked before any work (exit 2 naming it), and never written over the input
+    out = check_output(args.plan_out, (".json",), what="--plan-out", inputs=[args.scene]) if args.plan_out else None
+    rrd = None
+    if args.rrd is not None:
+        rrd = Path(args.rrd) if args.rrd else None
     scene = load_scene(args.scene)
+    if args.rrd is not None and rrd is None:
+        rrd = Path("logs") / f"{scene.name}-{args.planner}.rrd"
+        rrd.parent.mkdir(exist_ok=True)
+    if rrd is not None:
+        check_output(rrd, (".rrd",), what="--rrd", inputs=[args.scene, out])
+    _warn_unused_flags(args)
     if args.via_spacing is not None:
         from .waypoints import insert_via_points
         scene = insert_via_points(scene, args.via_spacing)
     opts = _plan_options(args, scene)
-    out = Path(args.plan_out) if args.plan_out else None
-    if out is not None and not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise InputError(f"--plan-out: folder {out.parent} does not exist")
     bar = None
     if not args.quiet:
         from .recording import progress_bar
@@ -159,6 +189,11 @@ def _cmd_plan(args) -> int:
             bar(i, n)
     try:
         plan = plan_scene(scene, opts, progress=progress)
+    except PlanningFailed as exc:
+        if opts.mu_min > 0:
+            raise PlanningFailed(f"{exc} (planned with --mu-min {opts.mu_min:g} N: a smaller margin may be feasible)",
+                                 segment=exc.segment, reason=exc.reason) from None
+        raise
     finally:
         if bar is not None:
             bar.close()
@@ -172,17 +207,25 @@ def _cmd_plan(args) -> int:
         tt = f", planning {st.plan_time_s:.3f} s" if st.plan_time_s is not None else ""
         print(f"  total: µ min {st.mu_min:.2f} N, µ mean {st.mu_mean:.2f} N, platform path "
               f"{st.platform_path_length:.2f} m{tt}; validation gate passed")
-    if out is not None:
-        plan.write(out)
-        if not args.quiet:
+    tmp_rrd = None
+    try:
+        if rrd is not None:          # the recording first, under a temporary name: both outputs or neither
+            from .recording import write_recording
+            tmp_rrd = write_recording(sibling_temp_path(rrd, ".rrd"), plan)
+        if out is not None:
+            plan.write(out)
+        if tmp_rrd is not None:
+            os.replace(tmp_rrd, rrd)
+            tmp_rrd = None
+    finally:
+        if tmp_rrd is not None:
+            tmp_rrd.unlink(missing_ok=True)
+    if not args.quiet:
+        if out is not None:
             print(f"plan written to {out}")
-    if args.rrd is not None:
-        from .recording import write_recording
-        rrd = Path(args.rrd) if args.rrd else Path("logs") / f"{scene.name}-{args.planner}.rrd"
-        if not args.rrd:
-            rrd.parent.mkdir(exist_ok=True)
-        write_recording(rrd, plan)
-        if not args.quiet:
+        else:
+            print("plan not saved (give --plan-out PLAN.json to write it)")
+        if rrd is not None:
             print(f"recording written to {rrd} (replay: mcdpr replay {rrd})")
     return EXIT_OK
 
@@ -230,13 +273,35 @@ def _scene_points_in_order(scene_wps, plan_wps) -> bool:
     return k == len(scene_wps) and np.array_equal(plan_wps[0], scene_wps[0]) and np.array_equal(plan_wps[-1], scene_wps[-1])
 
 
-def _cmd_plot(args) -> int:
+def _checked_plan(path, *, force: bool = False):
+    """The plan file, refused (InputError) unless it is a successful plan whose samples pass the gate's
+    rules against the floor, obstacles, robot and way-points it embeds (``force`` skips this)."""
+    from .geometry import CollisionChecker
     from .plan import read_plan
-    from .plotting import plot_plan
+    from .validation import validate_plan
 
-    plan = read_plan(args.plan)
-    plot_plan(plan, args.output)
-    print(f"figure written to {args.output}")
+    plan = read_plan(path)
+    if force:
+        return plan
+    if not plan.stats.success:
+        raise InputError(f"{path}: not a plan to execute (stats.success is false: a partial plan)")
+    checker = CollisionChecker(plan.floor_bounds(), plan.obstacle_centers, plan.obstacle_radii, plan.obstacle_heights,
+                               plan.robot, names=plan.obstacle_names)
+    rep = validate_plan(plan, checker)
+    if not rep.ok:
+        raise InputError(f"{path}: the plan breaks a rule of the plan format: {rep.first(1)[0]} ({rep.summary()}); "
+                         f"`mcdpr verify` lists them")
+    return plan
+
+
+def _cmd_plot(args) -> int:
+    from .planfile import check_output
+    from .plotting import FIGURE_SUFFIXES, plot_plan
+
+    out = check_output(args.output, FIGURE_SUFFIXES, what="-o", inputs=[args.plan])
+    plan = _checked_plan(args.plan, force=args.force)
+    plot_plan(plan, out)
+    print(f"figure written to {out}")
     return EXIT_OK
 
 
@@ -247,17 +312,27 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from .plan import read_plan
+    from .planfile import check_output
     from .trajectory import export_plan_file
 
-    plan = read_plan(args.plan)
-    traj = export_plan_file(plan, plan.robot, args.output, fmt=args.format, dwell=args.dwell)
+    out = check_output(args.output, (".csv", ".json"), what="-o", inputs=[args.plan])
+    fmt = out.suffix.lower().lstrip(".")
+    if args.format is not None and args.format != fmt:
+        raise InputError(f"-o {out}: the name ends in .{fmt} but --format is {args.format}")
+    plan = _checked_plan(args.plan)
+    traj = export_plan_file(plan, plan.robot, out, fmt=fmt, dwell=args.dwell)
     print(f"trajectory written to {args.output}: {len(traj.t)} steps, duration {traj.t[-1]:.2f} s")
     return EXIT_OK
 
 
 def _cmd_compare(args) -> int:
     from .compare import DEFAULT_PLANNERS, compare_main
+    from .planfile import probe_folder
+
+    out = Path(args.out) if args.out else Path("compare-out")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    probe_folder(out if out.is_dir() else (out.parent if str(out.parent) else Path(".")), what=f"--out {out}")
 
     planners = [p.strip() for p in args.planners.split(",") if p.strip()] if args.planners else list(DEFAULT_PLANNERS)
     return compare_main(args.scenes, planners, runs=args.runs, time_limit=args.time_limit,
@@ -289,7 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-turns", action="store_true", help="greedy: no in-place turn candidates")
     c.add_argument("--platform-3d", action="store_true", help="platform path: 3-D neighbourhood")
     c.add_argument("--no-smooth", action="store_true", help="skip the B-spline smoothing stage")
-    c.add_argument("--mu-min", type=_finite_float, default=0.0, metavar="N", help="required µ margin [N]")
+    c.add_argument("--mu-min", type=_nonnegative_float, default=0.0, metavar="N",
+                   help="required µ margin [N], >= 0 (default %(default)s)")
     c.add_argument("--via-spacing", type=_positive_float, metavar="M",
                    help="insert via points every M metres along clearance-maximising routes (paper, section 4)")
     c.add_argument("--no-timings", action="store_true",
@@ -313,7 +389,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("plot", help="static top-view figure of a plan (PNG)")
     c.add_argument("plan")
-    c.add_argument("-o", "--output", required=True)
+    c.add_argument("-o", "--output", required=True, help="figure file (.png, .pdf, .svg, ...)")
+    c.add_argument("--force", action="store_true",
+                   help="draw a plan that breaks a rule of the format or is partial (to debug it)")
     c.set_defaults(func=_cmd_plot)
 
     c = sub.add_parser("replay", help="open a recording in the rerun viewer")
@@ -337,13 +415,32 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("export", help="time-parameterise a plan and export the trajectory")
     c.add_argument("plan")
     c.add_argument("-o", "--output", required=True)
-    c.add_argument("--format", choices=("csv", "json"), default="csv")
+    c.add_argument("--format", choices=("csv", "json"),
+                   help="trajectory format (default: from the extension of -o, .csv or .json)")
     c.add_argument("--dwell", type=float, default=0.0, help="dwell time at pick/place way-points [s]")
     c.set_defaults(func=_cmd_export)
     return p
 
 
+def _mu_fallback(err: UnicodeEncodeError):
+    """Codec error handler: "µ" becomes "mu", anything else the stream cannot encode "?"."""
+    bad = err.object[err.start:err.end]
+    return "".join("mu" if ch in "µμ" else "?" for ch in bad), err.end
+
+
+def _streams_fall_back_to_ascii() -> None:
+    import codecs
+    codecs.register_error("mcdpr_mu", _mu_fallback)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            "µ".encode(stream.encoding or "ascii")
+        except (UnicodeEncodeError, LookupError):
+            if hasattr(stream, "reconfigure"):
+                stream.reconfigure(errors="mcdpr_mu")
+
+
 def main(argv: list[str] | None = None) -> int:
+    _streams_fall_back_to_ascii()
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -21,7 +21,10 @@ from .planfile import sibling_temp_path
 from .plan import GreedyHistory, Plan, as_plan
 from .recording import BASE_COLORS
 
-__all__ = ["plot_plan"]
+__all__ = ["plot_plan", "FIGURE_SUFFIXES"]
+
+#: File name endings of the image formats the Agg canvas writes (checked before anything is drawn).
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".eps", ".ps", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")
 
 _TASK_MARKERS = {"pick": ("^", "#00aa00"), "place": ("v", "#005adc"), "via": ("o", "#969696"), None: ("D", "#e68c00")}
 

@@ -100,3 +100,141 @@ def test_cli_rejects_non_finite_margins_and_huge_seeds(argv, what, tmp_path, cap
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert what in err and "Traceback" not in err and not out.exists()
+
+
+# ------------------------------------------------------------------ outputs checked first, nothing unsafe exported
+OPEN = SCENES / "open_floor.toml"
+
+
+@pytest.fixture(scope="module")
+def open_plan_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan") / "open.json"
+    assert main(["plan", str(OPEN), "--plan-out", str(out), "--quiet", "--no-timings"]) == 0
+    return out
+
+
+def test_plan_refuses_to_write_over_its_scene_or_with_a_wrong_extension(tmp_path, capsys):
+    scene = tmp_path / "x.toml"
+    scene.write_text(OPEN.read_text())
+    before = scene.read_bytes()
+    assert main(["plan", str(scene), "--plan-out", str(scene), "--quiet"]) == 2
+    assert "must end in .json" in capsys.readouterr().err
+    assert scene.read_bytes() == before
+    assert main(["plan", str(scene), "--plan-out", str(tmp_path / "p.json"), "--rrd", str(tmp_path / "r.json"),
+                 "--quiet"]) == 2
+    assert "--rrd" in capsys.readouterr().err and not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.parametrize("flag", ["--plan-out", "--rrd"])
+def test_unwritable_outputs_fail_before_planning_and_leave_nothing(tmp_path, capsys, flag):
+    good = tmp_path / "p.json"
+    argv = ["plan", str(OPEN), "--plan-out", str(good), "--rrd", str(tmp_path / "r.rrd")]
+    argv[argv.index(flag) + 1] = "/proc/mcdpr-test/x" + (".json" if flag == "--plan-out" else ".rrd")
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    assert "/proc/mcdpr-test" in cap.err and "Traceback" not in cap.err
+    assert "segment" not in cap.out                                   # nothing was planned
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_a_failed_output_removes_the_other(tmp_path, monkeypatch):
+    from mcdpr_ompl.plan import Plan
+
+    def full(self, path):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(Plan, "write", full)
+    assert main(["plan", str(OPEN), "--plan-out", str(tmp_path / "p.json"), "--rrd", str(tmp_path / "r.rrd"),
+                 "--quiet"]) == 2
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_compare_checks_its_output_folder_before_any_run(capsys):
+    assert main(["compare", str(OPEN), "--out", "/proc/mcdpr-test-cmp", "--planners", "greedy"]) == 2
+    cap = capsys.readouterr()
+    assert "/proc/mcdpr-test-cmp" in cap.err and "[1/" not in cap.out
+
+
+def test_export_takes_the_format_from_the_extension(tmp_path, open_plan_file, capsys):
+    assert main(["export", str(open_plan_file), "-o", str(tmp_path / "t.json")]) == 0
+    assert json.loads((tmp_path / "t.json").read_text())["format"] == "mcdpr-trajectory/1"
+    assert main(["export", str(open_plan_file), "-o", str(tmp_path / "t.csv")]) == 0
+    assert (tmp_path / "t.csv").read_text().startswith("t_s,")
+    for argv, what in ((["-o", str(tmp_path / "t.txt")], "must end in .csv or .json"),
+                       (["-o", str(tmp_path / "u.json"), "--format", "csv"], "--format"),
+                       (["-o", str(open_plan_file)], "would overwrite the input file")):
+        capsys.readouterr()
+        assert main(["export", str(open_plan_file), *argv]) == 2
+        assert what in capsys.readouterr().err
+    assert not (tmp_path / "u.json").exists() and not (tmp_path / "t.txt").exists()
+
+
+def _edited(src: Path, dst: Path, edit) -> Path:
+    d = json.loads(src.read_text())
+    edit(d)
+    dst.write_text(json.dumps(d))
+    return dst
+
+
+@pytest.mark.parametrize("edit, rule", [
+    (lambda d: d["samples"]["bases"][100][1].__setitem__(0, d["samples"]["bases"][100][1][0] + 0.3), "[heading]"),
+    (lambda d: d["samples"]["mu"].__setitem__(50, d["samples"]["mu"][50] + 1.0), "[mu-stored]"),
+    (lambda d: d["stats"].__setitem__("success", False), "stats.success is false"),
+], ids=["sideways", "edited-mu", "partial"])
+def test_export_and_plot_refuse_a_plan_that_breaks_the_format(tmp_path, open_plan_file, capsys, edit, rule):
+    bad = _edited(open_plan_file, tmp_path / "bad.json", edit)
+    assert main(["export", str(bad), "-o", str(tmp_path / "t.csv")]) == 2
+    assert rule in capsys.readouterr().err
+    assert main(["plot", str(bad), "-o", str(tmp_path / "f.png")]) == 2
+    assert rule in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json"]
+    assert main(["plot", str(bad), "-o", str(tmp_path / "f.png"), "--force"]) == 0     # to debug it
+    assert (tmp_path / "f.png").stat().st_size > 1000
+
+
+def test_outputs_follow_the_umask(tmp_path, open_plan_file):
+    import os
+    old = os.umask(0o022)
+    try:
+        assert main(["plan", str(OPEN), "--plan-out", str(tmp_path / "p.json"), "--quiet"]) == 0
+        assert main(["export", str(open_plan_file), "-o", str(tmp_path / "t.csv")]) == 0
+        assert main(["export", str(open_plan_file), "-o", str(tmp_path / "t.json")]) == 0
+    finally:
+        os.umask(old)
+    for name in ("p.json", "t.csv", "t.json"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o644, name
+
+
+def test_flags_of_the_other_planner_are_reported(capsys):
+    assert main(["plan", str(OPEN), "--iterations", "5", "--no-simplify", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "--iterations applies to --planner ompl only" in err and "--no-simplify" in err
+    assert main(["plan", str(OPEN), "--planner", "ompl", "--iterations", "300", "--base-step", "0.2", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "--base-step applies to --planner greedy only" in err and "--iterations" not in err
+
+
+def test_mu_min_must_be_non_negative_and_a_failure_it_causes_names_it(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", str(OPEN), "--mu-min", "-1"])
+    assert exc.value.code == 2 and "expected a finite number >= 0" in capsys.readouterr().err
+    assert main(["plan", str(OPEN), "--mu-min", "50", "--quiet"]) == 1
+    assert "--mu-min 50 N" in capsys.readouterr().err
+
+
+def test_plan_says_when_nothing_was_saved(capsys):
+    assert main(["plan", str(OPEN)]) == 0
+    assert "plan not saved" in capsys.readouterr().out
+
+
+def test_an_ascii_terminal_gets_mu_instead_of_a_crash():
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, PYTHONIOENCODING="ascii")
+    r = subprocess.run([sys.executable, "-m", "mcdpr_ompl.cli", "plan", str(OPEN)], capture_output=True, text=True,
+                       env=env, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "mu min" in r.stdout and "µ" not in r.stdout
+    r = subprocess.run([sys.executable, "-m", "mcdpr_ompl.cli", "check", str(OPEN), "--samples", "200"],
+                       capture_output=True, text=True, env=env, cwd=ROOT)
+    assert r.returncode == 0 and "best mu" in r.stdout
