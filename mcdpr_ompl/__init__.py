@@ -30,7 +30,7 @@ _NAMES = {
     "plan_scene": "pipeline",
     "ValidationReport": "validation", "validate_samples": "validation", "validate_plan": "validation",
     "run_comparison": "compare",
-    "time_parameterise": "trajectory", "export_trajectory": "trajectory",
+    "time_parameterise": "trajectory", "export_trajectory": "trajectory", "write_trajectory": "trajectory",
 }
 
 __all__ = ["__version__", *_NAMES]

@@ -20,6 +20,17 @@ EXIT_OK, EXIT_INFEASIBLE, EXIT_INVALID = 0, 1, 2
 PLANNERS = ("greedy", "ompl")
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Appends "(default: X)" to an option's help where it has a default worth showing."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        shown = not (action.default is None or action.default is False or action.default == argparse.SUPPRESS)
+        if "default" not in text and shown and action.option_strings:
+            text += " (default: %(default)s)"
+        return text
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse's own errors: exit 2 with a one-line message
         self.print_usage(sys.stderr)
@@ -313,14 +324,14 @@ def _cmd_replay(args) -> int:
 
 def _cmd_export(args) -> int:
     from .planfile import check_output
-    from .trajectory import export_plan_file
+    from .trajectory import write_trajectory
 
     out = check_output(args.output, (".csv", ".json"), what="-o", inputs=[args.plan])
     fmt = out.suffix.lower().lstrip(".")
     if args.format is not None and args.format != fmt:
         raise InputError(f"-o {out}: the name ends in .{fmt} but --format is {args.format}")
     plan = _checked_plan(args.plan)
-    traj = export_plan_file(plan, plan.robot, out, fmt=fmt, dwell=args.dwell)
+    traj = write_trajectory(plan, out, fmt=fmt, dwell=args.dwell)
     print(f"trajectory written to {args.output}: {len(traj.t)} steps, duration {traj.t[-1]:.2f} s")
     return EXIT_OK
 
@@ -341,82 +352,106 @@ def _cmd_compare(args) -> int:
 
 # ------------------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mcdpr", description="Path planning for Mobile Cable-Driven Parallel Robots (MoPICK).")
+    from .options import OMPL_PLANNERS, GreedyParams, OmplOptions, PlatformParams
+
+    g, o, pp = GreedyParams(), OmplOptions(), PlatformParams()
+    fmt = _HelpFormatter
+    p = _Parser(prog="mcdpr", description="Path planning for Mobile Cable-Driven Parallel Robots (MoPICK).",
+                epilog="Exit codes: 0 success, 1 no feasible plan (the segment and the reason are named), 2 invalid input.")
     p.add_argument("--version", action="version", version=f"mcdpr {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    c = sub.add_parser("check", help="validate a scene file and report the best µ per way-point")
-    c.add_argument("scene")
-    c.add_argument("--seed", type=_seed, default=0)
+    c = sub.add_parser("check", help="validate a scene file and report the best µ per way-point", formatter_class=fmt)
+    c.add_argument("scene", help="scene file (TOML)")
+    c.add_argument("--seed", type=_seed, default=0, help="seed of the placement search")
     c.add_argument("--samples", type=_positive_int, default=4000, help="random placements tried per way-point")
     c.set_defaults(func=_cmd_check)
 
-    c = sub.add_parser("plan", help="plan a scene and write the plan file")
-    c.add_argument("scene")
-    c.add_argument("--planner", choices=PLANNERS, default="greedy")
-    c.add_argument("--plan-out", metavar="PLAN.json")
+    c = sub.add_parser("plan", help="plan a scene and write the plan file", formatter_class=fmt,
+                       description="Plan a scene. Options not given here come from the scene's [planner.greedy] and "
+                                   "[planner.ompl] tables, then from the defaults shown (the scene's table wins "
+                                   "over a default, a flag over both).")
+    c.add_argument("scene", help="scene file (TOML)")
+    c.add_argument("--planner", choices=PLANNERS, default="greedy", help="segment planner")
+    c.add_argument("--plan-out", metavar="PLAN.json", help="write the plan here (nothing is saved without it)")
     c.add_argument("--rrd", metavar="FILE.rrd", nargs="?", const="",
-                   help="also write a rerun recording (default name: logs/<scene>-<planner>.rrd)")
-    c.add_argument("--seed", type=_seed, default=0)
-    c.add_argument("--base-step", type=_positive_float, metavar="M", help="greedy grid radius d_j [m]")
-    c.add_argument("--platform-step", type=_positive_float, metavar="M", help="platform grid radius d_MP [m] (<= 0.02)")
-    c.add_argument("--max-iterations", type=_positive_int, metavar="K", help="greedy k_max per search")
-    c.add_argument("--no-turns", action="store_true", help="greedy: no in-place turn candidates")
-    c.add_argument("--platform-3d", action="store_true", help="platform path: 3-D neighbourhood")
-    c.add_argument("--no-smooth", action="store_true", help="skip the B-spline smoothing stage")
+                   help="also write a rerun recording (without a name: logs/<scene>-<planner>.rrd)")
+    c.add_argument("--seed", type=_seed, default=0, help="seed of every random choice (numpy and OMPL)")
+    c.add_argument("--base-step", type=_positive_float, metavar="M",
+                   help=f"greedy: grid radius d_j of the base search [m] (default {g.base_step})")
+    c.add_argument("--platform-step", type=_positive_float, metavar="M",
+                   help=f"greedy: platform grid radius d_MP [m], <= 0.02 (default {pp.step})")
+    c.add_argument("--max-iterations", type=_positive_int, metavar="K",
+                   help=f"greedy: k_max, iterations per base search (default {g.max_iterations})")
+    c.add_argument("--no-turns", action="store_true", help="greedy: no in-place turn candidates (as in the paper)")
+    c.add_argument("--platform-3d", action="store_true", help="greedy: 3-D platform neighbourhood in Algorithm 2")
+    c.add_argument("--no-smooth", action="store_true", help="skip the B-spline smoothing stage (raw paths, checked)")
     c.add_argument("--mu-min", type=_nonnegative_float, default=0.0, metavar="N",
-                   help="required µ margin [N], >= 0 (default %(default)s)")
+                   help="required capacity margin µ along the whole plan [N], >= 0")
     c.add_argument("--via-spacing", type=_positive_float, metavar="M",
-                   help="insert via points every M metres along clearance-maximising routes (paper, section 4)")
+                   help="insert via points every M metres along clearance-maximising routes (paper, section 4); "
+                        "default: none")
     c.add_argument("--no-timings", action="store_true",
                    help="leave wall-clock times out of the plan (byte-identical files for a seed)")
-    c.add_argument("--ompl-planner", metavar="NAME", help="OMPL planner (with --planner ompl)")
-    c.add_argument("--time-limit", type=_positive_float, metavar="S", help="OMPL time limit per segment [s]")
-    c.add_argument("--iterations", type=_positive_int, metavar="N", help="OMPL iteration budget per segment (reproducible)")
-    c.add_argument("--base-model", choices=("reeds-shepp", "dubins"), help="OMPL base state space")
-    c.add_argument("--turning-radius", type=_positive_float, metavar="M")
-    c.add_argument("--objective", choices=("mu", "length", "mu+length"))
-    c.add_argument("--no-simplify", action="store_true", help="OMPL: skip path simplification")
-    c.add_argument("--log-level", choices=("warn", "info", "debug"), default="warn")
-    c.add_argument("--quiet", action="store_true")
+    c.add_argument("--ompl-planner", metavar="NAME",
+                   help=f"ompl: OMPL planner, one of {', '.join(OMPL_PLANNERS)} (default {o.planner})")
+    c.add_argument("--time-limit", type=_positive_float, metavar="S",
+                   help=f"ompl: wall-clock cap per segment [s] (default {o.time_limit:g})")
+    c.add_argument("--iterations", type=_positive_int, metavar="N",
+                   help=f"ompl: iteration budget per sub-problem, reproducible (default {o.iterations})")
+    c.add_argument("--base-model", choices=("reeds-shepp", "dubins"),
+                   help=f"ompl: base motion, forward and backward or forward only (default {o.base_model})")
+    c.add_argument("--turning-radius", type=_positive_float, metavar="M",
+                   help=f"ompl: minimum turning radius of the bases [m], >= 0.02 (default {o.turning_radius})")
+    c.add_argument("--objective", choices=("mu", "length", "mu+length"),
+                   help=f"ompl: optimisation objective (default {o.objective})")
+    c.add_argument("--no-simplify", action="store_true", help="ompl: skip OMPL's path simplification")
+    c.add_argument("--log-level", choices=("warn", "info", "debug"), default="warn",
+                   help="debug: let OMPL print its own messages")
+    c.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
     c.set_defaults(func=_cmd_plan)
 
-    c = sub.add_parser("verify", help="re-check a plan file with the validation gate")
-    c.add_argument("scene")
-    c.add_argument("plan")
-    c.add_argument("--max-report", type=_positive_int, default=10)
+    c = sub.add_parser("verify", help="re-check a plan file with the validation gate", formatter_class=fmt)
+    c.add_argument("scene", help="the scene file the plan was made for (TOML)")
+    c.add_argument("plan", help="plan file (JSON)")
+    c.add_argument("--max-report", type=_positive_int, default=10, help="violations listed at most")
     c.set_defaults(func=_cmd_verify)
 
-    c = sub.add_parser("plot", help="static top-view figure of a plan (PNG)")
-    c.add_argument("plan")
+    c = sub.add_parser("plot", help="static top-view figure of a plan (PNG)", formatter_class=fmt)
+    c.add_argument("plan", help="plan file (JSON)")
     c.add_argument("-o", "--output", required=True, help="figure file (.png, .pdf, .svg, ...)")
     c.add_argument("--force", action="store_true",
                    help="draw a plan that breaks a rule of the format or is partial (to debug it)")
     c.set_defaults(func=_cmd_plot)
 
-    c = sub.add_parser("replay", help="open a recording in the rerun viewer")
-    c.add_argument("recording")
-    c.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
-    c.add_argument("--port", type=int, default=9090)
+    c = sub.add_parser("replay", help="open a recording in the rerun viewer", formatter_class=fmt)
+    c.add_argument("recording", help="rerun recording (.rrd)")
+    c.add_argument("--web", action="store_true",
+                   help="serve the web viewer on 127.0.0.1 instead of opening a window (no display needed)")
+    c.add_argument("--port", type=int, default=9090, help="web viewer port; the data proxy uses port + 1")
     c.set_defaults(func=_cmd_replay)
 
-    c = sub.add_parser("compare", help="run planners on scenes, verify every plan, print and write a table")
-    c.add_argument("scenes", nargs="+", metavar="SCENE")
-    c.add_argument("--planners", metavar="LIST",
-                   help="comma-separated: greedy, ompl:RRTConnect, ompl:RRTstar, ompl:BITstar, ...")
-    c.add_argument("--runs", type=_positive_int, default=5, help="seeded runs per sampling planner")
-    c.add_argument("--time-limit", type=_positive_float, metavar="S", help="OMPL time limit per segment [s]")
-    c.add_argument("--iterations", type=_positive_int, metavar="N", help="OMPL iteration budget (reproducible)")
-    c.add_argument("--out", metavar="DIR", help="folder for CSV, JSON, markdown and the OMPL benchmark log")
-    c.add_argument("--seed", type=_seed, default=0)
-    c.add_argument("--quiet", action="store_true")
+    c = sub.add_parser("compare", help="run planners on scenes, verify every plan, print and write a table",
+                       formatter_class=fmt)
+    c.add_argument("scenes", nargs="+", metavar="SCENE", help="scene files (TOML)")
+    c.add_argument("--planners", metavar="LIST", default="greedy,ompl:RRTConnect",
+                   help=f"comma-separated: greedy, ompl:<Name> with Name one of {', '.join(OMPL_PLANNERS)}")
+    c.add_argument("--runs", type=_positive_int, default=5, help="seeded runs per sampling planner and scene")
+    c.add_argument("--time-limit", type=_positive_float, metavar="S",
+                   help=f"ompl: wall-clock cap per segment [s] (default {o.time_limit:g})")
+    c.add_argument("--iterations", type=_positive_int, metavar="N",
+                   help=f"ompl: iteration budget per sub-problem, reproducible (default {o.iterations})")
+    c.add_argument("--out", metavar="DIR", default="compare-out",
+                   help="folder for CSV, JSON, markdown and the OMPL benchmark logs")
+    c.add_argument("--seed", type=_seed, default=0, help="first seed (runs use seed, seed + 1, ...)")
+    c.add_argument("--quiet", action="store_true", help="no line per finished run")
     c.set_defaults(func=_cmd_compare)
 
-    c = sub.add_parser("export", help="time-parameterise a plan and export the trajectory")
-    c.add_argument("plan")
-    c.add_argument("-o", "--output", required=True)
+    c = sub.add_parser("export", help="time-parameterise a plan and export the trajectory", formatter_class=fmt)
+    c.add_argument("plan", help="plan file (JSON)")
+    c.add_argument("-o", "--output", required=True, help="trajectory file (.csv or .json)")
     c.add_argument("--format", choices=("csv", "json"),
-                   help="trajectory format (default: from the extension of -o, .csv or .json)")
+                   help="trajectory format (default: from the extension of -o)")
     c.add_argument("--dwell", type=float, default=0.0, help="dwell time at pick/place way-points [s]")
     c.set_defaults(func=_cmd_export)
     return p

@@ -43,6 +43,7 @@ __all__ = [
     "export_trajectory",
     "check_trajectory",
     "export_plan_file",
+    "write_trajectory",
     "TRAJECTORY_COLUMNS",
     "TRAJECTORY_FORMAT",
     "WAYPOINT_TOL",
@@ -878,3 +879,33 @@ def export_plan_file(plan: Plan | dict, robot: Robot, out_path, *, fmt: str = "c
         raise InputError("the timed trajectory fails its check: " + "; ".join(problems[:3]) + more)
     export_trajectory(traj, out_path, fmt)
     return traj
+
+
+def write_trajectory(plan: Plan | dict, out_path, *, fmt: str | None = None, dwell: float = 0.0) -> Trajectory:
+    """From a plan to a trajectory file in one call: time it with its own robot's limits, check it, write it.
+
+    Parameters
+    ----------
+    plan : Plan (or a plan-format mapping)
+    out_path : str or Path — ``.csv`` or ``.json`` (``docs/formats.md``, "Trajectory files").
+    fmt : "csv" or "json"; default: from the extension of ``out_path``.
+    dwell : float [s] — rest at every pick/place way-point.
+
+    Returns
+    -------
+    Trajectory — what was written (its ``duration`` is the task duration [s]).
+
+    Raises
+    ------
+    InputError
+        A name that ends in neither .csv nor .json (without ``fmt``), a malformed plan, or a
+        trajectory that fails its check; nothing is written then.
+    """
+    from pathlib import Path
+
+    p = as_plan(plan)
+    if fmt is None:
+        fmt = Path(out_path).suffix.lower().lstrip(".")
+        if fmt not in ("csv", "json"):
+            raise InputError(f"{out_path}: a trajectory file name ends in .csv or .json (or give fmt)")
+    return export_plan_file(p, p.robot, out_path, fmt=fmt, dwell=dwell)

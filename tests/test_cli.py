@@ -238,3 +238,21 @@ def test_an_ascii_terminal_gets_mu_instead_of_a_crash():
     r = subprocess.run([sys.executable, "-m", "mcdpr_ompl.cli", "check", str(OPEN), "--samples", "200"],
                        capture_output=True, text=True, env=env, cwd=ROOT)
     assert r.returncode == 0 and "best mu" in r.stdout
+
+
+def test_every_option_of_every_command_has_a_help_line_with_its_default():
+    import argparse
+
+    from mcdpr_ompl.cli import build_parser
+    parser = build_parser()
+    subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(subs.choices) == {"check", "plan", "verify", "plot", "replay", "compare", "export"}
+    for name, sub in subs.choices.items():
+        text = sub.format_help()
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help, f"mcdpr {name} {action.dest}: no help line"
+            if action.option_strings and action.default not in (None, False) and not isinstance(action.default, bool):
+                assert str(action.default) in text, f"mcdpr {name} {action.option_strings[0]}: default not shown"
+    assert "per sub-problem" in subs.choices["plan"].format_help()

@@ -35,9 +35,12 @@ def wheel(tmp_path_factory) -> Path:
 def test_wheel_holds_every_module(wheel):
     source = {p.relative_to(ROOT).as_posix() for p in (ROOT / "mcdpr_ompl").rglob("*.py")}
     assert "mcdpr_ompl/sampling/solve.py" in source            # a subpackage: the case a fixed list misses
+    scenes = {p.relative_to(ROOT).as_posix() for p in (ROOT / "mcdpr_ompl" / "scenes").glob("*.toml")}
+    assert len(scenes) >= 5
     with zipfile.ZipFile(wheel) as z:
-        packed = {n for n in z.namelist() if n.endswith(".py")}
+        packed = set(z.namelist())
     assert source - packed == set()
+    assert scenes - packed == set()                             # the shipped scenes are package data
 
 
 def test_wheel_installs_and_plans_a_scene(wheel, tmp_path):
@@ -55,7 +58,8 @@ def test_wheel_installs_and_plans_a_scene(wheel, tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     code = ("import sys, mcdpr_ompl; from mcdpr_ompl import plan_scene, PlanOptions\n"
             f"assert mcdpr_ompl.__file__.startswith({str(env_dir)!r}), mcdpr_ompl.__file__\n"
-            f"p = plan_scene({str(ROOT / 'scenes' / 'open_floor.toml')!r}, PlanOptions(seed=0, timings=False))\n"
+            "from mcdpr_ompl.scenes import path\n"
+            "p = plan_scene(path('open_floor'), PlanOptions(seed=0, timings=False))\n"
             "import mcdpr_ompl.sampling.solve\n"
             "print(len(p.samples), p.stats.validated)\n")
     r = subprocess.run([str(py), "-c", code], cwd=work, env=env, capture_output=True, text=True)
@@ -93,7 +97,7 @@ def test_only_the_sampling_package_imports_ompl():
 #: The layers of docs/CONTRACTS.md, bottom first: a module may import from earlier layers and from
 #: modules before it in its own layer.
 LAYERS = [
-    ["errors", "robot", "motion"],
+    ["errors", "robot", "motion", "scenes"],
     ["options"],
     ["statics", "scene", "geometry", "waypoints"],
     ["evaluator", "validation"],
@@ -128,3 +132,13 @@ def test_imports_point_down_the_layers():
                 if name in rank and name != top and rank[name] >= rank[top] and top != "__init__":
                     wrong.append(f"{path.relative_to(ROOT)}: imports {name}")
     assert wrong == []
+
+
+def test_the_readme_python_snippet_runs_from_any_folder(tmp_path):
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text[text.index("## Python API"):]
+    code = section[section.index("```python") + len("```python"):]
+    code = code[:code.index("```")]
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "paper_fig4.json").stat().st_size > 0 and (tmp_path / "paper_fig4.csv").stat().st_size > 0
