@@ -149,6 +149,48 @@ def _plan_options(args, scene):
                                   timings=not args.no_timings, mu_min=args.mu_min)
 
 
+class _PlanProgress:
+    """Progress of `mcdpr plan` on stderr, from the pipeline's events.
+
+    On a terminal: one live line (segments done, the step inside the current segment, elapsed time
+    and an estimate of the time left). Otherwise: one line per solved segment. After a failure,
+    :meth:`report_solved` lists the segments that were solved before it.
+    """
+
+    def __init__(self, label: str, n_segments: int, stream=None):
+        from .recording import ProgressBar
+
+        self.stream = sys.stderr if stream is None else stream
+        self.bar = ProgressBar(n_segments, label=label, stream=self.stream, min_interval=0.2)
+        self.solved = []
+
+    def __call__(self, ev) -> None:
+        if ev.kind == "segment-done":
+            r = ev.record
+            self.solved.append(r)
+            if not self.bar.active:
+                print(f"segment {r.index}->{r.to} solved by {r.planner}: µ min {r.mu_min:.2f} N, "
+                      f"{ev.elapsed:.1f} s elapsed", file=self.stream, flush=True)
+            self.bar.note = f"{ev.elapsed:.1f} s"
+            self.bar(ev.segment + 1)
+            return
+        if not self.bar.active or ev.kind not in ("segment", "step"):
+            return
+        frac = (ev.segment + (ev.done / ev.total if ev.total else 0.0)) / max(ev.n_segments, 1)
+        eta = f", about {ev.elapsed * (1 - frac) / frac:.0f} s left" if frac > 0.02 else ""
+        step = f"{ev.what} {ev.done + 1}/{ev.total}, " if ev.kind == "step" and ev.total else ""
+        self.bar.note = f"segment {ev.segment}->{ev.segment + 1}: {step}{ev.elapsed:.1f} s{eta}"
+        self.bar(ev.segment)
+
+    def close(self) -> None:
+        self.bar.close()
+
+    def report_solved(self) -> None:
+        if self.solved:
+            done = ", ".join(f"{r.index}->{r.to}" for r in self.solved)
+            print(f"solved before the failure: segment(s) {done}", file=self.stream, flush=True)
+
+
 #: flags of `mcdpr plan` that only one planner reads: flag -> (attribute, planner)
 _PLANNER_FLAGS = {
     "--base-step": ("base_step", "greedy"), "--platform-step": ("platform_step", "greedy"),
@@ -190,24 +232,20 @@ def _cmd_plan(args) -> int:
         from .waypoints import insert_via_points
         scene = insert_via_points(scene, args.via_spacing)
     opts = _plan_options(args, scene)
-    bar = None
-    if not args.quiet:
-        from .recording import progress_bar
-        bar = progress_bar(len(scene.waypoints) - 1, label=f"{scene.name} [{args.planner}]", enabled=True)
-
-    def progress(stage, i, n):
-        if bar is not None:
-            bar(i, n)
+    progress = None if args.quiet else _PlanProgress(f"{scene.name} [{opts.label}]", len(scene.waypoints) - 1)
     try:
         plan = plan_scene(scene, opts, progress=progress)
     except PlanningFailed as exc:
+        if progress is not None:
+            progress.close()
+            progress.report_solved()
         if opts.mu_min > 0:
             raise PlanningFailed(f"{exc} (planned with --mu-min {opts.mu_min:g} N: a smaller margin may be feasible)",
                                  segment=exc.segment, reason=exc.reason) from None
         raise
     finally:
-        if bar is not None:
-            bar.close()
+        if progress is not None:
+            progress.close()
     if not args.quiet:
         print(f"{scene.name}: {opts.planner} planner, {len(plan.segments)} segments, {plan.stats.n_samples} samples")
         for s in plan.segments:

@@ -66,6 +66,7 @@ class GreedySegmentPlanner:
         ladder = ([(gp, False) for gp in variants[:2]] + [(variants[0], "relay")]
                   + [(gp, False) for gp in variants[2:]] + [(variants[0], True)])
         for attempt, (gp, mode) in enumerate(ladder):
+            task.step(attempt, len(ladder), "attempt")
             t0 = clock()
             if mode == "relay":
                 out = _best_relay(task, self.evaluator, gp)

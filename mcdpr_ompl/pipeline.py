@@ -32,13 +32,13 @@ from .placement import best_placement
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .scene import Scene, load_scene
 from .statics import capacity_margin
-from .task import SegmentPlanner, SegmentTask
+from .task import ProgressEvent, SegmentPlanner, SegmentTask
 from .validation import validate_samples
 
 __all__ = ["plan_scene", "initial_placement", "segment_planner"]
 
-#: ``progress(stage, done, total)``, called before each segment and once at the end.
-Progress = Callable[[str, int, int], None]
+#: ``progress(event)``, called with a :class:`~mcdpr_ompl.task.ProgressEvent` as the run goes.
+Progress = Callable[[ProgressEvent], None]
 
 
 def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *,
@@ -50,7 +50,8 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     scene : Scene or path of a scene file
     opts : PlanOptions, optional
         Default: ``PlanOptions.from_scene(scene)`` (the scene's ``[planner.*]`` tables).
-    progress : optional callback ``(stage, done, total)``.
+    progress : optional callback, given a :class:`~mcdpr_ompl.task.ProgressEvent` when a segment starts,
+        at each step inside it (sub-problem, ladder attempt), and when it is solved or fails.
 
     Raises
     ------
@@ -88,13 +89,18 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                              f"{', '.join(describe(int(checker.violations(start, wps[0])))) or 'no collision'})",
                              segment=0, reason="invalid start")
 
+    def tell(kind, i, **kw):
+        if progress:
+            progress(ProgressEvent(kind, i, n_seg, clock() - t_start, **kw))
+
     parts_b, parts_p, parts_seg, records = [start[None]], [wps[0][None]], [np.array([0])], []
     cur, n_before = start, 1
     for i in range(n_seg):
-        if progress:
-            progress("segment", i, n_seg)
-        out = planner.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene, opts, clock))
+        tell("segment", i)
+        report = (lambda done, total, what, i=i: tell("step", i, done=done, total=total, what=what)) if progress else None
+        out = planner.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene, opts, clock, report))
         if not out.solved:
+            tell("failed", i, message=out.message)
             raise PlanningFailed(out.message, segment=i, reason=out.reason)
         k = out.bases.shape[0] - 1
         parts_b.append(out.bases[1:])
@@ -108,8 +114,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         for key, v in out.times.items():
             stage[key] = stage.get(key, 0.0) + v
         cur, n_before = out.bases[-1], n_before + k
-    if progress:
-        progress("segment", n_seg, n_seg)
+        tell("segment-done", i, record=records[-1])
 
     bases = _hold_still(np.concatenate(parts_b))
     plat = np.concatenate(parts_p)

@@ -686,7 +686,8 @@ class ProgressBar:
     """A one-line progress bar on a terminal, no dependency; silent unless enabled and on a TTY.
 
     Drive it from a planner's progress callback: ``bar(done)`` or ``bar(done, total)`` sets the
-    progress, ``bar.update(n)`` advances it, ``bar.close()`` (or leaving a ``with`` block)
+    progress, ``bar.update(n)`` advances it, ``bar.note`` is shown after it (e.g. the step inside
+    the current segment, elapsed time and ETA), ``bar.close()`` (or leaving a ``with`` block)
     finishes the line. Redraws at most every ``min_interval`` seconds (and at the end).
     """
 
@@ -701,9 +702,11 @@ class ProgressBar:
         self.min_interval = float(min_interval)
         self.clock = clock
         self.done = 0
+        self.note = ""
         self._last = -math.inf
         self._drawn = False
         self._closed = False
+        self._shown = 0          # length of the line on screen (a shorter one is padded over it)
 
     def __call__(self, done: int, total: int | None = None) -> None:
         if total is not None:
@@ -717,11 +720,16 @@ class ProgressBar:
     def render(self) -> str:
         """The current line (without the carriage return)."""
         head = f"{self.label} " if self.label else ""
+        tail = f"  {self.note}" if self.note else ""
         if not self.total:
-            return f"{head}{self.done}"
+            return f"{head}{self.done}{tail}"
         frac = min(1.0, self.done / self.total)
         fill = int(round(frac * self.width))
-        return f"{head}[{'#' * fill}{'.' * (self.width - fill)}] {self.done}/{self.total} {int(frac * 100):3d}%"
+        return f"{head}[{'#' * fill}{'.' * (self.width - fill)}] {self.done}/{self.total} {int(frac * 100):3d}%{tail}"
+
+    def refresh(self) -> None:
+        """Redraw now if the throttle allows (after a change of ``note``)."""
+        self._draw(final=False)
 
     def _draw(self, *, final: bool) -> None:
         if not self.active or self._closed:
@@ -730,7 +738,9 @@ class ProgressBar:
         if not final and now - self._last < self.min_interval:
             return
         self._last = now
-        self.stream.write("\r" + self.render())
+        line = self.render()
+        self.stream.write("\r" + line.ljust(self._shown))
+        self._shown = len(line)
         self.stream.flush()
         self._drawn = True
 

@@ -20,7 +20,7 @@ import numpy as np
 from .options import PlanOptions
 from .plan import History
 
-__all__ = ["Status", "Outcome", "SegmentTask", "SegmentPlan", "SegmentPlanner"]
+__all__ = ["Status", "Outcome", "SegmentTask", "SegmentPlan", "SegmentPlanner", "ProgressEvent"]
 
 
 class Status(enum.Enum):
@@ -53,6 +53,8 @@ class SegmentTask:
     scene : Scene — floor, obstacles, robot (the sampling planner routes its sub-problems on it).
     options : PlanOptions — the run's options.
     clock : () -> seconds — the run's clock (``time.perf_counter``).
+    report : optional ``(done, total, what)`` — the planner reports its steps inside the segment
+        (``what``: "sub-problem", "attempt", ...); it must not print.
     """
 
     index: int
@@ -62,6 +64,12 @@ class SegmentTask:
     scene: object
     options: PlanOptions
     clock: Callable[[], float]
+    report: Callable[[int, int, str], None] | None = None
+
+    def step(self, done: int, total: int, what: str) -> None:
+        """Report progress inside the segment (nothing without a ``report`` callback)."""
+        if self.report is not None:
+            self.report(done, total, what)
 
     def where(self) -> str:
         """``"segment i (way-point i -> i+1)"``, for messages."""
@@ -114,3 +122,24 @@ class SegmentPlanner(Protocol):
 
     def plan(self, task: SegmentTask) -> SegmentPlan:
         ...
+
+
+@dataclass(frozen=True)
+class ProgressEvent:
+    """What :func:`~mcdpr_ompl.pipeline.plan_scene` tells its ``progress`` callback.
+
+    kind : "segment" (segment ``segment`` starts), "step" (a step inside it: ``done`` of ``total``
+        ``what``), "segment-done" (it is solved: ``record``), "failed" (it failed: ``message``).
+    segment, n_segments : int
+    elapsed : float [s] since the run started
+    """
+
+    kind: str
+    segment: int
+    n_segments: int
+    elapsed: float
+    done: int = 0
+    total: int = 0
+    what: str = ""
+    record: object = None
+    message: str = ""

@@ -256,3 +256,53 @@ def test_every_option_of_every_command_has_a_help_line_with_its_default():
             if action.option_strings and action.default not in (None, False) and not isinstance(action.default, bool):
                 assert str(action.default) in text, f"mcdpr {name} {action.option_strings[0]}: default not shown"
     assert "per sub-problem" in subs.choices["plan"].format_help()
+
+
+# ------------------------------------------------------------------------------------------- progress
+def test_progress_off_a_terminal_is_one_line_per_solved_segment(capsys):
+    assert main(["plan", str(OPEN)]) == 0
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("segment ")]
+    assert [ln.split(" solved")[0] for ln in lines] == ["segment 0->1", "segment 1->2"]
+    assert all("greedy" in ln and "s elapsed" in ln for ln in lines)
+    assert main(["plan", str(OPEN), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_progress_on_a_terminal_shows_the_step_elapsed_time_and_the_time_left():
+    import io
+
+    from mcdpr_ompl.cli import _PlanProgress
+    from mcdpr_ompl.task import ProgressEvent
+
+    class TTY(io.StringIO):
+        def isatty(self):
+            return True
+
+    out = TTY()
+    prog = _PlanProgress("scene [ompl:RRTConnect]", 4, stream=out)
+    prog.bar.min_interval = 0.0
+    prog(ProgressEvent("segment", 1, 4, 10.0))
+    prog(ProgressEvent("step", 1, 4, 12.0, done=1, total=5, what="sub-problem"))
+    prog.close()
+    text = out.getvalue()
+    assert "segment 1->2: sub-problem 2/5, 12.0 s" in text
+    # 1.2 of 4 segments done after 12 s: 28 s left
+    assert "about 28 s left" in text
+    assert not [ln for ln in text.splitlines() if ln.startswith("segment ")]     # no per-segment lines on a TTY
+
+
+def test_after_a_failure_the_solved_segments_are_listed(capsys):
+    import io
+
+    from mcdpr_ompl.cli import _PlanProgress
+    from mcdpr_ompl.plan import SegmentRecord
+    from mcdpr_ompl.task import ProgressEvent
+
+    out = io.StringIO()
+    prog = _PlanProgress("s", 3, stream=out)
+    for i in range(2):
+        prog(ProgressEvent("segment-done", i, 3, 1.0 + i, record=SegmentRecord(i, i + 1, "greedy", mu_min=0.5)))
+    prog(ProgressEvent("failed", 2, 3, 4.0, message="nope"))
+    prog.report_solved()
+    assert out.getvalue().splitlines()[-1] == "solved before the failure: segment(s) 0->1, 1->2"

@@ -108,6 +108,7 @@ class OmplSegmentPlanner:
         while queue:
             q, depth = queue[0]
             k += 1
+            task.step(len(stats_list), len(stats_list) + len(queue), "sub-problem")
 
             def goal_sampler(g, n, q=q, near=cur_b, from_p=cur_p):
                 # valid placements for q, taken up in the order nearest the bases. Fewest invalid
