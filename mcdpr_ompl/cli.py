@@ -145,7 +145,8 @@ def _plan_options(args, scene):
     if args.log_level == "debug":
         ompl["debug"] = True
     return PlanOptions.from_scene(scene, planner=args.planner, greedy=greedy, platform=platform, ompl=ompl,
-                                  smoothing={"enabled": not args.no_smooth}, seed=args.seed,
+                                  smoothing={"enabled": not args.no_smooth},
+                                  margin={"enabled": not args.first_solution}, seed=args.seed,
                                   timings=not args.no_timings, mu_min=args.mu_min)
 
 
@@ -424,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-turns", action="store_true", help="greedy: no in-place turn candidates (as in the paper)")
     c.add_argument("--platform-3d", action="store_true", help="greedy: 3-D platform neighbourhood in Algorithm 2")
     c.add_argument("--no-smooth", action="store_true", help="skip the B-spline smoothing stage (raw paths, checked)")
+    c.add_argument("--first-solution", action="store_true",
+                   help="keep only µ > --mu-min (the first plan found, as the paper does) instead of planning each "
+                        "segment with the capacity margin raised to fractions of the scene's µ bound first")
     c.add_argument("--mu-min", type=_nonnegative_float, default=0.0, metavar="N",
                    help="required capacity margin µ along the whole plan [N], >= 0")
     c.add_argument("--via-spacing", type=_positive_float, metavar="M",

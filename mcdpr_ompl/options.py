@@ -25,6 +25,7 @@ __all__ = [
     "PlatformParams",
     "OmplOptions",
     "SmoothingOptions",
+    "MarginOptions",
     "PlanOptions",
     "OMPL_PLANNERS",
     "REFUSED_OMPL_PLANNERS",
@@ -268,6 +269,38 @@ class SmoothingOptions:
             raise InputError(f"smoothing.enabled: must be true or false, got {self.enabled!r}")
 
 
+# ------------------------------------------------------------------------------------- margin
+@dataclass(frozen=True)
+class MarginOptions:
+    """µ as the objective: each segment is first planned with a raised validity threshold.
+
+    With ``enabled``, segment i is planned with µ > τ for τ = each fraction of ``schedule`` times the
+    scene's µ bound (the smallest best µ the placement search finds at the way-points), largest
+    first, keeping only thresholds above ``mu_min`` and below µ of the segment's start placement;
+    the first τ whose segment passes the re-check is kept, and ``mu_min`` itself (the hard floor)
+    comes last with the planner's full budget. The raised tries of the sampling planner get a
+    quick budget (``trial_iterations`` per sub-problem, one attempt, one split, ``trial_time_limit``
+    per segment). Off (``--first-solution``): the plan only keeps µ > ``mu_min``, as the paper does.
+    """
+
+    enabled: bool = True
+    schedule: tuple = (0.6, 0.4, 0.2, 0.1, 0.05)
+    trial_iterations: int = 3000
+    trial_time_limit: float = 3.0
+
+    def __post_init__(self):
+        if not isinstance(self.enabled, bool):
+            raise InputError(f"margin.enabled: must be true or false, got {self.enabled!r}")
+        sched = tuple(self.schedule) if isinstance(self.schedule, (list, tuple)) else None
+        if sched is None or not all(is_number(f) and 0 < f < 1 for f in sched) or list(sched) != sorted(sched, reverse=True):
+            raise InputError(f"margin.schedule: must be fractions in (0, 1), largest first, got {self.schedule!r}")
+        object.__setattr__(self, "schedule", sched)
+        if not is_integer(self.trial_iterations) or self.trial_iterations < 1:
+            raise InputError(f"margin.trial_iterations: must be an integer >= 1, got {self.trial_iterations!r}")
+        if not is_number(self.trial_time_limit) or self.trial_time_limit <= 0:
+            raise InputError(f"margin.trial_time_limit: must be a number of seconds > 0, got {self.trial_time_limit!r}")
+
+
 # ----------------------------------------------------------------------------------- the run
 PLANNER_KINDS = ("greedy", "ompl")
 
@@ -280,6 +313,7 @@ class PlanOptions:
     greedy : :class:`GreedyParams`; platform : :class:`PlatformParams`.
     ompl : :class:`OmplOptions` (a mapping of its fields is accepted and checked).
     smoothing : :class:`SmoothingOptions`.
+    margin : :class:`MarginOptions` (µ as the objective; ``enabled=False`` for first solutions).
     seed : seed of every random choice (numpy Generator, OMPL's RNG), in [0, :data:`MAX_SEED`].
     timings : put wall-clock times in the plan (omit them for byte-identical plan files).
     mu_min [N] : the plan must keep µ above this.
@@ -290,6 +324,7 @@ class PlanOptions:
     platform: PlatformParams = field(default_factory=PlatformParams)
     ompl: OmplOptions = field(default_factory=OmplOptions)
     smoothing: SmoothingOptions = field(default_factory=SmoothingOptions)
+    margin: MarginOptions = field(default_factory=MarginOptions)
     seed: int = 0
     timings: bool = True
     mu_min: float = 0.0
@@ -302,7 +337,7 @@ class PlanOptions:
         if not is_integer(self.seed) or not 0 <= self.seed <= MAX_SEED:
             raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {self.seed!r}")
         for name, cls in (("greedy", GreedyParams), ("platform", PlatformParams), ("ompl", OmplOptions),
-                          ("smoothing", SmoothingOptions)):
+                          ("smoothing", SmoothingOptions), ("margin", MarginOptions)):
             value = getattr(self, name)
             if isinstance(value, dict):
                 object.__setattr__(self, name, _build(cls, value, "planner.ompl" if name == "ompl" else name))
@@ -325,8 +360,8 @@ class PlanOptions:
             ``platform_step``, ``platform_neighbourhood``, ``platform_slack``) and ``ompl`` (the
             fields of :class:`OmplOptions`).
         **overrides
-            Fields of :class:`PlanOptions`. ``greedy``, ``platform``, ``ompl`` and ``smoothing``
-            may be mappings of some of their fields, applied over the scene's values (an
+            Fields of :class:`PlanOptions`. ``greedy``, ``platform``, ``ompl``, ``smoothing`` and
+            ``margin`` may be mappings of some of their fields, applied over the scene's values (an
             instance replaces them whole). A ``base_step`` override below the resulting
             ``min_step`` lowers ``min_step`` with it, unless ``min_step`` is overridden too.
 
@@ -343,7 +378,7 @@ class PlanOptions:
         unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
         if unknown:
             raise InputError(f"PlanOptions: unknown option(s) {', '.join(unknown)}")
-        parts = {"greedy": greedy, "platform": platform, "ompl": ompl, "smoothing": {}}
+        parts = {"greedy": greedy, "platform": platform, "ompl": ompl, "smoothing": {}, "margin": {}}
         for name, base in parts.items():
             over = overrides.pop(name, None)
             if over is None:

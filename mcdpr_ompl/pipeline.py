@@ -8,8 +8,10 @@
    smoothing, Algorithm 2, fallbacks) or :class:`~mcdpr_ompl.sampling.planner.OmplSegmentPlanner`
    (imported only then: it loads ``ompl``); each runs the shared smoothing stage on its segments;
 3. the initial placement: the scene's ``[start]``, or the best placement found for way-point 0;
-4. one :class:`~mcdpr_ompl.task.SegmentTask` per way-point pair, from where the bases stopped;
-   a failed segment raises :class:`~mcdpr_ompl.errors.PlanningFailed` naming it and the reason;
+4. one :class:`~mcdpr_ompl.task.SegmentTask` per way-point pair, from where the bases stopped,
+   with µ as the objective: the segment is tried with the validity threshold raised to fractions
+   of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last; a segment that fails at
+   ``mu_min`` too raises :class:`~mcdpr_ompl.errors.PlanningFailed` naming it and the reason;
 5. assembly: the samples (parked bases held exactly still), µ recomputed, the validation gate
    (:mod:`.validation`); a plan that fails it is never returned;
 6. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from os import PathLike
 from typing import Callable
 
@@ -28,14 +31,14 @@ from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths
 from .options import PlanOptions
-from .placement import best_placement
+from .placement import best_placement, mu_bound
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .scene import Scene, load_scene
 from .statics import capacity_margin
 from .task import ProgressEvent, SegmentPlanner, SegmentTask
 from .validation import validate_samples
 
-__all__ = ["plan_scene", "initial_placement", "segment_planner"]
+__all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options"]
 
 #: ``progress(event)``, called with a :class:`~mcdpr_ompl.task.ProgressEvent` as the run goes.
 Progress = Callable[[ProgressEvent], None]
@@ -93,15 +96,35 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         if progress:
             progress(ProgressEvent(kind, i, n_seg, clock() - t_start, **kw))
 
+    # µ as the objective: each segment is tried with raised thresholds first (MarginOptions)
+    t0 = clock()
+    bound = mu_bound(scene) if opts.margin.enabled else None
+    stage["mu_bound"] = clock() - t0
+    raised: dict[float, SegmentPlanner] = {}
+
     parts_b, parts_p, parts_seg, records = [start[None]], [wps[0][None]], [np.array([0])], []
     cur, n_before = start, 1
     for i in range(n_seg):
         tell("segment", i)
         report = (lambda done, total, what, i=i: tell("step", i, done=done, total=total, what=what)) if progress else None
-        out = planner.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene, opts, clock, report))
+        trials = []
+        for tau in thresholds(opts, bound, float(capacity_margin(cur, wps[i], checker.robot))):
+            o = raised_options(opts, tau)
+            if tau == opts.mu_min:
+                p = planner
+            else:
+                p = raised.get(tau) or raised.setdefault(tau, segment_planner(scene, o, checker))
+            t0 = clock()
+            out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene, o, clock, report))
+            if out.solved:
+                break
+            trials.append({"mu_floor": tau, "reason": out.reason, **({"time_s": clock() - t0} if opts.timings else {})})
         if not out.solved:
             tell("failed", i, message=out.message)
             raise PlanningFailed(out.message, segment=i, reason=out.reason)
+        if opts.margin.enabled:
+            out.details.update(mu_floor=tau, margin_trials=trials)
+            out.times["margin_trials"] = sum(t.get("time_s", 0.0) for t in trials)
         k = out.bases.shape[0] - 1
         parts_b.append(out.bases[1:])
         parts_p.append(out.platform[1:])
@@ -130,7 +153,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     lb, lp = path_lengths(bases, plat)
     stats = PlanStats(success=True, mu_min=float(mu.min()), mu_mean=float(mu.mean()), base_path_length=lb,
                       platform_path_length=lp, n_samples=int(bases.shape[0]), seed=int(opts.seed), timed=False,
-                      validated=True)
+                      validated=True, mu_bound=None if bound is None else float(bound))
     if opts.timings:
         stats.plan_time_s = clock() - t_start
         stats.stage_time_s = stage
@@ -138,6 +161,29 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                 tasks=tuple(w.task for w in scene.waypoints), bounds=np.asarray(scene.bounds, dtype=np.float64),
                 obstacles=tuple(Obstacle(o.name, tuple(o.center), o.radius, o.height) for o in scene.obstacles),
                 samples=samples, segments=tuple(records), stats=stats)
+
+
+def thresholds(opts: PlanOptions, bound: float | None, mu_start: float) -> list[float]:
+    """The validity thresholds τ [N] a segment is tried with, largest first; ``opts.mu_min`` last.
+
+    The raised ones are the fractions ``opts.margin.schedule`` of the scene's µ bound that lie above
+    ``mu_min`` and below µ of the segment's start placement (a path cannot keep more than its start).
+    """
+    if not opts.margin.enabled or bound is None or not math.isfinite(bound):
+        return [opts.mu_min]
+    raised = [f * bound for f in opts.margin.schedule]
+    return [t for t in raised if opts.mu_min < t < mu_start] + [opts.mu_min]
+
+
+def raised_options(opts: PlanOptions, tau: float) -> PlanOptions:
+    """The options of a try with threshold ``tau``: ``mu_min = tau`` and, above the user's floor, the
+    sampling planner's quick budget of :class:`~mcdpr_ompl.options.MarginOptions`."""
+    if tau == opts.mu_min:
+        return opts
+    m, o = opts.margin, opts.ompl
+    quick = replace(o, iterations=min(o.iterations or m.trial_iterations, m.trial_iterations), attempts=1,
+                    time_limit=min(o.time_limit or m.trial_time_limit, m.trial_time_limit))
+    return replace(opts, mu_min=float(tau), ompl=quick)
 
 
 def segment_planner(scene: Scene, opts: PlanOptions, checker: CollisionChecker) -> SegmentPlanner:

@@ -17,7 +17,8 @@ import numpy as np
 from .geometry import CollisionChecker
 from .motion import wrap_angle
 
-__all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement"]
+__all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
+           "mu_bound"]
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -213,3 +214,24 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
     else:
         j = alive[int(np.argmax(worst[alive]))]
     return cand[j].copy(), float(worst[j])
+
+
+def mu_bound(scene, *, seed: int = 0, samples: int = 4000) -> float:
+    """The µ bound of a scene [N]: the smallest, over its way-points, of the best µ that the placement
+    search of ``mcdpr check`` finds there (way-point 0 with the ``[start]`` placement when the scene
+    gives one). A lower estimate of the best achievable margin, blind to bottlenecks between
+    way-points; -inf when a way-point has no collision-free placement."""
+    from .statics import capacity_margin
+
+    checker = CollisionChecker.from_scene(scene)
+    rng = np.random.default_rng(seed)
+    best = math.inf
+    for i, w in enumerate(scene.waypoints):
+        p = np.asarray(w.position, dtype=np.float64)
+        if i == 0 and scene.start is not None:
+            b = np.asarray(scene.start, dtype=np.float64)
+            mu = float(capacity_margin(b, p, scene.robot)) if checker.violations(b, p) == 0 else -math.inf
+        else:
+            _, mu = best_placement(checker, p, rng, n=samples, refine=True)
+        best = min(best, mu)
+    return best

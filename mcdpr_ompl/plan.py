@@ -383,6 +383,7 @@ class PlanStats:
     n_samples, seed : int.
     timed : ``samples.t`` are seconds (a time-parameterised plan).
     plan_time_s [s], stage_time_s {stage: s} : wall-clock times (None with ``--no-timings``).
+    mu_bound [N] : the scene's µ bound the plan's thresholds were raised towards (None without).
     extra : further keys (e.g. ``duration_s`` of a timed plan), kept as read.
     """
 
@@ -397,10 +398,11 @@ class PlanStats:
     validated: bool = False
     plan_time_s: float | None = None
     stage_time_s: dict | None = None
+    mu_bound: float | None = None
     extra: dict = field(default_factory=dict)
 
     _KNOWN = ("success", "mu_min", "mu_mean", "base_path_length", "platform_path_length", "n_samples", "seed",
-              "timed", "validated", "plan_time_s", "stage_time_s")
+              "timed", "validated", "plan_time_s", "stage_time_s", "mu_bound")
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "plan.stats") -> "PlanStats":
@@ -410,7 +412,7 @@ class PlanStats:
             for k in ("success", "timed", "validated"):
                 if k in kw:
                     kw[k] = bool(kw[k])
-            for k in ("mu_min", "mu_mean", "platform_path_length"):
+            for k in ("mu_min", "mu_mean", "platform_path_length", "mu_bound"):
                 if k in kw:
                     kw[k] = _float(kw[k])
             for k in ("n_samples",):
@@ -426,7 +428,7 @@ class PlanStats:
 
     def to_dict(self) -> dict:
         out = {k: getattr(self, k) for k in self._KNOWN}
-        for k in ("plan_time_s", "stage_time_s"):
+        for k in ("plan_time_s", "stage_time_s", "mu_bound"):
             if out[k] is None:
                 del out[k]
         return {**out, **self.extra}

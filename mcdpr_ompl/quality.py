@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .motion import IN_PLACE_TOL, path_lengths, wrap_angle
+from .placement import mu_bound
 
 __all__ = ["PlanQuality", "plan_quality", "mu_bound", "drive_reversals", "clearances", "MOVE_TOL", "CABLE_POINTS"]
 
@@ -106,26 +107,6 @@ def clearances(bases: np.ndarray, platform: np.ndarray, centers: np.ndarray, rad
     iu = np.triu_indices(bases.shape[1], 1)
     bb = np.linalg.norm(xy[:, iu[0]] - xy[:, iu[1]], axis=-1) - 2 * r
     return base_obs, float(bb.min()), cable_obs
-
-
-def mu_bound(scene, *, seed: int = 0, samples: int = 4000) -> float:
-    """The µ bound of a scene [N] (module docstring): ``mcdpr check``'s best µ, smallest over the way-points."""
-    from .geometry import CollisionChecker
-    from .placement import best_placement
-    from .statics import capacity_margin
-
-    checker = CollisionChecker.from_scene(scene)
-    rng = np.random.default_rng(seed)
-    best = math.inf
-    for i, w in enumerate(scene.waypoints):
-        p = np.asarray(w.position, dtype=np.float64)
-        if i == 0 and scene.start is not None:
-            b = np.asarray(scene.start, dtype=np.float64)
-            mu = float(capacity_margin(b, p, scene.robot)) if checker.violations(b, p) == 0 else -math.inf
-        else:
-            _, mu = best_placement(checker, p, rng, n=samples, refine=True)
-        best = min(best, mu)
-    return best
 
 
 def plan_quality(plan, scene=None, *, bound: float | None = None, duration: bool = True) -> PlanQuality:

@@ -49,7 +49,7 @@ OMPL_OPTS = {"planner": "RRTConnect", "iterations": 300, "time_limit": 10.0, "di
 
 @pytest.fixture(scope="module")
 def greedy_plan():
-    return plan_scene(OPEN_FLOOR, PlanOptions(seed=0, timings=False))
+    return plan_scene(OPEN_FLOOR, PlanOptions(seed=0, timings=False, margin={"enabled": False}))   # counts below
 
 
 @pytest.fixture(scope="module")

@@ -58,25 +58,26 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp())
     paper = load_scene(ROOT / "scenes" / "paper_fig4.toml")
 
-    # 1. paper case study, greedy
-    times, plan = [], None
-    for _ in range(args.repeats):
-        t, plan = _run(paper, PlanOptions(seed=0), tmp / "p.json")
-        times.append(t)
-    med = statistics.median(times)
-    st = plan.stats.stage_time_s
-    print("### Greedy planner on `scenes/paper_fig4.toml`\n")
-    print("| quantity | value |\n|---|---|")
-    print(f"| whole pipeline, median of {args.repeats} | {med:.3f} s (min {min(times):.3f}, max {max(times):.3f}) |")
-    for k, v in st.items():
-        print(f"| stage: {k.replace('_', ' ')} (last run) | {v:.3f} s |")
-    print(f"| samples | {plan.stats.n_samples} |")
-    print(f"| µ min / mean along the path | {plan.stats.mu_min:.2f} N / {plan.stats.mu_mean:.2f} N |")
-    print(f"| paper (MATLAB): 109.9 min + 15.92 min | {PAPER_MIN * 60:.0f} s |")
-    print(f"| speed-up over the paper | {PAPER_MIN * 60 / med:,.0f}x |\n")
+    # 1. paper case study, greedy: µ as the objective (default) and the first solution (--first-solution)
+    for label, margin in (("default: µ as the objective", True), ("--first-solution", False)):
+        times, plan = [], None
+        for _ in range(args.repeats):
+            t, plan = _run(paper, PlanOptions(seed=0, margin={"enabled": margin}), tmp / "p.json")
+            times.append(t)
+        med = statistics.median(times)
+        st = plan.stats.stage_time_s
+        print(f"### Greedy planner on `scenes/paper_fig4.toml` ({label})\n")
+        print("| quantity | value |\n|---|---|")
+        print(f"| whole pipeline, median of {args.repeats} | {med:.3f} s (min {min(times):.3f}, max {max(times):.3f}) |")
+        for k, v in st.items():
+            print(f"| stage: {k.replace('_', ' ')} (last run) | {v:.3f} s |")
+        print(f"| samples | {plan.stats.n_samples} |")
+        print(f"| µ min / mean along the path | {plan.stats.mu_min:.2f} N / {plan.stats.mu_mean:.2f} N |")
+        print(f"| paper (MATLAB): 109.9 min + 15.92 min | {PAPER_MIN * 60:.0f} s |")
+        print(f"| speed-up over the paper | {PAPER_MIN * 60 / med:,.0f}x |\n")
 
     # 2. scaling with way-points
-    print("### Scaling with the number of way-points (open floor zig-zag, greedy)\n")
+    print("### Scaling with the number of way-points (open floor zig-zag, greedy, default options)\n")
     print("| way-points | segments | median time [s] | time per segment [s] |\n|---|---|---|---|")
     for k in (2, 4, 8, 16):
         scene = parse_scene(zigzag_scene(k))

@@ -1,6 +1,6 @@
 """Guard for refactors that must not change any plan (a tool, not a test).
 
-    python tools/plan_guard.py plan OUT_DIR [--src CHECKOUT] [--iterations N]
+    python tools/plan_guard.py plan OUT_DIR [--src CHECKOUT] [--iterations N] [--flags=--first-solution]
     python tools/plan_guard.py diff DIR_A DIR_B
 
 ``plan`` plans every shipped scene with the greedy planner (seed 0) and ``paper_fig4`` and
@@ -44,13 +44,13 @@ def runs():
             yield f"{s}-ompl-{seed}", s, ["--planner", "ompl", "--seed", str(seed)]
 
 
-def plan_all(out: Path, src: Path, iterations: int) -> int:
+def plan_all(out: Path, src: Path, iterations: int, flags: list[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, PYTHONPATH=str(src))
     failed = 0
     for stem, scene, extra in runs():
         cmd = [sys.executable, "-m", "mcdpr_ompl.cli", "plan", str(src / "scenes" / f"{scene}.toml"),
-               "--plan-out", str(out / f"{stem}.json"), "--no-timings", "--quiet", *extra]
+               "--plan-out", str(out / f"{stem}.json"), "--no-timings", "--quiet", *extra, *flags]
         if "ompl" in extra:
             cmd += ["--iterations", str(iterations)]
         r = subprocess.run(cmd, env=env, cwd=src, capture_output=True, text=True)
@@ -121,12 +121,14 @@ def main(argv=None) -> int:
     p.add_argument("out", type=Path)
     p.add_argument("--src", type=Path, default=ROOT)
     p.add_argument("--iterations", type=int, default=20000)
+    p.add_argument("--flags", default="", help="more CLI flags for every run, e.g. '--first-solution' (a "
+                                               "behaviour that a change must keep reproducible)")
     d = sub.add_parser("diff")
     d.add_argument("a", type=Path)
     d.add_argument("b", type=Path)
     args = ap.parse_args(argv)
     if args.cmd == "plan":
-        return plan_all(args.out, args.src.resolve(), args.iterations)
+        return plan_all(args.out, args.src.resolve(), args.iterations, args.flags.split())
     return diff_all(args.a, args.b)
 
 

@@ -1,0 +1,71 @@
+"""µ as the objective: segments are planned with the validity threshold raised to fractions of the
+scene's µ bound first, the user's --mu-min last; --first-solution keeps the first-solution planner."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mcdpr_ompl import InputError, PlanOptions, load_scene, plan_scene
+from mcdpr_ompl.options import MarginOptions
+from mcdpr_ompl.pipeline import raised_options, thresholds
+from mcdpr_ompl.scenes import path
+from oracle import check_plan, oracle_lp_margin
+
+
+def test_thresholds_lie_between_the_floor_and_the_start_and_end_on_the_floor():
+    opts = PlanOptions(mu_min=0.5, margin={"schedule": (0.6, 0.4, 0.2, 0.1)})
+    # bound 4 N: 2.4, 1.6, 0.8, 0.4 -> 0.4 is under the floor; a start at 2.0 N drops 2.4
+    assert thresholds(opts, 4.0, 2.0) == pytest.approx([1.6, 0.8, 0.5])
+    assert thresholds(opts, 4.0, 10.0) == pytest.approx([2.4, 1.6, 0.8, 0.5])
+    assert thresholds(opts, None, 10.0) == [0.5]
+    assert thresholds(PlanOptions(margin={"enabled": False}), 4.0, 10.0) == [0.0]
+
+
+def test_raised_tries_get_the_quick_sampling_budget_and_the_floor_the_full_one():
+    opts = PlanOptions(planner="ompl", ompl={"iterations": 20000, "time_limit": 60.0, "attempts": 3},
+                       margin={"trial_iterations": 1000, "trial_time_limit": 4.0})
+    quick = raised_options(opts, 2.0)
+    assert (quick.mu_min, quick.ompl.iterations, quick.ompl.time_limit, quick.ompl.attempts) == (2.0, 1000, 4.0, 1)
+    assert raised_options(opts, 0.0) is opts
+
+
+@pytest.mark.parametrize("bad", [{"schedule": (0.2, 0.6)}, {"schedule": (1.5,)}, {"schedule": "high"},
+                                 {"trial_iterations": 0}, {"trial_time_limit": -1.0}, {"enabled": "yes"}])
+def test_margin_options_are_checked(bad):
+    with pytest.raises(InputError, match="margin"):
+        MarginOptions(**bad)
+
+
+@pytest.fixture(scope="module")
+def fig4():
+    return load_scene(path("paper_fig4"))
+
+
+@pytest.fixture(scope="module")
+def plans(fig4):
+    return {m: plan_scene(fig4, PlanOptions(seed=0, timings=False, margin={"enabled": m})) for m in (True, False)}
+
+
+def test_the_margin_raises_the_smallest_mu_of_the_case_study(fig4, plans):
+    raised, first = plans[True], plans[False]
+    bound = raised.stats.mu_bound
+    assert first.stats.mu_bound is None
+    # independent check of µ: the LP oracle at the sample the plan reports as its smallest µ
+    s = raised.samples
+    k = int(np.argmin(s.mu))
+    lp = oracle_lp_margin(s.bases[k:k + 1], s.platform[k:k + 1], raised.robot)[0]
+    assert lp > 0.4 * bound                       # the margin the raised plan keeps, at its worst sample
+    assert raised.stats.mu_min > 3 * first.stats.mu_min
+    assert check_plan(raised, fig4) == []
+    for rec in raised.segments:                   # every segment kept the floor it was planned with
+        assert rec.mu_min > rec.details["mu_floor"]
+        assert all(t["mu_floor"] > rec.details["mu_floor"] for t in rec.details["margin_trials"])
+
+
+def test_the_mu_floor_stays_a_hard_floor(fig4):
+    plan = plan_scene(fig4, PlanOptions(seed=0, timings=False, mu_min=1.0))
+    assert plan.stats.mu_min > 1.0
+    assert all(rec.details["mu_floor"] >= 1.0 for rec in plan.segments)
