@@ -229,6 +229,7 @@ def _cmd_plan(args) -> int:
     if rrd is not None:
         check_output(rrd, (".rrd",), what="--rrd", inputs=[args.scene, out])
     _warn_unused_flags(args)
+    scene_file = scene
     if args.via_spacing is not None:
         from .waypoints import insert_via_points
         scene = insert_via_points(scene, args.via_spacing)
@@ -257,6 +258,12 @@ def _cmd_plan(args) -> int:
         tt = f", planning {st.plan_time_s:.3f} s" if st.plan_time_s is not None else ""
         print(f"  total: µ min {st.mu_min:.2f} N, µ mean {st.mu_mean:.2f} N, platform path "
               f"{st.platform_path_length:.2f} m{tt}; validation gate passed")
+    if not args.no_quality:
+        from .quality import plan_quality
+        q = plan_quality(plan, scene_file, bound=plan.stats.mu_bound)
+        plan.stats.extra["quality"] = q.to_dict()
+        if not args.quiet:
+            print(_quality_line(q))
     tmp_rrd = None
     try:
         if rrd is not None:          # the recording first, under a temporary name: both outputs or neither
@@ -278,6 +285,19 @@ def _cmd_plan(args) -> int:
         if rrd is not None:
             print(f"recording written to {rrd} (replay: mcdpr replay {rrd})")
     return EXIT_OK
+
+
+def _quality_line(q) -> str:
+    """One line of the quality figures of :func:`mcdpr_ompl.quality.plan_quality`."""
+    def mm(v):
+        return "none" if v == float("inf") else f"{v * 1000:.0f} mm"
+    bound = (f" = {q.mu_min_fraction:.0%} of the bound {q.mu_bound:.2f} N" if q.mu_min_fraction is not None
+             else "")
+    duration = f", task duration {q.task_duration:.0f} s" if q.task_duration is not None else ""
+    return (f"  quality: µ min {q.mu_min:.2f} N{bound}, µ p5 {q.mu_p5:.2f} N; clearance base-obstacle "
+            f"{mm(q.clearance_base_obstacle)}, base-base {mm(q.clearance_base_base)}, cable-obstacle "
+            f"{mm(q.clearance_cable_obstacle)}; drive reversals {q.drive_reversals}, platform detour "
+            f"{q.platform_detour:.2f}, in-place turning {q.in_place_turning:.1f} rad{duration}")
 
 
 def _cmd_verify(args) -> int:
@@ -310,6 +330,8 @@ def _cmd_verify(args) -> int:
             print("  counts: " + ", ".join(f"{k} {v}" for k, v in sorted(rep.counts.items())))
         return EXIT_INFEASIBLE
     print(f"{args.plan}: valid ({len(samples)} samples, µ min {samples.mu.min():.2f} N)")
+    from .quality import plan_quality
+    print(_quality_line(plan_quality(plan, scene, bound=plan.stats.mu_bound)))
     return EXIT_OK
 
 
@@ -450,6 +472,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-simplify", action="store_true", help="ompl: skip OMPL's path simplification")
     c.add_argument("--log-level", choices=("warn", "info", "debug"), default="warn",
                    help="debug: let OMPL print its own messages")
+    c.add_argument("--no-quality", action="store_true",
+                   help="leave the quality figures (µ against its bound, clearances, reversals, detour, task "
+                        "duration: about as long as planning) out of the plan's stats and the report")
     c.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
     c.set_defaults(func=_cmd_plan)
 

@@ -1,0 +1,74 @@
+"""Quality figures of a plan (mcdpr_ompl.quality), against hand-made paths and brute-force geometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mcdpr_ompl import Robot, load_scene, read_plan
+from mcdpr_ompl.cli import main
+from mcdpr_ompl.quality import clearances, drive_reversals
+from mcdpr_ompl.scenes import path
+
+
+def _line(poses):
+    """One base moving through ``poses`` (x, y, yaw); the other three parked far away."""
+    b = np.zeros((len(poses), 4, 3))
+    b[:, 0] = poses
+    b[:, 1:, 0] = np.array([10.0, 20.0, 30.0])
+    return b
+
+
+def test_reversals_count_sign_changes_of_the_forward_motion_and_skip_turns_in_place():
+    yaw = 0.3
+    d = np.array([math.cos(yaw), math.sin(yaw)]) * 0.01
+    poses, p = [], np.zeros(2)
+    steps = [1, 1, 1, 0, -1, -1, 0, 1, 1e-8]          # forward, turn in place, backward, turn, forward, jitter
+    for k, s in enumerate(steps):
+        poses.append((p[0], p[1], yaw + (0.2 if s == 0 else 0.0) * k))
+        p = p + s * d
+    poses.append((p[0], p[1], yaw))
+    assert drive_reversals(_line(np.array(poses))).tolist() == [2, 0, 0, 0]
+
+
+def test_clearances_match_distances_worked_out_by_hand():
+    robot = Robot()
+    r = robot.base_radius
+    bases = np.array([[[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 3.0, 0.0], [0.0, 3.0, 0.0]]])
+    platform = np.array([[1.5, 1.5, 0.8]])
+    centers = np.array([[1.5, -1.0]])          # 1 m south of the line between bases 0 and 1
+    radii, heights = np.array([0.2]), np.array([0.5])
+    base_obs, base_base, cable_obs = clearances(bases, platform, centers, radii, heights, robot)
+    assert base_obs == pytest.approx(math.hypot(1.5, 1.0) - 0.2 - r)
+    assert base_base == pytest.approx(3.0 - 2 * r)
+    # brute force: the cables from (x_j, y_j, H) to the platform, densely sampled, against the cylinder
+    t = np.linspace(0, 1, 20001)[:, None]
+    best = math.inf
+    for j in range(4):
+        a = np.array([*bases[0, j, :2], robot.exit_height])
+        q = a + t * (platform[0] - a)
+        dr = np.hypot(q[:, 0] - 1.5, q[:, 1] + 1.0) - 0.2
+        dz = np.maximum(q[:, 2] - 0.5, -q[:, 2])
+        gap = np.where((dr > 0) & (dz > 0), np.hypot(dr, dz), np.maximum(dr, dz))
+        best = min(best, float(gap.min()))
+    assert cable_obs == pytest.approx(best, abs=2e-3)
+
+
+def test_mcdpr_plan_stores_and_prints_the_quality_figures(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["plan", str(path("open_floor")), "--plan-out", str(out), "--no-timings"]) == 0
+    text = capsys.readouterr().out
+    assert "quality: µ min" in text and "of the bound" in text and "task duration" in text
+    plan = read_plan(out)
+    q = plan.stats.extra["quality"]
+    s = plan.samples
+    wps = load_scene(path("open_floor")).waypoint_array
+    straight = sum(np.linalg.norm(wps[k + 1] - wps[k]) for k in range(len(wps) - 1))
+    assert q["platform_detour"] == pytest.approx(np.linalg.norm(np.diff(s.platform, axis=0), axis=1).sum() / straight)
+    assert q["mu_min"] == pytest.approx(float(s.mu.min())) and q["mu_bound"] == pytest.approx(plan.stats.mu_bound)
+    assert q["mu_p5"] == pytest.approx(float(np.percentile(s.mu, 5)))
+    assert q["task_duration"] > plan.stats.platform_path_length / plan.robot.platform_speed_max
+    assert main(["plan", str(path("open_floor")), "--plan-out", str(out), "--no-quality", "--quiet"]) == 0
+    assert "quality" not in read_plan(out).stats.extra
