@@ -50,6 +50,8 @@ from .geometry import CollisionChecker
 from .options import OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
 from .motion import path_lengths
 from .pipeline import plan_scene
+from .placement import mu_bound
+from .quality import plan_quality
 from .planfile import atomic_write_text
 from .scene import Scene, load_scene
 from .statics import capacity_margin
@@ -109,6 +111,10 @@ class RunRecord:
     first_solution_s [s] : sampling planners, solved runs: the sum over the segments of OMPL's time
         to the first solution (the rest of ``time_s`` goes to path improvement, smoothing and
         checks); NaN otherwise.
+    mu_p5, mu_bound, mu_min_fraction, drive_reversals, platform_detour, clearance_base_obstacle,
+    clearance_base_base, clearance_cable_obstacle : the quality figures of
+        :func:`mcdpr_ompl.quality.plan_quality` (without the task duration); the bound is the
+        scene's, computed once per scene; NaN unless a plan was returned.
     """
 
     scene: str
@@ -132,6 +138,14 @@ class RunRecord:
     failure_reason: str
     first_solution_s: float = math.nan
     base_path_lengths: tuple[float, float, float, float] = (math.nan,) * 4
+    mu_p5: float = math.nan
+    mu_bound: float = math.nan
+    mu_min_fraction: float = math.nan
+    drive_reversals: float = math.nan
+    platform_detour: float = math.nan
+    clearance_base_obstacle: float = math.nan
+    clearance_base_base: float = math.nan
+    clearance_cable_obstacle: float = math.nan
 
 
 #: CSV columns: every RunRecord field except the per-base tuple (its sum and max are columns).
@@ -168,7 +182,8 @@ class ComparisonResult:
         time_median_s, time_q1_s, time_q3_s, time_min_s, time_max_s (over all runs),
         first_solution_median_s (sampling planners, over successful runs),
         mu_min_median, mu_mean_median, base_path_length_median (total of the 4 bases),
-        platform_path_length_median (these four over successful runs; NaN when none),
+        platform_path_length_median, mu_min_fraction_median, drive_reversals_median,
+        platform_detour_median (these over successful runs; NaN when none),
         segments, segments_solved_median, segments_solved_min.
         """
         out = []
@@ -193,6 +208,9 @@ class ComparisonResult:
                     "mu_mean_median": _nanmedian(r.mu_mean for r in ok),
                     "base_path_length_median": _nanmedian(r.base_path_length_total for r in ok),
                     "platform_path_length_median": _nanmedian(r.platform_path_length for r in ok),
+                    "mu_min_fraction_median": _nanmedian(r.mu_min_fraction for r in ok),
+                    "drive_reversals_median": _nanmedian(r.drive_reversals for r in ok),
+                    "platform_detour_median": _nanmedian(r.platform_detour for r in ok),
                     "segments": rs[0].segments,
                     "segments_solved_median": float(np.median(solved)),
                     "segments_solved_min": int(solved.min()),
@@ -205,8 +223,9 @@ class ComparisonResult:
             return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else fmt.format(x)
 
         head = ("| scene | planner | runs | success | time median [s] | time IQR [s] | time min–max [s] | "
-                "1st solution [s] | µ min [N] | µ mean [N] | base paths [m] | platform path [m] | segments solved |")
-        lines = [head, "|" + "---|" * 13]
+                "1st solution [s] | µ min [N] | µ min / bound | µ mean [N] | base paths [m] | platform path [m] | "
+                "reversals | detour | segments solved |")
+        lines = [head, "|" + "---|" * 16]
         for s in self.summary():
             runs = f"{s['runs']} (deterministic)" if s["deterministic"] else str(s["runs"])
             succ = f"{s['successes']}/{s['runs']}"
@@ -220,8 +239,9 @@ class ComparisonResult:
                 seg += f" (min {s['segments_solved_min']})"
             lines.append(f"| {s['scene']} | {s['planner']} | {runs} | {succ} | {s['time_median_s']:.2f} | {iqr} | "
                          f"{mm} | {num(s['first_solution_median_s'])} | {num(s['mu_min_median'])} | "
-                         f"{num(s['mu_mean_median'])} | "
-                         f"{num(s['base_path_length_median'])} | {num(s['platform_path_length_median'])} | {seg} |")
+                         f"{num(s['mu_min_fraction_median'], '{:.0%}')} | {num(s['mu_mean_median'])} | "
+                         f"{num(s['base_path_length_median'])} | {num(s['platform_path_length_median'])} | "
+                         f"{num(s['drive_reversals_median'], '{:g}')} | {num(s['platform_detour_median'])} | {seg} |")
         c = self.config
         res = c.get("ompl_resolved", {})
         budget = []
@@ -401,7 +421,7 @@ def _ompl_log(res: ComparisonResult, scene: str) -> str:
 
 # ---------------------------------------------------------------------------------------------
 def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts: PlanOptions,
-             run: int, clock) -> RunRecord:
+             run: int, clock, bound: float = math.nan) -> RunRecord:
     n_seg = len(scene.waypoints) - 1
     base = dict(scene=scene.name, scene_path=str(scene.source), planner=spec, run=run, seed=int(opts.seed),
                 deterministic=kind == "greedy", segments=n_seg)
@@ -436,6 +456,12 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
                     base_path_length_total=float(lb.sum()),
                     base_path_length_max=float(lb.max()), platform_path_length=lp, n_samples=int(plat.shape[0]),
                     base_path_lengths=tuple(float(x) for x in lb))
+        q = plan_quality(plan, scene, bound=bound, duration=False)
+        vals.update(mu_p5=q.mu_p5, mu_bound=bound,
+                    mu_min_fraction=math.nan if q.mu_min_fraction is None else q.mu_min_fraction,
+                    drive_reversals=float(q.drive_reversals), platform_detour=q.platform_detour,
+                    clearance_base_obstacle=q.clearance_base_obstacle, clearance_base_base=q.clearance_base_base,
+                    clearance_cable_obstacle=q.clearance_cable_obstacle)
     except Exception as exc:  # noqa: BLE001 — an unreadable plan is an invalid plan
         ok, why, vals = False, f"re-check: unreadable plan ({type(exc).__name__}: {exc})", empty
     return RunRecord(**base, **vals, outcome="solved" if ok else "invalid", success=ok, time_s=dt,
@@ -550,10 +576,11 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
         if kind == "ompl":
             info[sc.name]["ompl_resolved"] = {k: v for k, v in option_dict(opts.ompl).items() if k != "planner"}
     checkers = {sc.name: CollisionChecker.from_scene(sc) for sc in scenes}
+    bounds = {sc.name: mu_bound(sc) for sc in scenes}
     rows: list[RunRecord] = []
     clock = time.perf_counter
     for sc, spec, kind, k, opts in jobs:
-        rec = _one_run(sc, checkers[sc.name], spec, kind, opts, k, clock)
+        rec = _one_run(sc, checkers[sc.name], spec, kind, opts, k, clock, bounds[sc.name])
         rows.append(rec)
         if progress is not None:
             progress(len(rows), len(jobs), rec)

@@ -48,7 +48,8 @@ PLANNERS = ["greedy", "ompl:RRTConnect"]
 CSV_HEADER = ["scene", "scene_path", "planner", "run", "seed", "deterministic", "outcome", "success", "time_s",
               "mu_min", "mu_mean", "base_path_length_total", "base_path_length_max", "platform_path_length",
               "n_samples", "segments", "segments_solved", "failure_segment", "failure_reason",
-              "first_solution_s"]
+              "first_solution_s", "mu_p5", "mu_bound", "mu_min_fraction", "drive_reversals", "platform_detour",
+              "clearance_base_obstacle", "clearance_base_base", "clearance_cable_obstacle"]
 
 
 def _options(spec: str, seed: int, **ompl) -> PlanOptions:
@@ -366,3 +367,19 @@ def test_compare_and_plan_read_the_scene_tables_alike(tmp_path):
         assert rec.mu_min == plan.stats.mu_min
         assert rec.mu_mean == plan.stats.mu_mean
         assert rec.platform_path_length == plan.stats.platform_path_length
+
+
+def test_quality_columns_agree_with_the_plans(comparison):
+    """The comparison's quality figures, recomputed from a replayed plan with plain numpy."""
+    rec = next(r for r in comparison.rows if r.planner == "greedy" and r.success)
+    scene = load_scene(rec.scene_path)
+    plan = plan_scene(scene, _options("greedy", rec.seed))
+    mu = plan.samples.mu
+    assert rec.mu_p5 == pytest.approx(float(np.percentile(mu, 5)))
+    assert rec.mu_min_fraction == pytest.approx(float(mu.min()) / rec.mu_bound)
+    wps = scene.waypoint_array
+    straight = sum(float(np.linalg.norm(wps[k + 1] - wps[k])) for k in range(len(wps) - 1))
+    assert rec.platform_detour == pytest.approx(rec.platform_path_length / straight)
+    assert rec.drive_reversals >= 0 and rec.clearance_base_base > 0
+    md = comparison.markdown_table()
+    assert "µ min / bound" in md and "reversals" in md
