@@ -445,6 +445,17 @@ def _figure(pa: Plan, dpi: float = 150):
         title += f"   (smallest µ along the path: {mu_min:.2f} N, {pa.n_samples} samples)"
     if not pa.stats.success:
         title += "   [partial plan: planning failed]"
+    q = pa.stats.extra.get("quality")
+    if isinstance(q, dict):                       # the quality figures `mcdpr plan` stores
+        parts = []
+        if isinstance(q.get("mu_min_fraction"), (int, float)):
+            parts.append(f"µ min {q['mu_min_fraction']:.0%} of the bound {q.get('mu_bound', math.nan):.2f} N")
+        for key, fmt in (("drive_reversals", "{} drive reversals"), ("platform_detour", "platform detour {:.2f}"),
+                         ("task_duration", "task duration {:.0f} s")):
+            if isinstance(q.get(key), (int, float)):
+                parts.append(fmt.format(q[key]))
+        if parts:
+            title += "\n" + ", ".join(parts)
     fig.suptitle(title or "plan", fontsize=11)
     fig.draw_without_rendering()                # the layout: final axes positions
     _place_labels(ax_top, labels, pa, fig.canvas.get_renderer())

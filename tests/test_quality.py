@@ -72,3 +72,19 @@ def test_mcdpr_plan_stores_and_prints_the_quality_figures(tmp_path, capsys):
     assert q["task_duration"] > plan.stats.platform_path_length / plan.robot.platform_speed_max
     assert main(["plan", str(path("open_floor")), "--plan-out", str(out), "--no-quality", "--quiet"]) == 0
     assert "quality" not in read_plan(out).stats.extra
+
+
+def test_the_figure_title_carries_the_stored_quality_figures(tmp_path, monkeypatch):
+    out = tmp_path / "p.json"
+    assert main(["plan", str(path("open_floor")), "--plan-out", str(out), "--quiet", "--no-timings"]) == 0
+    from matplotlib.figure import Figure
+    titles = []
+    orig = Figure.suptitle
+
+    def spy(self, t, *a, **k):
+        titles.append(t)
+        return orig(self, t, *a, **k)
+    monkeypatch.setattr(Figure, "suptitle", spy)
+    assert main(["plot", str(out), "-o", str(tmp_path / "f.png")]) == 0
+    q = read_plan(out).stats.extra["quality"]
+    assert f"{q['drive_reversals']} drive reversals" in titles[-1] and "of the bound" in titles[-1]
