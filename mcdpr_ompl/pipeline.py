@@ -110,10 +110,9 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         trials = []
         for tau in thresholds(opts, bound, float(capacity_margin(cur, wps[i], checker.robot))):
             o = raised_options(opts, tau)
-            if tau == opts.mu_min:
-                p = planner
-            else:
-                p = raised.get(tau) or raised.setdefault(tau, segment_planner(scene, o, checker))
+            if tau != opts.mu_min and tau not in raised:
+                raised[tau] = segment_planner(scene, o, checker)
+            p = planner if tau == opts.mu_min else raised[tau]
             t0 = clock()
             out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene, o, clock, report))
             if out.solved:
