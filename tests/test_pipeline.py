@@ -232,3 +232,30 @@ def test_goal_placements_are_offered_easiest_to_reach_first(tmp_path, monkeypatc
     assert all(k0[0] < k1[0] or (k0[0] == k1[0] and k0[1] <= k1[1] + 1e-12) for k0, k1 in zip(keys, keys[1:]))
     assert (checker.violations(g, np.broadcast_to(q, (20, 3))) == 0).all()
     assert (capacity_margin(g, np.broadcast_to(q, (20, 3)), scene.robot) > 0).all()
+
+
+@pytest.mark.parametrize("name, shared", [("RRTstar", True), ("BITstar", True), ("RRTConnect", False)])
+def test_optimising_planners_share_the_segment_budget_among_its_sub_problems(tmp_path, monkeypatch, name, shared):
+    """An optimising planner uses all the time it is given: the first sub-problem must not take the whole
+    segment's budget (before, RRT* solved none of the case study in 60 s per segment)."""
+    p0, p1 = np.array([2.8, 3.0, 0.8]), np.array([3.2, 3.0, 0.8])
+    scene = _two_waypoint_scene(tmp_path, p0, p1, SQUARE_START)
+    budgets = []
+
+    def fake(problem, options, *, seed, mu_min=0.0, time_limit=None):
+        budgets.append(time_limit)
+        a, b = np.asarray(problem.start_platform), np.asarray(problem.goal_platform)
+        n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / 0.01)) + 1)
+        plat = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+        plat[-1] = b
+        return SegmentResult(np.repeat(problem.start_bases[None], n, axis=0), plat, {"iterations": 1})
+
+    monkeypatch.setattr("mcdpr_ompl.sampling.planner.plan_segment", fake)
+    plan_scene(scene, PlanOptions(planner="ompl", timings=False, margin={"enabled": False},
+                                  ompl={"planner": name, "sub_length": 0.1, "time_limit": 40.0}))
+    n = len(budgets)
+    assert n >= 4                                             # 0.4 m in sub-problems about 0.1 m apart
+    if shared:        # 40 s / n, then 40 s / (n - 1), ... of what is left (the stand-in takes no time)
+        assert budgets == pytest.approx([40.0 / (n - k) for k in range(n)], abs=0.5)
+    else:             # a first-solution planner stops when solved: it may use all that is left
+        assert all(b == pytest.approx(40.0, abs=2.0) for b in budgets)

@@ -136,8 +136,12 @@ class OmplSegmentPlanner:
             if remaining <= 0.05:
                 return SegmentPlan.failed(f"{task.where()}: time limit used up after {len(stats_list)} "
                                           f"sub-problems, {len(queue)} left", "time limit")
+            budget = remaining
+            if not o.first_solution:
+                # an optimising planner uses its whole budget: share what is left among the sub-problems left
+                budget = remaining / len(queue)
             res = plan_segment(problem, o, seed=(int(opts.seed) + 1000 * i + 100 * attempt + k) % (2**32 - 1),
-                               mu_min=mu_min, time_limit=remaining if math.isfinite(remaining) else None)
+                               mu_min=mu_min, time_limit=budget if math.isfinite(budget) else None)
             if not res.solved:
                 if depth < o.splits:
                     # a sub-problem too hard for the budget: aim half-way first
