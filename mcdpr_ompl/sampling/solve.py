@@ -294,6 +294,10 @@ class _Setup:
             raise _NoGoal()
 
     def release(self) -> None:
+        planner = self.ss.getPlanner()
+        if planner is not None:
+            planner.clear()          # BIT* keeps its graph of states (and through it the space) otherwise
+        self.ss.clear()
         self.ev.release()
 
 
