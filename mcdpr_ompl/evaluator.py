@@ -40,10 +40,6 @@ class ValidityEvaluator:
         self.mu_min = float(mu_min)
         self._last = (None, None, None)
 
-    @classmethod
-    def from_scene(cls, scene, *, base_margin: float = 0.0, mu_min: float = 0.0) -> "ValidityEvaluator":
-        return cls(CollisionChecker.from_scene(scene, base_margin=base_margin), mu_min)
-
     def mu(self, bases: np.ndarray, platform: np.ndarray) -> np.ndarray:
         """Capacity margin (N,) [N] (the one remembered by :meth:`valid` for the same arrays)."""
         b, p, mu = self._last

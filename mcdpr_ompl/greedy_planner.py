@@ -52,8 +52,7 @@ class GreedySegmentPlanner:
 
     label = "greedy"
 
-    def __init__(self, scene, options: PlanOptions, checker: CollisionChecker, *, max_attempts: int | None = None):
-        self.max_attempts = max_attempts        # only the first steps of the ladder (a quick try)
+    def __init__(self, scene, options: PlanOptions, checker: CollisionChecker):
         margin = options.greedy.base_clearance
         self.checker = CollisionChecker.from_scene(scene, base_margin=margin) if margin > 0 else checker
         self.evaluator = ValidityEvaluator(self.checker, options.mu_min)
@@ -65,7 +64,7 @@ class GreedySegmentPlanner:
         t_failed = 0.0
         variants = greedy_variants(self.options.greedy)
         ladder = ([(gp, False) for gp in variants[:2]] + [(variants[0], "relay")]
-                  + [(gp, False) for gp in variants[2:]] + [(variants[0], True)])[:self.max_attempts]
+                  + [(gp, False) for gp in variants[2:]] + [(variants[0], True)])
         for attempt, (gp, mode) in enumerate(ladder):
             task.step(attempt, len(ladder), "attempt")
             t0 = clock()

@@ -727,10 +727,6 @@ class ProgressBar:
         fill = int(round(frac * self.width))
         return f"{head}[{'#' * fill}{'.' * (self.width - fill)}] {self.done}/{self.total} {int(frac * 100):3d}%{tail}"
 
-    def refresh(self) -> None:
-        """Redraw now if the throttle allows (after a change of ``note``)."""
-        self._draw(final=False)
-
     def _draw(self, *, final: bool) -> None:
         if not self.active or self._closed:
             return
