@@ -23,13 +23,15 @@ _NAMES = {
     "CollisionChecker": "geometry", "Rule": "geometry",
     "ValidityEvaluator": "evaluator",
     "GreedyParams": "options", "PlatformParams": "options", "OmplOptions": "options",
-    "SmoothingOptions": "options", "PlanOptions": "options",
+    "SmoothingOptions": "options", "MarginOptions": "options", "OptimiseOptions": "options",
+    "DEFAULT_CLEARANCE": "options", "PlanOptions": "options",
     "Plan": "plan", "Samples": "plan", "SegmentRecord": "plan", "PlanStats": "plan", "GreedyHistory": "plan",
     "OmplHistory": "plan", "read_plan": "plan", "write_plan": "plan",
     "SegmentTask": "task", "SegmentPlan": "task", "SegmentPlanner": "task", "Status": "task",
+    "optimise_segment": "optimise", "path_duration": "timing",
     "plan_scene": "pipeline",
     "ValidationReport": "validation", "validate_samples": "validation", "validate_plan": "validation",
-    "run_comparison": "compare",
+    "run_comparison": "compare", "plan_quality": "quality", "PlanQuality": "quality",
     "time_parameterise": "trajectory", "export_trajectory": "trajectory", "write_trajectory": "trajectory",
 }
 

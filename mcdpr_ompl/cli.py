@@ -146,8 +146,11 @@ def _plan_options(args, scene):
         ompl["debug"] = True
     return PlanOptions.from_scene(scene, planner=args.planner, greedy=greedy, platform=platform, ompl=ompl,
                                   smoothing={"enabled": not args.no_smooth},
-                                  margin={"enabled": not args.first_solution}, seed=args.seed,
-                                  timings=not args.no_timings, mu_min=args.mu_min)
+                                  margin={"enabled": not args.first_solution},
+                                  optimise={"enabled": not args.no_optimise}, seed=args.seed,
+                                  timings=not args.no_timings, mu_min=args.mu_min,
+                                  **({} if args.clearance is None else {"clearance": args.clearance,
+                                                                       "clearance_required": True}))
 
 
 class _PlanProgress:
@@ -252,12 +255,15 @@ def _cmd_plan(args) -> int:
         print(f"{scene.name}: {opts.planner} planner, {len(plan.segments)} segments, {plan.stats.n_samples} samples")
         for s in plan.segments:
             tt = f", {sum(s.time_s.values()):.3f} s" if s.time_s else ""
+            cl = s.details.get("clearance")
+            cl = f", clearance {cl:g} m" if cl is not None else ""
             print(f"  segment {s.index}->{s.to}: {s.iterations:3d} iterations, "
-                  f"µ {s.mu_before:7.2f} -> {s.mu_after:6.2f} N, min along path {s.mu_min:.2f} N{tt}")
+                  f"µ {s.mu_before:7.2f} -> {s.mu_after:6.2f} N, min along path {s.mu_min:.2f} N{cl}{tt}")
         st = plan.stats
         tt = f", planning {st.plan_time_s:.3f} s" if st.plan_time_s is not None else ""
+        cl = f", planned with a clearance of {st.clearance:g} m" if st.clearance else ""
         print(f"  total: µ min {st.mu_min:.2f} N, µ mean {st.mu_mean:.2f} N, platform path "
-              f"{st.platform_path_length:.2f} m{tt}; validation gate passed")
+              f"{st.platform_path_length:.2f} m{cl}{tt}; validation gate passed")
     if not args.no_quality:
         from .quality import plan_quality
         q = plan_quality(plan, scene_file, bound=plan.stats.mu_bound)
@@ -319,9 +325,13 @@ def _cmd_verify(args) -> int:
         wps = scene.waypoint_array
     if plan.robot != scene.robot:
         problems.append("plan robot parameters differ from the scene's")
-    rep = validate_samples(samples, wps, CollisionChecker.from_scene(scene))
+    clearance = args.clearance if args.clearance is not None else (plan.stats.clearance or 0.0)
+    if not math.isfinite(clearance):
+        clearance = 0.0
+    rep = validate_samples(samples, wps, CollisionChecker.from_scene(scene, base_margin=clearance,
+                                                                     cable_margin=clearance))
     if problems or not rep.ok:
-        print(f"{args.plan}: INVALID")
+        print(f"{args.plan}: INVALID" + (f" (checked with a clearance of {clearance:g} m)" if clearance else ""))
         for p in problems:
             print(f"  {p}")
         for v in rep.first(args.max_report):
@@ -329,7 +339,8 @@ def _cmd_verify(args) -> int:
         if rep.counts:
             print("  counts: " + ", ".join(f"{k} {v}" for k, v in sorted(rep.counts.items())))
         return EXIT_INFEASIBLE
-    print(f"{args.plan}: valid ({len(samples)} samples, µ min {samples.mu.min():.2f} N)")
+    print(f"{args.plan}: valid ({len(samples)} samples, µ min {samples.mu.min():.2f} N"
+          + (f", clearance {clearance:g} m kept)" if clearance else ")"))
     from .quality import plan_quality
     print(_quality_line(plan_quality(plan, scene, bound=plan.stats.mu_bound)))
     return EXIT_OK
@@ -413,7 +424,7 @@ def _cmd_compare(args) -> int:
 
 # ------------------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    from .options import OMPL_PLANNERS, GreedyParams, OmplOptions, PlatformParams
+    from .options import DEFAULT_CLEARANCE, OMPL_PLANNERS, GreedyParams, OmplOptions, PlatformParams
 
     g, o, pp = GreedyParams(), OmplOptions(), PlatformParams()
     fmt = _HelpFormatter
@@ -450,8 +461,15 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--first-solution", action="store_true",
                    help="keep only µ > --mu-min (the first plan found, as the paper does) instead of planning each "
                         "segment with the capacity margin raised to fractions of the scene's µ bound first")
+    c.add_argument("--no-optimise", action="store_true",
+                   help="keep the planners' raw segments: no shortcutting, turn merging or corner smoothing after "
+                        "the planner (with --first-solution and --no-smooth, the paper's Algorithm 2 output)")
     c.add_argument("--mu-min", type=_nonnegative_float, default=0.0, metavar="N",
                    help="required capacity margin µ along the whole plan [N], >= 0")
+    c.add_argument("--clearance", type=_nonnegative_float, metavar="M",
+                   help="required gap [m] between the bases and the obstacles, between bases, and between the cables "
+                        f"and the obstacles (default: the scene's [planner] clearance, else {DEFAULT_CLEARANCE:g} m "
+                        "where a segment can keep it and none where it cannot)")
     c.add_argument("--via-spacing", type=_positive_float, metavar="M",
                    help="insert via points every M metres along clearance-maximising routes (paper, section 4); "
                         "default: none")
@@ -482,6 +500,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("scene", help="the scene file the plan was made for (TOML)")
     c.add_argument("plan", help="plan file (JSON)")
     c.add_argument("--max-report", type=_positive_int, default=10, help="violations listed at most")
+    c.add_argument("--clearance", type=_nonnegative_float, metavar="M",
+                   help="also require this gap [m] between bases and obstacles, between bases, and between cables "
+                        "and obstacles (default: the clearance the plan records, 0 for older plans)")
     c.set_defaults(func=_cmd_verify)
 
     c = sub.add_parser("plot", help="static top-view figure of a plan (PNG)", formatter_class=fmt)

@@ -17,13 +17,16 @@ BASE_OBSTACLE
 BASE_BASE
     two base centres are closer than ``2 r + base_margin`` (touching is free).
 CABLE_OBSTACLE
-    the segment from ``A_j = (x_j, y_j, H)`` to the platform meets an obstacle volume ``O_m``.
+    the segment from ``A_j = (x_j, y_j, H)`` to the platform meets an obstacle volume ``O_m``, grown
+    by ``cable_margin`` (radius ``R_m + cable_margin``, height ``h_m + cable_margin``: a cylinder that
+    contains every point within ``cable_margin`` of ``O_m``, so a free cable keeps at least that gap).
 PLATFORM_OBSTACLE
     the platform lies in an obstacle volume ``O_m``.
 PLATFORM_BOUNDS
     the platform is outside the floor rectangle (boundary inside) or ``z <= 0`` or ``z >= H``.
 
-``base_margin`` applies to obstacles and to base pairs, not to the floor edge. The three base
+``base_margin`` applies to obstacles and to base pairs, not to the floor edge; ``cable_margin`` to
+cables only (the platform itself may come closer, e.g. above a table it picks from). The three base
 rules accept a contact tolerance of :data:`CONTACT_TOL` = 1e-9 m in favour of "free".
 
 Every test is an exact analytic one, no polygonal approximation of a circle and no sampling:
@@ -266,6 +269,8 @@ class CollisionChecker:
     base_margin : float, keyword-only
         Extra clearance [m] >= 0 added to the obstacle inflation (R + r + base_margin) and to the
         base-base distance (2 r + base_margin). Not applied to the floor edge.
+    cable_margin : float, keyword-only
+        Clearance [m] >= 0 every cable keeps from every obstacle (the cylinders grown by it).
     names : sequence of M str, optional
         Obstacle labels for :meth:`explain` (default ``"obstacle-<index>"``).
     prune : {"auto", "dense", "strtree"}, keyword-only
@@ -281,7 +286,8 @@ class CollisionChecker:
     """
 
     def __init__(self, bounds, centers, radii, heights, robot: Robot = _DEFAULT_ROBOT, *,
-                 base_margin: float = 0.0, names: Sequence[str] | None = None, prune: str = "auto"):
+                 base_margin: float = 0.0, cable_margin: float = 0.0, names: Sequence[str] | None = None,
+                 prune: str = "auto"):
         if not isinstance(robot, Robot):
             raise InputError(f"robot: expected a mcdpr_ompl.robot.Robot, got {type(robot).__name__}")
         b = _as_float(bounds, "bounds")
@@ -308,10 +314,11 @@ class CollisionChecker:
             raise InputError(f"radii: every radius must be > 0, got {rad.tolist()}")
         if (hgt <= 0.0).any():
             raise InputError(f"heights: every height must be > 0, got {hgt.tolist()}")
-        if isinstance(base_margin, bool) or not isinstance(base_margin, (int, float, np.floating, np.integer)):
-            raise InputError(f"base_margin: expected a number, got {base_margin!r}")
-        if not math.isfinite(base_margin) or base_margin < 0.0:
-            raise InputError(f"base_margin: must be finite and >= 0, got {base_margin!r}")
+        for label, value in (("base_margin", base_margin), ("cable_margin", cable_margin)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise InputError(f"{label}: expected a number, got {value!r}")
+            if not math.isfinite(value) or value < 0.0:
+                raise InputError(f"{label}: must be finite and >= 0, got {value!r}")
         if names is None:
             names = tuple(f"obstacle-{i}" for i in range(m))
         else:
@@ -324,6 +331,7 @@ class CollisionChecker:
         self.robot = robot
         self.bounds = tuple(float(v) for v in b)
         self.base_margin = float(base_margin)
+        self.cable_margin = float(cable_margin)
         self.names = names
         r = robot.base_radius
         self._r = r
@@ -333,30 +341,37 @@ class CollisionChecker:
         self._rad = rad.copy()
         self._hgt = hgt.copy()
         self._rad2 = rad * rad
+        # the cylinders the cables must miss: grown by cable_margin
+        self._crad2 = (rad + self.cable_margin) ** 2
+        self._chgt = hgt + self.cable_margin
         self._infl = rad + r + self.base_margin          # base-centre exclusion radius per obstacle
         self._infl2 = np.maximum(self._infl - CONTACT_TOL, 0.0) ** 2     # touching within CONTACT_TOL is free
         self._pair_dist = 2.0 * r + self.base_margin
         self._pair2 = max(self._pair_dist - CONTACT_TOL, 0.0) ** 2
         self._inset_exact = (b[0] + r, b[1] + r, b[2] - r, b[3] - r)
         self._inset = (b[0] + r - CONTACT_TOL, b[1] + r - CONTACT_TOL, b[2] - r + CONTACT_TOL, b[3] - r + CONTACT_TOL)
-        for arr in (self._cx, self._cy, self._rad, self._hgt, self._rad2, self._infl, self._infl2):
+        for arr in (self._cx, self._cy, self._rad, self._hgt, self._rad2, self._crad2, self._chgt, self._infl,
+                    self._infl2):
             arr.setflags(write=False)
         self._use_tree = m > 0 and (prune == "strtree" or (prune == "auto" and m >= STRTREE_MIN_OBSTACLES))
         self.prune = prune
         self._tree = None
         if self._use_tree:
-            boxes = shapely.box(self._cx - self._infl, self._cy - self._infl, self._cx + self._infl, self._cy + self._infl)
+            box = np.maximum(self._infl, rad + self.cable_margin)     # holds the base and the cable tests
+            boxes = shapely.box(self._cx - box, self._cy - box, self._cx + box, self._cy + box)
             self._tree = shapely.STRtree(boxes)
 
     @classmethod
-    def from_scene(cls, scene, *, base_margin: float = 0.0, prune: str = "auto") -> "CollisionChecker":
+    def from_scene(cls, scene, *, base_margin: float = 0.0, cable_margin: float = 0.0,
+                   prune: str = "auto") -> "CollisionChecker":
         """Checker of a :class:`~mcdpr_ompl.scene.Scene` (its bounds, robot and obstacles)."""
         obs = tuple(scene.obstacles)
         return cls(scene.bounds,
                    [tuple(o.center) for o in obs],
                    [o.radius for o in obs],
                    [o.height for o in obs],
-                   scene.robot, base_margin=base_margin, names=[o.name for o in obs], prune=prune)
+                   scene.robot, base_margin=base_margin, cable_margin=cable_margin, names=[o.name for o in obs],
+                   prune=prune)
 
     @property
     def n_obstacles(self) -> int:
@@ -365,7 +380,8 @@ class CollisionChecker:
 
     def __repr__(self) -> str:
         return (f"CollisionChecker(bounds={self.bounds}, obstacles={self.n_obstacles}, "
-                f"base_radius={self._r}, exit_height={self._h_exit}, base_margin={self.base_margin})")
+                f"base_radius={self._r}, exit_height={self._h_exit}, base_margin={self.base_margin}, "
+                f"cable_margin={self.cable_margin})")
 
     # ------------------------------------------------------------------ flat kernels
     def _floor_ok(self, x, y):
@@ -426,9 +442,9 @@ class CollisionChecker:
             base_hit = d2 < self._infl2
             if reduce:
                 base_hit = base_hit.any(axis=(1, 2))
-        lo, hi = _cable_t_interval(p[:, 2:3], self._hgt, self._h_exit)         # (n, M)
+        lo, hi = _cable_t_interval(p[:, 2:3], self._chgt, self._h_exit)        # (n, M)
         # empty z interval -> no hit possible: compare against -1 instead of R^2
-        r2 = np.where(lo <= hi, self._rad2, -1.0)[:, None, :]                  # (n, 1, M)
+        r2 = np.where(lo <= hi, self._crad2, -1.0)[:, None, :]                 # (n, 1, M)
         q = _cable_min_d2(ax, ay, d2, (p[:, 0:1] - x)[..., None], (p[:, 1:2] - y)[..., None],
                           lo[:, None, :], hi[:, None, :])
         cable_hit = q < r2
@@ -468,9 +484,9 @@ class CollisionChecker:
         d2 = ax * ax + ay * ay
         if want_base:
             base_hit[cfg[d2 < self._infl2[obs]]] = True
-        lo, hi = _cable_t_interval(p[cfg, 2], self._hgt[obs], self._h_exit)
+        lo, hi = _cable_t_interval(p[cfg, 2], self._chgt[obs], self._h_exit)
         q = _cable_min_d2(ax, ay, d2, pxf[seg] - xf[seg], pyf[seg] - yf[seg], lo, hi)
-        hit = (q < self._rad2[obs]) & (lo <= hi)
+        hit = (q < self._crad2[obs]) & (lo <= hi)
         cable_hit.reshape(-1)[seg[hit]] = True
         return base_hit, cable_hit
 
@@ -558,6 +574,7 @@ class CollisionChecker:
                 dyp = py - cy
                 if ((dxp * dxp + dyp * dyp < rad2) & (pz <= hgt)).any():
                     mask |= Rule.PLATFORM_OBSTACLE
+            hgt, rad2 = self._chgt, self._crad2          # the cables' grown cylinders
             dz = pz - H                                  # as in _cable_t_interval
             if dz != 0.0:
                 inv = 1.0 / dz
@@ -827,7 +844,8 @@ class CollisionChecker:
         if self.n_obstacles:
             cable = self._dense_kernel(x[None], y[None], p[None], False, False)[1][0]   # (4, M)
             for j, m in zip(*np.nonzero(cable)):
-                out.append(f"cable {j} vs obstacle {self.names[m]!r}")
+                out.append(f"cable {j} vs obstacle {self.names[m]!r}"
+                           + (f" (with {self.cable_margin:g} m of clearance)" if self.cable_margin else ""))
             for m in np.flatnonzero(self._platform_inside(p[None])[0]):
                 out.append(f"platform vs obstacle {self.names[m]!r}")
         if self._platform_out(p[None])[0]:

@@ -47,14 +47,16 @@ class GreedySegmentPlanner:
     ----------
     scene : Scene
     options : PlanOptions — ``greedy``, ``platform``, ``smoothing``, ``mu_min``, ``seed``.
-    checker : CollisionChecker — the gate's; the planner adds ``greedy.base_clearance`` to it.
+    checker : CollisionChecker — the gate's; the planner plans with ``clearance`` (and at least
+        ``greedy.base_clearance`` for the bases) added to it.
     """
 
     label = "greedy"
 
     def __init__(self, scene, options: PlanOptions, checker: CollisionChecker):
-        margin = options.greedy.base_clearance
-        self.checker = CollisionChecker.from_scene(scene, base_margin=margin) if margin > 0 else checker
+        margin = max(options.greedy.base_clearance, options.clearance)
+        self.checker = (CollisionChecker.from_scene(scene, base_margin=margin, cable_margin=options.clearance)
+                        if margin > 0 or options.clearance > 0 else checker)
         self.evaluator = ValidityEvaluator(self.checker, options.mu_min)
         self.options = options
 

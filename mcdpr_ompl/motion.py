@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "MOVE_TOL",
+    "drive_reversals",
     "BASE_SPACING",
     "PLATFORM_SPACING",
     "HEADING_TOLERANCE_DEG",
@@ -110,3 +112,21 @@ def path_lengths(bases: np.ndarray, platform: np.ndarray) -> tuple[np.ndarray, f
     lb = base_steps(bases).sum(axis=0)
     lp = float(np.linalg.norm(np.diff(platform, axis=0), axis=1).sum())
     return lb, lp
+
+
+#: A base moving less than this between two samples does not count for drive reversals [m].
+MOVE_TOL = 1e-6
+
+
+def drive_reversals(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:
+    """Sign changes of each base's forward displacement: bases (T, 4, 3) -> int (4,)."""
+    d = np.diff(bases[:, :, :2], axis=0)                                  # (T-1, 4, 2)
+    yaw = bases[:-1, :, 2] + 0.5 * wrap_angle(np.diff(bases[:, :, 2], axis=0))
+    fwd = d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)               # (T-1, 4)
+    moved = np.hypot(d[..., 0], d[..., 1]) > tol
+    out = np.zeros(bases.shape[1], dtype=np.int64)
+    for j in range(bases.shape[1]):
+        s = np.sign(fwd[moved[:, j], j])
+        s = s[s != 0]
+        out[j] = int(np.count_nonzero(s[1:] != s[:-1]))
+    return out

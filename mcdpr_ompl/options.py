@@ -21,11 +21,13 @@ from .motion import PLATFORM_SPACING, SMOOTH_PLATFORM_STEP
 
 __all__ = [
     "MAX_SEED",
+    "DEFAULT_CLEARANCE",
     "GreedyParams",
     "PlatformParams",
     "OmplOptions",
     "SmoothingOptions",
     "MarginOptions",
+    "OptimiseOptions",
     "PlanOptions",
     "OMPL_PLANNERS",
     "REFUSED_OMPL_PLANNERS",
@@ -33,6 +35,10 @@ __all__ = [
     "OBJECTIVES",
     "check_combination",
 ]
+
+#: Clearance [m] a plan keeps by default from obstacles (bases and cables) and between bases: a
+#: preference, dropped on a segment that cannot keep it (a clearance the user sets is required).
+DEFAULT_CLEARANCE = 0.03
 
 #: Largest seed of a run (the sampling planner derives its per-sub-problem OMPL seeds from it).
 MAX_SEED = 2**31 - 1
@@ -301,6 +307,33 @@ class MarginOptions:
             raise InputError(f"margin.trial_time_limit: must be a number of seconds > 0, got {self.trial_time_limit!r}")
 
 
+# --------------------------------------------------------------------------------- optimise
+@dataclass(frozen=True)
+class OptimiseOptions:
+    """The shared post-optimisation of every solved segment (:mod:`mcdpr_ompl.optimise`).
+
+    enabled : shortcut and smooth each segment, keeping its µ floor and every clearance
+        (``--no-optimise``: the planners' raw output, e.g. the paper's Algorithm 2 as it is).
+    min_gap : smallest span, in samples, of a farthest-reach shortcut.
+    random_tries : random shortcuts tried per segment after the farthest-reach pass (seeded).
+    smooth : round the corners of the result with the B-spline stage (re-checked).
+    """
+
+    enabled: bool = True
+    min_gap: int = 4
+    random_tries: int = 60
+    smooth: bool = True
+
+    def __post_init__(self):
+        for name in ("enabled", "smooth"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"optimise.{name}: must be true or false, got {getattr(self, name)!r}")
+        if not is_integer(self.min_gap) or self.min_gap < 2:
+            raise InputError(f"optimise.min_gap: must be an integer >= 2, got {self.min_gap!r}")
+        if not is_integer(self.random_tries) or self.random_tries < 0:
+            raise InputError(f"optimise.random_tries: must be an integer >= 0, got {self.random_tries!r}")
+
+
 # ----------------------------------------------------------------------------------- the run
 PLANNER_KINDS = ("greedy", "ompl")
 
@@ -314,9 +347,14 @@ class PlanOptions:
     ompl : :class:`OmplOptions` (a mapping of its fields is accepted and checked).
     smoothing : :class:`SmoothingOptions`.
     margin : :class:`MarginOptions` (µ as the objective; ``enabled=False`` for first solutions).
+    optimise : :class:`OptimiseOptions` (the shared post-optimisation; ``enabled=False`` for raw output).
     seed : seed of every random choice (numpy Generator, OMPL's RNG), in [0, :data:`MAX_SEED`].
     timings : put wall-clock times in the plan (omit them for byte-identical plan files).
     mu_min [N] : the plan must keep µ above this.
+    clearance [m] : the gap the bases keep from obstacles and from each other, and the cables from
+        obstacles, while planning (the post-optimisation keeps it too), >= 0.
+    clearance_required : True: a segment that cannot keep ``clearance`` fails; False (the default
+        clearance): such a segment is planned again with none, and its record says so.
     """
 
     planner: str = "greedy"
@@ -325,19 +363,27 @@ class PlanOptions:
     ompl: OmplOptions = field(default_factory=OmplOptions)
     smoothing: SmoothingOptions = field(default_factory=SmoothingOptions)
     margin: MarginOptions = field(default_factory=MarginOptions)
+    optimise: OptimiseOptions = field(default_factory=OptimiseOptions)
     seed: int = 0
     timings: bool = True
     mu_min: float = 0.0
+    clearance: float = DEFAULT_CLEARANCE
+    clearance_required: bool = False
 
     def __post_init__(self):
         if self.planner not in PLANNER_KINDS:
             raise InputError(f"planner: expected 'greedy' or 'ompl', got {self.planner!r}")
         if not is_number(self.mu_min):
             raise InputError(f"mu_min: expected a finite number [N], got {self.mu_min!r}")
+        if not is_number(self.clearance) or self.clearance < 0:
+            raise InputError(f"clearance: expected a finite number of metres >= 0, got {self.clearance!r}")
+        if not isinstance(self.clearance_required, bool):
+            raise InputError(f"clearance_required: must be true or false, got {self.clearance_required!r}")
         if not is_integer(self.seed) or not 0 <= self.seed <= MAX_SEED:
             raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {self.seed!r}")
         for name, cls in (("greedy", GreedyParams), ("platform", PlatformParams), ("ompl", OmplOptions),
-                          ("smoothing", SmoothingOptions), ("margin", MarginOptions)):
+                          ("smoothing", SmoothingOptions), ("margin", MarginOptions),
+                          ("optimise", OptimiseOptions)):
             value = getattr(self, name)
             if isinstance(value, dict):
                 object.__setattr__(self, name, _build(cls, value, "planner.ompl" if name == "ompl" else name))
@@ -360,8 +406,9 @@ class PlanOptions:
             ``platform_step``, ``platform_neighbourhood``, ``platform_slack``) and ``ompl`` (the
             fields of :class:`OmplOptions`).
         **overrides
-            Fields of :class:`PlanOptions`. ``greedy``, ``platform``, ``ompl``, ``smoothing`` and
-            ``margin`` may be mappings of some of their fields, applied over the scene's values (an
+            Fields of :class:`PlanOptions`. A scene's ``[planner] clearance`` sets ``clearance``
+            and makes it required, unless ``clearance`` is overridden. ``greedy``, ``platform``, ``ompl``, ``smoothing``,
+            ``margin`` and ``optimise`` may be mappings of some of their fields, applied over the scene's values (an
             instance replaces them whole). A ``base_step`` override below the resulting
             ``min_step`` lowers ``min_step`` with it, unless ``min_step`` is overridden too.
 
@@ -375,10 +422,14 @@ class PlanOptions:
             Unknown keys or bad values, naming the scene file and the table.
         """
         greedy, platform, ompl = table_options(scene)
+        tables = getattr(scene, "planner", None) or {}
+        if "clearance" in tables and "clearance" not in overrides:
+            overrides = {"clearance": tables["clearance"], "clearance_required": True, **overrides}
         unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
         if unknown:
             raise InputError(f"PlanOptions: unknown option(s) {', '.join(unknown)}")
-        parts = {"greedy": greedy, "platform": platform, "ompl": ompl, "smoothing": {}, "margin": {}}
+        parts = {"greedy": greedy, "platform": platform, "ompl": ompl, "smoothing": {}, "margin": {},
+                 "optimise": {}}
         for name, base in parts.items():
             over = overrides.pop(name, None)
             if over is None:

@@ -12,9 +12,12 @@
    with µ as the objective: the segment is tried with the validity threshold raised to fractions
    of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last; a segment that fails at
    ``mu_min`` too raises :class:`~mcdpr_ompl.errors.PlanningFailed` naming it and the reason;
-5. assembly: the samples (parked bases held exactly still), µ recomputed, the validation gate
-   (:mod:`.validation`); a plan that fails it is never returned;
-6. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
+5. the shared post-optimisation of each solved segment (:mod:`.optimise`: shortcuts, corner
+   smoothing, µ kept above the segment's floor), with its own seeded generator per segment;
+6. assembly: the samples (parked bases held exactly still), adjacent in-place turns merged
+   across segment ends, µ recomputed, the validation gate (:mod:`.validation`); a plan that
+   fails it is never returned;
+7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ import numpy as np
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths
+from .evaluator import ValidityEvaluator
+from .optimise import merge_turns, optimise_segment
 from .options import PlanOptions
 from .placement import best_placement, mu_bound
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
@@ -74,7 +79,6 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     t_start = clock()
     rng = np.random.default_rng(opts.seed)
     checker = CollisionChecker.from_scene(scene)
-    planner = segment_planner(scene, opts, checker)
     wps = scene.waypoint_array
     n_seg = wps.shape[0] - 1
     pv = checker.platform_violations(wps)
@@ -84,9 +88,44 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                              reason="way-point inside an obstacle")
     stage = {"initial_placement": 0.0, "base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0,
              "failed_attempts": 0.0, "validation": 0.0}
+    # the clearance: required (one value) or preferred (then none where a segment cannot keep it)
+    levels = [opts.clearance] if opts.clearance_required or opts.clearance == 0 else [opts.clearance, 0.0]
+    planners: dict[tuple[float, float], SegmentPlanner] = {}
+    keepers: dict[float, CollisionChecker] = {0.0: checker}
+
+    def planner_for(tau: float, c: float) -> tuple[SegmentPlanner, PlanOptions]:
+        o = raised_options(replace(opts, clearance=c), tau)
+        if (tau, c) not in planners:
+            planners[(tau, c)] = segment_planner(scene, o, checker)
+        return planners[(tau, c)], o
+
+    def keeper(c: float) -> CollisionChecker:
+        """The collision rules with clearance c (what the post-optimisation keeps)."""
+        if c not in keepers:
+            keepers[c] = CollisionChecker.from_scene(scene, base_margin=c, cable_margin=c)
+        return keepers[c]
+
+    if opts.clearance_required and opts.clearance > 0:
+        for k in range(wps.shape[0]):
+            near = _within(scene, wps[k], opts.clearance)
+            if near:
+                raise PlanningFailed(
+                    f"segment {max(k - 1, 0)}: way-point {k} {wps[k].tolist()} is within the clearance "
+                    f"{opts.clearance:g} m of obstacle {near!r}: no cable can keep it there (plan with a smaller "
+                    f"--clearance)", segment=max(k - 1, 0), reason="way-point within the clearance")
     t0 = clock()
-    start, mu0 = initial_placement(scene, planner.checker, rng)
+    for c in levels:
+        planner = planner_for(opts.mu_min, c)[0]
+        try:
+            start, mu0 = initial_placement(scene, planner.checker, rng)
+            break
+        except PlanningFailed:
+            if c == levels[-1]:
+                raise
     stage["initial_placement"] = clock() - t0
+    if opts.clearance_required and scene.start is not None and keeper(opts.clearance).violations(start, wps[0]):
+        raise PlanningFailed(f"segment 0: the scene's [start] placement is closer to an obstacle or another base "
+                             f"than the clearance {opts.clearance:g} m", segment=0, reason="start within the clearance")
     if mu0 <= opts.mu_min or checker.violations(start, wps[0]) != 0:
         raise PlanningFailed(f"segment 0: the start placement is not valid at way-point 0 (µ {mu0:.2f} N, "
                              f"{', '.join(describe(int(checker.violations(start, wps[0])))) or 'no collision'})",
@@ -100,36 +139,49 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     t0 = clock()
     bound = mu_bound(scene) if opts.margin.enabled else None
     stage["mu_bound"] = clock() - t0
-    raised: dict[float, SegmentPlanner] = {}
 
-    parts_b, parts_p, parts_seg, records = [start[None]], [wps[0][None]], [np.array([0])], []
+    parts_b, parts_p, parts_seg, records, used = [start[None]], [wps[0][None]], [np.array([0])], [], []
     cur, n_before = start, 1
     for i in range(n_seg):
         tell("segment", i)
         report = (lambda done, total, what, i=i: tell("step", i, done=done, total=total, what=what)) if progress else None
         trials = []
-        for tau in thresholds(opts, bound, float(capacity_margin(cur, wps[i], checker.robot))):
-            o = raised_options(opts, tau)
-            if tau != opts.mu_min and tau not in raised:
-                raised[tau] = segment_planner(scene, o, checker)
-            p = planner if tau == opts.mu_min else raised[tau]
-            t0 = clock()
-            out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene, o, clock, report))
+        for c in levels:
+            # a preferred clearance that the segment's start or target cannot have is skipped
+            if c != levels[-1] and (keeper(c).violations(cur, wps[i]) or _within(scene, wps[i + 1], c)):
+                trials.append({"clearance": c, "reason": "the segment's start or target is within the clearance"})
+                continue
+            for tau in thresholds(opts, bound, float(capacity_margin(cur, wps[i], checker.robot))):
+                p, o = planner_for(tau, c)
+                t0 = clock()
+                out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene, o, clock, report))
+                if out.solved:
+                    break
+                trials.append({"mu_floor": tau, "clearance": c, "reason": out.reason,
+                               **({"time_s": clock() - t0} if opts.timings else {})})
             if out.solved:
                 break
-            trials.append({"mu_floor": tau, "reason": out.reason, **({"time_s": clock() - t0} if opts.timings else {})})
         if not out.solved:
             tell("failed", i, message=out.message)
             raise PlanningFailed(out.message, segment=i, reason=out.reason)
-        if opts.margin.enabled:
+        out.details["clearance"] = c
+        used.append(c)
+        if opts.margin.enabled or len(levels) > 1:
             out.details.update(mu_floor=tau, margin_trials=trials)
             out.times["margin_trials"] = sum(t.get("time_s", 0.0) for t in trials)
+        if opts.optimise.enabled:
+            t0 = clock()
+            opt = optimise_segment(out.bases, out.platform, out.mu, ValidityEvaluator(keeper(c), opts.mu_min),
+                                   np.random.default_rng([opts.seed, i]), opts.optimise)
+            out.bases, out.platform, out.mu = opt.bases, opt.platform, opt.mu
+            out.details["optimise"] = opt.details
+            out.times["optimise"] = clock() - t0
         k = out.bases.shape[0] - 1
         parts_b.append(out.bases[1:])
         parts_p.append(out.platform[1:])
         parts_seg.append(np.full(k, i))
         records.append(SegmentRecord(
-            index=i, to=i + 1, planner=planner.label, sample_start=0 if i == 0 else n_before,
+            index=i, to=i + 1, planner=p.label, sample_start=0 if i == 0 else n_before,
             sample_stop=n_before + k, iterations=int(out.iterations), mu_before=out.mu_before,
             mu_after=out.mu_after, mu_min=float(out.mu.min()), history=out.history,
             time_s=out.times if opts.timings else None, details=out.details))
@@ -140,8 +192,20 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
 
     bases = _hold_still(np.concatenate(parts_b))
     plat = np.concatenate(parts_p)
+    seg = np.concatenate(parts_seg)
     mu = capacity_margin(bases, plat, checker.robot)
-    samples = Samples(np.arange(bases.shape[0], dtype=np.float64), np.concatenate(parts_seg), bases, plat, mu)
+    if opts.optimise.enabled:
+        # one turn where a segment's last turn meets the next one's first (µ kept above the plan's min)
+        t0 = clock()
+        bases, plat, origin = merge_turns(bases, plat, ValidityEvaluator(keeper(min(used)),
+                                                                         max(opts.mu_min, float(mu.min()) - 1e-9)))
+        if origin.size != seg.size:
+            seg = seg[origin]
+            mu = capacity_margin(bases, plat, checker.robot)
+            records = [replace(r, sample_start=0 if r.index == 0 else int(np.flatnonzero(seg == r.index)[0]),
+                               sample_stop=int(np.flatnonzero(seg == r.index)[-1]) + 1) for r in records]
+        stage["optimise"] = stage.get("optimise", 0.0) + clock() - t0
+    samples = Samples(np.arange(bases.shape[0], dtype=np.float64), seg, bases, plat, mu)
     t0 = clock()
     report = validate_samples(samples, wps, checker)
     stage["validation"] = clock() - t0
@@ -152,7 +216,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     lb, lp = path_lengths(bases, plat)
     stats = PlanStats(success=True, mu_min=float(mu.min()), mu_mean=float(mu.mean()), base_path_length=lb,
                       platform_path_length=lp, n_samples=int(bases.shape[0]), seed=int(opts.seed), timed=False,
-                      validated=True, mu_bound=None if bound is None else float(bound))
+                      validated=True, mu_bound=None if bound is None else float(bound), clearance=float(min(used)))
     if opts.timings:
         stats.plan_time_s = clock() - t_start
         stats.stage_time_s = stage
@@ -209,6 +273,15 @@ def initial_placement(scene: Scene, checker: CollisionChecker, rng: np.random.Ge
             f"no wrench-feasible, collision-free initial base placement found for way-point 0 "
             f"(best µ {mu:.2f} N)", segment=0, reason="initial placement")
     return best, mu
+
+
+def _within(scene: Scene, p: np.ndarray, c: float) -> str | None:
+    """The name of an obstacle whose cylinder grown by ``c`` [m] holds the platform point ``p`` (3,)
+    (the cables, which start there, cannot keep the clearance), or None."""
+    for o in scene.obstacles:
+        if math.hypot(p[0] - o.center[0], p[1] - o.center[1]) < o.radius + c and p[2] < o.height + c:
+            return o.name
+    return None
 
 
 def _hold_still(bases: np.ndarray, tol: float = 1e-9) -> np.ndarray:

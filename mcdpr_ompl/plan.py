@@ -384,6 +384,8 @@ class PlanStats:
     timed : ``samples.t`` are seconds (a time-parameterised plan).
     plan_time_s [s], stage_time_s {stage: s} : wall-clock times (None with ``--no-timings``).
     mu_bound [N] : the scene's µ bound the plan's thresholds were raised towards (None without).
+    clearance [m] : the clearance every segment was planned with (the smallest over the segments;
+        None in older plans, read as 0 by ``mcdpr verify``).
     extra : further keys (e.g. ``duration_s`` of a timed plan), kept as read.
     """
 
@@ -399,10 +401,11 @@ class PlanStats:
     plan_time_s: float | None = None
     stage_time_s: dict | None = None
     mu_bound: float | None = None
+    clearance: float | None = None
     extra: dict = field(default_factory=dict)
 
     _KNOWN = ("success", "mu_min", "mu_mean", "base_path_length", "platform_path_length", "n_samples", "seed",
-              "timed", "validated", "plan_time_s", "stage_time_s", "mu_bound")
+              "timed", "validated", "plan_time_s", "stage_time_s", "mu_bound", "clearance")
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "plan.stats") -> "PlanStats":
@@ -412,7 +415,7 @@ class PlanStats:
             for k in ("success", "timed", "validated"):
                 if k in kw:
                     kw[k] = bool(kw[k])
-            for k in ("mu_min", "mu_mean", "platform_path_length", "mu_bound"):
+            for k in ("mu_min", "mu_mean", "platform_path_length", "mu_bound", "clearance"):
                 if k in kw:
                     kw[k] = _float(kw[k])
             for k in ("n_samples",):
@@ -428,7 +431,7 @@ class PlanStats:
 
     def to_dict(self) -> dict:
         out = {k: getattr(self, k) for k in self._KNOWN}
-        for k in ("plan_time_s", "stage_time_s", "mu_bound"):
+        for k in ("plan_time_s", "stage_time_s", "mu_bound", "clearance"):
             if out[k] is None:
                 del out[k]
         return {**out, **self.extra}

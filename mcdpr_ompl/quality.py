@@ -28,13 +28,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .motion import IN_PLACE_TOL, path_lengths, wrap_angle
+from .motion import IN_PLACE_TOL, MOVE_TOL, drive_reversals, path_lengths, wrap_angle
 from .placement import mu_bound
 
 __all__ = ["PlanQuality", "plan_quality", "mu_bound", "drive_reversals", "clearances", "MOVE_TOL", "CABLE_POINTS"]
 
-#: A base moving less than this between two samples does not count for drive reversals [m].
-MOVE_TOL = 1e-6
 #: Points per cable at which the cable-obstacle clearance is evaluated.
 CABLE_POINTS = 33
 
@@ -61,20 +59,6 @@ class PlanQuality:
 
     def to_dict(self) -> dict:
         return asdict(self)
-
-
-def drive_reversals(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:
-    """Sign changes of each base's forward displacement: bases (T, 4, 3) -> int (4,)."""
-    d = np.diff(bases[:, :, :2], axis=0)                                  # (T-1, 4, 2)
-    yaw = bases[:-1, :, 2] + 0.5 * wrap_angle(np.diff(bases[:, :, 2], axis=0))
-    fwd = d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)               # (T-1, 4)
-    moved = np.hypot(d[..., 0], d[..., 1]) > tol
-    out = np.zeros(bases.shape[1], dtype=np.int64)
-    for j in range(bases.shape[1]):
-        s = np.sign(fwd[moved[:, j], j])
-        s = s[s != 0]
-        out[j] = int(np.count_nonzero(s[1:] != s[:-1]))
-    return out
 
 
 def _in_place_turning(bases: np.ndarray) -> float:

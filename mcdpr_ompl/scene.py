@@ -8,7 +8,8 @@ that breaks a rule raises :class:`~mcdpr_ompl.errors.SceneError` with one messag
 Checked here (input validity only; whether a scene is *plannable* is the planners' business):
 
 - exactly the documented keys at every level (unknown keys are rejected, required ones must be
-  present); ``[planner]`` may hold only the tables ``greedy`` and ``ompl``, kept raw;
+  present); ``[planner]`` may hold only the tables ``greedy`` and ``ompl``, kept raw, and
+  ``clearance`` (a number of metres >= 0);
 - types (a TOML bool is not a number; integers are fine where floats are expected), lengths and
   finiteness of every number;
 - floor bounds ``xmin < xmax``, ``ymin < ymax``; obstacle ``radius > 0``, ``height > 0``, unique
@@ -48,7 +49,7 @@ _FLOOR_KEYS = ("bounds",)
 _OBSTACLE_KEYS = ("name", "center", "radius", "height")
 _WAYPOINT_KEYS = ("position", "task")
 _START_KEYS = ("bases",)
-_PLANNER_KEYS = ("greedy", "ompl")
+_PLANNER_KEYS = ("greedy", "ompl", "clearance")
 #: Contact tolerance of the start-placement check [m]: touching (within rounding) is not a collision.
 _TOUCH_TOL = 1e-9
 
@@ -112,7 +113,8 @@ class Scene:
     start : tuple of 4 (x, y, yaw) triples, or None
         Initial base placement [m, m, rad]; None lets the planner choose.
     planner : dict
-        Raw ``{"greedy": {...}, "ompl": {...}}`` tables of ``[planner.*]`` ({} when absent).
+        Raw ``{"greedy": {...}, "ompl": {...}}`` tables of ``[planner.*]`` ({} when absent), and
+        ``"clearance"`` [m] when ``[planner]`` sets it.
         Not part of the hash.
     source : str
         File path, or ``"<string>"``.
@@ -419,7 +421,13 @@ class _Parser:
         self.keys(tbl, "planner", _PLANNER_KEYS)
         out = {}
         for k, v in tbl.items():
-            out[k] = _plain_copy(self.table(v, f"planner.{k}"))
+            if k == "clearance":
+                c = self.number(v, "planner.clearance")
+                if c < 0.0:
+                    raise self.fail("planner.clearance", f"must be >= 0 [m], got {c}")
+                out[k] = c
+            else:
+                out[k] = _plain_copy(self.table(v, f"planner.{k}"))
         return out
 
 

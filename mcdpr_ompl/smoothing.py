@@ -33,7 +33,7 @@ from .evaluator import ValidityEvaluator
 from .motion import (ARC_HEADING_LIMIT_DEG, IN_PLACE_TOL, SMOOTH_BASE_STEP, SMOOTH_HEADING_LIMIT_DEG,
                      SMOOTH_PLATFORM_STEP, heading_errors, wrap_angle)
 
-__all__ = ["RawPath", "SmoothPath", "smooth_path", "turn_then_drive", "densify", "insert_turns", "MAX_STEP"]
+__all__ = ["RawPath", "SmoothPath", "smooth_path", "turn_then_drive", "turn_samples", "densify", "insert_turns", "MAX_STEP"]
 
 #: Translation of any base between consecutive samples [m] (the format allows 0.05).
 MAX_STEP = SMOOTH_BASE_STEP
@@ -81,7 +81,7 @@ class SmoothPath:
 
 
 # ---------------------------------------------------------------------------------------------
-def _turn_samples(pose: np.ndarray, yaw_to: np.ndarray) -> np.ndarray:
+def turn_samples(pose: np.ndarray, yaw_to: np.ndarray) -> np.ndarray:
     """In-place turn of the bases ``pose`` (4, 3) to ``yaw_to`` (4,), steps of at most
     :data:`MAX_TURN_STEP_DEG` -> samples (n, 4, 3), the last one at ``yaw_to`` (n >= 1)."""
     dyaw = wrap_angle(yaw_to - pose[:, 2])
@@ -136,7 +136,7 @@ def insert_turns(bases: np.ndarray, platform: np.ndarray | None = None):
         split = (np.hypot(d[:, 0], d[:, 1]) > IN_PLACE_TOL) & (off > math.radians(SMOOTH_HEADING_LIMIT_DEG))
         chord = np.where(np.abs(wrap_angle(chord - sa[:, 2])) > np.pi / 2, wrap_angle(chord + np.pi), chord)
         mid = np.where(split, chord, sb[:, 2])
-        turn = _turn_samples(sa, mid)
+        turn = turn_samples(sa, mid)
         out_b.append(turn)
         if platform is not None:
             out_p.append(np.repeat(platform[a:a + 1], turn.shape[0], axis=0))
@@ -149,7 +149,7 @@ def insert_turns(bases: np.ndarray, platform: np.ndarray | None = None):
             out_p.append(platform[a + 1:a + 2])
         origin.append(np.array([a + 1]))
         if split.any():
-            turn = _turn_samples(drive, sb[:, 2])
+            turn = turn_samples(drive, sb[:, 2])
             out_b.append(turn)
             if platform is not None:
                 out_p.append(np.repeat(platform[a + 1:a + 2], turn.shape[0], axis=0))

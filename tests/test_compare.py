@@ -288,10 +288,11 @@ def test_duplicate_scene_names_are_rejected():
 # shipped scene. The sampling planner runs without a wall-clock cap here, so that the iteration budget
 # alone ends every solve and the run is reproducible on a loaded machine; measured with seed 0:
 # open_floor 0.2 s, paper_fig4 1.4 s, warehouse_posts 4.4 s at 3000 iterations, custom_robot 21 s at
-# 1000 (its hard case: a thin set of valid states).
+# 1000 (its hard case: a thin set of valid states). With the default clearance of 3 cm custom_robot
+# needs 2000 (42 s; 1000 fails on segment 1).
 CASES = [
     ("open_floor", SCENES / "open_floor.toml", 3000),
-    ("custom_robot", SCENES / "custom_robot.toml", 1000),
+    ("custom_robot", SCENES / "custom_robot.toml", 2000),
     ("paper_fig4", SCENES / "paper_fig4.toml", 3000),
     ("warehouse_posts", SCENES / "warehouse_posts.toml", 3000),
 ]

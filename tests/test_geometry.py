@@ -197,6 +197,59 @@ def test_cables_match_dense_point_sampling():
     assert (g == 1).sum() > 100 and (g == -1).sum() > 100
 
 
+def brute_cable_gap(bases, platform, obstacles, n_samples=2000):
+    """Smallest distance [m] from 2000 points of each cable to each cylinder's surface (0 inside):
+    (N, 4, M), and the sampling resolution (N, 4) (the distance is 1-Lipschitz in the point)."""
+    n = bases.shape[0]
+    a = np.concatenate([bases[..., :2], np.full((n, 4, 1), H_EXIT)], axis=-1)
+    p = platform[:, None, :]
+    s = np.linspace(0.0, 1.0, n_samples)
+    gap = np.empty((n, 4, len(obstacles)))
+    for m, (cx, cy, rad, hgt) in enumerate(obstacles):
+        for i in range(0, n, 200):
+            pts = a[i:i + 200, :, None, :] + s[:, None] * (p[i:i + 200, :, None, :] - a[i:i + 200, :, None, :])
+            dr = np.maximum(np.hypot(pts[..., 0] - cx, pts[..., 1] - cy) - rad, 0.0)
+            dz = np.maximum(pts[..., 2] - hgt, 0.0)
+            gap[i:i + 200, :, m] = np.hypot(dr, dz).min(axis=-1)
+    return gap, 0.5 * np.linalg.norm(p - a, axis=-1) / (n_samples - 1) + 1e-9
+
+
+@pytest.mark.parametrize("prune", PRUNES)
+def test_cable_margin_keeps_every_free_cable_that_far_from_every_cylinder(prune):
+    """A cable free under ``cable_margin`` c is at least c from every cylinder (brute force); a cable
+    flagged under it comes within c * sqrt(2) (the grown cylinder lies inside that distance: only
+    its rim is larger than the rounded set of points within c)."""
+    c = 0.1
+    rng = np.random.default_rng(21)
+    bases, platform = cable_configurations(rng, 1500)
+    ok = platform[:, 2] > 0.05
+    bases, platform = bases[ok], platform[ok]
+    gap, res = brute_cable_gap(bases, platform, OBSTACLES)
+    nearest = gap.min(axis=-1)                                                     # (N, 4)
+    o = np.asarray(OBSTACLES)
+    checker = CollisionChecker(BOUNDS, o[:, :2], o[:, 2], o[:, 3], ROBOT, cable_margin=c, prune=prune)
+    hit = checker.cable_violations(bases, platform)
+    free = ~hit
+    assert free.mean() > 0.2 and hit.mean() > 0.2
+    assert (nearest[free] >= c - res[free]).all()
+    assert (nearest[hit] < c * np.sqrt(2.0) + res[hit]).all()
+    # the margin only grows the cylinders: what is hit without it is hit with it
+    assert not (make_checker(prune=prune).cable_violations(bases, platform) & free).any()
+    # some cables are free without the margin and hit with it (the margin matters)
+    assert (hit & ~make_checker(prune=prune).cable_violations(bases, platform)).sum() > 50
+    # the one-configuration path agrees with the batch
+    mask = checker.violations(bases[:50], platform[:50])
+    assert np.array_equal((mask & Rule.CABLE_OBSTACLE) != 0, hit[:50].any(-1))
+    one = np.array([checker.violations(bases[k], platform[k]) for k in range(50)]).reshape(-1)
+    assert np.array_equal(one, mask)
+
+
+def test_cable_margin_is_checked():
+    for bad in (-0.1, float("nan"), "0.1", True):
+        with pytest.raises(InputError, match="cable_margin"):
+            CollisionChecker(BOUNDS, [], [], [], ROBOT, cable_margin=bad)
+
+
 def test_cable_violations_per_obstacle_and_violations_bit():
     rng = np.random.default_rng(12)
     bases, platform = cable_configurations(rng, 800)

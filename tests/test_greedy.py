@@ -95,9 +95,10 @@ def test_held_approach_threads_the_bases_through_the_gap_holding_the_platform():
 
 def test_greedy_plans_warehouse_posts_with_the_relay():
     scene = load_scene(SCENES / "warehouse_posts.toml")
-    # the README: solved, 6/6 segments, the relay on the last one (first-solution planner: with µ as the
+    # the README: solved, 6/6 segments, the relay on the last one (raw first-solution planner: with µ as the
     # objective the relay also serves, on segment 4; tests/test_compare.py solves the default)
-    plan = plan_scene(scene, PlanOptions(seed=0, timings=False, margin={"enabled": False}))
+    plan = plan_scene(scene, PlanOptions(seed=0, timings=False, margin={"enabled": False}, optimise={"enabled": False},
+                                         clearance=0.0))
     assert plan.stats.success and len(plan.segments) == len(scene.waypoints) - 1
     assert check_plan(plan, scene) == []
     s = plan.samples

@@ -99,10 +99,10 @@ def test_only_the_sampling_package_imports_ompl():
 LAYERS = [
     ["errors", "robot", "motion", "scenes"],
     ["options"],
-    ["statics", "scene", "geometry", "waypoints"],
+    ["statics", "scene", "geometry", "waypoints", "timing"],
     ["evaluator", "validation"],
     ["planfile", "plan", "task"],
-    ["greedy", "platform_path", "placement", "smoothing"],
+    ["greedy", "platform_path", "placement", "smoothing", "optimise"],
     ["greedy_planner", "sampling"],
     ["pipeline"],
     ["recording", "plotting", "trajectory", "quality", "compare"],

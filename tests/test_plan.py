@@ -49,7 +49,9 @@ OMPL_OPTS = {"planner": "RRTConnect", "iterations": 300, "time_limit": 10.0, "di
 
 @pytest.fixture(scope="module")
 def greedy_plan():
-    return plan_scene(OPEN_FLOOR, PlanOptions(seed=0, timings=False, margin={"enabled": False}))   # counts below
+    # the raw first-solution planner output: the counts below
+    return plan_scene(OPEN_FLOOR, PlanOptions(seed=0, timings=False, margin={"enabled": False}, optimise={"enabled": False},
+                                              clearance=0.0))
 
 
 @pytest.fixture(scope="module")

@@ -128,7 +128,8 @@ def _shift_waypoint_sample(s):
 
 
 def _drop_a_sample(s):
-    k = s["t"].size // 2
+    # where a base drives its longest step: three samples less leave a gap > 0.05 m
+    k = int(np.argmax(np.linalg.norm(np.diff(s["bases"][:, :, :2], axis=0), axis=2).max(axis=1)))
     for key in s:
         s[key] = np.delete(s[key], [k, k + 1, k + 2], axis=0)
 
@@ -162,12 +163,18 @@ def test_oracle_rejects_each_kind_of_broken_plan(open_plan, corrupt, rule):
 
 
 def test_oracle_rejects_a_cable_through_a_tall_obstacle_and_not_over_a_low_one(open_plan):
-    # an obstacle placed under the middle of cable 0 at sample 100: tall, the cable meets it;
+    # an obstacle placed under the middle of cable 0 at a sample k: tall, the cable meets it;
     # 0.3 m high (the cable runs between the exit height 1.2 m and the platform's 0.8-0.9 m), it does not
     scene, plan = open_plan
-    k = 100
-    a = np.r_[plan.samples.bases[k, 0, :2], scene.robot.exit_height]
-    mid = 0.5 * (a + plan.samples.platform[k])
+    # a sample whose cable 0 midpoint no base ever comes near (so only the cable can meet the post)
+    xy = plan.samples.bases[:, :, :2].reshape(-1, 2)
+    for k in range(100, len(plan.samples)):
+        a = np.r_[plan.samples.bases[k, 0, :2], scene.robot.exit_height]
+        mid = 0.5 * (a + plan.samples.platform[k])
+        if np.hypot(*(xy - mid[:2]).T).min() > scene.robot.base_radius + 0.03:     # the post: radius 0.02
+            break
+    else:
+        pytest.fail("no cable midpoint away from every base")
     text = (SCENES / "open_floor.toml").read_text(encoding="utf-8")
     for height, hit in ((2.0, True), (0.3, False)):
         extra = f"\n[[obstacles]]\nname = \"post\"\ncenter = [{float(mid[0])!r}, {float(mid[1])!r}]\nradius = 0.02\nheight = {height}\n"

@@ -56,15 +56,19 @@ class OmplSegmentPlanner:
     ----------
     scene : Scene
     options : PlanOptions — ``ompl``, ``smoothing``, ``mu_min``, ``seed``, ``timings``.
-    checker : CollisionChecker — the gate's (smoothing and the re-check use it).
+    checker : CollisionChecker — the gate's; smoothing and the re-check use it with ``clearance``
+        added, the sampling with :data:`OMPL_BASE_MARGIN` more for the bases.
     """
 
     def __init__(self, scene, options: PlanOptions, checker: CollisionChecker):
         self.options = options
         self.label = options.label
+        c = options.clearance
+        if c > 0:
+            checker = CollisionChecker.from_scene(scene, base_margin=c, cable_margin=c)
         self.evaluator = ValidityEvaluator(checker, options.mu_min)
         #: the checker the planner samples with (and the initial placement is searched with)
-        self.checker = CollisionChecker.from_scene(scene, base_margin=OMPL_BASE_MARGIN)
+        self.checker = CollisionChecker.from_scene(scene, base_margin=c + OMPL_BASE_MARGIN, cable_margin=c)
         self.strict = ValidityEvaluator(self.checker, options.mu_min)
         self._start_checked = False
 

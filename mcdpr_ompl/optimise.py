@@ -1,0 +1,303 @@
+"""Shared post-optimisation: shorter, calmer segments that keep their capacity margin.
+
+Runs after either planner, on each solved segment, before the validation gate. The planners'
+raw segments are valid but wasteful: the greedy planner's Algorithm 2 alternates platform steps
+and base relays (the platform zigzags, the bases shuffle back and forth), the sampling planner's
+Reeds–Shepp paths carry small loops and cusps. Three steps, each re-checked with the run's
+:class:`~mcdpr_ompl.evaluator.ValidityEvaluator` at the segment's own **floor** (the smallest µ
+the planner achieved on the segment, or ``mu_min`` if that is higher), so a segment never loses
+capacity margin or clearance, only length:
+
+1. **farthest-reach shortcutting** (deterministic): from the start, connect to the farthest
+   sample of the path that a direct compound motion reaches validly (tried at the end, then
+   halfway, a quarter of the way, ...), jump there and repeat. This removes back-and-forth
+   motions and loops wholesale.
+2. **random shortcutting** (seeded, a fixed number of tries): two random samples of the current
+   path are joined directly when that is valid and lowers the cost.
+3. **smoothing**: the junctions of the result are the keyframes of the shared B-spline stage
+   (:func:`~mcdpr_ompl.smoothing.smooth_path`, platform and µ checked), which rounds the corners
+   into arcs, so the bases turn in place less and the platform path is smooth.
+
+A *direct compound motion* from configuration A to B: every base turns in place onto the line of
+its chord (forward or reverse, whichever turns less in all), then all bases drive their chords and
+the platform moves along its straight line, simultaneously and linearly, then the bases turn in
+place to B's headings. The platform holds still during the turns. Steps stay within
+:data:`~mcdpr_ompl.smoothing.MAX_STEP`, :data:`~mcdpr_ompl.smoothing.MAX_PLATFORM_STEP` and
+:data:`~mcdpr_ompl.smoothing.MAX_TURN_STEP_DEG`.
+
+The **cost** a change must lower is the duration of the time law with the robot's limits
+(:func:`~mcdpr_ompl.timing.path_duration`: speeds, yaw rate, winch speed, accelerations; the
+stops where a base switches between driving and turning count), from rest to rest over the
+changed stretch, plus :data:`REVERSAL_PENALTY_S` per drive reversal. The optimised segment
+replaces the planner's only if it breaks no rule of
+:meth:`~mcdpr_ompl.evaluator.ValidityEvaluator.path_problem` and costs less.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .evaluator import ValidityEvaluator
+from .motion import IN_PLACE_TOL, drive_reversals, wrap_angle
+from .options import OptimiseOptions
+from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_STEP_DEG, RawPath, smooth_path, turn_samples
+from .timing import path_duration
+
+__all__ = ["OptimisedSegment", "optimise_segment", "direct_motion", "path_cost", "merge_turns", "REVERSAL_PENALTY_S"]
+
+#: Extra cost of one drive reversal [s], beyond the stop the duration already counts.
+REVERSAL_PENALTY_S = 1.0
+
+
+@dataclass
+class OptimisedSegment:
+    """Output of :func:`optimise_segment`.
+
+    bases : ndarray (T, 4, 3); platform : ndarray (T, 3); mu : ndarray (T,) [N]
+        The segment to use: the optimised one, or the input when nothing improved it.
+    details : dict — what was done: ``floor`` [N], ``cost_before`` / ``cost_after`` [s],
+        ``shortcuts`` (accepted), ``tries``, ``smoothed`` (spans kept smooth), ``used``.
+    """
+
+    bases: np.ndarray
+    platform: np.ndarray
+    mu: np.ndarray
+    details: dict
+
+
+def direct_motion(a_bases: np.ndarray, a_plat: np.ndarray, b_bases: np.ndarray, b_plat: np.ndarray):
+    """The direct compound motion A -> B (module docstring), endpoints included.
+
+    a_bases, b_bases : (4, 3); a_plat, b_plat : (3,).
+    Returns bases (n, 4, 3) and platform (n, 3), n >= 2, row 0 = A and row -1 = B.
+    """
+    d = b_bases[:, :2] - a_bases[:, :2]
+    dist = np.hypot(d[:, 0], d[:, 1])
+    moving = dist > IN_PLACE_TOL
+    chord = np.arctan2(d[:, 1], d[:, 0])
+    turn_fwd = np.abs(wrap_angle(chord - a_bases[:, 2])) + np.abs(wrap_angle(b_bases[:, 2] - chord))
+    rev = wrap_angle(chord + np.pi)
+    turn_rev = np.abs(wrap_angle(rev - a_bases[:, 2])) + np.abs(wrap_angle(b_bases[:, 2] - rev))
+    mid = np.where(moving, np.where(turn_rev < turn_fwd, rev, chord), a_bases[:, 2])
+    parts_b, parts_p = [a_bases[None]], [a_plat[None]]
+    # 1. turn onto the chords
+    if np.abs(wrap_angle(mid - a_bases[:, 2])).max() > 0.0:
+        t = turn_samples(a_bases, mid)
+        parts_b.append(t)
+        parts_p.append(np.repeat(a_plat[None], t.shape[0], axis=0))
+    # 2. drive the chords, the platform along its line
+    n2 = int(math.ceil(max(dist.max() / MAX_STEP, np.linalg.norm(b_plat - a_plat) / MAX_PLATFORM_STEP) - 1e-12))
+    if n2:
+        f = np.arange(1, n2 + 1) / n2
+        t = np.repeat(a_bases[None], n2, axis=0)
+        t[:, :, :2] = a_bases[None, :, :2] + f[:, None, None] * d[None]
+        t[:, :, 2] = mid[None]
+        parts_b.append(t)
+        parts_p.append(a_plat[None] + f[:, None] * (b_plat - a_plat)[None])
+    # 3. turn to B's headings
+    last = parts_b[-1][-1]
+    if np.abs(wrap_angle(b_bases[:, 2] - last[:, 2])).max() > 0.0:
+        t = turn_samples(last, b_bases[:, 2])
+        parts_b.append(t)
+        parts_p.append(np.repeat(b_plat[None], t.shape[0], axis=0))
+    bases = np.concatenate(parts_b)
+    plat = np.concatenate(parts_p)
+    if bases.shape[0] == 1:                                   # A == B
+        bases, plat = np.concatenate([bases, b_bases[None]]), np.concatenate([plat, b_plat[None]])
+    bases[-1], plat[-1] = b_bases, b_plat                     # exact end points
+    return bases, plat
+
+
+def path_cost(bases: np.ndarray, platform: np.ndarray, robot) -> float:
+    """Cost of a dense path [s]: its rest-to-rest duration (:func:`~mcdpr_ompl.timing.path_duration`)
+    plus :data:`REVERSAL_PENALTY_S` per drive reversal. bases (T, 4, 3), platform (T, 3)."""
+    if bases.shape[0] < 2:
+        return 0.0
+    return path_duration(bases, platform, robot) + REVERSAL_PENALTY_S * float(drive_reversals(bases).sum())
+
+
+def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator):
+    """Replace every run of in-place turns (no base translates, the platform holds) by the shortest
+    turn from its first headings to its last, where the new samples are valid.
+
+    A shortcut's final turn to a junction's heading followed by the next shortcut's turn onto its
+    chord becomes one turn; so do the last turn of a segment and the first of the next one. Turn
+    steps stay within :data:`~mcdpr_ompl.smoothing.MAX_TURN_STEP_DEG`, and a run is only replaced
+    by fewer samples.
+
+    Parameters
+    ----------
+    bases : (T, 4, 3); platform : (T, 3)
+
+    Returns
+    -------
+    bases : (T', 4, 3); platform : (T', 3), T' <= T
+    origin : int (T',) — the input sample each output sample stands for (a new turn sample: the
+        run's last sample, whose segment it joins).
+    """
+    T = bases.shape[0]
+    origin_all = np.arange(T)
+    if T < 3:
+        return bases, platform, origin_all
+    d = np.diff(bases[:, :, :2], axis=0)
+    still = (np.hypot(d[..., 0], d[..., 1]) <= IN_PLACE_TOL).all(axis=1) & \
+        (np.abs(np.diff(platform, axis=0)).max(axis=1) == 0.0)                 # (T-1,)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
+    out_b, out_p, out_o, prev = [], [], [], 0
+    step = math.radians(MAX_TURN_STEP_DEG)
+    for a, b in zip(edges[::2], edges[1::2]):        # steps a .. b-1 are still: samples a .. b
+        dy = wrap_angle(bases[b, :, 2] - bases[a, :, 2])
+        n = int(math.ceil(np.abs(dy).max() / step - 1e-12))
+        if n >= b - a:
+            continue
+        f = (np.arange(1, n) / n)[:, None]
+        mid = np.repeat(bases[a:a + 1], max(n - 1, 0), axis=0)
+        mid[:, :, 2] = wrap_angle(bases[a, :, 2][None] + f * dy[None])
+        mp = np.repeat(platform[a:a + 1], mid.shape[0], axis=0)
+        if mid.shape[0] and not evaluator.valid(mid, mp).all():
+            continue
+        keep = a + 1 if n > 0 else a                 # no turn left: sample b stands for a
+        out_b += [bases[prev:keep], mid]
+        out_p += [platform[prev:keep], mp]
+        out_o += [origin_all[prev:keep], np.full(mid.shape[0], b)]
+        prev = b
+    if not out_b:
+        return bases, platform, origin_all
+    out_b.append(bases[prev:])
+    out_p.append(platform[prev:])
+    out_o.append(origin_all[prev:])
+    return np.concatenate(out_b), np.concatenate(out_p), np.concatenate(out_o)
+
+
+def _motion_ok(evaluator: ValidityEvaluator, bases: np.ndarray, plat: np.ndarray) -> bool:
+    """Every inner sample valid at the evaluator's floor and every base move between samples free."""
+    if not evaluator.valid(bases[1:-1], plat[1:-1]).all():
+        return False
+    return not evaluator.checker.swept_violations(bases[:-1, :, :2], bases[1:, :, :2]).any()
+
+
+def _junctions(bases: np.ndarray, platform: np.ndarray) -> list[int]:
+    """Samples where a base or the platform changes its direction of travel, or where a run of
+    in-place turns starts or ends: the keyframes of the smoothing pass."""
+    d = np.diff(bases[:, :, :2], axis=0)
+    moving = np.hypot(d[..., 0], d[..., 1]) > IN_PLACE_TOL                       # (T-1, 4)
+    ang = np.where(moving, np.arctan2(d[..., 1], d[..., 0]), np.nan)
+    dp = np.diff(platform, axis=0)
+    pang = np.concatenate([dp / np.maximum(np.linalg.norm(dp, axis=1, keepdims=True), 1e-300)], axis=1)
+    key = {0, bases.shape[0] - 1}
+    for k in range(1, d.shape[0]):
+        mode_change = (moving[k] != moving[k - 1]).any()
+        turn = np.nan_to_num(np.abs(wrap_angle(ang[k] - ang[k - 1])), nan=0.0).max() > 1e-6
+        pturn = np.abs(pang[k] - pang[k - 1]).max() > 1e-6
+        if mode_change or turn or pturn:
+            key.add(k)
+    return sorted(key)
+
+
+def _splice(bases, plat, i, j, nb, npl):
+    return (np.concatenate([bases[:i], nb, bases[j + 1:]]), np.concatenate([plat[:i], npl, plat[j + 1:]]))
+
+
+def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, evaluator: ValidityEvaluator,
+                     rng: np.random.Generator, opts: OptimiseOptions) -> OptimisedSegment:
+    """Post-optimise one valid segment (module docstring).
+
+    Parameters
+    ----------
+    bases : (T, 4, 3); platform : (T, 3); mu : (T,) [N] — the planner's segment (valid).
+    evaluator : ValidityEvaluator — the run's collision rules; its ``mu_min`` is the user's floor.
+    rng : numpy Generator — the random shortcuts' (seeded by the run).
+    opts : OptimiseOptions
+
+    Returns
+    -------
+    OptimisedSegment — the end points are kept exactly; every sample keeps µ above the floor.
+    """
+    floor = max(evaluator.mu_min, float(mu.min()) - 1e-9)
+    ev = ValidityEvaluator(evaluator.checker, floor)
+    robot = evaluator.robot
+    cost0 = path_cost(bases, platform, robot)
+    details = {"floor": floor, "cost_before": cost0, "cost_after": cost0, "shortcuts": 0, "tries": 0,
+               "smoothed": 0, "used": False}
+    T = bases.shape[0]
+    if not opts.enabled or T < 3:
+        return OptimisedSegment(bases, platform, mu, details)
+    tries = 0
+    # 1. farthest reach
+    nodes_b, nodes_p = [bases[:1]], [platform[:1]]
+    junctions = [0]
+    i = shortcuts = 0
+    while i < T - 1:
+        gap = T - 1 - i
+        took = False
+        while gap >= opts.min_gap:
+            j = i + gap
+            nb, npl = direct_motion(bases[i], platform[i], bases[j], platform[j])
+            tries += 1
+            if _motion_ok(ev, nb, npl) and path_cost(nb, npl, robot) < path_cost(bases[i:j + 1], platform[i:j + 1], robot):
+                nodes_b.append(nb[1:])
+                nodes_p.append(npl[1:])
+                i = j
+                took = shortcuts = shortcuts + 1
+                break
+            gap //= 2
+        if not took:
+            j = min(T - 1, i + opts.min_gap)
+            nodes_b.append(bases[i + 1:j + 1])
+            nodes_p.append(platform[i + 1:j + 1])
+            i = j
+        junctions.append(sum(x.shape[0] for x in nodes_b) - 1)
+    cb, cp = np.concatenate(nodes_b), np.concatenate(nodes_p)
+    cost = path_cost(cb, cp, robot)
+    # 2. random shortcuts
+    jset = set(junctions)
+    for _ in range(opts.random_tries):
+        n = cb.shape[0]
+        if n < opts.min_gap + 1:
+            break
+        i, j = np.sort(rng.choice(n, size=2, replace=False))
+        if j - i < 2:
+            continue
+        tries += 1
+        nb, npl = direct_motion(cb[i], cp[i], cb[j], cp[j])
+        if nb.shape[0] >= j - i + 1 and path_cost(nb, npl, robot) >= path_cost(cb[i:j + 1], cp[i:j + 1], robot):
+            continue
+        if not _motion_ok(ev, nb, npl):
+            continue
+        b2, p2 = _splice(cb, cp, i, j, nb, npl)
+        c2 = path_cost(b2, p2, robot)
+        if c2 < cost:
+            shift = nb.shape[0] - (j - i + 1)
+            jset = {k for k in jset if k <= i} | {i, i + nb.shape[0] - 1} | {k + shift for k in jset if k >= j}
+            cb, cp, cost = b2, p2, c2
+            shortcuts += 1
+    details.update(shortcuts=shortcuts, tries=tries)
+    mb, mp, _ = merge_turns(cb, cp, ev)
+    if mb.shape[0] != cb.shape[0]:
+        # junction indices move: keep those that fall on the same configuration
+        cb, cp = mb, mp
+        jset = set(_junctions(cb, cp))
+        cost = path_cost(cb, cp, robot)
+    best_b, best_p = cb, cp
+    # 3. smoothing through the junctions
+    if opts.smooth:
+        kidx = np.array(sorted(k for k in jset | {0, cb.shape[0] - 1} if 0 <= k < cb.shape[0]), dtype=np.int64)
+        if kidx.size >= 3:
+            sm = smooth_path(RawPath(cb, kidx, cp), ev, check_platform=True, check_mu=True)
+            if sm.platform is not None and sm.smoothed_spans.any():
+                sb, sp = sm.bases, sm.platform
+                sb[0], sp[0], sb[-1], sp[-1] = cb[0], cp[0], cb[-1], cp[-1]
+                smu = ev.mu(sb, sp)
+                c3 = path_cost(sb, sp, robot)
+                if c3 < cost and ev.path_problem(sb, sp, np.concatenate([[np.inf], smu[1:-1], [np.inf]])) is None:
+                    best_b, best_p, cost = sb, sp, c3
+                    details["smoothed"] = int(sm.smoothed_spans.sum())
+    best_mu = evaluator.mu(best_b, best_p)
+    inner = np.concatenate([[np.inf], best_mu[1:-1], [np.inf]])
+    if cost < cost0 and ev.path_problem(best_b, best_p, inner) is None:
+        details.update(cost_after=cost, used=True)
+        return OptimisedSegment(best_b, best_p, best_mu, details)
+    return OptimisedSegment(bases, platform, mu, details)

@@ -1,0 +1,205 @@
+"""The shared post-optimisation (``mcdpr_ompl.optimise``): direct compound motions, turn merging,
+and whole segments that get shorter without losing µ, clearance or any rule of the format."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mcdpr_ompl import CollisionChecker, PlanOptions, ValidityEvaluator, load_scene, parse_scene, plan_scene
+from mcdpr_ompl.motion import drive_reversals, heading_errors, path_lengths
+from mcdpr_ompl.optimise import direct_motion, merge_turns, optimise_segment, path_cost
+from mcdpr_ompl.options import OptimiseOptions
+from mcdpr_ompl.scenes import path as scene_path
+from mcdpr_ompl.statics import capacity_margin
+from mcdpr_ompl.timing import path_duration
+
+from oracle import check_plan, oracle_lp_margin
+
+HALF = 0.75
+OFFSETS = np.array([[-HALF, -HALF], [HALF, -HALF], [HALF, HALF], [-HALF, HALF]])
+
+OPEN = parse_scene("""
+name = "open"
+[floor]
+bounds = [-5.0, -5.0, 5.0, 5.0]
+[[obstacles]]
+name = "post"
+center = [0.0, 2.5]
+radius = 0.3
+height = 2.0
+[[waypoints]]
+position = [0.0, 0.0, 0.8]
+[[waypoints]]
+position = [1.0, 0.0, 0.8]
+""")
+
+
+def _square(center, yaw=0.0):
+    b = np.zeros((4, 3))
+    b[:, :2] = np.asarray(center)[None] + OFFSETS
+    b[:, 2] = yaw
+    return b
+
+
+def _evaluator(scene=OPEN, mu_min=0.0):
+    return ValidityEvaluator(CollisionChecker.from_scene(scene), mu_min)
+
+
+def _shuffle_path():
+    """A valid but wasteful segment: every base drives 0.6 m forward, 0.3 m back, then on; the
+    platform zigzags across the straight line while it goes from (0, 0) to (1, 0)."""
+    start = _square((0.0, 0.0))
+    legs = [0.6, -0.3, 0.7]
+    bases = [start]
+    for leg in legs:
+        n = int(math.ceil(abs(leg) / 0.01))
+        for _ in range(n):
+            b = bases[-1].copy()
+            b[:, 0] += leg / n
+            bases.append(b)
+    bases = np.array(bases)
+    T = bases.shape[0]
+    s = np.linspace(0.0, 1.0, T)
+    plat = np.column_stack([s, 0.08 * np.sin(s * 6 * np.pi), np.full(T, 0.8)])
+    steps = np.linalg.norm(np.diff(plat, axis=0), axis=1)
+    assert steps.max() <= 0.02
+    return bases, plat
+
+
+def test_direct_motion_is_differential_drive_within_the_spacing_and_hits_both_ends():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        a = _square(rng.uniform(-1, 1, 2), 0.0)
+        a[:, 2] = rng.uniform(-math.pi, math.pi, 4)
+        b = _square(rng.uniform(-1, 1, 2), 0.0)
+        b[:, :2] += rng.uniform(-0.3, 0.3, (4, 2))
+        b[:, 2] = rng.uniform(-math.pi, math.pi, 4)
+        pa, pb = np.r_[rng.uniform(-1, 1, 2), 0.8], np.r_[rng.uniform(-1, 1, 2), 0.7]
+        nb, npl = direct_motion(a, pa, b, pb)
+        assert np.array_equal(nb[0], a) and np.array_equal(nb[-1], b)
+        assert np.array_equal(npl[0], pa) and np.array_equal(npl[-1], pb)
+        assert np.hypot(*np.moveaxis(np.diff(nb[:, :, :2], axis=0), -1, 0)).max() <= 0.04 + 1e-12
+        assert np.linalg.norm(np.diff(npl, axis=0), axis=1).max() <= 0.016 + 1e-12
+        err, moved = heading_errors(nb)
+        assert moved.any() and err[moved].max() < 1e-6          # every translation along the heading
+        dyaw = np.abs(np.angle(np.exp(1j * np.diff(nb[:, :, 2], axis=0))))
+        assert dyaw.max() <= math.radians(10) + 1e-9
+        # the platform moves only while the bases drive: never during a turn in place
+        turning = ~moved.any(axis=1)
+        assert np.allclose(np.diff(npl, axis=0)[turning], 0.0)
+        # each base drives straight: its travel is the chord
+        lb, _ = path_lengths(nb, npl)
+        assert np.allclose(lb, np.hypot(*(b[:, :2] - a[:, :2]).T))
+
+
+def test_merge_turns_replaces_a_turn_and_its_undoing_by_nothing():
+    a = _square((0.0, 0.0))
+    turn = np.repeat(a[None], 19, axis=0)
+    turn[:, :, 2] = np.concatenate([np.linspace(0, math.pi / 2, 10), np.linspace(math.pi / 2, 0, 10)[1:]])[:, None]
+    drive = np.repeat(a[None], 5, axis=0)
+    drive[:, :, 0] += np.linspace(0.04, 0.2, 5)[:, None]
+    bases = np.concatenate([a[None], turn, drive])
+    plat = np.repeat(np.array([[0.0, 0.0, 0.8]]), bases.shape[0], axis=0)
+    plat[-5:, 0] = np.linspace(0.01, 0.05, 5)
+    out_b, out_p, origin = merge_turns(bases, plat, _evaluator())
+    assert out_b.shape[0] == 1 + 5 + 1 - 1 or out_b.shape[0] < bases.shape[0]
+    # no in-place turning is left: the yaw never changes
+    assert np.allclose(out_b[:, :, 2], 0.0)
+    assert np.array_equal(out_b[-1], bases[-1]) and np.array_equal(out_p[-1], plat[-1])
+    assert np.array_equal(out_b, bases[origin]) or np.allclose(out_b[:, :, :2], bases[origin][:, :, :2])
+    assert (np.diff(origin) > 0).all()
+
+
+def test_a_shuffling_segment_gets_shorter_and_keeps_its_margin_by_an_lp_oracle():
+    bases, plat = _shuffle_path()
+    ev = _evaluator()
+    mu = capacity_margin(bases, plat, ev.robot)
+    assert ev.path_problem(bases, plat, mu) is None
+    out = optimise_segment(bases, plat, mu, ev, np.random.default_rng(0), OptimiseOptions())
+    assert out.details["used"]
+    assert np.array_equal(out.bases[0], bases[0]) and np.array_equal(out.bases[-1], bases[-1])
+    assert np.array_equal(out.platform[0], plat[0]) and np.array_equal(out.platform[-1], plat[-1])
+    assert ev.path_problem(out.bases, out.platform, out.mu) is None
+    assert drive_reversals(bases).sum() == 8 and drive_reversals(out.bases).sum() == 0
+    lb0, lp0 = path_lengths(bases, plat)
+    lb1, lp1 = path_lengths(out.bases, out.platform)
+    assert np.allclose(lb1, 1.0) and lb0.sum() > 6.0 and lp1 < lp0       # straight, 1 m each
+    assert path_duration(out.bases, out.platform, ev.robot) < path_duration(bases, plat, ev.robot)
+    # the floor: µ never below the input's minimum, checked by the LP margin (not the closed form)
+    pick = np.linspace(0, out.bases.shape[0] - 1, 25).astype(int)
+    lp = oracle_lp_margin(out.bases[pick], out.platform[pick], ev.robot)
+    lp_in = oracle_lp_margin(bases, plat, ev.robot)
+    assert lp.min() >= lp_in.min() - 1e-6
+
+
+def test_a_user_floor_just_below_the_segment_minimum_is_kept():
+    """With ``mu_min`` just under the raw segment's smallest µ, every new sample keeps µ above it."""
+    bases, plat = _shuffle_path()
+    ev = _evaluator()
+    mu = capacity_margin(bases, plat, ev.robot)
+    # a user floor just below the raw minimum: only shortcuts that keep µ above it may be taken
+    strict = _evaluator(mu_min=float(mu.min()) - 1e-6)
+    out = optimise_segment(bases, plat, mu, strict, np.random.default_rng(0), OptimiseOptions())
+    assert capacity_margin(out.bases, out.platform, ev.robot).min() > float(mu.min()) - 1e-6
+
+
+def test_disabled_returns_the_input_untouched():
+    bases, plat = _shuffle_path()
+    ev = _evaluator()
+    mu = capacity_margin(bases, plat, ev.robot)
+    out = optimise_segment(bases, plat, mu, ev, np.random.default_rng(0), OptimiseOptions(enabled=False))
+    assert out.bases is bases and out.platform is plat and not out.details["used"]
+
+
+def test_path_cost_counts_reversals_on_top_of_the_duration():
+    bases, plat = _shuffle_path()
+    ev = _evaluator()
+    assert path_cost(bases, plat, ev.robot) == pytest.approx(path_duration(bases, plat, ev.robot) + 8.0)
+
+
+def test_optimise_options_are_checked():
+    from mcdpr_ompl import InputError
+    for bad in ({"min_gap": 1}, {"random_tries": -1}, {"enabled": "yes"}, {"smooth": 1}):
+        with pytest.raises(InputError):
+            OptimiseOptions(**bad)
+
+
+@pytest.fixture(scope="module")
+def open_floor_pair():
+    scene = load_scene(scene_path("open_floor"))
+    raw = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False, optimise={"enabled": False}))
+    opt = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
+    return scene, raw, opt
+
+
+def test_optimised_plan_passes_the_independent_checker(open_floor_pair):
+    scene, raw, opt = open_floor_pair
+    assert check_plan(opt, scene) == []
+
+
+def test_each_segment_keeps_its_floor_and_gets_no_worse(open_floor_pair):
+    """The planners' raw segments are the same with and without the post-optimisation (it runs
+    after each segment with its own generator); each optimised segment keeps µ above the raw one's
+    minimum and is no longer in duration."""
+    scene, raw, opt = open_floor_pair
+    robot = scene.robot
+    assert len(raw.segments) == len(opt.segments)
+    for r, o in zip(raw.segments, opt.segments):
+        rs = slice(max(r.sample_start - 1, 0), r.sample_stop)
+        os_ = slice(max(o.sample_start - 1, 0), o.sample_stop)
+        rb, rp = raw.samples.bases[rs], raw.samples.platform[rs]
+        ob, op = opt.samples.bases[os_], opt.samples.platform[os_]
+        assert np.allclose(ob[-1, :, :2], rb[-1, :, :2]) and np.array_equal(op[-1], rp[-1])
+        assert capacity_margin(ob, op, robot).min() >= capacity_margin(rb, rp, robot).min() - 1e-6
+        assert path_duration(ob, op, robot) <= path_duration(rb, rp, robot) + 1e-6
+    assert drive_reversals(opt.samples.bases).sum() <= drive_reversals(raw.samples.bases).sum()
+
+
+def test_the_post_optimisation_is_reproducible(open_floor_pair):
+    scene, _, opt = open_floor_pair
+    again = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
+    assert np.array_equal(again.samples.bases, opt.samples.bases)
+    assert np.array_equal(again.samples.platform, opt.samples.platform)
