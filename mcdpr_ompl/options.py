@@ -199,6 +199,7 @@ _OMPL_RULES = (
     ("improve_rounds", lambda v: v is None or (is_integer(v) and v >= 0), "an integer >= 0"),
     ("attempts", lambda v: is_integer(v) and v >= 1, "an integer >= 1"),
     ("splits", lambda v: is_integer(v) and v >= 0, "an integer >= 0"),
+    ("stall_iterations", lambda v: is_integer(v) and v >= 0, "an integer >= 0"),
     ("simplify", lambda v: isinstance(v, bool), "true or false"),
     ("debug", lambda v: isinstance(v, bool), "true or false"),
     ("direct", lambda v: isinstance(v, bool), "true or false"),
@@ -231,6 +232,9 @@ class OmplOptions:
     attempts : a segment that fails is planned again with the next seeds, this many times in all.
     splits : a sub-problem that fails is halved (a target half-way first) at most this many times.
     direct : first-solution planners first try the direct motion to each pooled goal state.
+    stall_iterations : an optimising planner (RRT*, BIT*, ...) stops a sub-problem once it has a
+        solution and its best cost has not improved for this many iterations (reproducible; 0: it
+        uses its whole budget).
     """
 
     planner: str = "RRTConnect"
@@ -248,6 +252,7 @@ class OmplOptions:
     attempts: int = 3
     splits: int = 2
     direct: bool = True
+    stall_iterations: int = 1500
 
     def __post_init__(self):
         check_rules("planner.ompl", lambda name: getattr(self, name), _OMPL_RULES)

@@ -555,3 +555,20 @@ def test_direct_motion_is_taken_when_valid_and_only_by_first_solution_planners(f
     opt = S.plan_segment(problem, ompl(planner="RRTstar", iterations=300), seed=3, time_limit=5.0)
     assert not opt.stats["direct"] and opt.stats["iterations"] >= 300
 
+
+
+def test_an_anytime_planner_stops_when_its_best_cost_stalls_reproducibly(few_rounds):
+    problem = make_problem()
+    stalled = S.plan_segment(problem, ompl(planner="RRTstar", iterations=1500, stall_iterations=100), seed=2,
+                             time_limit=60.0)
+    again = S.plan_segment(problem, ompl(planner="RRTstar", iterations=1500, stall_iterations=100), seed=2,
+                           time_limit=60.0)
+    full = S.plan_segment(problem, ompl(planner="RRTstar", iterations=1500, stall_iterations=0), seed=2,
+                          time_limit=60.0)
+    check_result(problem, stalled)
+    assert stalled.stats["stopped_by"] == "stall" and 100 <= stalled.stats["iterations"] < 1500
+    assert full.stats["stopped_by"] == "iterations" and full.stats["iterations"] == 1500
+    np.testing.assert_array_equal(stalled.bases, again.bases)
+    # it stopped 100 iterations after its last improvement: the whole budget finds a cost at least as good
+    assert full.stats["mu_min"] >= stalled.stats["mu_min"] - 1e-9 or full.stats["best_cost"][-1][1] >= \
+        stalled.stats["best_cost"][-1][1] - 1e-9

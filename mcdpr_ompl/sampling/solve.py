@@ -65,11 +65,13 @@ PLANNERS: dict[str, Callable] = {name: info.allocate for name, info in _INFO.ite
 class _Progress:
     """Termination condition (iterations and/or wall clock) that also records the best cost."""
 
-    def __init__(self, planner, info: _PlannerInfo, time_limit, iterations):
+    def __init__(self, planner, info: _PlannerInfo, time_limit, iterations, stall=0):
         self.planner = planner
         self.info = info
         self.time_limit = time_limit
         self.iterations = iterations
+        self.stall = stall
+        self._improved_at = 0
         self.calls = 0
         self.t0 = time.perf_counter()
         self.best_cost: list[list[float]] = []
@@ -88,8 +90,13 @@ class _Progress:
             if c != self._last and math.isfinite(c):
                 self._last = c
                 self.best_cost.append([now, c])
+                self._improved_at = self.iteration_count()
                 if self.first_solution_s is None:
                     self.first_solution_s = now
+            # an anytime planner whose best cost stopped improving: done (counted in iterations)
+            if self.stall and self._last is not None and self.iteration_count() - self._improved_at >= self.stall:
+                self.stopped_by = "stall"
+                return True
         if self.iterations is not None and self.iteration_count() >= self.iterations:
             self.stopped_by = "iterations"
             return True
@@ -346,7 +353,7 @@ def _solve(problem: SegmentProblem, options: OmplOptions, info, setup: _Setup, t
     solve_limit = time_limit
     if time_limit is not None and iterations is None and simplify and info.optimizing:
         solve_limit = SOLVE_SHARE * time_limit
-    progress = _Progress(pl, info, solve_limit, iterations)
+    progress = _Progress(pl, info, solve_limit, iterations, options.stall_iterations if info.optimizing else 0)
     t0 = progress.t0
     # a planner that stops at its first solution: try the direct motion to each goal state first
     direct = _direct_path(setup, gp) if direct and not info.optimizing else None
