@@ -585,5 +585,20 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def run() -> None:
+    """The ``mcdpr`` console script: :func:`main`, then exit with its code.
+
+    Once OMPL was loaded the process ends without the interpreter's teardown (every output is
+    written, closed and renamed by then): nanobind would otherwise print "leaked instance"
+    reports for OMPL objects that BIT* keeps alive until exit, harmless but alarming.
+    """
+    code = main()
+    if "ompl" in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

@@ -306,3 +306,17 @@ def test_after_a_failure_the_solved_segments_are_listed(capsys):
     prog(ProgressEvent("failed", 2, 3, 4.0, message="nope"))
     prog.report_solved()
     assert out.getvalue().splitlines()[-1] == "solved before the failure: segment(s) 0->1, 1->2"
+
+
+def test_bit_star_leaves_no_nanobind_leak_report_and_the_plan_is_written(tmp_path):
+    """BIT* keeps OMPL objects alive until the interpreter's teardown, where nanobind would print
+    "leaked instance" reports; the console script ends the process once every output is written."""
+    import subprocess
+    import sys
+    out = tmp_path / "bit.json"
+    r = subprocess.run([sys.executable, "-m", "mcdpr_ompl.cli", "plan", str(OPEN), "--planner", "ompl",
+                        "--ompl-planner", "BITstar", "--iterations", "300", "--plan-out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "leaked" not in r.stderr and "nanobind" not in r.stderr
+    assert read_plan(out).stats.success and "plan written to" in r.stdout

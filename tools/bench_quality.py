@@ -1,6 +1,7 @@
 """Quality of the plans (a benchmark, not a test): valid is not good.
 
     python tools/bench_quality.py [--scenes paper_fig4,open_floor,...] [--seeds 1,2,3] [--iterations N]
+                                  [--ompl-planner NAME] [--no-optimise] [--clearance M]
 
 Plans every scene with the greedy planner (deterministic, seed 0) and the sampling planner
 (RRTConnect, default budget unless ``--iterations``), one run per seed, and prints one markdown row
@@ -31,10 +32,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1,2,3", help="seeds of the sampling planner")
     ap.add_argument("--planners", default="greedy,ompl")
     ap.add_argument("--iterations", type=int, default=None, help="sampling planner: iterations per sub-problem")
+    ap.add_argument("--ompl-planner", default=None, help="sampling planner: the OMPL planner (default RRTConnect)")
+    ap.add_argument("--no-optimise", action="store_true", help="the planners' raw segments (no post-optimisation)")
+    ap.add_argument("--clearance", type=float, default=None, help="required clearance [m] (default: 3 cm where kept)")
     args = ap.parse_args(argv)
     print("| scene | planner | seed | µ min [N] | µ bound [N] | µ min / bound | µ p5 [N] | reversals | detour | "
-          "task duration [s] | base–obstacle [m] | base–base [m] | cable–obstacle [m] | planning [s] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "in-place turning [rad] | task duration [s] | base–obstacle [m] | base–base [m] | cable–obstacle [m] | "
+          "planning [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in args.scenes.split(","):
         path = ROOT / "scenes" / f"{name}.toml"
         scene = load_scene(path)
@@ -45,17 +50,21 @@ def main(argv=None) -> int:
             runs += [(planner, s) for s in seeds]
         for planner, seed in runs:
             ompl = {"iterations": args.iterations} if args.iterations else {}
-            opts = PlanOptions.from_scene(scene, planner=planner, seed=seed, ompl=ompl)
+            if args.ompl_planner:
+                ompl["planner"] = args.ompl_planner
+            extra = {} if args.clearance is None else {"clearance": args.clearance, "clearance_required": True}
+            opts = PlanOptions.from_scene(scene, planner=planner, seed=seed, ompl=ompl,
+                                          optimise={"enabled": not args.no_optimise}, **extra)
             t0 = time.perf_counter()
             try:
                 plan = plan_scene(scene, opts)
             except PlanningFailed as exc:
-                print(f"| {scene.name} | {opts.label} | {seed} | failed: {exc.reason} |" + " |" * 10)
+                print(f"| {scene.name} | {opts.label} | {seed} | failed: {exc.reason} |" + " |" * 11)
                 continue
             dt = time.perf_counter() - t0
             q = plan_quality(plan, scene, bound=bound)
             print(f"| {scene.name} | {opts.label} | {seed} | {q.mu_min:.2f} | {bound:.2f} | {q.mu_min_fraction:.0%} | "
-                  f"{q.mu_p5:.2f} | {q.drive_reversals} | {q.platform_detour:.2f} | {q.task_duration:.0f} | "
+                  f"{q.mu_p5:.2f} | {q.drive_reversals} | {q.platform_detour:.2f} | {q.in_place_turning:.1f} | {q.task_duration:.0f} | "
                   f"{q.clearance_base_obstacle:.3f} | {q.clearance_base_base:.3f} | {q.clearance_cable_obstacle:.3f} | "
                   f"{dt:.1f} |", flush=True)
     return 0
