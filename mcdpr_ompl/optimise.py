@@ -46,7 +46,8 @@ from .options import OptimiseOptions
 from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_STEP_DEG, RawPath, smooth_path, turn_samples
 from .timing import path_duration
 
-__all__ = ["OptimisedSegment", "optimise_segment", "direct_motion", "path_cost", "merge_turns", "REVERSAL_PENALTY_S"]
+__all__ = ["OptimisedSegment", "optimise_segment", "direct_motion", "path_cost", "merge_turns", "flip_legs",
+           "relax_headings", "REVERSAL_PENALTY_S"]
 
 #: Extra cost of one drive reversal [s], beyond the stop the duration already counts.
 REVERSAL_PENALTY_S = 1.0
@@ -170,6 +171,98 @@ def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEval
     out_p.append(platform[prev:])
     out_o.append(origin_all[prev:])
     return np.concatenate(out_b), np.concatenate(out_p), np.concatenate(out_o)
+
+
+def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot) -> np.ndarray:
+    """Drive each leg forward or in reverse, whichever turns the base least in place overall.
+
+    For every base, a *leg* is a maximal run of samples in which it translates. Driving a leg in
+    reverse (every heading of the leg turned by π) keeps it a differential-drive motion; the turns
+    in place between legs are then re-spread, as the shortest turn from one leg's last heading to
+    the next leg's first, over the same samples (at most
+    :data:`~mcdpr_ompl.smoothing.MAX_TURN_STEP_DEG` per sample). A dynamic programme over the
+    legs picks the directions that minimise turning time (``robot.base_yaw_rate_max``) plus
+    :data:`REVERSAL_PENALTY_S` per drive reversal; after the last leg the base keeps its heading.
+    Sample 0 is kept. A base's new headings are kept only if every changed sample is valid for
+    ``evaluator`` (µ depends on the heading through the tipping limits).
+
+    bases (T, 4, 3), platform (T, 3) -> bases (T, 4, 3) (headings changed only).
+    """
+    out = bases.copy()
+    T = bases.shape[0]
+    if T < 3:
+        return out
+    d = np.diff(bases[:, :, :2], axis=0)
+    moving = np.hypot(d[..., 0], d[..., 1]) > IN_PLACE_TOL                 # (T-1, 4)
+    cap = math.radians(MAX_TURN_STEP_DEG)
+    w = robot.base_yaw_rate_max
+    for j in range(bases.shape[1]):
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], moving[:, j].astype(np.int8), [0]])))
+        runs = list(zip(edges[::2].tolist(), edges[1::2].tolist()))     # steps a .. b-1: samples a .. b
+        if not runs:
+            continue
+        yaw = out[:, j, 2]
+        fwd = d[:, j, 0] * np.cos(yaw[:-1]) + d[:, j, 1] * np.sin(yaw[:-1])
+        sign = [1.0 if fwd[a:b].sum() >= 0.0 else -1.0 for a, b in runs]
+        R = len(runs)
+        INF = math.inf
+
+        def turn(r, fp, fr):
+            """Cost of the turn before leg r (from leg r-1, or from sample 0)."""
+            a = runs[r][0]
+            prev_end, gap = (yaw[0], a) if r == 0 else (yaw[runs[r - 1][1]] + math.pi * fp, a - runs[r - 1][1])
+            if r == 0 and a == 0:
+                return 0.0 if fr == 0 else INF          # the start sample keeps its heading
+            dy = abs(float(wrap_angle(yaw[a] + math.pi * fr - prev_end)))
+            return dy / w if dy <= gap * cap + 1e-9 else INF
+
+        cost = np.full((R, 2), INF)
+        back = np.zeros((R, 2), dtype=np.int64)
+        for fr in (0, 1):
+            cost[0, fr] = turn(0, 0, fr)
+        for r in range(1, R):
+            for fr in (0, 1):
+                for fp in (0, 1):
+                    rev = REVERSAL_PENALTY_S if sign[r] * (-1) ** fr != sign[r - 1] * (-1) ** fp else 0.0
+                    c = cost[r - 1, fp] + turn(r, fp, fr) + rev
+                    if c < cost[r, fr]:
+                        cost[r, fr], back[r, fr] = c, fp
+        flips = [int(np.argmin(cost[-1]))]
+        for r in range(R - 1, 0, -1):
+            flips.append(int(back[r, flips[-1]]))
+        flips.reverse()
+        if not any(flips) or not math.isfinite(cost[-1].min()):
+            continue
+        new = yaw.copy()
+        for (a, b), f in zip(runs, flips):
+            if f:
+                new[a:b + 1] = wrap_angle(yaw[a:b + 1] + math.pi)
+        # re-spread the turns between legs (and hold the heading after the last one)
+        bounds = [(0, runs[0][0])] + [(runs[r - 1][1], runs[r][0]) for r in range(1, R)]
+        for (s0, s1) in bounds:
+            if s1 - s0 >= 1:
+                f = np.arange(0, s1 - s0 + 1) / (s1 - s0)
+                new[s0:s1 + 1] = wrap_angle(new[s0] + f * wrap_angle(new[s1] - new[s0]))
+        new[runs[-1][1]:] = new[runs[-1][1]]
+        changed = np.flatnonzero(np.abs(wrap_angle(new - yaw)) > 1e-12)
+        if changed.size == 0:
+            continue
+        trial = out[changed].copy()
+        trial[:, j, 2] = new[changed]
+        if evaluator.valid(trial, platform[changed]).all():
+            out[:, j, 2] = new
+    return out
+
+
+def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot):
+    """:func:`flip_legs` then :func:`merge_turns`, kept only if the cost (:func:`path_cost`) falls;
+    returns bases, platform and the origin of each sample (see :func:`merge_turns`)."""
+    flipped = flip_legs(bases, platform, evaluator, robot)
+    b1, p1, o1 = merge_turns(flipped, platform, evaluator)
+    b0, p0, o0 = merge_turns(bases, platform, evaluator)
+    if path_cost(b1, p1, robot) < path_cost(b0, p0, robot):
+        return b1, p1, o1
+    return b0, p0, o0
 
 
 def _motion_ok(evaluator: ValidityEvaluator, bases: np.ndarray, plat: np.ndarray) -> bool:

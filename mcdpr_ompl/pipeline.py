@@ -34,7 +34,7 @@ from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths
 from .evaluator import ValidityEvaluator
-from .optimise import merge_turns, optimise_segment
+from .optimise import optimise_segment, relax_headings
 from .options import PlanOptions
 from .placement import best_placement, mu_bound
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
@@ -195,10 +195,11 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     seg = np.concatenate(parts_seg)
     mu = capacity_margin(bases, plat, checker.robot)
     if opts.optimise.enabled:
-        # one turn where a segment's last turn meets the next one's first (µ kept above the plan's min)
+        # legs driven forward or in reverse, whichever turns less; one turn where a segment's last turn
+        # meets the next one's first (µ kept above the plan's min)
         t0 = clock()
-        bases, plat, origin = merge_turns(bases, plat, ValidityEvaluator(keeper(min(used)),
-                                                                         max(opts.mu_min, float(mu.min()) - 1e-9)))
+        bases, plat, origin = relax_headings(bases, plat, ValidityEvaluator(
+            keeper(min(used)), max(opts.mu_min, float(mu.min()) - 1e-9)), scene.robot)
         if origin.size != seg.size:
             seg = seg[origin]
             mu = capacity_margin(bases, plat, checker.robot)

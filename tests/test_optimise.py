@@ -203,3 +203,72 @@ def test_the_post_optimisation_is_reproducible(open_floor_pair):
     again = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
     assert np.array_equal(again.samples.bases, opt.samples.bases)
     assert np.array_equal(again.samples.platform, opt.samples.platform)
+
+
+def _out_turn_back():
+    """Every base drives 0.4 m east, turns 180° in place, drives 0.4 m west (forward both times)."""
+    start = _square((0.0, 0.0))
+    bases = [start]
+    for _ in range(10):
+        b = bases[-1].copy()
+        b[:, 0] += 0.04
+        bases.append(b)
+    for k in range(1, 19):
+        b = bases[-1].copy()
+        b[:, 2] = math.radians(10 * k)
+        bases.append(b)
+    for _ in range(10):
+        b = bases[-1].copy()
+        b[:, 0] -= 0.04
+        bases.append(b)
+    bases = np.array(bases)
+    plat = np.repeat(np.array([[0.0, 0.0, 0.8]]), bases.shape[0], axis=0)
+    return bases, plat
+
+
+def test_flip_legs_drives_back_in_reverse_instead_of_turning_around():
+    from mcdpr_ompl.optimise import flip_legs, relax_headings
+    from mcdpr_ompl.quality import _in_place_turning
+    bases, plat = _out_turn_back()
+    ev = _evaluator()
+    assert ev.valid(bases, plat).all()
+    assert drive_reversals(bases).sum() == 0 and _in_place_turning(bases) == pytest.approx(4 * math.pi)
+    flipped = flip_legs(bases, plat, ev, ev.robot)
+    assert np.array_equal(flipped[:, :, :2], bases[:, :, :2])             # only headings change
+    assert np.array_equal(flipped[0], bases[0])                           # the start keeps its heading
+    assert _in_place_turning(flipped) == pytest.approx(0.0, abs=1e-9)
+    assert drive_reversals(flipped).sum() == 4                            # one reversal per base instead
+    err, moved = heading_errors(flipped)
+    assert err[moved].max() < 1e-6
+    # relax_headings keeps the cheaper of the two by the cost: here four reversals (1 s each) cost
+    # more than one simultaneous half-turn (π s), so it keeps the turn and only merges nothing
+    out_b, _, _ = relax_headings(bases, plat, ev, ev.robot)
+    assert np.array_equal(out_b, bases)
+
+
+def test_relax_headings_undoes_a_turn_around_followed_by_reversing():
+    """Drive east, turn around, reverse east: driving on forward is shorter and has no reversal."""
+    from mcdpr_ompl.optimise import relax_headings
+    from mcdpr_ompl.quality import _in_place_turning
+    bases, plat = _out_turn_back()
+    bases[29:, :, 0] = bases[28, :, 0][None] + 0.019 * np.arange(1, 11)[:, None]    # the last leg goes east
+    plat[29:, 0] = 0.019 * np.arange(1, 11)                                            # with the platform
+    ev = _evaluator()
+    assert ev.valid(bases, plat).all() and drive_reversals(bases).sum() == 4
+    out_b, out_p, origin = relax_headings(bases, plat, ev, ev.robot)
+    assert out_b.shape[0] == bases.shape[0] - 18                          # the turn samples are gone
+    assert drive_reversals(out_b).sum() == 0 and _in_place_turning(out_b) == pytest.approx(0.0, abs=1e-9)
+    assert np.allclose(out_b[:, :, :2], bases[origin][:, :, :2])
+    assert path_cost(out_b, out_p, ev.robot) < path_cost(bases, plat, ev.robot)
+    assert ev.path_problem(out_b, out_p, capacity_margin(out_b, out_p, ev.robot)) is None
+
+
+def test_flip_legs_keeps_a_turn_that_has_too_few_samples_for_the_other_way():
+    from mcdpr_ompl.optimise import flip_legs
+    bases, plat = _out_turn_back()
+    # the turn is only 90° over 9 samples; after it the base drives south: flipping the first leg would
+    # need a 270° or a 90° turn the other way round within the same 9 samples of 10° (90° fits only as is)
+    bases = bases[:11 + 9]
+    ev = _evaluator()
+    out = flip_legs(bases, plat[:bases.shape[0]], ev, ev.robot)
+    assert np.array_equal(out, bases)
