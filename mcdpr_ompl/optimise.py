@@ -25,6 +25,10 @@ place to B's headings. The platform holds still during the turns. Steps stay wit
 :data:`~mcdpr_ompl.smoothing.MAX_STEP`, :data:`~mcdpr_ompl.smoothing.MAX_PLATFORM_STEP` and
 :data:`~mcdpr_ompl.smoothing.MAX_TURN_STEP_DEG`.
 
+Over the whole plan, after assembly, :func:`relax_headings` lets each base drive each of its legs
+forward or in reverse, whichever turns it less (:func:`flip_legs`), and merges the in-place turns
+that meet at junctions and way-points (:func:`merge_turns`); it changes headings only, re-checked.
+
 The **cost** a change must lower is the duration of the time law with the robot's limits
 (:func:`~mcdpr_ompl.timing.path_duration`: speeds, yaw rate, winch speed, accelerations; the
 stops where a base switches between driving and turning count), from rest to rest over the

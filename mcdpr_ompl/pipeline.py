@@ -14,8 +14,8 @@
    ``mu_min`` too raises :class:`~mcdpr_ompl.errors.PlanningFailed` naming it and the reason;
 5. the shared post-optimisation of each solved segment (:mod:`.optimise`: shortcuts, corner
    smoothing, µ kept above the segment's floor), with its own seeded generator per segment;
-6. assembly: the samples (parked bases held exactly still), adjacent in-place turns merged
-   across segment ends, µ recomputed, the validation gate (:mod:`.validation`); a plan that
+6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
+   and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`), µ recomputed, the validation gate (:mod:`.validation`); a plan that
    fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
 """

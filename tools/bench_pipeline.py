@@ -58,11 +58,15 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp())
     paper = load_scene(ROOT / "scenes" / "paper_fig4.toml")
 
-    # 1. paper case study, greedy: µ as the objective (default) and the first solution (--first-solution)
-    for label, margin in (("default: µ as the objective", True), ("--first-solution", False)):
+    # 1. paper case study, greedy: the defaults (µ as the objective, post-optimisation, 3 cm clearance) and
+    # the paper's behaviour (--first-solution --no-optimise --clearance 0)
+    variants = (("defaults: µ as the objective, post-optimisation, 3 cm clearance", {}),
+                ("--first-solution --no-optimise --clearance 0",
+                 dict(margin={"enabled": False}, optimise={"enabled": False}, clearance=0.0)))
+    for label, over in variants:
         times, plan = [], None
         for _ in range(args.repeats):
-            t, plan = _run(paper, PlanOptions(seed=0, margin={"enabled": margin}), tmp / "p.json")
+            t, plan = _run(paper, PlanOptions(seed=0, **over), tmp / "p.json")
             times.append(t)
         med = statistics.median(times)
         st = plan.stats.stage_time_s
