@@ -82,7 +82,7 @@ def _cmd_check(args) -> int:
 
     from .geometry import CollisionChecker
     from .options import PlanOptions
-    from .placement import best_placement
+    from .placement import best_placement, pooled_placement
     from .scene import load_scene
     from .statics import capacity_margin
 
@@ -106,6 +106,10 @@ def _cmd_check(args) -> int:
         else:
             bases, mu = best_placement(checker, p, rng, n=args.samples, refine=True)
             how = "search"
+            if mu <= 0:                     # the stronger search plan runs before it gives up
+                pooled, mu2 = pooled_placement(checker, p, rng)
+                if mu2 > mu:
+                    bases, mu, how = pooled, mu2, "pooled search"
         pv = int(checker.platform_violations(p))
         flag = "ok" if mu > 0 else "UNREACHABLE"
         if mu <= 0:

@@ -3,20 +3,23 @@
 :func:`plan_scene` reads top to bottom:
 
 1. the options (:meth:`PlanOptions.from_scene` when none are given) and the gate's collision
-   checker; every way-point's platform position must be free;
+   checker; every way-point's platform position must be free, and the placement search of
+   ``mcdpr check`` must find a valid base placement at every way-point (a fast, honest failure
+   before any planning; its best µ per way-point also gives the µ bound);
 2. the segment planner: :class:`~mcdpr_ompl.greedy_planner.GreedySegmentPlanner` (Algorithm 1,
    smoothing, Algorithm 2, fallbacks) or :class:`~mcdpr_ompl.sampling.planner.OmplSegmentPlanner`
    (imported only then: it loads ``ompl``); each runs the shared smoothing stage on its segments;
 3. the initial placement: the scene's ``[start]``, or the best placement found for way-point 0;
 4. one :class:`~mcdpr_ompl.task.SegmentTask` per way-point pair, from where the bases stopped,
-   with µ as the objective: the segment is tried with the validity threshold raised to fractions
+   with the clearance (``opts.clearance``; a preferred one dropped where the segment cannot keep
+   it) and µ as the objective: the segment is tried with the validity threshold raised to fractions
    of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last; a segment that fails at
    ``mu_min`` too raises :class:`~mcdpr_ompl.errors.PlanningFailed` naming it and the reason;
 5. the shared post-optimisation of each solved segment (:mod:`.optimise`: shortcuts, corner
    smoothing, µ kept above the segment's floor), with its own seeded generator per segment;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
-   and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`), µ recomputed, the validation gate (:mod:`.validation`); a plan that
-   fails it is never returned;
+   and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`),
+   µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
 """
 
@@ -36,7 +39,7 @@ from .motion import base_steps, path_lengths
 from .evaluator import ValidityEvaluator
 from .optimise import optimise_segment, relax_headings
 from .options import PlanOptions
-from .placement import best_placement, mu_bound
+from .placement import best_placement, waypoint_margins
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .scene import Scene, load_scene
 from .statics import capacity_margin
@@ -88,6 +91,18 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                              reason="way-point inside an obstacle")
     stage = {"initial_placement": 0.0, "base_search": 0.0, "smoothing": 0.0, "platform_path": 0.0,
              "failed_attempts": 0.0, "validation": 0.0}
+    # reachability, before any planning: the placement search of `mcdpr check` at every way-point
+    t0 = clock()
+    margins = waypoint_margins(scene, mu_min=opts.mu_min)
+    stage["reachability"] = clock() - t0
+    for k in np.flatnonzero(margins <= opts.mu_min):
+        if k == 0 and scene.start is not None:
+            continue                                  # the start placement's check below names what fails
+        best = f"best µ found {margins[k]:.2f} N" if math.isfinite(margins[k]) else "none is collision-free"
+        raise PlanningFailed(
+            f"segment {max(int(k) - 1, 0)}: way-point {int(k)} {wps[k].tolist()} is unreachable: the placement search "
+            f"found no base placement with µ > {opts.mu_min:g} N there ({best}; `mcdpr check` lists every way-point)",
+            segment=max(int(k) - 1, 0), reason="way-point unreachable")
     # the clearance: required (one value) or preferred (then none where a segment cannot keep it)
     levels = [opts.clearance] if opts.clearance_required or opts.clearance == 0 else [opts.clearance, 0.0]
     planners: dict[tuple[float, float], SegmentPlanner] = {}
@@ -136,9 +151,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
             progress(ProgressEvent(kind, i, n_seg, clock() - t_start, **kw))
 
     # µ as the objective: each segment is tried with raised thresholds first (MarginOptions)
-    t0 = clock()
-    bound = mu_bound(scene) if opts.margin.enabled else None
-    stage["mu_bound"] = clock() - t0
+    bound = float(margins.min()) if opts.margin.enabled else None
 
     parts_b, parts_p, parts_seg, records, used = [start[None]], [wps[0][None]], [np.array([0])], [], []
     cur, n_before = start, 1

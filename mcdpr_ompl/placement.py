@@ -18,7 +18,7 @@ from .geometry import CollisionChecker
 from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
-           "mu_bound"]
+           "mu_bound", "waypoint_margins", "pooled_placement"]
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -216,22 +216,84 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
     return cand[j].copy(), float(worst[j])
 
 
-def mu_bound(scene, *, seed: int = 0, samples: int = 4000) -> float:
-    """The µ bound of a scene [N]: the smallest, over its way-points, of the best µ that the placement
-    search of ``mcdpr check`` finds there (way-point 0 with the ``[start]`` placement when the scene
-    gives one). A lower estimate of the best achievable margin, blind to bottlenecks between
-    way-points; -inf when a way-point has no collision-free placement."""
+def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n_positions: int = 4000,
+                     n_combinations: int = 20000, rotations: int = 8) -> tuple[np.ndarray | None, float]:
+    """A stronger search where :func:`best_placement` finds nothing: bases combined from pools of
+    positions that are free on their own.
+
+    ``n_positions`` random positions in the ring around the platform (0.45 m to 2.2 m, uniform in
+    area) are kept where a base fits (floor, obstacles); for each of
+    ``rotations`` rotations of four 90° sectors, random combinations of one pooled position per
+    sector (headings aimed at the platform half of the time) are checked against every rule. A
+    random placement needs all four bases free at once, which is rare in clutter; this one needs
+    each base free on its own. Returns the best placement (refined) and its µ, or (None, -inf).
+    """
+    from .statics import capacity_margin
+    p = np.asarray(platform, dtype=np.float64)
+    lo, _ = _radii(checker, p)
+    r = np.sqrt(rng.uniform(lo ** 2, 2.2 ** 2, n_positions))
+    ang = rng.uniform(-math.pi, math.pi, n_positions)
+    xy = p[None, :2] + r[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    keep = checker.base_free_xy(xy)
+    xy, ang = xy[keep], ang[keep]
+    best, best_mu = None, -math.inf
+    per = max(1, n_combinations // rotations)
+    for k in range(rotations):
+        rot = k * (math.pi / 2) / rotations
+        sector = np.floor(((ang - rot) % (2 * math.pi)) / (math.pi / 2)).astype(int)
+        pools = [np.flatnonzero(sector == q) for q in range(4)]
+        if any(pool.size == 0 for pool in pools):
+            continue
+        pick = np.stack([pool[rng.integers(0, pool.size, per)] for pool in pools], axis=1)     # (per, 4)
+        cand = np.empty((per, 4, 3))
+        cand[:, :, :2] = xy[pick]
+        cand[:, :, 2] = rng.uniform(-math.pi, math.pi, (per, 4))
+        half = per // 2
+        if half:
+            cand[:half] = aim_headings(cand[:half], p, checker.robot, rng)
+        free = checker.violations(cand, np.broadcast_to(p, (per, 3))) == 0
+        if not free.any():
+            continue
+        mu = capacity_margin(cand[free], np.broadcast_to(p, (int(free.sum()), 3)), checker.robot)
+        i = int(np.argmax(mu))
+        if mu[i] > best_mu:
+            best, best_mu = cand[free][i], float(mu[i])
+    if best is not None:
+        from .greedy import GreedyParams, base_search
+        res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
+        if res.mu[-1] > best_mu:
+            best, best_mu = res.keyframes[-1], float(res.mu[-1])
+    return best, best_mu
+
+
+def waypoint_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 0.0) -> np.ndarray:
+    """The best µ [N] that the placement search of ``mcdpr check`` finds at each way-point, (W,).
+
+    Way-point 0 takes the ``[start]`` placement when the scene gives one; -inf where no
+    collision-free placement is found. Seeded (``seed``), ``samples`` random placements per
+    way-point, then refined; where that finds no µ above ``mu_min``, the stronger
+    :func:`pooled_placement` search is run too (only then: it costs about a second).
+    """
     from .statics import capacity_margin
 
     checker = CollisionChecker.from_scene(scene)
     rng = np.random.default_rng(seed)
-    best = math.inf
+    out = np.empty(len(scene.waypoints))
     for i, w in enumerate(scene.waypoints):
         p = np.asarray(w.position, dtype=np.float64)
         if i == 0 and scene.start is not None:
             b = np.asarray(scene.start, dtype=np.float64)
-            mu = float(capacity_margin(b, p, scene.robot)) if checker.violations(b, p) == 0 else -math.inf
+            out[i] = float(capacity_margin(b, p, scene.robot)) if checker.violations(b, p) == 0 else -math.inf
         else:
-            _, mu = best_placement(checker, p, rng, n=samples, refine=True)
-        best = min(best, mu)
-    return best
+            out[i] = best_placement(checker, p, rng, n=samples, refine=True)[1]
+            if out[i] <= mu_min:
+                out[i] = max(out[i], pooled_placement(checker, p, rng)[1])
+    return out
+
+
+def mu_bound(scene, *, seed: int = 0, samples: int = 4000) -> float:
+    """The µ bound of a scene [N]: the smallest, over its way-points, of the best µ that the placement
+    search of ``mcdpr check`` finds there (:func:`waypoint_margins`). A lower estimate of the best
+    achievable margin, blind to bottlenecks between way-points; -inf when a way-point has no
+    collision-free placement."""
+    return float(waypoint_margins(scene, seed=seed, samples=samples).min())

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mcdpr_ompl import (CollisionChecker, InputError, PlanningFailed, PlanOptions, capacity_margin, load_scene,
-                        plan_scene, read_plan, write_plan)
+                        parse_scene, plan_scene, read_plan, write_plan)
 from mcdpr_ompl.cli import main
 from mcdpr_ompl.motion import heading_errors
 from mcdpr_ompl.pipeline import _hold_still
@@ -259,3 +259,43 @@ def test_optimising_planners_share_the_segment_budget_among_its_sub_problems(tmp
         assert budgets == pytest.approx([40.0 / (n - k) for k in range(n)], abs=0.5)
     else:             # a first-solution planner stops when solved: it may use all that is left
         assert all(b == pytest.approx(40.0, abs=2.0) for b in budgets)
+
+
+# ---------------------------------------------------------------------------- fast, honest failure
+CORNER = """
+name = "corner"
+[floor]
+bounds = [0.0, 0.0, 6.0, 5.0]
+[[waypoints]]
+position = [3.0, 2.5, 0.8]
+[[waypoints]]
+position = [0.05, 0.05, 0.8]
+"""
+
+
+@pytest.mark.parametrize("planner", ["greedy", "ompl"])
+def test_an_unreachable_way_point_fails_before_any_segment_is_planned(planner):
+    """A way-point in a floor corner: no base placement holds the platform there. The placement
+    search finds none and the run fails before the first segment starts, naming the way-point."""
+    scene = parse_scene(CORNER)
+    events = []
+    with pytest.raises(PlanningFailed, match=r"way-point 1 \[0\.05, 0\.05, 0\.8\] is unreachable") as exc:
+        plan_scene(scene, PlanOptions(planner=planner, seed=0), progress=events.append)
+    assert exc.value.reason == "way-point unreachable" and exc.value.segment == 0
+    assert not [e for e in events if e.kind == "segment"]          # no planner ran
+
+
+def test_the_boxed_in_way_point_fails_fast_too():
+    scene = load_scene(ROOT / "tests" / "fixtures" / "infeasible" / "boxed_in.toml")
+    with pytest.raises(PlanningFailed, match="way-point 1 .* is unreachable"):
+        plan_scene(scene, PlanOptions(seed=0))
+
+
+@pytest.mark.parametrize("name", ["paper_fig4", "open_floor", "narrow_gap", "warehouse_posts", "custom_robot"])
+def test_the_reachability_check_accepts_every_way_point_the_planners_reach(name):
+    """Both planners solve every shipped scene (tests/test_compare.py): the check must find a valid
+    placement at each of their way-points, with room to spare."""
+    from mcdpr_ompl.placement import waypoint_margins
+    scene = load_scene(SCENES / f"{name}.toml")
+    m = waypoint_margins(scene)
+    assert m.shape == (len(scene.waypoints),) and (m > 0.5).all(), m

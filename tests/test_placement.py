@@ -83,3 +83,25 @@ def test_aimed_headings_find_more_valid_placements_for_a_high_platform():
     assert aimed.shape[0] >= 3 * max(plain.shape[0], 1)
     assert (mu > 0).all() and (checker.violations(aimed, np.broadcast_to(p, (aimed.shape[0], 3))) == 0).all()
     assert (oracle_lp_margin(aimed[:20], np.broadcast_to(p, (min(20, aimed.shape[0]), 3)), scene.robot) > 0).all()
+
+
+def test_the_pooled_search_finds_a_placement_where_random_placements_find_none():
+    """cluttered_pick: way-point 0 over a table near the floor edge. 4,000 random placements have no
+    collision-free one; the pooled search (bases free one by one, then combined) finds a valid one,
+    so the reachability check accepts the way-point that the greedy planner reaches."""
+    from mcdpr_ompl import PlanOptions, plan_scene
+    from mcdpr_ompl.placement import best_placement, pooled_placement, waypoint_margins
+    from oracle import check_plan
+    scene = load_scene(Path(__file__).parent / "fixtures" / "cluttered_pick.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p = np.asarray(scene.waypoints[0].position)
+    assert best_placement(checker, p, np.random.default_rng(0), n=4000)[0] is None
+    bases, mu = pooled_placement(checker, p, np.random.default_rng(0))
+    assert bases is not None and mu > 0
+    assert checker.violations(bases, p) == 0
+    assert not cable_hits(bases[None], p[None], [(*o.center, o.radius, o.height) for o in scene.obstacles],
+                          scene.robot.exit_height, 400).any()
+    assert oracle_lp_margin(bases[None], p[None], scene.robot)[0] > 0          # µ > 0 by the LP
+    assert (waypoint_margins(scene) > 0).all()
+    plan = plan_scene(scene, PlanOptions(seed=126, margin={"enabled": False}, optimise={"enabled": False}))
+    assert check_plan(plan, scene) == []
