@@ -374,7 +374,7 @@ def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, ev
     details.update(shortcuts=shortcuts, tries=tries)
     mb, mp, _ = merge_turns(cb, cp, ev)
     if mb.shape[0] != cb.shape[0]:
-        # junction indices move: keep those that fall on the same configuration
+        # samples were removed, so the junction indices moved: find the junctions again on the path
         cb, cp = mb, mp
         jset = set(_junctions(cb, cp))
         cost = path_cost(cb, cp, robot)
