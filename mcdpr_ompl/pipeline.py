@@ -39,7 +39,7 @@ from .motion import base_steps, path_lengths
 from .evaluator import ValidityEvaluator
 from .optimise import optimise_segment, relax_headings
 from .options import PlanOptions
-from .placement import best_placement, waypoint_margins
+from .placement import best_placement, pooled_placement, waypoint_margins
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .scene import Scene, load_scene
 from .statics import capacity_margin
@@ -283,9 +283,15 @@ def initial_placement(scene: Scene, checker: CollisionChecker, rng: np.random.Ge
         return start, float(capacity_margin(start, p0, checker.robot))
     best, mu = best_placement(checker, p0, rng)
     if best is None or mu <= 0:
+        pooled, mu2 = pooled_placement(checker, p0, rng)      # the reachability check's fallback too
+        if mu2 > mu:
+            best, mu = pooled, mu2
+    if best is None or mu <= 0:
+        margin = max(checker.base_margin, checker.cable_margin)
         raise PlanningFailed(
             f"no wrench-feasible, collision-free initial base placement found for way-point 0 "
-            f"(best µ {mu:.2f} N)", segment=0, reason="initial placement")
+            f"(best µ {mu:.2f} N" + (f", with a clearance of {margin:g} m)" if margin else ")"),
+            segment=0, reason="initial placement")
     return best, mu
 
 

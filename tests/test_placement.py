@@ -103,5 +103,8 @@ def test_the_pooled_search_finds_a_placement_where_random_placements_find_none()
                           scene.robot.exit_height, 400).any()
     assert oracle_lp_margin(bases[None], p[None], scene.robot)[0] > 0          # µ > 0 by the LP
     assert (waypoint_margins(scene) > 0).all()
-    plan = plan_scene(scene, PlanOptions(seed=126, margin={"enabled": False}, optimise={"enabled": False}))
+    # with seed 0 the plain search of the initial placement finds none either: the pooled one starts the plan
+    rng = np.random.default_rng(0)
+    assert best_placement(checker, p, rng)[0] is None
+    plan = plan_scene(scene, PlanOptions(seed=0, margin={"enabled": False}, optimise={"enabled": False}))
     assert check_plan(plan, scene) == []
