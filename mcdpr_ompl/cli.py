@@ -82,9 +82,8 @@ def _cmd_check(args) -> int:
 
     from .geometry import CollisionChecker
     from .options import PlanOptions
-    from .placement import best_placement, pooled_placement
+    from .placement import waypoint_placement
     from .scene import load_scene
-    from .statics import capacity_margin
 
     scene = load_scene(args.scene)
     PlanOptions.from_scene(scene)          # the [planner.*] tables, checked as `mcdpr plan` checks them
@@ -99,17 +98,7 @@ def _cmd_check(args) -> int:
     unreachable = []
     for i, w in enumerate(scene.waypoints):
         p = np.asarray(w.position)
-        if i == 0 and scene.start is not None:
-            bases = np.asarray(scene.start)
-            mu = float(capacity_margin(bases, p, scene.robot)) if checker.violations(bases, p) == 0 else -math.inf
-            how = "[start]"
-        else:
-            bases, mu = best_placement(checker, p, rng, n=args.samples, refine=True)
-            how = "search"
-            if mu <= 0:                     # the stronger search plan runs before it gives up
-                pooled, mu2 = pooled_placement(checker, p, rng)
-                if mu2 > mu:
-                    bases, mu, how = pooled, mu2, "pooled search"
+        _, mu, how = waypoint_placement(scene, checker, i, rng, samples=args.samples)
         pv = int(checker.platform_violations(p))
         flag = "ok" if mu > 0 else "UNREACHABLE"
         if mu <= 0:

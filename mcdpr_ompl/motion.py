@@ -18,6 +18,7 @@ import numpy as np
 __all__ = [
     "MOVE_TOL",
     "drive_reversals",
+    "true_runs",
     "BASE_SPACING",
     "PLATFORM_SPACING",
     "HEADING_TOLERANCE_DEG",
@@ -130,3 +131,12 @@ def drive_reversals(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:
         s = s[s != 0]
         out[j] = int(np.count_nonzero(s[1:] != s[:-1]))
     return out
+
+
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True in a 1-D bool array: ``[(a, b), ...]`` with ``mask[a:b]`` all True.
+
+    For a mask over the steps of a path, run (a, b) covers steps a .. b-1, i.e. samples a .. b.
+    """
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .evaluator import ValidityEvaluator
-from .motion import IN_PLACE_TOL, drive_reversals, wrap_angle
+from .motion import IN_PLACE_TOL, drive_reversals, true_runs, wrap_angle
 from .options import OptimiseOptions
 from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_STEP_DEG, RawPath, smooth_path, turn_samples
 from .timing import path_duration
@@ -150,10 +150,9 @@ def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEval
     d = np.diff(bases[:, :, :2], axis=0)
     still = (np.hypot(d[..., 0], d[..., 1]) <= IN_PLACE_TOL).all(axis=1) & \
         (np.abs(np.diff(platform, axis=0)).max(axis=1) == 0.0)                 # (T-1,)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
     out_b, out_p, out_o, prev = [], [], [], 0
     step = math.radians(MAX_TURN_STEP_DEG)
-    for a, b in zip(edges[::2], edges[1::2]):        # steps a .. b-1 are still: samples a .. b
+    for a, b in true_runs(still):                    # steps a .. b-1 are still: samples a .. b
         dy = wrap_angle(bases[b, :, 2] - bases[a, :, 2])
         n = int(math.ceil(np.abs(dy).max() / step - 1e-12))
         if n >= b - a:
@@ -201,8 +200,7 @@ def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvalua
     cap = math.radians(MAX_TURN_STEP_DEG)
     w = robot.base_yaw_rate_max
     for j in range(bases.shape[1]):
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], moving[:, j].astype(np.int8), [0]])))
-        runs = list(zip(edges[::2].tolist(), edges[1::2].tolist()))     # steps a .. b-1: samples a .. b
+        runs = true_runs(moving[:, j])               # steps a .. b-1: samples a .. b
         if not runs:
             continue
         yaw = out[:, j, 2]
@@ -262,8 +260,10 @@ def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
     """:func:`flip_legs` then :func:`merge_turns`, kept only if the cost (:func:`path_cost`) falls;
     returns bases, platform and the origin of each sample (see :func:`merge_turns`)."""
     flipped = flip_legs(bases, platform, evaluator, robot)
-    b1, p1, o1 = merge_turns(flipped, platform, evaluator)
     b0, p0, o0 = merge_turns(bases, platform, evaluator)
+    if np.array_equal(flipped, bases):               # no leg flipped: nothing to compare
+        return b0, p0, o0
+    b1, p1, o1 = merge_turns(flipped, platform, evaluator)
     if path_cost(b1, p1, robot) < path_cost(b0, p0, robot):
         return b1, p1, o1
     return b0, p0, o0
@@ -283,14 +283,11 @@ def _junctions(bases: np.ndarray, platform: np.ndarray) -> list[int]:
     moving = np.hypot(d[..., 0], d[..., 1]) > IN_PLACE_TOL                       # (T-1, 4)
     ang = np.where(moving, np.arctan2(d[..., 1], d[..., 0]), np.nan)
     dp = np.diff(platform, axis=0)
-    pang = np.concatenate([dp / np.maximum(np.linalg.norm(dp, axis=1, keepdims=True), 1e-300)], axis=1)
-    key = {0, bases.shape[0] - 1}
-    for k in range(1, d.shape[0]):
-        mode_change = (moving[k] != moving[k - 1]).any()
-        turn = np.nan_to_num(np.abs(wrap_angle(ang[k] - ang[k - 1])), nan=0.0).max() > 1e-6
-        pturn = np.abs(pang[k] - pang[k - 1]).max() > 1e-6
-        if mode_change or turn or pturn:
-            key.add(k)
+    pdir = dp / np.maximum(np.linalg.norm(dp, axis=1, keepdims=True), 1e-300)
+    mode_change = (moving[1:] != moving[:-1]).any(axis=1)
+    turn = np.nan_to_num(np.abs(wrap_angle(ang[1:] - ang[:-1])), nan=0.0).max(axis=1) > 1e-6
+    pturn = np.abs(pdir[1:] - pdir[:-1]).max(axis=1) > 1e-6
+    key = {0, bases.shape[0] - 1} | set((1 + np.flatnonzero(mode_change | turn | pturn)).tolist())
     return sorted(key)
 
 

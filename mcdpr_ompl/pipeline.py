@@ -35,11 +35,11 @@ import numpy as np
 
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
-from .motion import base_steps, path_lengths
+from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
 from .optimise import optimise_segment, relax_headings
 from .options import PlanOptions
-from .placement import best_placement, pooled_placement, waypoint_margins
+from .placement import search_placement, waypoint_margins
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .scene import Scene, load_scene
 from .statics import capacity_margin
@@ -281,11 +281,7 @@ def initial_placement(scene: Scene, checker: CollisionChecker, rng: np.random.Ge
     if scene.start is not None:
         start = np.asarray(scene.start, dtype=np.float64)
         return start, float(capacity_margin(start, p0, checker.robot))
-    best, mu = best_placement(checker, p0, rng)
-    if best is None or mu <= 0:
-        pooled, mu2 = pooled_placement(checker, p0, rng)      # the reachability check's fallback too
-        if mu2 > mu:
-            best, mu = pooled, mu2
+    best, mu, _ = search_placement(checker, p0, rng)          # the reachability check's search
     if best is None or mu <= 0:
         margin = max(checker.base_margin, checker.cable_margin)
         raise PlanningFailed(
@@ -317,9 +313,7 @@ def _hold_still(bases: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     out = bases.copy()
     step = base_steps(bases)      # (T-1, 4)
     for j in range(bases.shape[1]):
-        small = np.concatenate([[False], step[:, j] < tol, [False]])
-        edges = np.flatnonzero(np.diff(small.astype(np.int8)))
-        for a, b in zip(edges[::2], edges[1::2]):       # steps a .. b-1 are small: samples a .. b
+        for a, b in true_runs(step[:, j] < tol):        # steps a .. b-1 are small: samples a .. b
             if math.hypot(*(bases[b, j, :2] - bases[a, j, :2])) < tol:
                 out[a + 1:b + 1, j, :2] = bases[a, j, :2]
     return out

@@ -18,7 +18,7 @@ from .geometry import CollisionChecker
 from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
-           "mu_bound", "waypoint_margins", "pooled_placement"]
+           "mu_bound", "waypoint_margins", "waypoint_placement", "search_placement", "pooled_placement"]
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -266,29 +266,45 @@ def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generat
     return best, best_mu
 
 
+def search_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n: int = 4000,
+                     mu_min: float = 0.0) -> tuple[np.ndarray | None, float, str]:
+    """:func:`best_placement` (``n`` random placements, refined), then :func:`pooled_placement` where
+    that finds no µ above ``mu_min`` (only then: it is the slower one).
+
+    Returns bases (4, 3) or None, their µ [N] (-inf when none is collision-free), and which search
+    found them (``"search"`` or ``"pooled search"``).
+    """
+    bases, mu = best_placement(checker, platform, rng, n=n, refine=True)
+    if mu <= mu_min:
+        pooled, mu2 = pooled_placement(checker, platform, rng)
+        if mu2 > mu:
+            return pooled, mu2, "pooled search"
+    return bases, mu, "search"
+
+
+def waypoint_placement(scene, checker: CollisionChecker, i: int, rng: np.random.Generator, *, samples: int = 4000,
+                       mu_min: float = 0.0) -> tuple[np.ndarray | None, float, str]:
+    """The placement the check takes at way-point ``i``: the scene's ``[start]`` at way-point 0 when
+    it gives one (``"[start]"``, µ -inf when it collides), else :func:`search_placement`."""
+    from .statics import capacity_margin
+
+    p = np.asarray(scene.waypoints[i].position, dtype=np.float64)
+    if i == 0 and scene.start is not None:
+        b = np.asarray(scene.start, dtype=np.float64)
+        return b, (float(capacity_margin(b, p, scene.robot)) if checker.violations(b, p) == 0 else -math.inf), "[start]"
+    return search_placement(checker, p, rng, n=samples, mu_min=mu_min)
+
+
 def waypoint_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 0.0) -> np.ndarray:
     """The best µ [N] that the placement search of ``mcdpr check`` finds at each way-point, (W,).
 
-    Way-point 0 takes the ``[start]`` placement when the scene gives one; -inf where no
-    collision-free placement is found. Seeded (``seed``), ``samples`` random placements per
-    way-point, then refined; where that finds no µ above ``mu_min``, the stronger
-    :func:`pooled_placement` search is run too (only then: it costs about a second).
+    :func:`waypoint_placement` at every way-point, seeded (``seed``), ``samples`` random placements
+    per way-point; -inf where no collision-free placement is found.
     """
-    from .statics import capacity_margin
-
     checker = CollisionChecker.from_scene(scene)
     rng = np.random.default_rng(seed)
-    out = np.empty(len(scene.waypoints))
-    for i, w in enumerate(scene.waypoints):
-        p = np.asarray(w.position, dtype=np.float64)
-        if i == 0 and scene.start is not None:
-            b = np.asarray(scene.start, dtype=np.float64)
-            out[i] = float(capacity_margin(b, p, scene.robot)) if checker.violations(b, p) == 0 else -math.inf
-        else:
-            out[i] = best_placement(checker, p, rng, n=samples, refine=True)[1]
-            if out[i] <= mu_min:
-                out[i] = max(out[i], pooled_placement(checker, p, rng)[1])
-    return out
+    return np.array([waypoint_placement(scene, checker, i, rng, samples=samples, mu_min=mu_min)[1]
+                     for i in range(len(scene.waypoints))], dtype=np.float64)
 
 
 def mu_bound(scene, *, seed: int = 0, samples: int = 4000) -> float:
