@@ -402,17 +402,56 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import DEFAULT_PLANNERS, compare_main
+    import signal
+
+    from .compare import DEFAULT_PLANNERS, CampaignSpec, compare_main, load_campaign_spec
     from .planfile import probe_folder
 
     out = Path(args.out) if args.out else Path("compare-out")
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     probe_folder(out if out.is_dir() else (out.parent if str(out.parent) else Path(".")), what=f"--out {out}")
+    spec = load_campaign_spec(args.spec) if args.spec else CampaignSpec()
 
-    planners = [p.strip() for p in args.planners.split(",") if p.strip()] if args.planners else list(DEFAULT_PLANNERS)
-    return compare_main(args.scenes, planners, runs=args.runs, time_limit=args.time_limit,
-                        iterations=args.iterations, out_dir=args.out, seed=args.seed, quiet=args.quiet)
+    def pick(name, default):
+        v = getattr(args, name)
+        if v is not None:
+            return v
+        v = getattr(spec, name)
+        return default if v is None else v
+
+    if args.planners:
+        planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+    else:
+        planners = list(spec.planners or DEFAULT_PLANNERS)
+    random = spec.random
+    if args.random is not None:
+        random = {"count": args.random, "seed": args.random_seed or 0}
+    elif args.random_seed is not None:
+        raise InputError("--random-seed needs --random N (the number of random scenes)")
+    scenes = list(spec.scenes) + list(args.scenes)
+    if not scenes and not random:
+        raise InputError("compare: no scenes: give scene files, --random N or a --spec file that lists some")
+    if args.dask and args.workers is not None:
+        raise InputError("--workers and --dask exclude each other (the cluster's workers run the plans)")
+    # SIGTERM stops a campaign as Ctrl-C does: the finished runs stay in runs.jsonl
+    try:
+        previous = signal.signal(signal.SIGTERM, _interrupt)
+    except ValueError:                      # not the main thread: leave signals alone
+        previous = None
+    try:
+        return compare_main(scenes, planners, runs=pick("runs", 5), time_limit=pick("time_limit", None),
+                            iterations=pick("iterations", None), out_dir=out, seed=pick("seed", 0),
+                            quiet=args.quiet, workers=pick("workers", 1), dask=args.dask,
+                            run_timeout=pick("run_timeout", None), resume=args.resume, restart=args.restart,
+                            random=random)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 # ------------------------------------------------------------------------------------- parser
@@ -514,18 +553,35 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("compare", help="run planners on scenes, verify every plan, print and write a table",
                        formatter_class=fmt)
-    c.add_argument("scenes", nargs="+", metavar="SCENE", help="scene files (TOML)")
-    c.add_argument("--planners", metavar="LIST", default="greedy,ompl:RRTConnect",
-                   help=f"comma-separated: greedy, ompl:<Name> with Name one of {', '.join(OMPL_PLANNERS)}")
-    c.add_argument("--runs", type=_positive_int, default=5, help="seeded runs per sampling planner and scene")
+    c.add_argument("scenes", nargs="*", metavar="SCENE", help="scene files (TOML)")
+    c.add_argument("--planners", metavar="LIST",
+                   help=f"comma-separated: greedy, ompl:<Name> with Name one of {', '.join(OMPL_PLANNERS)} "
+                        "(default greedy,ompl:RRTConnect)")
+    c.add_argument("--runs", type=_positive_int, help="seeded runs per sampling planner and scene (default 5)")
     c.add_argument("--time-limit", type=_positive_float, metavar="S",
                    help=f"ompl: wall-clock cap per segment [s] (default {o.time_limit:g})")
     c.add_argument("--iterations", type=_positive_int, metavar="N",
                    help=f"ompl: iteration budget per sub-problem, reproducible (default {o.iterations})")
     c.add_argument("--out", metavar="DIR", default="compare-out",
-                   help="folder for CSV, JSON, markdown and the OMPL benchmark logs")
-    c.add_argument("--seed", type=_seed, default=0, help="first seed (runs use seed, seed + 1, ...)")
-    c.add_argument("--quiet", action="store_true", help="no line per finished run")
+                   help="folder for runs.jsonl, CSV, JSON, markdown and the OMPL benchmark logs")
+    c.add_argument("--seed", type=_seed, help="first seed (runs use seed, seed + 1, ...; default 0)")
+    c.add_argument("--quiet", action="store_true", help="no progress bar or line per finished run")
+    g = c.add_argument_group("campaigns")
+    g.add_argument("--spec", metavar="FILE",
+                   help="campaign file (TOML): scenes, random, planners, runs, seed, budgets, run_timeout, "
+                        "workers; options given here override it")
+    g.add_argument("--random", type=_positive_int, metavar="N", help="add N seeded random scenes")
+    g.add_argument("--random-seed", type=_seed, metavar="S",
+                   help="seed of the first random scene (scene i uses S + i; default 0)")
+    g.add_argument("--workers", type=_positive_int, metavar="N",
+                   help="local worker processes (default 1: this process)")
+    g.add_argument("--dask", metavar="ADDRESS",
+                   help="run on a Dask cluster, e.g. tcp://127.0.0.1:8786 (pip install -e '.[cluster]')")
+    g.add_argument("--run-timeout", type=_positive_float, metavar="S",
+                   help="wall-clock cap per run [s]; a run over it is stopped and recorded as a timeout")
+    g.add_argument("--resume", action="store_true",
+                   help="finish the campaign in OUT/runs.jsonl: skip the runs recorded there")
+    g.add_argument("--restart", action="store_true", help="discard OUT/runs.jsonl and start the campaign afresh")
     c.set_defaults(func=_cmd_compare)
 
     c = sub.add_parser("export", help="time-parameterise a plan and export the trajectory", formatter_class=fmt)

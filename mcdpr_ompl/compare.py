@@ -14,7 +14,18 @@ is recomputed with :func:`mcdpr_ompl.statics.capacity_margin` and the path lengt
 - ``solved``  — a plan was returned and passes the re-check (the only *success*);
 - ``failed``  — :class:`~mcdpr_ompl.errors.PlanningFailed` (its ``segment`` and ``reason`` are kept);
 - ``invalid`` — a plan was returned but fails the re-check (a bug: it should never happen);
-- ``error``   — any other exception (a bug as well; type and message are kept).
+- ``error``   — any other exception (a bug as well; type and message are kept);
+- ``timeout`` — the run went over the campaign's ``run_timeout`` and was stopped;
+- ``crashed`` — the process running it died every time it was started (e.g. a segfault).
+
+Campaigns (:mod:`mcdpr_ompl.campaign`): the runs go to one process (``workers=1``), a local pool of
+``workers`` processes, or a Dask cluster (``dask=ADDRESS``); the plans and figures do not depend on
+which (times aside) when the iteration budget, not a wall clock, ends every solve. With a
+``store`` (``OUT/runs.jsonl``) every finished run is appended at once as one fsynced JSON line,
+keyed by its **run identity** (:func:`run_identity`: a hash of the scene's content, the planner
+spec, its resolved options with the seed and budgets, the run timeout and the package version);
+``resume=True`` skips the runs already recorded, and the result is rebuilt from the store in job
+order, so a campaign killed at any moment loses at most the runs in flight.
 
 Results: :attr:`ComparisonResult.rows` (one :class:`RunRecord` per run) and
 :meth:`ComparisonResult.summary` (per scene × planner). Writers (all atomic): CSV, JSON, a markdown
@@ -31,12 +42,15 @@ budget, not the wall-clock cap, ends every solve. The greedy planner ignores bot
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
 import re
 import socket
+import sys
 import time
+import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from datetime import datetime
 from os import PathLike
@@ -45,6 +59,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .campaign import Job, Outcome, RunStore, run_jobs
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker
 from .options import OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
@@ -53,15 +68,18 @@ from .pipeline import plan_scene
 from .placement import mu_bound
 from .quality import plan_quality
 from .planfile import atomic_write_text
+from .random_scene import campaign_scenes
 from .scene import Scene, load_scene
 from .statics import capacity_margin
 from .validation import validate_samples
 
-__all__ = ["RunRecord", "ComparisonResult", "parse_planner_spec", "run_comparison", "compare_main",
-           "OUTCOMES", "DEFAULT_PLANNERS"]
+__all__ = ["RunRecord", "ComparisonResult", "CampaignSpec", "parse_planner_spec", "run_comparison", "compare_main",
+           "run_identity", "load_campaign_spec", "execute_run", "OUTCOMES", "DEFAULT_PLANNERS", "RUNS_FILE"]
 
-#: Outcomes of a run, in the order of the OMPL log's ``outcome`` enum (0, 1, 2, 3).
-OUTCOMES = ("solved", "failed", "invalid", "error")
+#: Outcomes of a run, in the order of the OMPL log's ``outcome`` enum (0, 1, 2, ...).
+OUTCOMES = ("solved", "failed", "invalid", "error", "timeout", "crashed")
+#: The campaign's store of finished runs, in the output folder.
+RUNS_FILE = "runs.jsonl"
 #: Planner specs compared when none are given.
 DEFAULT_PLANNERS = ("greedy", "ompl:RRTConnect")
 
@@ -178,8 +196,9 @@ class ComparisonResult:
     def summary(self) -> list[dict]:
         """One dict per scene × planner (input order).
 
-        Keys: scene, planner, deterministic, runs, successes, success_rate, invalid, errors,
-        time_median_s, time_q1_s, time_q3_s, time_min_s, time_max_s (over all runs),
+        Keys: scene, planner, deterministic, runs, successes, success_rate, invalid, errors, timeouts, crashed,
+        time_median_s, time_q1_s, time_q3_s, time_min_s, time_max_s (over all runs with a measured
+        time: a crashed run has none),
         first_solution_median_s (sampling planners, over successful runs),
         mu_min_median, mu_mean_median, base_path_length_median (total of the 4 bases),
         platform_path_length_median, mu_min_fraction_median, drive_reversals_median,
@@ -192,7 +211,9 @@ class ComparisonResult:
                 rs = [r for r in self.rows if r.scene == sc and r.planner == pl]
                 if not rs:
                     continue
-                t = np.array([r.time_s for r in rs])
+                t = np.array([r.time_s for r in rs if math.isfinite(r.time_s)]) if rs else np.empty(0)
+                if not t.size:                      # e.g. every run crashed: no time measured
+                    t = np.array([math.nan])
                 ok = [r for r in rs if r.success]
                 solved = np.array([r.segments_solved for r in rs])
                 out.append({
@@ -200,6 +221,8 @@ class ComparisonResult:
                     "runs": len(rs), "successes": len(ok), "success_rate": len(ok) / len(rs),
                     "invalid": sum(r.outcome == "invalid" for r in rs),
                     "errors": sum(r.outcome == "error" for r in rs),
+                    "timeouts": sum(r.outcome == "timeout" for r in rs),
+                    "crashed": sum(r.outcome == "crashed" for r in rs),
                     "time_median_s": float(np.median(t)),
                     "time_q1_s": float(np.percentile(t, 25)), "time_q3_s": float(np.percentile(t, 75)),
                     "time_min_s": float(t.min()), "time_max_s": float(t.max()),
@@ -229,8 +252,10 @@ class ComparisonResult:
         for s in self.summary():
             runs = f"{s['runs']} (deterministic)" if s["deterministic"] else str(s["runs"])
             succ = f"{s['successes']}/{s['runs']}"
-            if s["invalid"] or s["errors"]:
-                succ += f" ({s['invalid']} invalid, {s['errors']} errors)"
+            bad = [f"{s[k]} {label}" for k, label in (("invalid", "invalid"), ("errors", "errors"),
+                                                      ("timeouts", "timeouts"), ("crashed", "crashed")) if s[k]]
+            if bad:
+                succ += f" ({', '.join(bad)})"
             single = s["runs"] == 1
             iqr = "–" if single else f"{s['time_q1_s']:.2f}–{s['time_q3_s']:.2f}"
             mm = "–" if single else f"{s['time_min_s']:.2f}–{s['time_max_s']:.2f}"
@@ -468,6 +493,98 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
                      segments_solved=n_seg if ok else 0, failure_segment=-1, failure_reason=why)
 
 
+def execute_run(scene: Scene, spec: str, kind: str, opts: PlanOptions, run: int,
+                bound: float = math.nan) -> RunRecord:
+    """One run, self-contained (what a campaign worker executes): plan ``scene`` and re-check it.
+
+    Builds its own :class:`~mcdpr_ompl.geometry.CollisionChecker`; ``bound`` is the scene's µ
+    bound (:func:`mcdpr_ompl.placement.mu_bound`, computed once per scene by the caller).
+    """
+    return _one_run(scene, CollisionChecker.from_scene(scene), spec, kind, opts, run, time.perf_counter, bound)
+
+
+def _canonical(v):
+    """A JSON-ready copy of ``v`` with a stable form (tuples as lists, floats exact)."""
+    if isinstance(v, dict):
+        return {str(k): _canonical(x) for k, x in sorted(v.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(v, (list, tuple)):
+        return [_canonical(x) for x in v]
+    if isinstance(v, (bool, str)) or v is None:
+        return v
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    if isinstance(v, np.ndarray):
+        return _canonical(v.tolist())
+    if hasattr(v, "__dataclass_fields__"):
+        return _canonical(asdict(v))
+    return repr(v)
+
+
+def scene_digest(scene: Scene) -> str:
+    """SHA-256 of a scene's content (everything but its ``source`` path), hex."""
+    d = asdict(scene)
+    d.pop("source", None)
+    return hashlib.sha256(json.dumps(_canonical(d), sort_keys=True).encode()).hexdigest()
+
+
+def run_identity(scene: Scene, spec: str, opts: PlanOptions, run_timeout: float | None = None) -> str:
+    """The identity of a run (hex SHA-256): what makes two runs the same run.
+
+    It hashes the scene's content (:func:`scene_digest`), the planner spec, the resolved
+    :class:`~mcdpr_ompl.options.PlanOptions` (seed, budgets and every other option), the run
+    timeout and the package version; not the scene's path, the host or the date.
+    """
+    from . import __version__
+    key = {"scene": scene_digest(scene), "planner": spec, "options": _canonical(opts),
+           "run_timeout": None if run_timeout is None else repr(float(run_timeout)), "version": __version__}
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+
+
+_FLOAT_FIELDS = {f.name for f in fields(RunRecord) if f.type in ("float", float)}
+
+
+def _exact(v):
+    """Strict-JSON form of a record value: non-finite floats as the strings "nan", "inf", "-inf"."""
+    if isinstance(v, (list, tuple)):
+        return [_exact(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else repr(float(v))
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def _float(v) -> float:
+    return math.nan if v is None else float(v)
+
+
+def _record_entry(key: str, rec: RunRecord, attempts: int) -> dict:
+    return {"id": key, "scene": rec.scene, "planner": rec.planner, "run": rec.run, "seed": rec.seed,
+            "attempts": int(attempts), "record": {k: _exact(v) for k, v in asdict(rec).items()}}
+
+
+def _record_from_entry(entry: dict) -> RunRecord:
+    """The RunRecord of a store entry (exact: floats, inf and NaN round-trip)."""
+    d = dict(entry["record"])
+    for name in _FLOAT_FIELDS:
+        d[name] = _float(d.get(name))
+    d["base_path_lengths"] = tuple(_float(x) for x in d.get("base_path_lengths") or (None,) * 4)
+    known = {f.name for f in fields(RunRecord)}
+    return RunRecord(**{k: v for k, v in d.items() if k in known})
+
+
+def _lost_record(scene: Scene, spec: str, kind: str, run: int, seed: int, out: Outcome) -> RunRecord:
+    nan = math.nan
+    return RunRecord(scene=scene.name, scene_path=str(scene.source), planner=spec, run=run, seed=seed,
+                     deterministic=kind == "greedy", outcome=out.status, success=False,
+                     time_s=float(out.elapsed_s), mu_min=nan, mu_mean=nan, base_path_length_total=nan,
+                     base_path_length_max=nan, platform_path_length=nan, n_samples=0,
+                     segments=len(scene.waypoints) - 1, segments_solved=0, failure_segment=-1,
+                     failure_reason=out.detail)
+
+
 def _scenes(scene_paths) -> list[Scene]:
     if isinstance(scene_paths, (str, PathLike, Scene)):
         scene_paths = [scene_paths]
@@ -499,7 +616,9 @@ def _check_budget(time_limit, iterations, runs, seed):
 def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNERS, runs: int = 5,
                    time_limit: float | None = None, iterations: int | None = None, seed: int = 0,
                    progress: Progress | None = None, *, ompl: dict | None = None,
-                   plan_options: PlanOptions | None = None) -> ComparisonResult:
+                   plan_options: PlanOptions | None = None, workers: int = 1, dask: str | None = None,
+                   run_timeout: float | None = None, store: str | PathLike[str] | RunStore | None = None,
+                   resume: bool = False) -> ComparisonResult:
     """Plan every scene with every planner and re-check every plan.
 
     Parameters
@@ -512,23 +631,32 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     time_limit [s], iterations : budget of the sampling planners (see the module doc); None keeps
         the default of :class:`~mcdpr_ompl.options.OmplOptions`.
     seed : first seed.
-    progress : called as ``progress(done, total, record)`` after each run.
+    progress : called as ``progress(done, total, record)`` after each run (``done`` counts the
+        runs taken from the store on a resume).
     ompl : further sampling-planner options (fields of :class:`~mcdpr_ompl.options.OmplOptions`, e.g. ``base_model``);
         ``planner``, ``time_limit`` and ``iterations`` come from the arguments.
     plan_options : base :class:`PlanOptions` (greedy/platform parameters, smoothing, mu_min); its
         planner, seed and timings are replaced per run and the OMPL budget and ``ompl`` options
         merged in. Default: ``PlanOptions.from_scene(scene)`` for each scene, so a scene's
         ``[planner.*]`` tables apply exactly as in ``mcdpr plan``.
+    workers : processes running the plans (1: this process, unless ``run_timeout`` is set).
+    dask : address of a Dask scheduler to run the plans on instead (``workers`` is then ignored).
+    run_timeout [s] : wall-clock cap per run (outcome ``"timeout"``); None: none.
+    store : the campaign's ``runs.jsonl`` (a path or a :class:`~mcdpr_ompl.campaign.RunStore`);
+        every finished run is appended at once.
+    resume : skip the runs whose identity the store already holds. Without it, a store that
+        holds runs is an :class:`InputError` (nothing is overwritten).
 
     Returns
     -------
     ComparisonResult
+        Rows in job order (scene, planner, run), whatever order the runs finished in.
 
     Raises
     ------
     InputError
-        Unknown planner specs or option keys, bad budgets, unreadable or duplicate scenes
-        (all checked before the first run).
+        Unknown planner specs or option keys, bad budgets, unreadable or duplicate scenes, a
+        store that holds runs without ``resume`` (all checked before the first run).
     """
     _check_budget(time_limit, iterations, runs, seed)
     if isinstance(planners, str):
@@ -545,6 +673,8 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     unknown = sorted(set(extra) - set(option_dict(OmplOptions())))
     if unknown:
         raise InputError(f"compare: unknown ompl option(s) {', '.join(unknown)}; known: {', '.join(option_dict(OmplOptions()))}")
+    if not isinstance(resume, bool):
+        raise InputError(f"resume: expected true or false, got {resume!r}")
     budget = {}
     if time_limit is not None:
         budget["time_limit"] = float(time_limit)
@@ -565,56 +695,222 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
             n = 1 if kind == "greedy" else int(runs)
             for k in range(n):
                 o = {**extra, **budget, "planner": name} if kind == "ompl" else {}
-                jobs.append((sc, spec, kind, k, options(sc, kind, k, o)))
+                opts = options(sc, kind, k, o)
+                jobs.append((run_identity(sc, spec, opts, run_timeout), sc, spec, kind, k, opts))
+    if store is not None and not isinstance(store, RunStore):
+        store = RunStore(store)
+    recorded = store.load() if store is not None else {}
+    if recorded and not resume:
+        raise InputError(f"{store.path} already holds {len(recorded)} finished run(s): pass --resume to finish "
+                         "that campaign, --restart to discard it, or choose another --out")
     config = {"runs": int(runs), "time_limit": time_limit, "iterations": iterations, "seed": int(seed),
               "ompl": extra, "ompl_resolved": {k: v for k, v in {**option_dict(OmplOptions()), **extra, **budget}.items()
                                                if k != "planner"},
+              "workers": None if dask is not None else int(workers), "dask": dask, "run_timeout": run_timeout,
               "date": datetime.now().strftime("%Y-%m-%d %H:%M:%S"), "host": socket.gethostname()}
     info = {sc.name: {"path": str(sc.source), "obstacles": len(sc.obstacles), "waypoints": len(sc.waypoints)}
             for sc in scenes}
-    for sc, _, kind, _, opts in jobs:
+    for _, sc, _, kind, _, opts in jobs:
         if kind == "ompl":
             info[sc.name]["ompl_resolved"] = {k: v for k, v in option_dict(opts.ompl).items() if k != "planner"}
-    checkers = {sc.name: CollisionChecker.from_scene(sc) for sc in scenes}
-    bounds = {sc.name: mu_bound(sc) for sc in scenes}
-    rows: list[RunRecord] = []
-    clock = time.perf_counter
-    for sc, spec, kind, k, opts in jobs:
-        rec = _one_run(sc, checkers[sc.name], spec, kind, opts, k, clock, bounds[sc.name])
-        rows.append(rec)
+    by_key = {key: (sc, spec, kind, k, opts) for key, sc, spec, kind, k, opts in jobs}
+    done: dict[str, RunRecord] = {key: _record_from_entry(recorded[key]) for key in by_key if key in recorded}
+    config["resumed_runs"] = len(done)
+    todo = [j for j in jobs if j[0] not in done]
+    bounds = {sc.name: mu_bound(sc) for sc in {j[1].name: j[1] for j in todo}.values()}
+    work = [Job(key, execute_run, (sc, spec, kind, opts, k, bounds[sc.name])) for key, sc, spec, kind, k, opts in todo]
+
+    def finished(out: Outcome):
+        sc, spec, kind, k, opts = by_key[out.key]
+        rec = out.value if out.status == "done" else _lost_record(sc, spec, kind, k, int(opts.seed), out)
+        if store is not None:
+            store.append(_record_entry(out.key, rec, out.attempts))
+        done[out.key] = rec
         if progress is not None:
-            progress(len(rows), len(jobs), rec)
+            progress(len(done), len(jobs), rec)
+
+    run_jobs(work, finished, workers=workers, dask=dask, timeout=run_timeout)
+    rows = [done[key] for key, *_ in jobs]
     return ComparisonResult(rows=rows, scenes=[s.name for s in scenes], planners=[s for s, _, _ in specs],
                             config=config, scene_info=info)
 
 
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A campaign in one file (TOML; see ``docs/formats.md``): every field may be left out.
+
+    scenes : scene files (relative paths are read from the spec file's folder);
+    random : ``{"count", "seed", "obstacles", "waypoints"}`` seeded random scenes
+        (:func:`mcdpr_ompl.random_scene.campaign_scenes`), or None;
+    planners, runs, seed, time_limit, iterations, run_timeout, workers : as the ``mcdpr compare``
+        options of the same names (None: the command line's value or its default).
+    """
+
+    scenes: tuple[Path, ...] = ()
+    random: dict | None = None
+    planners: tuple[str, ...] | None = None
+    runs: int | None = None
+    seed: int | None = None
+    time_limit: float | None = None
+    iterations: int | None = None
+    run_timeout: float | None = None
+    workers: int | None = None
+
+
+_SPEC_KEYS = ("scenes", "random", "planners", "runs", "seed", "time_limit", "iterations", "run_timeout", "workers")
+_RANDOM_KEYS = ("count", "seed", "obstacles", "waypoints")
+
+
+def load_campaign_spec(path: str | PathLike[str]) -> CampaignSpec:
+    """Read a campaign spec file; any problem is an :class:`InputError` naming the key."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"--spec {path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"--spec {path}: cannot read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"--spec {path}: not valid TOML ({exc})") from None
+    bad = sorted(set(doc) - set(_SPEC_KEYS))
+    if bad:
+        raise InputError(f"--spec {path}: unknown key(s) {', '.join(bad)}; known: {', '.join(_SPEC_KEYS)}")
+
+    def fail(key, rule):
+        return InputError(f"--spec {path}: {key} {rule}, got {doc.get(key)!r}")
+
+    def integer(key, low, tbl=None, name=None):
+        v = (doc if tbl is None else tbl).get(key)
+        if v is None:
+            return None
+        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            raise InputError(f"--spec {path}: {name or key} must be an integer >= {low}, got {v!r}")
+        return v
+
+    def seconds(key):
+        v = doc.get(key)
+        if v is None:
+            return None
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise fail(key, "must be a number of seconds > 0")
+        return float(v)
+
+    scenes = doc.get("scenes", [])
+    if not isinstance(scenes, list) or not all(isinstance(x, str) and x for x in scenes):
+        raise fail("scenes", "must be a list of scene file names")
+    planners = doc.get("planners")
+    if planners is not None:
+        if not isinstance(planners, list) or not planners or not all(isinstance(x, str) for x in planners):
+            raise fail("planners", "must be a non-empty list of planner specs like \"greedy\", \"ompl:RRTConnect\"")
+        for p in planners:
+            parse_planner_spec(p)
+    rnd = doc.get("random")
+    if rnd is not None:
+        if not isinstance(rnd, dict):
+            raise fail("random", "must be a table with count, seed, obstacles, waypoints")
+        extra = sorted(set(rnd) - set(_RANDOM_KEYS))
+        if extra:
+            raise InputError(f"--spec {path}: unknown key(s) random.{', random.'.join(extra)}; known: "
+                             f"{', '.join(_RANDOM_KEYS)}")
+        if "count" not in rnd:
+            raise InputError(f"--spec {path}: random.count is missing (the number of random scenes)")
+        rnd = {"count": integer("count", 1, rnd, "random.count"), "seed": integer("seed", 0, rnd, "random.seed") or 0,
+               "obstacles": integer("obstacles", 0, rnd, "random.obstacles"),
+               "waypoints": integer("waypoints", 2, rnd, "random.waypoints")}
+        rnd = {k: v for k, v in rnd.items() if v is not None}
+    base = path.resolve().parent
+    return CampaignSpec(scenes=tuple((base / x) if not Path(x).is_absolute() else Path(x) for x in scenes),
+                        random=rnd, planners=None if planners is None else tuple(planners),
+                        runs=integer("runs", 1), seed=integer("seed", 0), time_limit=seconds("time_limit"),
+                        iterations=integer("iterations", 1), run_timeout=seconds("run_timeout"),
+                        workers=integer("workers", 1))
+
+
+def random_scenes(random: dict | None) -> list[Scene]:
+    """The random scenes of a spec's ``random`` table (none for None)."""
+    if not random:
+        return []
+    return campaign_scenes(random["count"], random.get("seed", 0), random.get("obstacles", 3),
+                           random.get("waypoints", 3))
+
+
+class _Progress:
+    """A bar on a terminal (runs done/total, failures, ETA), else one line per finished run."""
+
+    def __init__(self, quiet: bool, stream=None):
+        self.quiet = quiet
+        self.stream = stream or sys.stdout
+        self.bar = None
+        self.failures = 0
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def __call__(self, done, total, r: RunRecord):
+        if self.quiet:
+            return
+        if not r.success:
+            self.failures += 1
+        if self.tty:
+            if self.bar is None:
+                from tqdm import tqdm
+                self.bar = tqdm(total=total, initial=done - 1, unit="run", file=self.stream, dynamic_ncols=True)
+            self.bar.set_postfix_str(f"{self.failures} not solved, last: {r.scene} {r.planner} #{r.run}", refresh=False)
+            self.bar.update(1)
+            return
+        what = (f"µ min {r.mu_min:.2f} N" if r.success else f"{r.outcome}: {r.failure_reason[:90]}")
+        print(f"[{done}/{total}] {r.scene} {r.planner} run {r.run} (seed {r.seed}): {r.time_s:.2f} s, {what}",
+              file=self.stream, flush=True)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
 def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNERS, runs: int = 5,
                  time_limit: float | None = None, iterations: int | None = None,
-                 out_dir: str | PathLike[str] | None = None, seed: int = 0, *, quiet: bool = False) -> int:
-    """The ``mcdpr compare`` command: run, print the table, write the results; returns 0.
+                 out_dir: str | PathLike[str] | None = None, seed: int = 0, *, quiet: bool = False,
+                 workers: int = 1, dask: str | None = None, run_timeout: float | None = None,
+                 resume: bool = False, restart: bool = False, random: dict | None = None) -> int:
+    """The ``mcdpr compare`` command: run, print the table, write the results; returns 0 (130 if interrupted).
 
-    Writes into ``out_dir`` (created if missing; default ``compare-out``): ``comparison.csv``,
-    ``comparison.json``, ``comparison.md`` and ``ompl/<scene>.log`` (for
-    ``ompl_benchmark_statistics OUT/ompl/*.log -d OUT/benchmark.db``). Progress goes to stdout
-    one line per run unless ``quiet``. Bad input raises :class:`InputError` (exit 2 in the CLI).
+    Writes into ``out_dir`` (created if missing; default ``compare-out``): ``runs.jsonl`` (each
+    run as it finishes), then ``comparison.csv``, ``comparison.json``, ``comparison.md`` and
+    ``ompl/<scene>.log`` (for ``ompl_benchmark_statistics OUT/ompl/*.log -d OUT/benchmark.db``),
+    all rebuilt from ``runs.jsonl``. ``resume`` finishes the campaign recorded there; ``restart``
+    discards it first. ``random`` adds seeded random scenes (``{"count", "seed", ...}``, see
+    :class:`CampaignSpec`). Progress: a bar on a terminal, else one line per run, none if
+    ``quiet``. Bad input raises :class:`InputError` (exit 2 in the CLI); a KeyboardInterrupt
+    (Ctrl-C, or SIGTERM turned into one by the CLI) stops the campaign: the finished runs stay in
+    ``runs.jsonl`` and 130 is returned.
     """
     out = Path(out_dir) if out_dir is not None else Path("compare-out")
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a folder")
-
-    def progress(done, total, r: RunRecord):
-        if quiet:
-            return
-        what = (f"µ min {r.mu_min:.2f} N" if r.success else f"{r.outcome}: {r.failure_reason[:90]}")
-        print(f"[{done}/{total}] {r.scene} {r.planner} run {r.run} (seed {r.seed}): {r.time_s:.2f} s, {what}",
-              flush=True)
-
-    res = run_comparison(scene_paths, planners, runs, time_limit, iterations, seed, progress)
+    if resume and restart:
+        raise InputError("--resume and --restart exclude each other")
+    scenes = list(scene_paths) + random_scenes(random)
+    store = RunStore(out / RUNS_FILE)
+    if restart:
+        _scenes(scenes)          # bad input is reported before anything is discarded
+        store.clear()
+    progress = _Progress(quiet)
+    try:
+        res = run_comparison(scenes, planners, runs, time_limit, iterations, seed, progress, workers=workers,
+                             dask=dask, run_timeout=run_timeout, store=store, resume=resume)
+    except KeyboardInterrupt:
+        progress.close()
+        n = len(store.load())
+        print(f"interrupted: {n} finished run(s) are in {store.path}; the same command with --resume finishes "
+              "the campaign", file=sys.stderr)
+        return 130
+    progress.close()
     (out / "ompl").mkdir(parents=True, exist_ok=True)
-    paths = [res.write_csv(out / "comparison.csv"), res.write_json(out / "comparison.json"),
+    paths = [store.path, res.write_csv(out / "comparison.csv"), res.write_json(out / "comparison.json"),
              res.write_markdown(out / "comparison.md")]
     logs = res.write_ompl_logs(out / "ompl")
     print(res.markdown_table(), end="")
+    if res.config.get("resumed_runs"):
+        print(f"resumed: {res.config['resumed_runs']} of {len(res.rows)} runs were taken from {store.path}")
     print("written: " + ", ".join(str(p) for p in paths + logs))
     print(f"OMPL database: ompl_benchmark_statistics {out / 'ompl'}/*.log -d {out / 'benchmark.db'}")
     return 0

@@ -101,11 +101,11 @@ LAYERS = [
     ["options"],
     ["statics", "scene", "geometry", "waypoints", "timing"],
     ["evaluator", "validation"],
-    ["planfile", "plan", "task"],
+    ["planfile", "plan", "task", "random_scene"],
     ["greedy", "platform_path", "placement", "smoothing", "optimise"],
     ["greedy_planner", "sampling"],
     ["pipeline"],
-    ["recording", "plotting", "trajectory", "quality", "compare"],
+    ["recording", "plotting", "trajectory", "quality", "campaign", "compare"],
     ["cli", "__init__"],
 ]
 

@@ -1,4 +1,4 @@
-"""Random scenes (tools/random_scene.py): always valid input; the planners never return an invalid plan.
+"""Random scenes (mcdpr_ompl.random_scene, tools/random_scene.py): always valid input; the planners never return an invalid plan.
 
 The property test plans 100 seeded random scenes (3–5 m floors, 0–3 obstacles, 2–3 way-points)
 in two worker processes: the greedy planner with its defaults on all 100 (about 2 s per scene on
@@ -13,7 +13,7 @@ never another exception.
 
 from __future__ import annotations
 
-import importlib.util
+import subprocess
 import math
 import multiprocessing
 import os
@@ -37,10 +37,8 @@ from mcdpr_ompl.scene import parse_scene  # noqa: E402
 from mcdpr_ompl.statics import capacity_margin_one  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("random_scene", ROOT / "tools" / "random_scene.py")
-random_scene = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(random_scene)
-generate = random_scene.generate
+from mcdpr_ompl import random_scene  # noqa: E402
+from mcdpr_ompl.random_scene import campaign_scenes, generate  # noqa: E402
 
 N_SCENES = 100
 OMPL_BUDGET = {"planner": "RRTConnect", "iterations": 500, "time_limit": 3.0}
@@ -114,6 +112,32 @@ def test_cli_writes_the_generated_scene(tmp_path, capsys):
     assert out.read_text() == generate(11, 4, 3, size=(4.0, 4.0))
     assert random_scene.main(["--seed", "11", "--obstacles", "-2"]) == 2
     assert "n_obstacles" in capsys.readouterr().err
+
+
+def test_the_generator_in_the_package_still_makes_the_scenes_the_tool_made():
+    # tests/fixtures/cluttered_pick.toml was written by tools/random_scene.py before the generator moved
+    fixture = (ROOT / "tests" / "fixtures" / "cluttered_pick.toml").read_text()
+    body = fixture[fixture.index("# Random scene"):]
+    assert generate(126, 2, 3) == body
+
+
+def test_the_tools_shortcut_runs_the_package_generator(tmp_path):
+    out = tmp_path / "s.toml"
+    subprocess.run([sys.executable, str(ROOT / "tools" / "random_scene.py"), "--seed", "5", "-o", str(out)],
+                   check=True, capture_output=True)
+    assert out.read_text() == generate(5)
+
+
+def test_campaign_scenes_are_the_seeded_scenes_in_order():
+    scenes = campaign_scenes(3, seed=40, n_obstacles=2, n_waypoints=2)
+    assert [s.name for s in scenes] == [f"random-{k}-o2-w2" for k in (40, 41, 42)]
+    for k, sc in zip((40, 41, 42), scenes):
+        assert sc == parse_scene(generate(k, 2, 2), f"random:{k}")
+        assert sc.source == f"random:{k}"
+    with pytest.raises(InputError, match="count"):
+        campaign_scenes(0)
+    with pytest.raises(InputError, match="seed"):
+        campaign_scenes(2, seed=-1)
 
 
 # ------------------------------------------------------------------ property: valid plan or clean failure

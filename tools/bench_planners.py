@@ -37,8 +37,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from random_scene import generate  # noqa: E402
+from mcdpr_ompl.random_scene import generate  # noqa: E402
 
 from mcdpr_ompl.compare import run_comparison  # noqa: E402
 from mcdpr_ompl.errors import InputError  # noqa: E402
