@@ -31,7 +31,11 @@ _NAMES = {
     "optimise_segment": "optimise", "path_duration": "timing",
     "plan_scene": "pipeline",
     "ValidationReport": "validation", "validate_samples": "validation", "validate_plan": "validation",
-    "run_comparison": "compare", "plan_quality": "quality", "PlanQuality": "quality",
+    "run_comparison": "compare", "ComparisonResult": "compare", "RunRecord": "compare",
+    "CampaignSpec": "compare", "load_campaign_spec": "compare", "run_identity": "compare",
+    "Job": "campaign", "Outcome": "campaign", "RunStore": "campaign", "run_jobs": "campaign",
+    "campaign_scenes": "random_scene",
+    "plan_quality": "quality", "PlanQuality": "quality",
     "time_parameterise": "trajectory", "export_trajectory": "trajectory", "write_trajectory": "trajectory",
 }
 

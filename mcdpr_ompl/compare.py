@@ -36,7 +36,10 @@ parser reads one experiment per file.
 Budgets of the sampling planners, as in :class:`mcdpr_ompl.options.OmplOptions`: ``iterations``
 bounds each sub-problem (reproducible), ``time_limit`` [s] caps each segment in wall-clock
 seconds; an argument left at None keeps its default. A run is reproducible when the iteration
-budget, not the wall-clock cap, ends every solve. The greedy planner ignores both.
+budget, not the wall-clock cap, ends every solve: given ``iterations``, the quick raised-threshold
+tries of :class:`~mcdpr_ompl.options.MarginOptions` also end on their iteration budget (their
+``trial_time_limit`` becomes the segment's cap), so the plans do not depend on the machine's load.
+The greedy planner ignores both.
 """
 
 from __future__ import annotations
@@ -686,8 +689,14 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
         # the scene's [planner.*] tables as `mcdpr plan` reads them, unless the caller gave options
         over = dict(planner=kind, seed=int(seed) + k, timings=True, ompl=o)
         if plan_options is not None:
-            return replace_options(plan_options, **over)
-        return PlanOptions.from_scene(sc, **over)
+            opts = replace_options(plan_options, **over)
+        else:
+            opts = PlanOptions.from_scene(sc, **over)
+        if kind == "ompl" and iterations is not None:
+            # an iteration-bounded campaign: the raised tries end on their iterations too (their
+            # quick wall-clock cap would make the plans depend on the machine's load)
+            opts = replace_options(opts, margin={"trial_time_limit": opts.ompl.time_limit or opts.margin.trial_time_limit})
+        return opts
 
     jobs = []
     for sc in scenes:

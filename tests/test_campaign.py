@@ -188,6 +188,20 @@ def test_pool_runs_jobs_and_reports_timeouts_and_crashes(tmp_path):
     assert (got["once"].status, got["once"].value, got["once"].attempts) == ("done", 5, 2)
 
 
+def test_dask_runs_jobs_and_stops_one_over_the_timeout():
+    distributed = pytest.importorskip("distributed")
+    got = {}
+    jobs = [Job("slow", campaign_jobs.sleep_then, (1, 60.0)), Job("sq", campaign_jobs.square, (9,)),
+            Job("sq2", campaign_jobs.square, (3,))]
+    t0 = time.perf_counter()
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        run_jobs(jobs, lambda o: got.setdefault(o.key, o), dask=cl.scheduler_address, timeout=3.0)
+    assert time.perf_counter() - t0 < 50.0           # the 60 s job was stopped, its worker restarted
+    assert got["slow"].status == "timeout" and got["slow"].value is None
+    assert (got["sq"].status, got["sq"].value) == ("done", 81)
+    assert (got["sq2"].status, got["sq2"].value) == ("done", 9)
+
+
 def _pool_children(pid: int) -> list[int]:
     out = []
     for d in Path("/proc").iterdir():
