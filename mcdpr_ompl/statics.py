@@ -50,6 +50,8 @@ __all__ = [
     "cable_vectors",
     "tension_caps_from_tipping",
     "capacity_margin",
+    "capacity_margin_dynamic",
+    "required_force",
     "capacity_margin_one",
     "tension_distribution",
     "TensionDistribution",
@@ -222,14 +224,18 @@ def tension_caps_from_tipping(bases, platform, robot: Robot = _DEFAULT_ROBOT) ->
     return _caps(b, ux, uy, uz, robot).reshape(batch + (4,))
 
 
-def _mu_flat(b: np.ndarray, p: np.ndarray, robot: Robot) -> np.ndarray:
-    """µ of flattened poses, ``b`` (N, 4, 3) and ``p`` (N, 3) -> (N,), chunk by chunk."""
+def _mu_flat(b: np.ndarray, p: np.ndarray, robot: Robot, f: np.ndarray | None = None) -> np.ndarray:
+    """µ of flattened poses, ``b`` (N, 4, 3) and ``p`` (N, 3) -> (N,), chunk by chunk.
+
+    ``f`` (N, 3) [N]: the force the cables must apply, the RWS centre (None: the weight, at rest).
+    """
     n = b.shape[0]
     out = np.empty(n)
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, n, _CHUNK):
             stop = min(n, start + _CHUNK)
-            _mu_chunk(b[start:stop], p[start:stop], robot, _workspace(stop - start), out[start:stop])
+            _mu_chunk(b[start:stop], p[start:stop], robot, _workspace(stop - start), out[start:stop],
+                      None if f is None else f[start:stop])
     return out
 
 
@@ -255,8 +261,11 @@ def _workspace(m: int) -> dict:
     return ws
 
 
-def _mu_chunk(b: np.ndarray, p: np.ndarray, robot: Robot, w: dict, out: np.ndarray) -> None:
-    """µ of m poses into ``out`` (m,), on the transposed (rows, m) arrays of workspace ``w``."""
+def _mu_chunk(b: np.ndarray, p: np.ndarray, robot: Robot, w: dict, out: np.ndarray,
+              f: np.ndarray | None = None) -> None:
+    """µ of m poses into ``out`` (m,), on the transposed (rows, m) arrays of workspace ``w``.
+
+    ``f`` (m, 3): the RWS centre per pose (None: ``(0, 0, m_p g)``)."""
     m = b.shape[0]
     bt, pt = w["bt"], w["pt"]
     np.copyto(bt, b.reshape(m, 12).T)           # rows 3j, 3j+1, 3j+2: x_j, y_j, yaw_j
@@ -318,7 +327,12 @@ def _mu_chunk(b: np.ndarray, p: np.ndarray, robot: Robot, w: dict, out: np.ndarr
     # per pair, with r = f0 - centre(A) = (0, 0, m_p g) - sum_i u_i (t_min + half_i) and c.u_j = c.u_k = 0:
     #   s = |c.u_l| half_l + |c.u_m| half_m     (|c| times the half-extent of A along n)
     #   v = c.r = m_p g c_z - (c.u_l) (t_min + half_l) - (c.u_m) (t_min + half_m)
-    np.multiply(cz, robot.platform_weight, out=v)
+    if f is None:
+        np.multiply(cz, robot.platform_weight, out=v)
+    else:                                       # v = c.f0 with the dynamic wrench f0 = m_p (a + g z)
+        np.multiply(cx, f[:, 0], out=v)
+        v += cy * f[:, 1]
+        v += cz * f[:, 2]
     pa, pb = z, z2
     for row, (da, la, sa, db, lb, sb) in enumerate(_RADII):
         np.multiply(det[da], half[la], out=pa)          # +-(c.u_l) half_l
@@ -365,9 +379,10 @@ def _mu_chunk(b: np.ndarray, p: np.ndarray, robot: Robot, w: dict, out: np.ndarr
             # every cable parallel: A is a segment (or a point); any normal to it gives a supporting
             # plane with zero half-extent, hence a negative value, never a spurious 0 or NaN.
             mid = half[:, none] + tmin
-            rx = -(ux[:, none] * mid).sum(axis=0)
-            ry = -(uy[:, none] * mid).sum(axis=0)
-            rz = robot.platform_weight - (uz[:, none] * mid).sum(axis=0)
+            f0 = (np.array([0.0, 0.0, robot.platform_weight])[:, None] if f is None else f[none].T)
+            rx = f0[0] - (ux[:, none] * mid).sum(axis=0)
+            ry = f0[1] - (uy[:, none] * mid).sum(axis=0)
+            rz = f0[2] - (uz[:, none] * mid).sum(axis=0)
             out[none] = _mu_all_parallel(ux[0, none], uy[0, none], uz[0, none], rx, ry, rz, robot)
     np.minimum(out, worst, out=out, where=worst < 0.0)
 
@@ -381,6 +396,45 @@ def _mu_all_parallel(ux, uy, uz, rx, ry, rz, robot):
     ny = np.where(vert, 0.0, ny / np.where(vert, 1.0, norm))
     dx, dy, dz = robot.rws_half_width
     return -(np.abs(nx) * dx + np.abs(ny) * dy) - np.abs(nx * rx + ny * ry) - 1e-12
+
+
+def required_force(accel, batch: tuple, robot: Robot = _DEFAULT_ROBOT) -> np.ndarray:
+    """The force the cables must apply to a platform accelerating at ``accel``: m_p (a + g z).
+
+    accel : array-like (..., 3) [m/s^2], broadcast to ``batch + (3,)``. Returns (prod(batch), 3) [N].
+    """
+    try:
+        a = np.broadcast_to(np.asarray(accel, dtype=np.float64), tuple(batch) + (3,)).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise InputError(f"accel: expected shape (..., 3) broadcasting to {tuple(batch) + (3,)} [m/s^2]") from None
+    if not np.isfinite(a).all():
+        raise InputError("accel: every value must be finite")
+    f = a * robot.platform_mass
+    f[:, 2] += robot.platform_weight
+    return f
+
+
+def capacity_margin_dynamic(bases, platform, accel, robot: Robot = _DEFAULT_ROBOT) -> np.ndarray | float:
+    """Dynamic capacity margin: µ of a platform accelerating at ``accel``.
+
+    The cables must then apply f0 = m_p (a + g z) (the weight and the inertial force), and µ is
+    the distance of the Required Wrench Set ``f0 ± rws_half_width`` to the Available Wrench Set's
+    boundary, in the same closed form as :func:`capacity_margin` (which is the case a = 0; the
+    tipping caps are those at rest: see ``docs/statics.md`` for the size of the base inertia).
+
+    Parameters
+    ----------
+    bases : array-like, shape (..., 4, 3); platform : array-like, shape (..., 3) [m]
+    accel : array-like, shape (..., 3) [m/s^2], broadcast against the batch of ``platform``.
+    robot : Robot
+
+    Returns
+    -------
+    mu : ndarray, shape (...) [N] (a Python float for a single pose)
+    """
+    b, p, batch = _flatten(bases, platform)
+    mu = _mu_flat(b, p, robot, required_force(accel, batch, robot)).reshape(batch)
+    return float(mu) if batch == () else mu
 
 
 def capacity_margin(bases, platform, robot: Robot = _DEFAULT_ROBOT) -> np.ndarray | float:

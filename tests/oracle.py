@@ -66,9 +66,11 @@ def oracle_caps(bases, platform, robot):
     return np.minimum(cap, robot.tension_max)
 
 
-def rws_vertices(robot):
-    """The 8 vertices of the Required Wrench Set box around +m_p g z (the force the cables apply)."""
-    f0 = np.array([0.0, 0.0, robot.platform_mass * G])
+def rws_vertices(robot, accel=None):
+    """The 8 vertices of the Required Wrench Set box around the force the cables apply:
+    +m_p g z at rest, m_p (a + g z) for a platform accelerating at ``accel`` (3,) [m/s^2]."""
+    a = np.zeros(3) if accel is None else np.asarray(accel, float)
+    f0 = robot.platform_mass * (a + np.array([0.0, 0.0, G]))
     return np.array([f0 + np.array(sg) * np.array(robot.rws_half_width)
                      for sg in itertools.product((-1.0, 1.0), repeat=3)])
 
@@ -125,10 +127,11 @@ def oracle_lp_margin(bases, platform, robot, wrenches=None, block=60):
     return out
 
 
-def oracle_hull_mu(bases, platform, robot, caps=None):
+def oracle_hull_mu(bases, platform, robot, caps=None, accel=None):
     """µ via qhull: min over RWS vertices and hull facets of the signed facet distance (one pose).
 
-    ``caps`` (4,) replaces the tipping caps of eq. 5 as the upper tension bounds when given.
+    ``caps`` (4,) replaces the tipping caps of eq. 5 as the upper tension bounds when given;
+    ``accel`` (3,) [m/s^2] shifts the RWS to the dynamic wrench m_p (a + g z).
     """
     W = oracle_directions(bases[None], platform[None], robot)[0].T
     if caps is None:
@@ -137,7 +140,7 @@ def oracle_hull_mu(bases, platform, robot, caps=None):
     t = robot.tension_min + corners * (caps - robot.tension_min)
     hull = ConvexHull(t @ W.T)
     normals, offsets = hull.equations[:, :3], hull.equations[:, 3]   # n.x + b <= 0 inside
-    dist = -(rws_vertices(robot) @ normals.T + offsets)
+    dist = -(rws_vertices(robot, accel) @ normals.T + offsets)
     return dist.min()
 
 

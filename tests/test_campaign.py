@@ -88,7 +88,10 @@ def test_two_pool_workers_give_the_serial_figures(serial, scenes, tmp_path):
 def _opts(r):
     kind = "greedy" if r.planner == "greedy" else "ompl"
     o = {} if kind == "greedy" else {"planner": r.planner.split(":")[1], "iterations": 500, "time_limit": 20.0}
-    return PlanOptions.from_scene(load_scene(r.scene_path), planner=kind, seed=r.seed, timings=True, ompl=o)
+    # an iteration-bounded campaign: the raised tries end on iterations (their cap = the segment's)
+    margin = {} if kind == "greedy" else {"trial_time_limit": 20.0}
+    return PlanOptions.from_scene(load_scene(r.scene_path), planner=kind, seed=r.seed, timings=True, ompl=o,
+                                  margin=margin)
 
 
 def test_a_dask_local_cluster_of_processes_gives_the_serial_figures(serial, scenes, tmp_path):

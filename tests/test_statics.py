@@ -13,6 +13,7 @@ Oracles (in ``tests/oracle.py``, written from the paper's definitions, eqs. 1-8,
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -26,11 +27,13 @@ from mcdpr_ompl.robot import Robot
 from mcdpr_ompl.statics import (
     cable_vectors,
     capacity_margin,
+    capacity_margin_dynamic,
     capacity_margin_one,
     tension_caps_from_tipping,
     tension_distribution,
 )
-from oracle import G, oracle_caps, oracle_closest_tensions, oracle_directions, oracle_hull_mu, oracle_lp_margin
+from oracle import (G, oracle_caps, oracle_closest_tensions, oracle_directions, oracle_hull_mu,
+                    oracle_lp_margin, rws_vertices)
 
 SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 
@@ -167,6 +170,61 @@ def test_mu_equals_hull_distance(name):
     hull = np.array([oracle_hull_mu(bb, pp, robot) for bb, pp in zip(b[keep], p[keep])])
     assert keep.sum() > 800 and (mu > 0).sum() > 100 and (mu < 0).sum() > 100
     np.testing.assert_allclose(mu, hull, atol=1e-6, rtol=0)
+
+
+# ---------------------------------------------------------------------------------- dynamic µ
+def _dynamic_set(robot, n, seed):
+    rng = np.random.default_rng(seed)
+    b, p, _, _ = random_poses(rng, n)
+    a = rng.normal(0.0, 1.5, (n, 3))                     # up to about 5 m/s^2 per axis
+    caps = oracle_caps(b, p, robot)
+    u = oracle_directions(b, p, robot)
+    cross = np.stack([np.linalg.norm(np.cross(u[:, j], u[:, k]), axis=-1)
+                      for j, k in itertools.combinations(range(4), 2)], 1)
+    keep = ((caps - robot.tension_min).min(1) > 1e-2) & (cross.min(1) > 1e-2)
+    return b[keep], p[keep], a[keep]
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_dynamic_mu_equals_the_hull_distance_of_the_shifted_wrench_set(name):
+    robot = ROBOTS[name]
+    b, p, a = _dynamic_set(robot, 3000, 17)
+    mu = capacity_margin_dynamic(b, p, a, robot)
+    hull = np.array([oracle_hull_mu(bb, pp, robot, accel=aa) for bb, pp, aa in zip(b, p, a)])
+    assert len(b) >= 2000 and (mu > 0).sum() > 200 and (mu < 0).sum() > 200
+    np.testing.assert_allclose(mu, hull, atol=1e-6, rtol=0)
+    # the acceleration matters: µ at rest differs by more than the tolerance at most poses
+    assert (np.abs(capacity_margin(b, p, robot) - mu) > 1e-3).mean() > 0.9
+
+
+def test_dynamic_mu_sign_agrees_with_the_lp_of_the_shifted_wrenches():
+    b, p, a = _dynamic_set(DEFAULT, 1200, 23)
+    mu = capacity_margin_dynamic(b, p, a, DEFAULT)
+    s_lp = np.array([oracle_lp_margin(bb[None], pp[None], DEFAULT, wrenches=rws_vertices(DEFAULT, aa))[0]
+                     for bb, pp, aa in zip(b[:400], p[:400], a[:400])])
+    decided = np.abs(mu[:400]) > 1e-6
+    assert ((mu[:400] > 0) == (s_lp > 0))[decided].all()
+
+
+def test_dynamic_mu_at_rest_is_the_static_mu():
+    rng = np.random.default_rng(5)
+    b, p, _, _ = random_poses(rng, 2000)
+    for robot in ROBOTS.values():
+        np.testing.assert_array_equal(capacity_margin_dynamic(b, p, np.zeros(3), robot), capacity_margin(b, p, robot))
+    # one pose: capacity_margin takes its scalar path (same maths, rounding may differ in the last bit)
+    assert capacity_margin_dynamic(b[0], p[0], [0.0, 0.0, 0.0]) == pytest.approx(capacity_margin(b[0], p[0]), abs=1e-12)
+    # a vertical acceleration a_z is the weight of a platform of mass m_p (1 + a_z / g)
+    heavier = dataclasses.replace(DEFAULT, platform_mass=DEFAULT.platform_mass * (1.0 + 2.0 / G))
+    np.testing.assert_allclose(capacity_margin_dynamic(b, p, [0.0, 0.0, 2.0], DEFAULT),
+                               capacity_margin(b, p, heavier), atol=1e-9)
+
+
+def test_dynamic_mu_rejects_bad_accelerations():
+    b, p, _, _ = random_poses(np.random.default_rng(1), 3)
+    with pytest.raises(InputError, match="accel"):
+        capacity_margin_dynamic(b, p, np.zeros((2, 3)))
+    with pytest.raises(InputError, match="finite"):
+        capacity_margin_dynamic(b, p, [0.0, np.nan, 0.0])
 
 
 def test_reference_values():
