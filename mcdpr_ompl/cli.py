@@ -65,6 +65,18 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _floor(text: str) -> float:
+    if text.strip().lower() == "off":
+        return -math.inf
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of newtons or 'off', got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number of newtons or 'off', got {text!r}")
+    return v
+
+
 def _seed(text: str) -> int:
     try:
         v = int(text)
@@ -396,8 +408,10 @@ def _cmd_export(args) -> int:
     if args.format is not None and args.format != fmt:
         raise InputError(f"-o {out}: the name ends in .{fmt} but --format is {args.format}")
     plan = _checked_plan(args.plan)
-    traj = write_trajectory(plan, out, fmt=fmt, dwell=args.dwell)
-    print(f"trajectory written to {args.output}: {len(traj.t)} steps, duration {traj.t[-1]:.2f} s")
+    traj = write_trajectory(plan, out, fmt=fmt, dwell=args.dwell, mu_dyn_min=args.mu_dyn_min)
+    floor = (f"dynamic µ >= {traj.mu_dyn_min:.3f} N (min {traj.mu_dyn.min():.3f} N)"
+             if math.isfinite(traj.mu_dyn_min) else f"no dynamic floor (dynamic µ min {traj.mu_dyn.min():.3f} N)")
+    print(f"trajectory written to {args.output}: {len(traj.t)} steps, duration {traj.t[-1]:.2f} s, {floor}")
     return EXIT_OK
 
 
@@ -590,6 +604,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--format", choices=("csv", "json"),
                    help="trajectory format (default: from the extension of -o)")
     c.add_argument("--dwell", type=float, default=0.0, help="dwell time at pick/place way-points [s]")
+    c.add_argument("--mu-dyn-min", type=_floor, metavar="N|off",
+                   help="floor of the dynamic capacity margin (µ with the platform's acceleration) kept at every "
+                        "step [N]; default half the plan's µ min; off: the acceleration limits alone")
     c.set_defaults(func=_cmd_export)
     return p
 

@@ -43,7 +43,7 @@ def _full_speed_time(lin, dyaw, dl, dp, robot: Robot):
 
 
 # ------------------------------------------------------------------------------ the time law
-def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None):
+def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None, platform_accel=None):
     """Two-point constraints a x_k + b x_{k+1} <= 1 of every interval k, arrays of shape (K, M).
 
     For each accelerated quantity (signed linear speed of each base, platform velocity vector)
@@ -62,6 +62,10 @@ def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None):
     ----------
     lam : ndarray, shape (K,), optional
         λ_k of the tangent bounds; default 1 (S <= 2 (x_k + x_{k+1})).
+    platform_accel : ndarray, shape (K,) [m/s²], optional
+        Platform acceleration limit per interval (default ``robot.platform_accel_max`` on all):
+        the finite-difference acceleration at a row is then bounded by the larger limit of the
+        two intervals beside it.
     """
     n_rows = ds.shape[0] + 1
     lam = np.ones(n_rows - 1) if lam is None else lam
@@ -76,7 +80,8 @@ def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None):
     hi_a = (1.0 + lam)[:, None]
     hi_b = (1.0 + 1.0 / lam)[:, None]
     a_parts, b_parts = [], []
-    for q, jump, amax in ((qlin[:, :, None], jl, robot.base_accel_max), (qp[:, None, :], jp, robot.platform_accel_max)):
+    pa = robot.platform_accel_max if platform_accel is None else platform_accel
+    for q, jump, amax in ((qlin[:, :, None], jl, robot.base_accel_max), (qp[:, None, :], jp, pa)):
         g = (2.0 * amax * ds)[:, None]
         for delta, qbar in ((jump[1:], q + 0.5 * jump[1:]), (jump[:-1], q - 0.5 * jump[:-1])):
             Q = np.linalg.norm(qbar, axis=2)                                   # (K, C)
@@ -92,15 +97,17 @@ def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None):
     return np.concatenate(a_parts, axis=1), np.concatenate(b_parts, axis=1)
 
 
-def _time_law(ds, qlin, qp, rest, robot: Robot, *, max_rounds=8, rtol=1e-6):
+def _time_law(ds, qlin, qp, rest, robot: Robot, *, max_rounds=8, rtol=1e-6, platform_accel=None):
     """x = ṡ² at every row: greedy passes, then convex refinement with adaptive tangent bounds.
 
     Round 0 uses λ = 1; each later round sets λ_k = sqrt(x_{k+1} / x_k) (clipped to
     [1e-4, 1e4]) at the current profile, which keeps it feasible and makes the bound exact there,
     and refines again, until the duration improves by less than ``rtol`` (relative).
+    ``platform_accel`` (K,): per-interval platform acceleration limits (see
+    :func:`_acceleration_constraints`).
     """
     cap = np.where(rest, 0.0, 1.0)
-    a, b = _acceleration_constraints(ds, qlin, qp, rest, robot)
+    a, b = _acceleration_constraints(ds, qlin, qp, rest, robot, platform_accel=platform_accel)
     x = _refine(ds, a, b, cap, _reachability(a, b, cap))
     best = _path_time(ds, x)
     for _ in range(max_rounds):
@@ -108,7 +115,7 @@ def _time_law(ds, qlin, qp, rest, robot: Robot, *, max_rounds=8, rtol=1e-6):
             lam = np.sqrt(x[1:] / x[:-1])
         lam = np.where(np.isfinite(lam), lam, np.where(x[1:] > 0.0, 1e4, 1.0))
         lam = np.clip(np.where(lam > 0.0, lam, 1e-4), 1e-4, 1e4)
-        a, b = _acceleration_constraints(ds, qlin, qp, rest, robot, lam)
+        a, b = _acceleration_constraints(ds, qlin, qp, rest, robot, lam, platform_accel)
         x_new = _refine(ds, a, b, cap, x, start_gap=1e-3)
         t_new = _path_time(ds, x_new)
         if t_new >= best * (1.0 - rtol):
@@ -296,12 +303,15 @@ def _refine(ds, a, b, cap, x0, *, rel_gap=1e-6, start_gap=1.0, max_newton=300):
     return x if _path_time(ds, x) < _path_time(ds, x0) else x0
 
 
-def _rest_to_rest_time(ds, qlin, qp, robot: Robot):
-    """Fastest rest-to-rest duration of each interval (bang-bang in the path parameter) [s]."""
+def _rest_to_rest_time(ds, qlin, qp, robot: Robot, platform_accel=None):
+    """Fastest rest-to-rest duration of each interval (bang-bang in the path parameter) [s].
+
+    ``platform_accel`` (K,) [m/s²]: per-interval platform acceleration limits (default the robot's)."""
+    pa = robot.platform_accel_max if platform_accel is None else platform_accel
     with np.errstate(divide="ignore"):
         alpha = np.minimum(
             np.where(np.abs(qlin) > 0.0, robot.base_accel_max / np.abs(qlin), np.inf).min(axis=1),
-            np.where(np.linalg.norm(qp, axis=1) > 0.0, robot.platform_accel_max / np.linalg.norm(qp, axis=1), np.inf))
+            np.where(np.linalg.norm(qp, axis=1) > 0.0, pa / np.linalg.norm(qp, axis=1), np.inf))
     inv = np.where(np.isfinite(alpha), 1.0 / alpha, 0.0)
     trapezoid = ds + inv
     triangle = 2.0 * np.sqrt(ds * inv)

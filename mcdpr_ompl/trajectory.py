@@ -31,6 +31,8 @@ from .robot import GRAVITY, N_BASES, Robot
 from .statics import (
     cable_vectors,
     capacity_margin,
+    capacity_margin_dynamic,
+    required_force,
     tension_caps_from_tipping,
     tension_distribution,
 )
@@ -49,6 +51,8 @@ __all__ = [
     "TRAJECTORY_FORMAT",
     "WAYPOINT_TOL",
     "STOP_TASKS",
+    "DYNAMIC_FLOOR_SHARE",
+    "row_accelerations",
 ]
 
 #: Format tag of the JSON export.
@@ -59,6 +63,8 @@ WAYPOINT_TOL = 1e-6
 STOP_TASKS = ("pick", "place")
 #: Relative tolerance between a plan's samples.mu and the capacity margin of the given robot.
 _MU_RTOL = 1e-6
+#: Default floor of the dynamic capacity margin, as a share of the plan's smallest µ at rest.
+DYNAMIC_FLOOR_SHARE = 0.5
 
 
 def _columns() -> tuple[str, ...]:
@@ -68,7 +74,8 @@ def _columns() -> tuple[str, ...]:
     for j in range(1, N_BASES + 1):
         cols += [f"cable{j}_length_m", f"cable{j}_length_rate_mps", f"cable{j}_tension_N"]
     cols += ["platform_x_m", "platform_y_m", "platform_z_m", "mu_N",
-             "platform_vx_mps", "platform_vy_mps", "platform_vz_mps", "tension_margin_N", "sample", "stop"]
+             "platform_vx_mps", "platform_vy_mps", "platform_vz_mps", "tension_margin_N",
+             "platform_ax_mps2", "platform_ay_mps2", "platform_az_mps2", "mu_dyn_N", "sample", "stop"]
     return tuple(cols)
 
 
@@ -100,12 +107,20 @@ class Trajectory:
     cable_length_rate : ndarray, shape (N, 4) [m/s]
         Winch speed (rate of change of cable length, > 0 paying out).
     tension : ndarray, shape (N, 4) [N]
-        Tensions balancing the platform weight, closest to the middle of the feasible box.
+        Tensions balancing the dynamic wrench m_p (a + g z) of the row (its weight and inertial
+        force), closest to the middle of the feasible box.
     tension_margin : ndarray, shape (N,) [N]
         min_j min(t_j - t_min, c_j - t_j) with c_j the tipping-capped upper bound; < 0 infeasible.
     mu : ndarray, shape (N,) [N]
         Capacity margin of each row.
     platform_velocity : ndarray, shape (N, 3) [m/s]
+    platform_acceleration : ndarray, shape (N, 3) [m/s²]
+        By finite differences of the rows, (V_i - V_{i-1}) / ((Δt_{i-1} + Δt_i) / 2) with V the
+        interval mean velocities (V = 0 before the first and after the last row).
+    mu_dyn : ndarray, shape (N,) [N]
+        Dynamic capacity margin of each row at that acceleration (``capacity_margin_dynamic``).
+    mu_dyn_min : float [N]
+        The floor the timing kept mu_dyn above (-inf: none).
     sample : ndarray of int, shape (N,)
         Index of the plan sample of each row (non-decreasing).
     stop : ndarray of bool, shape (N,)
@@ -132,8 +147,16 @@ class Trajectory:
     stop: np.ndarray
     sample_times: np.ndarray
     dwell: float = 0.0
+    platform_acceleration: np.ndarray | None = None
+    mu_dyn: np.ndarray | None = None
+    mu_dyn_min: float = -math.inf
 
     def __post_init__(self) -> None:
+        n = int(np.shape(self.t)[0])
+        if self.platform_acceleration is None:
+            object.__setattr__(self, "platform_acceleration", row_accelerations(self.t, self.platform))
+        if self.mu_dyn is None:
+            object.__setattr__(self, "mu_dyn", np.full(n, np.nan))
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, np.ndarray):
@@ -179,7 +202,38 @@ def _stop_samples(platform, seg, wp, tasks):
     return stops, sorted(set(dwells))
 
 
-def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) -> Trajectory:
+def row_accelerations(t, platform) -> np.ndarray:
+    """Platform acceleration at every row by finite differences [m/s²], shape (N, 3).
+
+    A_i = (V_i - V_{i-1}) / ((Δt_{i-1} + Δt_i) / 2), V_k = (p_{k+1} - p_k) / Δt_k the interval mean
+    velocities, with the robot at rest before the first and after the last row (V = 0, Δt = 0
+    there): the acceleration the time law bounds.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    p = np.asarray(platform, dtype=np.float64)
+    n = t.shape[0]
+    if n < 2:
+        return np.zeros((n, 3))
+    dt = np.diff(t)
+    v = np.diff(p, axis=0) / dt[:, None]
+    vz = np.concatenate([np.zeros((1, 3)), v, np.zeros((1, 3))])
+    dz = np.concatenate([[0.0], dt, [0.0]])
+    return np.diff(vz, axis=0) / (0.5 * (dz[:-1] + dz[1:]))[:, None]
+
+
+def _dynamic_limits(mu, floor: float, robot: Robot) -> np.ndarray:
+    """Per-interval platform acceleration limits that keep the dynamic µ above ``floor``.
+
+    µ is 1-Lipschitz in the required force (a distance to the wrench set's boundary), and the
+    force moves by m_p |a|, so |a| <= (µ_i - floor) / m_p keeps µ_dyn >= floor at row i; interval k
+    gets the smaller of its two rows' bounds and the robot's limit. mu (R,) -> (R - 1,) [m/s²].
+    """
+    r = (np.asarray(mu, dtype=np.float64) - floor) / robot.platform_mass
+    return np.minimum(robot.platform_accel_max, np.minimum(r[:-1], r[1:]))
+
+
+def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
+                      mu_dyn_min: float | None = None) -> Trajectory:
     """Fastest timing of a plan's samples within the robot's motion limits.
 
     Discretisation. The path is piecewise linear between samples in every coordinate (base x, y,
@@ -221,9 +275,15 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) ->
     row. Row velocities are ṡ_i times the mean of the tangents of the two intervals beside row i
     (zero at rest).
 
-    Tensions at every row: :func:`mcdpr_ompl.statics.tension_distribution` for the platform weight
-    (statics only: inertial forces of the platform are not included); µ is recomputed with
-    ``robot`` and must match the plan's ``samples.mu`` (else the plan was made for another robot).
+    Dynamic margin. The platform's acceleration a needs the cables to apply m_p (a + g z); its
+    limit on every interval is lowered so that the dynamic capacity margin
+    (:func:`~mcdpr_ompl.statics.capacity_margin_dynamic`) stays above ``mu_dyn_min`` at every row
+    (see :func:`_dynamic_limits`): a plan with a larger µ may accelerate harder.
+
+    Tensions at every row: :func:`mcdpr_ompl.statics.tension_distribution` for the dynamic wrench
+    of the row (its finite-difference acceleration, :func:`row_accelerations`); µ (at rest) is
+    recomputed with ``robot`` and must match the plan's ``samples.mu`` (else the plan was made for
+    another robot).
 
     Parameters
     ----------
@@ -234,6 +294,9 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) ->
         Motion limits and statics parameters.
     dwell : float, optional
         Rest time at each pick/place way-point [s], >= 0.
+    mu_dyn_min : float [N], optional
+        Floor of the dynamic µ; default :data:`DYNAMIC_FLOOR_SHARE` × the smallest µ of the plan's
+        rows; ``-inf`` times the motion with the acceleration limits alone.
 
     Returns
     -------
@@ -243,13 +306,17 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) ->
     ------
     InputError
         Malformed plan, a pick/place way-point not on the path, a negative or non-finite dwell,
-        or samples.mu that does not match ``robot``.
+        samples.mu that does not match ``robot``, or a floor not below µ at rest of some row (the
+        platform could not even hold still there).
     """
     if not isinstance(robot, Robot):
         raise InputError(f"robot: expected a Robot, got {type(robot).__name__}")
     if isinstance(dwell, bool) or not isinstance(dwell, (int, float)) or not math.isfinite(dwell) or dwell < 0.0:
         raise InputError(f"dwell: expected a finite number of seconds >= 0, got {dwell!r}")
     dwell = float(dwell)
+    if mu_dyn_min is not None and (isinstance(mu_dyn_min, bool) or not isinstance(mu_dyn_min, (int, float))
+                                   or math.isnan(mu_dyn_min) or mu_dyn_min == math.inf):
+        raise InputError(f"mu_dyn_min: expected a number of newtons (or -inf for none), got {mu_dyn_min!r}")
     bases, platform, seg, wp, tasks, plan_mu = _plan_samples(plan)
     n = bases.shape[0]
     stop_samples, dwell_samples = _stop_samples(platform, seg, wp, tasks)
@@ -270,6 +337,15 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) ->
         dwell_row[row_of[dwell_samples]] = True
 
     rb, rp, rl = bases[first], platform[first], lengths[first]
+    mu_rows = np.asarray(capacity_margin(rb, rp, robot), dtype=np.float64).reshape(-1)
+    if mu_dyn_min is None:
+        floor = DYNAMIC_FLOOR_SHARE * float(mu_rows.min()) if mu_rows.min() > 0.0 else -math.inf
+    else:
+        floor = float(mu_dyn_min)
+        if floor > -math.inf and (mu_rows <= floor).any():
+            i = int(np.argmin(mu_rows))
+            raise InputError(f"mu_dyn_min = {floor:.6g} N is not below µ = {mu_rows[i]:.6g} N of plan sample "
+                             f"{int(first[i])} at rest: the platform could not even hold still there")
     sigma = np.zeros(R)
     ql = np.zeros((0, N_BASES))
     qy = np.zeros((0, N_BASES))
@@ -281,11 +357,13 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) ->
         ds = _full_speed_time(lin, dyaw, dl, dp, robot)
         inv = 1.0 / np.where(ds > 0.0, ds, 1.0)
         ql, qy, qw, qp = lin * inv[:, None], dyaw * inv[:, None], dl * inv[:, None], dp * inv[:, None]
-        x = _time_law(ds, ql, qp, rest, robot)
+        amax = _dynamic_limits(mu_rows, floor, robot) if floor > -math.inf else None
+        x = _time_law(ds, ql, qp, rest, robot, platform_accel=amax)
         sigma = np.sqrt(np.clip(x, 0.0, 1.0))
         ssum = sigma[:-1] + sigma[1:]
         with np.errstate(divide="ignore"):
-            dt = np.where(ssum > 0.0, 2.0 * ds / np.where(ssum > 0.0, ssum, 1.0), _rest_to_rest_time(ds, ql, qp, robot))
+            dt = np.where(ssum > 0.0, 2.0 * ds / np.where(ssum > 0.0, ssum, 1.0),
+                          _rest_to_rest_time(ds, ql, qp, robot, platform_accel=amax))
 
     def at_rows(q):
         """Row velocities: ṡ_i times the mean tangent of the intervals beside row i."""
@@ -318,8 +396,10 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) ->
     sample_times = np.where(np.arange(n) == first[row_of], t_arrive[row_of], t_depart[row_of])
 
     fb, fp = rb[e], rp[e]
-    td = tension_distribution(fb, fp, robot)
-    mu = np.asarray(capacity_margin(fb, fp, robot), dtype=np.float64).reshape(-1)
+    acc = row_accelerations(t, fp)
+    td = tension_distribution(fb, fp, robot, wrench=required_force(acc, acc.shape[:1], robot))
+    mu = mu_rows[e]
+    mu_dyn = np.asarray(capacity_margin_dynamic(fb, fp, acc, robot), dtype=np.float64).reshape(-1)
     if plan_mu is not None:
         ref = plan_mu[sample]
         bad = np.abs(mu - ref) > _MU_RTOL * (1.0 + np.abs(ref))
@@ -333,6 +413,7 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0) ->
         base_speed=v_lin[e], yaw_rate=v_yaw[e], cable_length=rl[e], cable_length_rate=v_len[e],
         tension=td.tensions, tension_margin=td.margin, mu=mu, platform_velocity=v_p[e],
         sample=sample.astype(np.int64), stop=rest[e], sample_times=sample_times, dwell=dwell,
+        platform_acceleration=acc, mu_dyn=mu_dyn, mu_dyn_min=floor,
     )
 
 
@@ -373,7 +454,8 @@ def trajectory_table(traj: Trajectory) -> np.ndarray:
                          traj.base_speed, traj.yaw_rate], axis=2).reshape(n, -1)
     per_cable = np.stack([traj.cable_length, traj.cable_length_rate, traj.tension], axis=2).reshape(n, -1)
     cols += [per_base, per_cable, traj.platform, traj.mu[:, None], traj.platform_velocity,
-             traj.tension_margin[:, None], traj.sample[:, None].astype(np.float64),
+             traj.tension_margin[:, None], traj.platform_acceleration, traj.mu_dyn[:, None],
+             traj.sample[:, None].astype(np.float64),
              traj.stop[:, None].astype(np.float64)]
     return np.concatenate(cols, axis=1)
 
@@ -414,8 +496,10 @@ def export_trajectory(traj: Trajectory, out_path, fmt: str = "csv") -> None:
     else:
         def write(fh):
             rows = [[float(v) for v in row[:n_float]] + [int(v) for v in row[n_float:]] for row in table]
+            floor = traj.mu_dyn_min if math.isfinite(traj.mu_dyn_min) else None
             json.dump({"format": TRAJECTORY_FORMAT, "columns": list(TRAJECTORY_COLUMNS),
-                       "duration_s": traj.duration, "dwell_s": float(traj.dwell), "rows": rows},
+                       "duration_s": traj.duration, "dwell_s": float(traj.dwell), "mu_dyn_min_N": floor,
+                       "rows": rows},
                       fh, allow_nan=False)
             fh.write("\n")
     _atomic_write(out_path, write)
@@ -450,9 +534,12 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     - the row velocities (base_speed, yaw_rate, cable_length_rate, platform_velocity) within
       the speed limits and zero (|v| <= tol) at rest rows;
     - cable lengths equal to ||a_j - p|| recomputed from the positions (to tol m);
-    - tensions balance the weight, W t = (0, 0, m_p g), to tol N, lie within
+    - the platform acceleration of every row recomputed by finite differences
+      (:func:`row_accelerations`) and equal to ``platform_acceleration`` (to tol (1 + |a|));
+    - tensions balance the dynamic wrench, W t = m_p (a + g z), to tol N, lie within
       [t_min - tol, c_j + tol] (c_j the tipping-capped bound) and tension_margin matches them;
-    - µ equal to the capacity margin of ``robot`` (to tol (1 + |µ|)).
+    - µ equal to the capacity margin of ``robot`` (to tol (1 + |µ|)), mu_dyn to its dynamic
+      margin at the recomputed acceleration, and mu_dyn >= mu_dyn_min at every row.
 
     Parameters
     ----------
@@ -474,7 +561,8 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     n = len(traj)
     shapes = {"t": (n,), "bases": (n, 4, 3), "platform": (n, 3), "base_speed": (n, 4), "yaw_rate": (n, 4),
               "cable_length": (n, 4), "cable_length_rate": (n, 4), "tension": (n, 4), "tension_margin": (n,),
-              "mu": (n,), "platform_velocity": (n, 3), "sample": (n,), "stop": (n,)}
+              "mu": (n,), "platform_velocity": (n, 3), "sample": (n,), "stop": (n,),
+              "platform_acceleration": (n, 3), "mu_dyn": (n,)}
     bad = [f"{k}: shape {getattr(traj, k).shape}, expected {s}" for k, s in shapes.items() if getattr(traj, k).shape != s]
     if bad:
         return bad
@@ -542,13 +630,19 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
         problems.append(f"cable {j + 1} length {length[i, j]:.9g} m at row {i} differs from ||a_j - p|| = "
                         f"{ln[i, j]:.9g} m by {err[i, j]:.3g} m")
     u = rel / np.where(ln > 0.0, ln, 1.0)[:, :, None]
-    wrench = np.einsum("njk,nj->nk", u, traj.tension)
+    acc = row_accelerations(t, p)
+    acc_err = np.abs(acc - traj.platform_acceleration) - tol * (1.0 + np.abs(acc))
+    if acc_err.max() > 0.0:
+        i = int(np.unravel_index(np.argmax(acc_err), acc_err.shape)[0])
+        problems.append(f"platform_acceleration at row {i} is not the finite difference of the rows "
+                        f"({acc[i].round(6).tolist()} m/s²)")
+    wrench = np.einsum("njk,nj->nk", u, traj.tension) - robot.platform_mass * acc
     wrench[:, 2] -= robot.platform_mass * GRAVITY
     res = np.linalg.norm(wrench, axis=1)
     if res.max() > tol:
         i = int(np.argmax(res))
-        problems.append(f"tensions do not balance the weight at row {i}: |W t - (0, 0, m_p g)| = {res[i]:.3g} N "
-                        f"({int((res > tol).sum())} row(s))")
+        problems.append(f"tensions do not balance the dynamic wrench at row {i}: |W t - m_p (a + g z)| = "
+                        f"{res[i]:.3g} N ({int((res > tol).sum())} row(s))")
     caps = tension_caps_from_tipping(b, p, robot)
     low = robot.tension_min - traj.tension
     high = traj.tension - caps
@@ -567,10 +661,24 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     if mu_err.max() > 0.0:
         i = int(np.argmax(mu_err))
         problems.append(f"mu {traj.mu[i]:.6g} N at row {i} is not the capacity margin {mu[i]:.6g} N of this robot")
+    mu_dyn = np.asarray(capacity_margin_dynamic(b, p, acc, robot), dtype=np.float64).reshape(-1)
+    dyn_err = np.abs(mu_dyn - traj.mu_dyn) - tol * (1.0 + np.abs(mu_dyn))
+    if dyn_err.max() > 0.0:
+        i = int(np.argmax(dyn_err))
+        problems.append(f"mu_dyn {traj.mu_dyn[i]:.6g} N at row {i} is not the dynamic capacity margin "
+                        f"{mu_dyn[i]:.6g} N at the row's acceleration")
+    floor = traj.mu_dyn_min
+    if math.isfinite(floor):
+        low = mu_dyn < floor - tol * (1.0 + abs(floor) + robot.platform_mass * robot.platform_accel_max)
+        if low.any():
+            i = int(np.flatnonzero(low)[np.argmin(mu_dyn[low])])
+            problems.append(f"dynamic capacity margin {mu_dyn[i]:.6g} N at row {i} (t = {t[i]:.6g} s) is below the "
+                            f"floor {floor:.6g} N; {int(low.sum())} row(s)")
     return problems
 
 
-def export_plan_file(plan: Plan | dict, robot: Robot, out_path, *, fmt: str = "csv", dwell: float = 0.0) -> Trajectory:
+def export_plan_file(plan: Plan | dict, robot: Robot, out_path, *, fmt: str = "csv", dwell: float = 0.0,
+                     mu_dyn_min: float | None = None) -> Trajectory:
     """Time a plan, check the result and write it: the command line's ``--trajectory-out``.
 
     Runs :func:`time_parameterise`, then :func:`check_trajectory` (default tolerance), then
@@ -584,7 +692,7 @@ def export_plan_file(plan: Plan | dict, robot: Robot, out_path, *, fmt: str = "c
     """
     if fmt not in ("csv", "json"):
         raise InputError(f"fmt: expected 'csv' or 'json', got {fmt!r}")
-    traj = time_parameterise(plan, robot, dwell=dwell)
+    traj = time_parameterise(plan, robot, dwell=dwell, mu_dyn_min=mu_dyn_min)
     problems = check_trajectory(traj, robot)
     if problems:
         more = f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""
@@ -593,7 +701,8 @@ def export_plan_file(plan: Plan | dict, robot: Robot, out_path, *, fmt: str = "c
     return traj
 
 
-def write_trajectory(plan: Plan | dict, out_path, *, fmt: str | None = None, dwell: float = 0.0) -> Trajectory:
+def write_trajectory(plan: Plan | dict, out_path, *, fmt: str | None = None, dwell: float = 0.0,
+                     mu_dyn_min: float | None = None) -> Trajectory:
     """From a plan to a trajectory file in one call: time it with its own robot's limits, check it, write it.
 
     Parameters
@@ -602,6 +711,7 @@ def write_trajectory(plan: Plan | dict, out_path, *, fmt: str | None = None, dwe
     out_path : str or Path — ``.csv`` or ``.json`` (``docs/formats.md``, "Trajectory files").
     fmt : "csv" or "json"; default: from the extension of ``out_path``.
     dwell : float [s] — rest at every pick/place way-point.
+    mu_dyn_min : float [N] — floor of the dynamic µ (default half the plan's µ min; -inf: none).
 
     Returns
     -------
@@ -620,4 +730,4 @@ def write_trajectory(plan: Plan | dict, out_path, *, fmt: str | None = None, dwe
         fmt = Path(out_path).suffix.lower().lstrip(".")
         if fmt not in ("csv", "json"):
             raise InputError(f"{out_path}: a trajectory file name ends in .csv or .json (or give fmt)")
-    return export_plan_file(p, p.robot, out_path, fmt=fmt, dwell=dwell)
+    return export_plan_file(p, p.robot, out_path, fmt=fmt, dwell=dwell, mu_dyn_min=mu_dyn_min)

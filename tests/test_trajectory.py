@@ -191,16 +191,17 @@ def test_halving_every_speed_limit_with_huge_accelerations_doubles_the_duration(
                  base_yaw_rate_max=fast.base_yaw_rate_max / 2, winch_speed_max=fast.winch_speed_max / 2,
                  platform_speed_max=fast.platform_speed_max / 2)
     plan = synthetic_plan()
-    t_fast = time_parameterise(plan, fast).duration
-    t_slow = time_parameterise(plan, slow).duration
+    # the kinematic law alone: no dynamic-µ floor on the accelerations
+    t_fast = time_parameterise(plan, fast, mu_dyn_min=-math.inf).duration
+    t_slow = time_parameterise(plan, slow, mu_dyn_min=-math.inf).duration
     assert t_slow == pytest.approx(2.0 * t_fast, rel=1e-12)
 
 
 def test_halving_every_acceleration_limit_with_huge_speeds_scales_the_duration_by_sqrt2():
     big = dict(base_speed_max=1e3, base_yaw_rate_max=1e3, winch_speed_max=1e3, platform_speed_max=1e3)
     plan = synthetic_plan()
-    t1 = time_parameterise(plan, Robot(**big)).duration
-    t2 = time_parameterise(plan, Robot(**big, base_accel_max=0.25, platform_accel_max=0.5)).duration
+    t1 = time_parameterise(plan, Robot(**big), mu_dyn_min=-math.inf).duration
+    t2 = time_parameterise(plan, Robot(**big, base_accel_max=0.25, platform_accel_max=0.5), mu_dyn_min=-math.inf).duration
     assert t2 == pytest.approx(math.sqrt(2.0) * t1, rel=1e-5)
 
 
@@ -245,6 +246,15 @@ def test_exported_lengths_and_tensions_are_consistent_with_the_positions(tmp_pat
     export_trajectory(traj, out)
     _, cols = read_csv(out)
     p = np.column_stack([cols["platform_x_m"], cols["platform_y_m"], cols["platform_z_m"]])
+    # the platform's acceleration from the exported positions and times (rest before and after)
+    t = cols["t_s"]
+    v = np.zeros((len(p) + 1, 3))
+    v[1:-1] = np.diff(p, axis=0) / np.diff(t)[:, None]
+    dtz = np.concatenate([[0.0], np.diff(t), [0.0]])
+    acc = (v[1:] - v[:-1]) / (0.5 * (dtz[:-1] + dtz[1:]))[:, None]
+    np.testing.assert_allclose(np.column_stack([cols["platform_ax_mps2"], cols["platform_ay_mps2"],
+                                                cols["platform_az_mps2"]]), acc, rtol=1e-9, atol=1e-9)
+    assert np.abs(acc).max() > 0.1                      # the test sees a real acceleration
     force = np.zeros_like(p)
     for j in range(1, 5):
         a = np.column_stack([cols[f"base{j}_x_m"], cols[f"base{j}_y_m"], np.full(len(p), robot.exit_height)])
@@ -253,7 +263,8 @@ def test_exported_lengths_and_tensions_are_consistent_with_the_positions(tmp_pat
         tension = cols[f"cable{j}_tension_N"]
         assert tension.min() >= robot.tension_min - 1e-9 and tension.max() <= robot.tension_max + 1e-9
         force += (a - p) / length[:, None] * tension[:, None]
-    np.testing.assert_allclose(force, np.tile([0.0, 0.0, robot.platform_mass * GRAVITY], (len(p), 1)), atol=1e-6)
+    want = robot.platform_mass * (acc + np.array([0.0, 0.0, GRAVITY]))
+    np.testing.assert_allclose(force, want, atol=1e-6)
     assert cols["tension_margin_N"].min() > 0.0
 
 
@@ -372,7 +383,7 @@ def test_check_flags_a_perturbed_tension(timed):
     tension = traj.tension.copy()
     tension[30, 1] += 1e-3
     problems = check_trajectory(_with(traj, tension=tension), robot)
-    assert any("do not balance the weight at row 30" in p for p in problems), problems
+    assert any("do not balance the dynamic wrench at row 30" in p for p in problems), problems
 
 
 def test_check_flags_balanced_tensions_outside_their_bounds(timed):

@@ -3,12 +3,15 @@
     python tools/bench_trajectory.py [--plan PLAN.json]
 
 Plans ``scenes/paper_fig4.toml`` with the greedy planner (unless a plan file is given), times it with
-:func:`mcdpr_ompl.trajectory.time_parameterise` and prints a markdown table.
+:func:`mcdpr_ompl.trajectory.time_parameterise` and prints a markdown table; then a second table of
+the dynamic-margin floor: the same plan and the greedy first-solution plan (``--first-solution
+--no-optimise``) timed with no floor, the default floor (half the plan's µ min) and 90 % of its µ min.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from dataclasses import replace
@@ -49,6 +52,20 @@ def main(argv=None) -> int:
             print(f"| {name} halved | | check failed: {problems[0]} | |")
             continue
         print(f"| `{name}` halved | {getattr(r, name):.3g} | {tr.duration:.1f} | {100 * (tr.duration / base.duration - 1):+.0f} % |")
+    plans = [("default plan", plan)]
+    if not args.plan:
+        first = plan_scene(load_scene(ROOT / "scenes" / "paper_fig4.toml"),
+                           PlanOptions(seed=0, margin={"enabled": False}, optimise={"enabled": False}))
+        plans.append(("`--first-solution --no-optimise`", first))
+    print("\n| plan | µ min [N] | dynamic floor | floor [N] | task duration [s] | dynamic µ min [N] |")
+    print("|---|---:|---|---:|---:|---:|")
+    for label, pl in plans:
+        mu_min = float(pl.samples.mu.min())
+        for what, floor in (("none", -math.inf), ("default (½ µ min)", None), ("0.9 µ min", 0.9 * mu_min)):
+            tr = time_parameterise(pl, pl.robot, dwell=args.dwell, mu_dyn_min=floor)
+            assert not check_trajectory(tr, pl.robot), check_trajectory(tr, pl.robot)
+            f = "–" if not math.isfinite(tr.mu_dyn_min) else f"{tr.mu_dyn_min:.2f}"
+            print(f"| {label} | {mu_min:.2f} | {what} | {f} | {tr.duration:.1f} | {tr.mu_dyn.min():.2f} |")
     return 0
 
 

@@ -1,0 +1,140 @@
+"""Trajectories that hold while moving: the dynamic capacity margin along exported trajectories.
+
+Every shipped scene is planned (greedy, first solution: any valid plan will do), exported with the
+default dynamic floor, and the exported CSV is re-read: the platform's accelerations are recomputed
+here by finite differences of the exported positions and times (not taken from the exporter's
+arrays), the dynamic µ at them with :func:`capacity_margin_dynamic` (checked against qhull in
+``tests/test_statics.py``), and every row must keep it above the floor.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mcdpr_ompl import PlanOptions, load_scene, plan_scene
+from mcdpr_ompl.cli import main
+from mcdpr_ompl.errors import InputError
+from mcdpr_ompl.scenes import path
+from mcdpr_ompl.statics import capacity_margin, capacity_margin_dynamic
+from mcdpr_ompl.trajectory import DYNAMIC_FLOOR_SHARE, check_trajectory, time_parameterise, write_trajectory
+
+SHIPPED = ["paper_fig4", "open_floor", "narrow_gap", "warehouse_posts", "custom_robot"]
+
+
+@pytest.fixture(scope="module")
+def plans():
+    out = {}
+    for name in SHIPPED:
+        sc = load_scene(path(name))
+        out[name] = plan_scene(sc, PlanOptions.from_scene(sc, planner="greedy", margin={"enabled": False},
+                                                          optimise={"enabled": False}, clearance=0.0))
+    return out
+
+
+def _read(p: Path):
+    with open(p, newline="") as fh:
+        rows = list(csv.reader(fh))
+    data = np.array([[float(v) for v in r] for r in rows[1:]])
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+def _fd_accelerations(t, p):
+    """Finite differences of positions and times, at rest before the first and after the last row."""
+    n = len(t)
+    acc = np.zeros((n, 3))
+    for i in range(n):
+        v_in = (p[i] - p[i - 1]) / (t[i] - t[i - 1]) if i > 0 else np.zeros(3)
+        v_out = (p[i + 1] - p[i]) / (t[i + 1] - t[i]) if i < n - 1 else np.zeros(3)
+        h_in = t[i] - t[i - 1] if i > 0 else 0.0
+        h_out = t[i + 1] - t[i] if i < n - 1 else 0.0
+        acc[i] = (v_out - v_in) / (0.5 * (h_in + h_out))
+    return acc
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_exported_trajectories_keep_the_dynamic_margin_above_the_floor(plans, name, tmp_path):
+    plan = plans[name]
+    out = tmp_path / "traj.csv"
+    traj = write_trajectory(plan, out)
+    floor = DYNAMIC_FLOOR_SHARE * float(np.min(plan.samples.mu))
+    assert traj.mu_dyn_min == pytest.approx(floor, rel=1e-9)
+    c = _read(out)
+    t = c["t_s"]
+    p = np.column_stack([c["platform_x_m"], c["platform_y_m"], c["platform_z_m"]])
+    b = np.stack([np.column_stack([c[f"base{j}_x_m"], c[f"base{j}_y_m"], c[f"base{j}_yaw_rad"]]) for j in range(1, 5)],
+                 axis=1)
+    acc = _fd_accelerations(t, p)
+    assert np.linalg.norm(acc, axis=1).max() > 0.05              # the platform does accelerate
+    mu_dyn = capacity_margin_dynamic(b, p, acc, plan.robot)
+    assert mu_dyn.min() >= floor - 1e-6, f"row {int(np.argmin(mu_dyn))}: {mu_dyn.min():.6g} N < {floor:.6g} N"
+    np.testing.assert_allclose(c["mu_dyn_N"], mu_dyn, atol=1e-6, rtol=1e-6)
+    # the acceleration limit holds as well, and the margin at rest is the plan's
+    assert np.linalg.norm(acc, axis=1).max() <= plan.robot.platform_accel_max * (1 + 1e-6)
+    np.testing.assert_allclose(c["mu_N"], capacity_margin(b, p, plan.robot), atol=1e-9)
+
+
+def test_a_higher_floor_costs_time_and_none_is_fastest(plans):
+    plan = plans["paper_fig4"]
+    mu_min = float(np.min(plan.samples.mu))
+    off = time_parameterise(plan, plan.robot, mu_dyn_min=-math.inf)
+    default = time_parameterise(plan, plan.robot)
+    high = time_parameterise(plan, plan.robot, mu_dyn_min=0.97 * mu_min)
+    assert off.duration <= default.duration < high.duration
+    assert high.mu_dyn.min() >= 0.97 * mu_min - 1e-6
+    assert off.mu_dyn.min() < 0.97 * mu_min                     # without the floor the margin drops below it
+    assert check_trajectory(high, plan.robot) == []
+
+
+def test_a_larger_margin_may_accelerate_harder(plans):
+    # the same path with a smaller Required Wrench Set: µ is larger at every sample, so a floor
+    # fixed in newtons leaves room for larger accelerations
+    plan = plans["paper_fig4"]
+    floor = 0.5 * float(np.min(plan.samples.mu))
+    tight = time_parameterise(plan, plan.robot, mu_dyn_min=floor)
+    roomy_robot = dataclasses.replace(plan.robot, rws_half_width=tuple(0.5 * w for w in plan.robot.rws_half_width))
+    mu = capacity_margin(plan.samples.bases, plan.samples.platform, roomy_robot)
+    assert (mu > plan.samples.mu).all()
+    roomy_plan = dataclasses.replace(plan, robot=roomy_robot, samples=dataclasses.replace(plan.samples, mu=mu))
+    roomy = time_parameterise(roomy_plan, roomy_robot, mu_dyn_min=floor)
+    assert roomy.duration < tight.duration
+    assert check_trajectory(roomy, roomy_robot) == []
+
+
+def test_the_check_flags_a_trajectory_below_its_floor(plans):
+    plan = plans["narrow_gap"]
+    traj = time_parameterise(plan, plan.robot, mu_dyn_min=-math.inf)
+    assert check_trajectory(traj, plan.robot) == []
+    claimed = dataclasses.replace(traj, mu_dyn_min=float(traj.mu_dyn.min()) + 0.05)
+    problems = check_trajectory(claimed, plan.robot)
+    assert any("below the floor" in p for p in problems), problems
+
+
+def test_a_floor_not_below_the_static_margin_is_refused(plans):
+    plan = plans["open_floor"]
+    with pytest.raises(InputError, match="hold still"):
+        time_parameterise(plan, plan.robot, mu_dyn_min=float(np.min(plan.samples.mu)))
+    with pytest.raises(InputError, match="mu_dyn_min"):
+        time_parameterise(plan, plan.robot, mu_dyn_min=float("nan"))
+
+
+def test_export_command_takes_the_floor(plans, tmp_path, capsys):
+    plan_file = tmp_path / "plan.json"
+    plans["open_floor"].write(plan_file)
+    out = tmp_path / "t.csv"
+    assert main(["export", str(plan_file), "-o", str(out), "--mu-dyn-min", "1.0"]) == 0
+    assert "dynamic µ >= 1.000 N" in capsys.readouterr().out.replace("mu", "µ")
+    assert _read(out)["mu_dyn_N"].min() >= 1.0 - 1e-6
+    assert main(["export", str(plan_file), "-o", str(out), "--mu-dyn-min", "off"]) == 0
+    assert "no dynamic floor" in capsys.readouterr().out
+    assert main(["export", str(plan_file), "-o", str(tmp_path / "x.csv"), "--mu-dyn-min", "100"]) == 2
+    assert "hold still" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
+    with pytest.raises(SystemExit):
+        main(["export", str(plan_file), "-o", str(out), "--mu-dyn-min", "lots"])
+
