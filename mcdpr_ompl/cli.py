@@ -315,7 +315,7 @@ def _cmd_verify(args) -> int:
     from .geometry import CollisionChecker
     from .plan import read_plan
     from .scene import load_scene
-    from .validation import validate_samples
+    from .validation import scene_segment_robots, validate_samples
 
     scene = load_scene(args.scene)
     plan = read_plan(args.plan)
@@ -333,8 +333,16 @@ def _cmd_verify(args) -> int:
     clearance = args.clearance if args.clearance is not None else (plan.stats.clearance or 0.0)
     if not math.isfinite(clearance):
         clearance = 0.0
+    robots = scene_segment_robots(scene, wps)
+    if scene.has_payload or len(set(plan.segment_robots())) > 1:
+        recorded = plan.segment_robots()
+        for i, (want, got) in enumerate(zip(robots, recorded)):
+            if want.platform_mass != got.platform_mass:
+                problems.append(f"segment {i} was planned for a platform of {got.platform_mass:g} kg; the scene's "
+                                f"payload makes it {want.platform_mass:g} kg")
     rep = validate_samples(samples, wps, CollisionChecker.from_scene(scene, base_margin=clearance,
-                                                                     cable_margin=clearance))
+                                                                     cable_margin=clearance),
+                           robots=robots if len(set(robots)) > 1 else None)
     if problems or not rep.ok:
         print(f"{args.plan}: INVALID" + (f" (checked with a clearance of {clearance:g} m)" if clearance else ""))
         for p in problems:

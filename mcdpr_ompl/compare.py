@@ -74,7 +74,7 @@ from .planfile import atomic_write_text
 from .random_scene import campaign_scenes
 from .scene import Scene, load_scene
 from .statics import capacity_margin
-from .validation import validate_samples
+from .validation import scene_segment_robots, segment_margins, validate_samples
 
 __all__ = ["RunRecord", "ComparisonResult", "CampaignSpec", "parse_planner_spec", "run_comparison", "compare_main",
            "run_identity", "load_campaign_spec", "execute_run", "OUTCOMES", "DEFAULT_PLANNERS", "RUNS_FILE"]
@@ -471,10 +471,13 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
     dt = clock() - t0
     try:
         s = plan.samples
-        rep = validate_samples(s, scene.waypoint_array, checker)
+        robots = scene_segment_robots(scene, scene.waypoint_array)
+        payload = len(set(robots)) > 1
+        rep = validate_samples(s, scene.waypoint_array, checker, robots=robots if payload else None)
         bases = np.asarray(s.bases, dtype=np.float64)
         plat = np.asarray(s.platform, dtype=np.float64)
-        mu = capacity_margin(bases, plat, scene.robot)
+        mu = (segment_margins(bases, plat, np.asarray(s.segment), robots) if payload
+              else capacity_margin(bases, plat, scene.robot))
         lb, lp = path_lengths(bases, plat)
         ok, why = rep.ok, ("" if rep.ok else f"re-check: {rep.first(1)[0]} ({rep.summary()})")
         first = [getattr(seg.history, "time_to_first_solution_s", None) for seg in plan.segments]

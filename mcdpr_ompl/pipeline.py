@@ -41,10 +41,11 @@ from .optimise import optimise_segment, relax_headings
 from .options import PlanOptions
 from .placement import search_placement, waypoint_margins
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
+from .robot import Robot
 from .scene import Scene, load_scene
 from .statics import capacity_margin
 from .task import ProgressEvent, SegmentPlanner, SegmentTask
-from .validation import validate_samples
+from .validation import segment_margins, validate_samples
 
 __all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options"]
 
@@ -94,6 +95,25 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     # reachability, before any planning: the placement search of `mcdpr check` at every way-point
     t0 = clock()
     margins = waypoint_margins(scene, mu_min=opts.mu_min)
+    robots = scene.segment_robots()
+    payload = len(set(robots)) > 1
+    if payload:
+        # a way-point touched by a loaded segment must also hold the platform with that load
+        for r in sorted(set(robots) - {scene.robot}, key=lambda r: r.platform_mass):
+            loaded = waypoint_margins(replace(scene, robot=r), mu_min=opts.mu_min)
+            for k in range(wps.shape[0]):
+                near = {i for i in (k - 1, k) if 0 <= i < n_seg}
+                if any(robots[i] == r for i in near) and loaded[k] <= opts.mu_min:
+                    how = ("the scene's [start] placement keeps µ = " + f"{loaded[k]:.2f} N" if k == 0 and
+                           scene.start is not None else "the placement search found no base placement with µ > "
+                           + f"{opts.mu_min:g} N")
+                    raise PlanningFailed(
+                        f"segment {max(k - 1, 0)}: way-point {k} {wps[k].tolist()} cannot hold the payload: {how} "
+                        f"for a platform of {r.platform_mass:g} kg there", segment=max(k - 1, 0),
+                        reason="payload too heavy")
+            margins = np.minimum(margins, np.where(
+                [any(robots[i] == r for i in (k - 1, k) if 0 <= i < n_seg) for k in range(wps.shape[0])],
+                loaded, np.inf))
     stage["reachability"] = clock() - t0
     for k in np.flatnonzero(margins <= opts.mu_min):
         if k == 0 and scene.start is not None:
@@ -105,20 +125,29 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
             segment=max(int(k) - 1, 0), reason="way-point unreachable")
     # the clearance: required (one value) or preferred (then none where a segment cannot keep it)
     levels = [opts.clearance] if opts.clearance_required or opts.clearance == 0 else [opts.clearance, 0.0]
-    planners: dict[tuple[float, float], SegmentPlanner] = {}
-    keepers: dict[float, CollisionChecker] = {0.0: checker}
+    planners: dict[tuple, SegmentPlanner] = {}
+    keepers: dict[tuple, CollisionChecker] = {(0.0, scene.robot): checker}
+    scenes = {scene.robot: scene}
 
-    def planner_for(tau: float, c: float) -> tuple[SegmentPlanner, PlanOptions]:
+    def scene_of(robot: Robot) -> Scene:
+        """The scene with the platform mass of a segment (its payload)."""
+        if robot not in scenes:
+            scenes[robot] = replace(scene, robot=robot)
+        return scenes[robot]
+
+    def planner_for(tau: float, c: float, robot: Robot | None = None) -> tuple[SegmentPlanner, PlanOptions]:
+        robot = scene.robot if robot is None else robot
         o = raised_options(replace(opts, clearance=c), tau)
-        if (tau, c) not in planners:
-            planners[(tau, c)] = segment_planner(scene, o, checker)
-        return planners[(tau, c)], o
+        if (tau, c, robot) not in planners:
+            planners[(tau, c, robot)] = segment_planner(scene_of(robot), o, keeper(0.0, robot))
+        return planners[(tau, c, robot)], o
 
-    def keeper(c: float) -> CollisionChecker:
+    def keeper(c: float, robot: Robot | None = None) -> CollisionChecker:
         """The collision rules with clearance c (what the post-optimisation keeps)."""
-        if c not in keepers:
-            keepers[c] = CollisionChecker.from_scene(scene, base_margin=c, cable_margin=c)
-        return keepers[c]
+        robot = scene.robot if robot is None else robot
+        if (c, robot) not in keepers:
+            keepers[(c, robot)] = CollisionChecker.from_scene(scene_of(robot), base_margin=c, cable_margin=c)
+        return keepers[(c, robot)]
 
     if opts.clearance_required and opts.clearance > 0:
         for k in range(wps.shape[0]):
@@ -130,7 +159,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                     f"--clearance)", segment=max(k - 1, 0), reason="way-point within the clearance")
     t0 = clock()
     for c in levels:
-        planner = planner_for(opts.mu_min, c)[0]
+        planner = planner_for(opts.mu_min, c, robots[0])[0]
         try:
             start, mu0 = initial_placement(scene, planner.checker, rng)
             break
@@ -159,15 +188,22 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         tell("segment", i)
         report = (lambda done, total, what, i=i: tell("step", i, done=done, total=total, what=what)) if progress else None
         trials = []
+        rob = robots[i]
+        mu_start = float(capacity_margin(cur, wps[i], rob))
+        if payload and mu_start <= opts.mu_min:
+            raise PlanningFailed(
+                f"segment {i}: the bases that reached way-point {i} {wps[i].tolist()} cannot hold the platform with "
+                f"its payload ({rob.platform_mass:g} kg): µ = {mu_start:.3f} N <= {opts.mu_min:g} N there",
+                segment=i, reason="payload too heavy")
         for c in levels:
             # a preferred clearance that the segment's start or target cannot have is skipped
             if c != levels[-1] and (keeper(c).violations(cur, wps[i]) or _within(scene, wps[i + 1], c)):
                 trials.append({"clearance": c, "reason": "the segment's start or target is within the clearance"})
                 continue
-            for tau in thresholds(opts, bound, float(capacity_margin(cur, wps[i], checker.robot))):
-                p, o = planner_for(tau, c)
+            for tau in thresholds(opts, bound, mu_start):
+                p, o = planner_for(tau, c, rob)
                 t0 = clock()
-                out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene, o, clock, report))
+                out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report))
                 if out.solved:
                     break
                 trials.append({"mu_floor": tau, "clearance": c, "reason": out.reason,
@@ -178,13 +214,15 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
             tell("failed", i, message=out.message)
             raise PlanningFailed(out.message, segment=i, reason=out.reason)
         out.details["clearance"] = c
+        if payload:
+            out.details["platform_mass"] = rob.platform_mass
         used.append(c)
         if opts.margin.enabled or len(levels) > 1:
             out.details.update(mu_floor=tau, margin_trials=trials)
             out.times["margin_trials"] = sum(t.get("time_s", 0.0) for t in trials)
         if opts.optimise.enabled:
             t0 = clock()
-            opt = optimise_segment(out.bases, out.platform, out.mu, ValidityEvaluator(keeper(c), opts.mu_min),
+            opt = optimise_segment(out.bases, out.platform, out.mu, ValidityEvaluator(keeper(c, rob), opts.mu_min),
                                    np.random.default_rng([opts.seed, i]), opts.optimise)
             out.bases, out.platform, out.mu = opt.bases, opt.platform, opt.mu
             out.details["optimise"] = opt.details
@@ -206,10 +244,10 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     bases = _hold_still(np.concatenate(parts_b))
     plat = np.concatenate(parts_p)
     seg = np.concatenate(parts_seg)
-    mu = capacity_margin(bases, plat, checker.robot)
-    if opts.optimise.enabled:
+    mu = segment_margins(bases, plat, seg, robots)
+    if opts.optimise.enabled and not payload:
         # legs driven forward or in reverse, whichever turns less; one turn where a segment's last turn
-        # meets the next one's first (µ kept above the plan's min)
+        # meets the next one's first (µ kept above the plan's min; one platform mass over the plan)
         t0 = clock()
         bases, plat, origin = relax_headings(bases, plat, ValidityEvaluator(
             keeper(min(used)), max(opts.mu_min, float(mu.min()) - 1e-9)), scene.robot)
@@ -221,7 +259,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         stage["optimise"] = stage.get("optimise", 0.0) + clock() - t0
     samples = Samples(np.arange(bases.shape[0], dtype=np.float64), seg, bases, plat, mu)
     t0 = clock()
-    report = validate_samples(samples, wps, checker)
+    report = validate_samples(samples, wps, checker, robots=robots if payload else None)
     stage["validation"] = clock() - t0
     if not report.ok:
         v = report.first(1)[0]

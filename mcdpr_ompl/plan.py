@@ -517,6 +517,22 @@ class Plan:
         lo, hi = xy.min(axis=0) - 1.0, xy.max(axis=0) + 1.0
         return np.array([lo[0], lo[1], hi[0], hi[1]])
 
+    def segment_robots(self) -> tuple:
+        """The robot of each segment: :attr:`robot` with the platform mass the segment records
+        (``platform_mass`` in its record when a payload was carried; else the robot's own)."""
+        out = []
+        n = max(len(self.waypoints) - 1, 0)
+        masses = {r.index: r.details.get("platform_mass") for r in self.segments}
+        for i in range(n):
+            m = masses.get(i)
+            if m is not None:
+                if isinstance(m, bool) or not isinstance(m, (int, float)) or not math.isfinite(m) or m < 0:
+                    raise InputError(f"plan segment {i}: platform_mass must be a mass in kg >= 0, got {m!r}")
+                m = float(m)
+            out.append(self.robot if m is None or m == self.robot.platform_mass
+                       else replace(self.robot, platform_mass=m))
+        return tuple(out)
+
     def with_samples(self, samples: Samples, **stats) -> "Plan":
         """A copy with other samples (e.g. timed ones) and some statistics changed or added."""
         known = {k: v for k, v in stats.items() if k in PlanStats._KNOWN}

@@ -251,6 +251,7 @@ def _log_scene(wr: _Writer, pa: Plan) -> None:
 
 
 def _log_motion(wr: _Writer, pa: Plan) -> None:
+    from .robot import GRAVITY
     from .statics import tension_distribution
 
     rr = wr.rr
@@ -269,7 +270,15 @@ def _log_motion(wr: _Writer, pa: Plan) -> None:
     yaw = pa.samples.bases[:, :, 2]
     heading = np.stack([np.cos(yaw), np.sin(yaw)], axis=2)                  # (T, 4, 2)
     h = robot.exit_height
-    td = tension_distribution(pa.samples.bases, pa.samples.platform, robot)
+    robots = pa.segment_robots()
+    seg_mass = np.array([r.platform_mass for r in robots] or [robot.platform_mass])
+    mass = seg_mass[np.clip(np.asarray(pa.samples.segment, dtype=np.int64), 0, seg_mass.size - 1)]
+    if np.unique(mass).size > 1:                    # a payload: each sample balances its segment's weight
+        weight = np.zeros((mass.size, 3))
+        weight[:, 2] = mass * GRAVITY
+        td = tension_distribution(pa.samples.bases, pa.samples.platform, robot, wrench=weight)
+    else:
+        td = tension_distribution(pa.samples.bases, pa.samples.platform, robot)
     cable_rgb = _margin_colors(td.tensions, td.caps, robot.tension_min)      # (T, 4, 3)
     exits = np.concatenate([xy, np.full((T, 4, 1), h)], axis=2)             # (T, 4, 3)
     plat = pa.samples.platform
@@ -337,6 +346,11 @@ def _log_motion(wr: _Writer, pa: Plan) -> None:
 
     wr.static("plots/mu", rr.SeriesLines(colors=[[20, 20, 20]], names=["µ [N]"], widths=[2.0]))
     wr.columns("plots/mu", every, rr.Scalars.columns(scalars=pa.samples.mu))
+    if np.unique(mass).size > 1:
+        # a payload: µ of each segment is taken with its platform mass, plotted beside it
+        wr.static("plots/platform_mass", rr.SeriesLines(colors=[[90, 90, 200]], names=["platform mass [kg]"],
+                                                        widths=[2.0]))
+        wr.columns("plots/platform_mass", every, rr.Scalars.columns(scalars=mass))
 
 
 def _log_search(wr: _Writer, pa: Plan) -> None:

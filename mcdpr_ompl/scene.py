@@ -47,7 +47,7 @@ DEFAULT_OBSTACLE_HEIGHT = 2.0
 _TOP_KEYS = ("name", "description", "floor", "robot", "obstacles", "waypoints", "start", "planner")
 _FLOOR_KEYS = ("bounds",)
 _OBSTACLE_KEYS = ("name", "center", "radius", "height")
-_WAYPOINT_KEYS = ("position", "task")
+_WAYPOINT_KEYS = ("position", "task", "payload")
 _START_KEYS = ("bases",)
 _PLANNER_KEYS = ("greedy", "ompl", "clearance")
 #: Contact tolerance of the start-placement check [m]: touching (within rounding) is not a collision.
@@ -87,10 +87,14 @@ class Waypoint:
         Platform position (x, y, z) [m].
     task : {"pick", "place", "via"} or None
         Action at the way-point, None when not given.
+    payload : float or None
+        Mass [kg] picked up at a ``"pick"`` way-point: the platform carries it from there to the
+        next ``"place"`` way-point (None: nothing picked up).
     """
 
     position: tuple[float, float, float]
     task: str | None = None
+    payload: float | None = None
 
 
 @dataclass(frozen=True)
@@ -129,6 +133,30 @@ class Scene:
     start: tuple[tuple[float, float, float], ...] | None
     planner: dict = field(default_factory=dict, hash=False)
     source: str = "<string>"
+
+    def segment_masses(self) -> tuple[float, ...]:
+        """Platform mass [kg] during each segment (L - 1): ``robot.platform_mass`` plus the payload
+        picked up at the last ``"pick"`` way-point with a ``payload`` before the segment, until a
+        ``"place"`` way-point releases it (the segment leaving the place is empty)."""
+        carried, out = 0.0, []
+        for w in self.waypoints[:-1]:
+            if w.task == "place":
+                carried = 0.0
+            if w.task == "pick" and w.payload is not None:
+                carried = float(w.payload)
+            out.append(self.robot.platform_mass + carried)
+        return tuple(out)
+
+    def segment_robots(self) -> tuple[Robot, ...]:
+        """The robot of each segment: :attr:`robot` with the segment's platform mass."""
+        from dataclasses import replace
+        return tuple(self.robot if m == self.robot.platform_mass else replace(self.robot, platform_mass=m)
+                     for m in self.segment_masses())
+
+    @property
+    def has_payload(self) -> bool:
+        """True when some segment carries a payload of non-zero mass."""
+        return any(m != self.robot.platform_mass for m in self.segment_masses())
 
     @property
     def waypoint_array(self) -> np.ndarray:
@@ -399,7 +427,14 @@ class _Parser:
                 task = self.string(tbl["task"], f"{key}.task")
                 if task not in TASKS:
                     raise self.fail(f"{key}.task", f"unknown task {task!r}; allowed: {', '.join(TASKS)}")
-            out.append(Waypoint(position=(x, y, z), task=task))
+            payload = None
+            if "payload" in tbl:
+                if task != "pick":
+                    raise self.fail(f"{key}.payload", "only a way-point with task = \"pick\" picks up a payload")
+                payload = self.number(tbl["payload"], f"{key}.payload")
+                if payload < 0.0:
+                    raise self.fail(f"{key}.payload", f"must be a mass in kg >= 0, got {payload}")
+            out.append(Waypoint(position=(x, y, z), task=task, payload=payload))
         return tuple(out)
 
     def start(self, value: Any, bounds, robot: Robot, obstacles: tuple[Obstacle, ...]):

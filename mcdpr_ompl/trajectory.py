@@ -32,7 +32,6 @@ from .statics import (
     cable_vectors,
     capacity_margin,
     capacity_margin_dynamic,
-    required_force,
     tension_caps_from_tipping,
     tension_distribution,
 )
@@ -75,7 +74,8 @@ def _columns() -> tuple[str, ...]:
         cols += [f"cable{j}_length_m", f"cable{j}_length_rate_mps", f"cable{j}_tension_N"]
     cols += ["platform_x_m", "platform_y_m", "platform_z_m", "mu_N",
              "platform_vx_mps", "platform_vy_mps", "platform_vz_mps", "tension_margin_N",
-             "platform_ax_mps2", "platform_ay_mps2", "platform_az_mps2", "mu_dyn_N", "sample", "stop"]
+             "platform_ax_mps2", "platform_ay_mps2", "platform_az_mps2", "mu_dyn_N", "platform_mass_kg",
+             "sample", "stop"]
     return tuple(cols)
 
 
@@ -121,6 +121,10 @@ class Trajectory:
         Dynamic capacity margin of each row at that acceleration (``capacity_margin_dynamic``).
     mu_dyn_min : float [N]
         The floor the timing kept mu_dyn above (-inf: none).
+    platform_mass : ndarray, shape (N, 2) [kg]
+        The platform mass each row holds: its segment's (with a payload carried) and, at the last
+        row of a segment, the next segment's (a pick or a place); both columns equal elsewhere.
+        ``mu`` uses the first, ``mu_dyn`` the smaller margin of the two, the tensions the first.
     sample : ndarray of int, shape (N,)
         Index of the plan sample of each row (non-decreasing).
     stop : ndarray of bool, shape (N,)
@@ -150,6 +154,7 @@ class Trajectory:
     platform_acceleration: np.ndarray | None = None
     mu_dyn: np.ndarray | None = None
     mu_dyn_min: float = -math.inf
+    platform_mass: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = int(np.shape(self.t)[0])
@@ -157,6 +162,8 @@ class Trajectory:
             object.__setattr__(self, "platform_acceleration", row_accelerations(self.t, self.platform))
         if self.mu_dyn is None:
             object.__setattr__(self, "mu_dyn", np.full(n, np.nan))
+        if self.platform_mass is None:
+            object.__setattr__(self, "platform_mass", np.full((n, 2), np.nan))
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, np.ndarray):
@@ -175,12 +182,44 @@ class Trajectory:
 
 # ---------------------------------------------------------------------------------------- input
 def _plan_samples(plan):
-    """(bases (T, 4, 3), platform (T, 3), segment (T,), way-points (L, 3), tasks, µ (T,)) of a plan."""
+    """(bases (T, 4, 3), platform (T, 3), segment (T,), way-points (L, 3), tasks, µ (T,), masses (T, 2))
+    of a plan; masses: the platform mass [kg] of each sample's segment and of the next segment at a
+    segment's last sample (where a payload is picked up or put down), else the same."""
     p = as_plan(plan)
     if len(p.samples) < 1:
         raise InputError("plan.samples: no samples")
     s = p.samples
-    return np.array(s.bases), np.array(s.platform), s.segment.astype(np.int64), p.waypoints, list(p.tasks), s.mu
+    seg = s.segment.astype(np.int64)
+    seg_mass = np.array([r.platform_mass for r in p.segment_robots()] or [p.robot.platform_mass])
+    own = seg_mass[np.clip(seg, 0, seg_mass.size - 1)]
+    nxt = own.copy()
+    ends = np.flatnonzero(np.diff(seg) != 0)
+    nxt[ends] = own[ends + 1]
+    return (np.array(s.bases), np.array(s.platform), seg, p.waypoints, list(p.tasks), s.mu,
+            np.column_stack([own, nxt]))
+
+
+def _with_mass(robot: Robot, m: float) -> Robot:
+    return robot if m == robot.platform_mass else replace(robot, platform_mass=float(m))
+
+
+def _margins(bases, platform, masses, robot: Robot, accel=None) -> np.ndarray:
+    """µ [N] (dynamic with ``accel`` (N, 3)) of N rows, each with its platform mass ``masses`` (N,)."""
+    out = np.empty(masses.shape[0])
+    for m in np.unique(masses):
+        idx = np.flatnonzero(masses == m)
+        r = _with_mass(robot, m)
+        v = (capacity_margin(bases[idx], platform[idx], r) if accel is None
+             else capacity_margin_dynamic(bases[idx], platform[idx], accel[idx], r))
+        out[idx] = np.asarray(v, dtype=np.float64).reshape(-1)
+    return out
+
+
+def _force(accel, masses) -> np.ndarray:
+    """The force m (a + g z) the cables must apply, per row [N], (N, 3)."""
+    f = np.asarray(accel, dtype=np.float64) * masses[:, None]
+    f[:, 2] += masses * GRAVITY
+    return f
 
 
 def _stop_samples(platform, seg, wp, tasks):
@@ -221,14 +260,16 @@ def row_accelerations(t, platform) -> np.ndarray:
     return np.diff(vz, axis=0) / (0.5 * (dz[:-1] + dz[1:]))[:, None]
 
 
-def _dynamic_limits(mu, floor: float, robot: Robot) -> np.ndarray:
+def _dynamic_limits(mu, floor: float, robot: Robot, masses=None) -> np.ndarray:
     """Per-interval platform acceleration limits that keep the dynamic µ above ``floor``.
 
     µ is 1-Lipschitz in the required force (a distance to the wrench set's boundary), and the
     force moves by m_p |a|, so |a| <= (µ_i - floor) / m_p keeps µ_dyn >= floor at row i; interval k
-    gets the smaller of its two rows' bounds and the robot's limit. mu (R,) -> (R - 1,) [m/s²].
+    gets the smaller of its two rows' bounds and the robot's limit. mu (R,) -> (R - 1,) [m/s²];
+    ``masses`` (R,) [kg]: the largest platform mass of each row (default the robot's).
     """
-    r = (np.asarray(mu, dtype=np.float64) - floor) / robot.platform_mass
+    m = robot.platform_mass if masses is None else np.asarray(masses, dtype=np.float64)
+    r = (np.asarray(mu, dtype=np.float64) - floor) / m
     return np.minimum(robot.platform_accel_max, np.minimum(r[:-1], r[1:]))
 
 
@@ -317,7 +358,7 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
     if mu_dyn_min is not None and (isinstance(mu_dyn_min, bool) or not isinstance(mu_dyn_min, (int, float))
                                    or math.isnan(mu_dyn_min) or mu_dyn_min == math.inf):
         raise InputError(f"mu_dyn_min: expected a number of newtons (or -inf for none), got {mu_dyn_min!r}")
-    bases, platform, seg, wp, tasks, plan_mu = _plan_samples(plan)
+    bases, platform, seg, wp, tasks, plan_mu, masses = _plan_samples(plan)
     n = bases.shape[0]
     stop_samples, dwell_samples = _stop_samples(platform, seg, wp, tasks)
     _, lengths = cable_vectors(bases, platform, robot)
@@ -337,7 +378,10 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
         dwell_row[row_of[dwell_samples]] = True
 
     rb, rp, rl = bases[first], platform[first], lengths[first]
-    mu_rows = np.asarray(capacity_margin(rb, rp, robot), dtype=np.float64).reshape(-1)
+    # a row holds its segment's platform mass, and at a segment's end the next one's too (a pick, a place)
+    rm = np.column_stack([masses[first, 0], masses[last, 1]])
+    mu_own = _margins(rb, rp, rm[:, 0], robot)
+    mu_rows = np.minimum(mu_own, _margins(rb, rp, rm[:, 1], robot)) if (rm[:, 1] != rm[:, 0]).any() else mu_own
     if mu_dyn_min is None:
         floor = DYNAMIC_FLOOR_SHARE * float(mu_rows.min()) if mu_rows.min() > 0.0 else -math.inf
     else:
@@ -357,7 +401,7 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
         ds = _full_speed_time(lin, dyaw, dl, dp, robot)
         inv = 1.0 / np.where(ds > 0.0, ds, 1.0)
         ql, qy, qw, qp = lin * inv[:, None], dyaw * inv[:, None], dl * inv[:, None], dp * inv[:, None]
-        amax = _dynamic_limits(mu_rows, floor, robot) if floor > -math.inf else None
+        amax = _dynamic_limits(mu_rows, floor, robot, rm.max(axis=1)) if floor > -math.inf else None
         x = _time_law(ds, ql, qp, rest, robot, platform_accel=amax)
         sigma = np.sqrt(np.clip(x, 0.0, 1.0))
         ssum = sigma[:-1] + sigma[1:]
@@ -397,9 +441,10 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
 
     fb, fp = rb[e], rp[e]
     acc = row_accelerations(t, fp)
-    td = tension_distribution(fb, fp, robot, wrench=required_force(acc, acc.shape[:1], robot))
-    mu = mu_rows[e]
-    mu_dyn = np.asarray(capacity_margin_dynamic(fb, fp, acc, robot), dtype=np.float64).reshape(-1)
+    fm = rm[e]
+    td = tension_distribution(fb, fp, robot, wrench=_force(acc, fm[:, 0]))
+    mu = mu_own[e]
+    mu_dyn = np.minimum(_margins(fb, fp, fm[:, 0], robot, acc), _margins(fb, fp, fm[:, 1], robot, acc))
     if plan_mu is not None:
         ref = plan_mu[sample]
         bad = np.abs(mu - ref) > _MU_RTOL * (1.0 + np.abs(ref))
@@ -413,7 +458,7 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
         base_speed=v_lin[e], yaw_rate=v_yaw[e], cable_length=rl[e], cable_length_rate=v_len[e],
         tension=td.tensions, tension_margin=td.margin, mu=mu, platform_velocity=v_p[e],
         sample=sample.astype(np.int64), stop=rest[e], sample_times=sample_times, dwell=dwell,
-        platform_acceleration=acc, mu_dyn=mu_dyn, mu_dyn_min=floor,
+        platform_acceleration=acc, mu_dyn=mu_dyn, mu_dyn_min=floor, platform_mass=fm,
     )
 
 
@@ -455,7 +500,7 @@ def trajectory_table(traj: Trajectory) -> np.ndarray:
     per_cable = np.stack([traj.cable_length, traj.cable_length_rate, traj.tension], axis=2).reshape(n, -1)
     cols += [per_base, per_cable, traj.platform, traj.mu[:, None], traj.platform_velocity,
              traj.tension_margin[:, None], traj.platform_acceleration, traj.mu_dyn[:, None],
-             traj.sample[:, None].astype(np.float64),
+             traj.platform_mass[:, :1], traj.sample[:, None].astype(np.float64),
              traj.stop[:, None].astype(np.float64)]
     return np.concatenate(cols, axis=1)
 
@@ -562,7 +607,7 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     shapes = {"t": (n,), "bases": (n, 4, 3), "platform": (n, 3), "base_speed": (n, 4), "yaw_rate": (n, 4),
               "cable_length": (n, 4), "cable_length_rate": (n, 4), "tension": (n, 4), "tension_margin": (n,),
               "mu": (n,), "platform_velocity": (n, 3), "sample": (n,), "stop": (n,),
-              "platform_acceleration": (n, 3), "mu_dyn": (n,)}
+              "platform_acceleration": (n, 3), "mu_dyn": (n,), "platform_mass": (n, 2)}
     bad = [f"{k}: shape {getattr(traj, k).shape}, expected {s}" for k, s in shapes.items() if getattr(traj, k).shape != s]
     if bad:
         return bad
@@ -636,12 +681,12 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
         i = int(np.unravel_index(np.argmax(acc_err), acc_err.shape)[0])
         problems.append(f"platform_acceleration at row {i} is not the finite difference of the rows "
                         f"({acc[i].round(6).tolist()} m/s²)")
-    wrench = np.einsum("njk,nj->nk", u, traj.tension) - robot.platform_mass * acc
-    wrench[:, 2] -= robot.platform_mass * GRAVITY
+    pm = traj.platform_mass
+    wrench = np.einsum("njk,nj->nk", u, traj.tension) - _force(acc, pm[:, 0])
     res = np.linalg.norm(wrench, axis=1)
     if res.max() > tol:
         i = int(np.argmax(res))
-        problems.append(f"tensions do not balance the dynamic wrench at row {i}: |W t - m_p (a + g z)| = "
+        problems.append(f"tensions do not balance the dynamic wrench at row {i}: |W t - m (a + g z)| = "
                         f"{res[i]:.3g} N ({int((res > tol).sum())} row(s))")
     caps = tension_caps_from_tipping(b, p, robot)
     low = robot.tension_min - traj.tension
@@ -656,12 +701,12 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
         i = int(np.argmax(np.abs(margin - traj.tension_margin)))
         problems.append(f"tension_margin {traj.tension_margin[i]:.6g} N at row {i} does not match the tensions "
                         f"({margin[i]:.6g} N)")
-    mu = np.asarray(capacity_margin(b, p, robot), dtype=np.float64).reshape(-1)
+    mu = _margins(b, p, pm[:, 0], robot)
     mu_err = np.abs(mu - traj.mu) - tol * (1.0 + np.abs(mu))
     if mu_err.max() > 0.0:
         i = int(np.argmax(mu_err))
         problems.append(f"mu {traj.mu[i]:.6g} N at row {i} is not the capacity margin {mu[i]:.6g} N of this robot")
-    mu_dyn = np.asarray(capacity_margin_dynamic(b, p, acc, robot), dtype=np.float64).reshape(-1)
+    mu_dyn = np.minimum(_margins(b, p, pm[:, 0], robot, acc), _margins(b, p, pm[:, 1], robot, acc))
     dyn_err = np.abs(mu_dyn - traj.mu_dyn) - tol * (1.0 + np.abs(mu_dyn))
     if dyn_err.max() > 0.0:
         i = int(np.argmax(dyn_err))
@@ -669,7 +714,7 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
                         f"{mu_dyn[i]:.6g} N at the row's acceleration")
     floor = traj.mu_dyn_min
     if math.isfinite(floor):
-        low = mu_dyn < floor - tol * (1.0 + abs(floor) + robot.platform_mass * robot.platform_accel_max)
+        low = mu_dyn < floor - tol * (1.0 + abs(floor) + float(pm.max()) * robot.platform_accel_max)
         if low.any():
             i = int(np.flatnonzero(low)[np.argmin(mu_dyn[low])])
             problems.append(f"dynamic capacity margin {mu_dyn[i]:.6g} N at row {i} (t = {t[i]:.6g} s) is below the "

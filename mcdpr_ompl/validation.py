@@ -77,8 +77,49 @@ class ValidationReport:
         return f"plan INVALID ({parts})"
 
 
+def segment_margins(bases, platform, segment, robots) -> np.ndarray:
+    """µ [N] of every sample with the robot of its segment (a payload changes the platform mass).
+
+    bases (T, 4, 3), platform (T, 3), segment (T,) ints in [0, len(robots)); robots: one Robot per
+    segment. Returns (T,)."""
+    seg = np.asarray(segment)
+    robots = tuple(robots)
+    if len(set(robots)) == 1:
+        return np.asarray(capacity_margin(bases, platform, robots[0]), dtype=np.float64).reshape(-1)
+    out = np.empty(seg.shape[0])
+    for r in set(robots):
+        idx = np.flatnonzero(np.isin(seg, [i for i, x in enumerate(robots) if x == r]))
+        if idx.size:
+            out[idx] = np.asarray(capacity_margin(bases[idx], platform[idx], r), dtype=np.float64).reshape(-1)
+    return out
+
+
+def scene_segment_robots(scene, waypoints) -> tuple:
+    """The robot of each segment of a path through ``waypoints`` (L, 3) for ``scene``'s payloads.
+
+    The path's way-points hold the scene's, in order, and maybe extra via points between them; a
+    payload is picked up at the path way-point that is the scene's ``"pick"`` way-point and put
+    down at its ``"place"`` way-point (:meth:`Scene.segment_masses` when the way-points are the
+    scene's own)."""
+    from dataclasses import replace
+    wps = np.asarray(waypoints, dtype=np.float64)
+    swps = scene.waypoint_array
+    k, carried, out = 0, 0.0, []
+    for j in range(wps.shape[0] - 1):
+        if k < len(scene.waypoints) and np.array_equal(wps[j], swps[k]):
+            w = scene.waypoints[k]
+            k += 1
+            if w.task == "place":
+                carried = 0.0
+            if w.task == "pick" and w.payload is not None:
+                carried = float(w.payload)
+        m = scene.robot.platform_mass + carried
+        out.append(scene.robot if m == scene.robot.platform_mass else replace(scene.robot, platform_mass=m))
+    return tuple(out)
+
+
 def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChecker, *,
-                     swept: bool = True) -> ValidationReport:
+                     swept: bool = True, robots=None) -> ValidationReport:
     """Check dense samples against every rule of the plan format.
 
     Parameters
@@ -86,8 +127,12 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     samples : Samples (:class:`~mcdpr_ompl.plan.Samples`), or a mapping with ``bases`` (T, 4, 3),
         ``platform`` (T, 3), ``mu`` (T,), ``segment`` (T,), ``t`` (T,) — array-likes.
     waypoints : array-like, shape (L, 3)
-    checker : CollisionChecker of the scene (its robot is used for µ).
+    checker : CollisionChecker of the scene (its robot is used for µ unless ``robots`` is given).
     swept : also check every base's straight move between consecutive samples.
+    robots : one Robot per segment (:meth:`Scene.segment_robots`: the platform mass with its
+        payload), optional. µ of each sample is then taken with its segment's robot, and the last
+        sample of a segment (the way-point where a payload is picked up or released) must also
+        keep µ > 0 with the next segment's robot.
 
     Returns
     -------
@@ -170,7 +215,25 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
         rep.add("collision", bad + 1, seg, lambda i: "swept move collides: " + ", ".join(describe(int(smask[i - 1]))))
 
     # --- capacity margin
-    mu_true = capacity_margin(bases, plat, checker.robot)
+    if robots is None:
+        mu_true = capacity_margin(bases, plat, checker.robot)
+    else:
+        robots = tuple(robots)
+        if len(robots) != n_seg:
+            rep.violations.append(Violation("format", -1, -1, f"{len(robots)} robots for {n_seg} segments"))
+            return rep
+        mu_true = segment_margins(bases, plat, np.clip(seg, 0, n_seg - 1), robots)
+        for i in range(n_seg - 1):
+            if robots[i + 1] == robots[i]:
+                continue
+            idx = np.flatnonzero(seg == i)
+            if idx.size:
+                k = int(idx[-1])
+                m = float(capacity_margin(bases[k], plat[k], robots[i + 1]))
+                if m <= 0.0:
+                    rep.violations.append(Violation(
+                        "mu", k, i + 1, f"µ = {m:.4f} N <= 0 at way-point {i + 1} with the platform mass "
+                                        f"{robots[i + 1].platform_mass:g} kg of segment {i + 1}"))
     bad = np.flatnonzero(mu_true <= 0.0)
     rep.add("mu", bad, seg, lambda i: f"µ = {mu_true[i]:.4f} N <= 0")
     bad = np.flatnonzero(np.abs(mu_true - mu) > _MU_TOL * np.maximum(1.0, np.abs(mu_true)))
@@ -179,6 +242,10 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
 
 
 
-def validate_plan(plan, checker: CollisionChecker, *, swept: bool = True) -> ValidationReport:
-    """:func:`validate_samples` of a :class:`~mcdpr_ompl.plan.Plan` against its own way-points."""
-    return validate_samples(plan.samples, plan.waypoints, checker, swept=swept)
+def validate_plan(plan, checker: CollisionChecker, *, swept: bool = True, robots=None) -> ValidationReport:
+    """:func:`validate_samples` of a :class:`~mcdpr_ompl.plan.Plan` against its own way-points
+    (``robots``: one per segment, default the plan's :meth:`~mcdpr_ompl.plan.Plan.segment_robots`)."""
+    if robots is None and hasattr(plan, "segment_robots"):
+        rs = plan.segment_robots()
+        robots = rs if len(set(rs)) > 1 else None
+    return validate_samples(plan.samples, plan.waypoints, checker, swept=swept, robots=robots)

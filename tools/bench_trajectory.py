@@ -5,7 +5,8 @@
 Plans ``scenes/paper_fig4.toml`` with the greedy planner (unless a plan file is given), times it with
 :func:`mcdpr_ompl.trajectory.time_parameterise` and prints a markdown table; then a second table of
 the dynamic-margin floor: the same plan and the greedy first-solution plan (``--first-solution
---no-optimise``) timed with no floor, the default floor (half the plan's µ min) and 90 % of its µ min.
+--no-optimise``) timed with no floor, the default floor (half the plan's µ min) and 90 % of its µ min;
+then (``--payload KG``, default 1) the case study planned with that payload from its pick to its place.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 
 from mcdpr_ompl.pipeline import PlanOptions, plan_scene  # noqa: E402
 from mcdpr_ompl.plan import read_plan  # noqa: E402
-from mcdpr_ompl.scene import load_scene  # noqa: E402
+from mcdpr_ompl.scene import load_scene, parse_scene  # noqa: E402
 from mcdpr_ompl.trajectory import check_trajectory, time_parameterise  # noqa: E402
 
 LIMITS = ("base_speed_max", "base_accel_max", "base_yaw_rate_max", "winch_speed_max",
@@ -33,6 +34,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plan")
     ap.add_argument("--dwell", type=float, default=0.0)
+    ap.add_argument("--payload", type=float, default=1.0, help="kg picked up at the case study's pick (0: skip)")
     args = ap.parse_args(argv)
     plan = read_plan(args.plan) if args.plan else plan_scene(load_scene(ROOT / "scenes" / "paper_fig4.toml"),
                                                              PlanOptions(seed=0))
@@ -66,6 +68,21 @@ def main(argv=None) -> int:
             assert not check_trajectory(tr, pl.robot), check_trajectory(tr, pl.robot)
             f = "–" if not math.isfinite(tr.mu_dyn_min) else f"{tr.mu_dyn_min:.2f}"
             print(f"| {label} | {mu_min:.2f} | {what} | {f} | {tr.duration:.1f} | {tr.mu_dyn.min():.2f} |")
+    if args.payload > 0 and not args.plan:
+        text = (ROOT / "scenes" / "paper_fig4.toml").read_text()
+        at = text.index('task = "pick"') + len('task = "pick"')
+        scene = parse_scene(text[:at] + f"\npayload = {args.payload!r}" + text[at:], "paper_fig4 + payload")
+        t0 = time.perf_counter()
+        loaded = plan_scene(scene, PlanOptions.from_scene(scene, seed=0))
+        t_plan = time.perf_counter() - t0
+        masses = ", ".join(f"{r.details['platform_mass']:g}" for r in loaded.segments)
+        print(f"\ncase study with a {args.payload:g} kg payload from its pick to its place: planned in {t_plan:.1f} s, "
+              f"µ min {loaded.stats.mu_min:.2f} N, platform mass per segment [kg]: {masses}\n")
+        print("| plan | dynamic floor | task duration [s] | dynamic µ min [N] |\n|---|---|---:|---:|")
+        for what, floor in (("none", -math.inf), ("default (½ µ min)", None)):
+            tr = time_parameterise(loaded, loaded.robot, dwell=args.dwell, mu_dyn_min=floor)
+            assert not check_trajectory(tr, loaded.robot), check_trajectory(tr, loaded.robot)
+            print(f"| {args.payload:g} kg payload | {what} | {tr.duration:.1f} | {tr.mu_dyn.min():.2f} |")
     return 0
 
 
