@@ -43,7 +43,7 @@ def _full_speed_time(lin, dyaw, dl, dp, robot: Robot):
 
 
 # ------------------------------------------------------------------------------ the time law
-def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None, platform_accel=None):
+def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None, platform_accel=None, base_accel=None):
     """Two-point constraints a x_k + b x_{k+1} <= 1 of every interval k, arrays of shape (K, M).
 
     For each accelerated quantity (signed linear speed of each base, platform velocity vector)
@@ -62,10 +62,10 @@ def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None, platfo
     ----------
     lam : ndarray, shape (K,), optional
         λ_k of the tangent bounds; default 1 (S <= 2 (x_k + x_{k+1})).
-    platform_accel : ndarray, shape (K,) [m/s²], optional
-        Platform acceleration limit per interval (default ``robot.platform_accel_max`` on all):
-        the finite-difference acceleration at a row is then bounded by the larger limit of the
-        two intervals beside it.
+    platform_accel, base_accel : ndarray, shape (K,) [m/s²], optional
+        Platform and base linear acceleration limits per interval (default ``robot.platform_accel_max``
+        and ``robot.base_accel_max`` on all): the finite-difference acceleration at a row is then
+        bounded by the larger limit of the two intervals beside it.
     """
     n_rows = ds.shape[0] + 1
     lam = np.ones(n_rows - 1) if lam is None else lam
@@ -81,7 +81,8 @@ def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None, platfo
     hi_b = (1.0 + 1.0 / lam)[:, None]
     a_parts, b_parts = [], []
     pa = robot.platform_accel_max if platform_accel is None else platform_accel
-    for q, jump, amax in ((qlin[:, :, None], jl, robot.base_accel_max), (qp[:, None, :], jp, pa)):
+    ba = robot.base_accel_max if base_accel is None else base_accel
+    for q, jump, amax in ((qlin[:, :, None], jl, ba), (qp[:, None, :], jp, pa)):
         g = (2.0 * amax * ds)[:, None]
         for delta, qbar in ((jump[1:], q + 0.5 * jump[1:]), (jump[:-1], q - 0.5 * jump[:-1])):
             Q = np.linalg.norm(qbar, axis=2)                                   # (K, C)
@@ -97,17 +98,18 @@ def _acceleration_constraints(ds, qlin, qp, rest, robot: Robot, lam=None, platfo
     return np.concatenate(a_parts, axis=1), np.concatenate(b_parts, axis=1)
 
 
-def _time_law(ds, qlin, qp, rest, robot: Robot, *, max_rounds=8, rtol=1e-6, platform_accel=None):
+def _time_law(ds, qlin, qp, rest, robot: Robot, *, max_rounds=8, rtol=1e-6, platform_accel=None,
+              base_accel=None):
     """x = ṡ² at every row: greedy passes, then convex refinement with adaptive tangent bounds.
 
     Round 0 uses λ = 1; each later round sets λ_k = sqrt(x_{k+1} / x_k) (clipped to
     [1e-4, 1e4]) at the current profile, which keeps it feasible and makes the bound exact there,
     and refines again, until the duration improves by less than ``rtol`` (relative).
-    ``platform_accel`` (K,): per-interval platform acceleration limits (see
+    ``platform_accel``, ``base_accel`` (K,): per-interval acceleration limits (see
     :func:`_acceleration_constraints`).
     """
     cap = np.where(rest, 0.0, 1.0)
-    a, b = _acceleration_constraints(ds, qlin, qp, rest, robot, platform_accel=platform_accel)
+    a, b = _acceleration_constraints(ds, qlin, qp, rest, robot, platform_accel=platform_accel, base_accel=base_accel)
     x = _refine(ds, a, b, cap, _reachability(a, b, cap))
     best = _path_time(ds, x)
     for _ in range(max_rounds):
@@ -115,7 +117,7 @@ def _time_law(ds, qlin, qp, rest, robot: Robot, *, max_rounds=8, rtol=1e-6, plat
             lam = np.sqrt(x[1:] / x[:-1])
         lam = np.where(np.isfinite(lam), lam, np.where(x[1:] > 0.0, 1e4, 1.0))
         lam = np.clip(np.where(lam > 0.0, lam, 1e-4), 1e-4, 1e4)
-        a, b = _acceleration_constraints(ds, qlin, qp, rest, robot, lam, platform_accel)
+        a, b = _acceleration_constraints(ds, qlin, qp, rest, robot, lam, platform_accel, base_accel)
         x_new = _refine(ds, a, b, cap, x, start_gap=1e-3)
         t_new = _path_time(ds, x_new)
         if t_new >= best * (1.0 - rtol):
@@ -303,14 +305,15 @@ def _refine(ds, a, b, cap, x0, *, rel_gap=1e-6, start_gap=1.0, max_newton=300):
     return x if _path_time(ds, x) < _path_time(ds, x0) else x0
 
 
-def _rest_to_rest_time(ds, qlin, qp, robot: Robot, platform_accel=None):
+def _rest_to_rest_time(ds, qlin, qp, robot: Robot, platform_accel=None, base_accel=None):
     """Fastest rest-to-rest duration of each interval (bang-bang in the path parameter) [s].
 
-    ``platform_accel`` (K,) [m/s²]: per-interval platform acceleration limits (default the robot's)."""
+    ``platform_accel``, ``base_accel`` (K,) [m/s²]: per-interval limits (default the robot's)."""
     pa = robot.platform_accel_max if platform_accel is None else platform_accel
+    ba = robot.base_accel_max if base_accel is None else np.asarray(base_accel)[:, None]
     with np.errstate(divide="ignore"):
         alpha = np.minimum(
-            np.where(np.abs(qlin) > 0.0, robot.base_accel_max / np.abs(qlin), np.inf).min(axis=1),
+            np.where(np.abs(qlin) > 0.0, ba / np.abs(qlin), np.inf).min(axis=1),
             np.where(np.linalg.norm(qp, axis=1) > 0.0, pa / np.linalg.norm(qp, axis=1), np.inf))
     inv = np.where(np.isfinite(alpha), 1.0 / alpha, 0.0)
     trapezoid = ds + inv

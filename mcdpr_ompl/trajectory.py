@@ -52,6 +52,10 @@ __all__ = [
     "STOP_TASKS",
     "DYNAMIC_FLOOR_SHARE",
     "row_accelerations",
+    "base_row_accelerations",
+    "tipping_scale",
+    "level_up",
+    "BASE_LEVELS",
 ]
 
 #: Format tag of the JSON export.
@@ -118,7 +122,10 @@ class Trajectory:
         By finite differences of the rows, (V_i - V_{i-1}) / ((Δt_{i-1} + Δt_i) / 2) with V the
         interval mean velocities (V = 0 before the first and after the last row).
     mu_dyn : ndarray, shape (N,) [N]
-        Dynamic capacity margin of each row at that acceleration (``capacity_margin_dynamic``).
+        Dynamic capacity margin of each row: ``capacity_margin_dynamic`` at that platform
+        acceleration, with the tipping caps of bases accelerating at up to the row's largest base
+        acceleration (finite differences, :func:`base_row_accelerations`, rounded up to
+        :data:`BASE_LEVELS`) in the worst direction: a lower bound of the margin while moving.
     mu_dyn_min : float [N]
         The floor the timing kept mu_dyn above (-inf: none).
     platform_mass : ndarray, shape (N, 2) [kg]
@@ -260,17 +267,101 @@ def row_accelerations(t, platform) -> np.ndarray:
     return np.diff(vz, axis=0) / (0.5 * (dz[:-1] + dz[1:]))[:, None]
 
 
-def _dynamic_limits(mu, floor: float, robot: Robot, masses=None) -> np.ndarray:
-    """Per-interval platform acceleration limits that keep the dynamic µ above ``floor``.
+#: The base acceleration budgets a row may get, as shares of ``base_accel_max`` (largest first).
+BASE_LEVELS = tuple(2.0 ** -k for k in range(12))
 
-    µ is 1-Lipschitz in the required force (a distance to the wrench set's boundary), and the
-    force moves by m_p |a|, so |a| <= (µ_i - floor) / m_p keeps µ_dyn >= floor at row i; interval k
-    gets the smaller of its two rows' bounds and the robot's limit. mu (R,) -> (R - 1,) [m/s²];
-    ``masses`` (R,) [kg]: the largest platform mass of each row (default the robot's).
+
+def tipping_scale(robot: Robot, accel) -> np.ndarray:
+    """Factor k <= 1 on the tipping caps of a base whose linear acceleration is at most ``accel``.
+
+    The inertial force m_b a at the centre of mass height h_g tilts the base about an edge o with
+    the moment m_b h_g a_⊥ against gravity's m_b g d_o, so that edge's cap is at least
+    k m_b g d_o / β with k = 1 - h_g a / (g d_min) (d_min the nearest edge): the caps of a robot with
+    ``base_mass`` × k bound the caps under any such acceleration from below. accel [m/s²] -> k.
     """
-    m = robot.platform_mass if masses is None else np.asarray(masses, dtype=np.float64)
-    r = (np.asarray(mu, dtype=np.float64) - floor) / m
-    return np.minimum(robot.platform_accel_max, np.minimum(r[:-1], r[1:]))
+    d = min(e[2] for e in robot.edges)
+    return np.maximum(1.0 - robot.base_com_height * np.asarray(accel, dtype=np.float64) / (GRAVITY * d), 1e-9)
+
+
+def _inertia_robot(robot: Robot, accel: float) -> Robot:
+    """``robot`` with the tipping caps of a base accelerating at up to ``accel`` (:func:`tipping_scale`)."""
+    if accel <= 0.0 or robot.base_com_height == 0.0:
+        return robot
+    return replace(robot, base_mass=robot.base_mass * float(tipping_scale(robot, accel)))
+
+
+def level_up(accel, robot: Robot) -> np.ndarray:
+    """The smallest budget of :data:`BASE_LEVELS` × ``base_accel_max`` at or above ``accel`` (0 for 0;
+    the value itself above the largest), shape of ``accel`` [m/s²]."""
+    a = np.asarray(accel, dtype=np.float64)
+    grid = np.array(BASE_LEVELS[::-1]) * robot.base_accel_max                 # ascending
+    idx = np.searchsorted(grid, a * (1.0 - 1e-9), side="left")
+    out = np.where(idx < grid.size, grid[np.minimum(idx, grid.size - 1)], a)
+    return np.where(a <= 0.0, 0.0, out)
+
+
+def base_row_accelerations(t, bases) -> np.ndarray:
+    """Linear acceleration of every base at every row by finite differences [m/s²], shape (N, 4).
+
+    The signed speed along the heading on each interval (as :func:`check_trajectory` measures it),
+    differenced like :func:`row_accelerations`, at rest before the first and after the last row.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    b = np.asarray(bases, dtype=np.float64)
+    n = t.shape[0]
+    if n < 2:
+        return np.zeros((n, N_BASES))
+    dt = np.diff(t)
+    d = np.diff(b[:, :, :2], axis=0)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    heading = b[:-1, :, 2] + 0.5 * wrap_angle(np.diff(b[:, :, 2], axis=0))
+    along = d[..., 0] * np.cos(heading) + d[..., 1] * np.sin(heading)
+    v = np.where(along < 0.0, -dist, dist) / dt[:, None]
+    vz = np.concatenate([np.zeros((1, N_BASES)), v, np.zeros((1, N_BASES))])
+    dz = np.concatenate([[0.0], dt, [0.0]])
+    return np.diff(vz, axis=0) / (0.5 * (dz[:-1] + dz[1:]))[:, None]
+
+
+def _dyn_margins(bases, platform, masses, levels, accel, robot: Robot) -> np.ndarray:
+    """Dynamic µ of N rows: platform acceleration ``accel`` (N, 3), both masses of ``masses`` (N, 2)
+    (the smaller margin), tipping caps for base accelerations up to ``levels`` (N,) [m/s²]."""
+    out = np.empty(masses.shape[0])
+    for lv in np.unique(levels):
+        idx = np.flatnonzero(levels == lv)
+        r = _inertia_robot(robot, float(lv))
+        out[idx] = np.minimum(_margins(bases[idx], platform[idx], masses[idx, 0], r, accel[idx]),
+                              _margins(bases[idx], platform[idx], masses[idx, 1], r, accel[idx]))
+    return out
+
+
+def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot):
+    """Per-row acceleration budgets keeping the dynamic µ above ``floor``: (base (R,), platform (R,)) [m/s²].
+
+    Each row gets the largest base budget of :data:`BASE_LEVELS` whose worst-case caps
+    (:func:`tipping_scale`) leave at least half of its slack µ - floor, and the platform the rest:
+    (µ_caps - floor) / m, m the larger mass the row holds (µ is 1-Lipschitz in the required force).
+    """
+    slack = mu_rows - floor
+    base = np.zeros(rb.shape[0])
+    plat = np.zeros(rb.shape[0])
+    done = np.zeros(rb.shape[0], dtype=bool)
+    m = rm.max(axis=1)
+    for share in BASE_LEVELS:
+        if done.all():
+            break
+        a = share * robot.base_accel_max
+        r = _inertia_robot(robot, a)
+        todo = np.flatnonzero(~done)
+        mu_a = np.minimum(_margins(rb[todo], rp[todo], rm[todo, 0], r), _margins(rb[todo], rp[todo], rm[todo, 1], r))
+        ok = mu_a - floor >= 0.5 * slack[todo]
+        base[todo[ok]] = a
+        plat[todo[ok]] = (mu_a[ok] - floor) / m[todo[ok]]
+        done[todo[ok]] = True
+    if not done.all():
+        i = int(np.flatnonzero(~done)[0])
+        raise InputError(f"mu_dyn_min = {floor:.6g} N leaves row {i} no room to accelerate (µ {mu_rows[i]:.6g} N at "
+                         "rest): choose a lower floor")
+    return base, plat
 
 
 def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
@@ -316,10 +407,11 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
     row. Row velocities are ṡ_i times the mean of the tangents of the two intervals beside row i
     (zero at rest).
 
-    Dynamic margin. The platform's acceleration a needs the cables to apply m_p (a + g z); its
-    limit on every interval is lowered so that the dynamic capacity margin
-    (:func:`~mcdpr_ompl.statics.capacity_margin_dynamic`) stays above ``mu_dyn_min`` at every row
-    (see :func:`_dynamic_limits`): a plan with a larger µ may accelerate harder.
+    Dynamic margin. The platform's acceleration a needs the cables to apply m_p (a + g z), and a
+    base's own acceleration lowers its tipping caps (:func:`tipping_scale`); the platform and base
+    acceleration limits of every interval are lowered so that the dynamic capacity margin
+    (:func:`~mcdpr_ompl.statics.capacity_margin_dynamic` with those caps) stays above
+    ``mu_dyn_min`` at every row (see :func:`_budgets`): a plan with a larger µ may move faster.
 
     Tensions at every row: :func:`mcdpr_ompl.statics.tension_distribution` for the dynamic wrench
     of the row (its finite-difference acceleration, :func:`row_accelerations`); µ (at rest) is
@@ -401,13 +493,18 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
         ds = _full_speed_time(lin, dyaw, dl, dp, robot)
         inv = 1.0 / np.where(ds > 0.0, ds, 1.0)
         ql, qy, qw, qp = lin * inv[:, None], dyaw * inv[:, None], dl * inv[:, None], dp * inv[:, None]
-        amax = _dynamic_limits(mu_rows, floor, robot, rm.max(axis=1)) if floor > -math.inf else None
-        x = _time_law(ds, ql, qp, rest, robot, platform_accel=amax)
+        if floor > -math.inf:
+            b_rows, p_rows = _budgets(rb, rp, rm, mu_rows, floor, robot)
+            amax = np.minimum(robot.platform_accel_max, np.minimum(p_rows[:-1], p_rows[1:]))
+            bmax = np.minimum(b_rows[:-1], b_rows[1:])
+        else:
+            amax = bmax = None
+        x = _time_law(ds, ql, qp, rest, robot, platform_accel=amax, base_accel=bmax)
         sigma = np.sqrt(np.clip(x, 0.0, 1.0))
         ssum = sigma[:-1] + sigma[1:]
         with np.errstate(divide="ignore"):
             dt = np.where(ssum > 0.0, 2.0 * ds / np.where(ssum > 0.0, ssum, 1.0),
-                          _rest_to_rest_time(ds, ql, qp, robot, platform_accel=amax))
+                          _rest_to_rest_time(ds, ql, qp, robot, platform_accel=amax, base_accel=bmax))
 
     def at_rows(q):
         """Row velocities: ṡ_i times the mean tangent of the intervals beside row i."""
@@ -444,7 +541,8 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
     fm = rm[e]
     td = tension_distribution(fb, fp, robot, wrench=_force(acc, fm[:, 0]))
     mu = mu_own[e]
-    mu_dyn = np.minimum(_margins(fb, fp, fm[:, 0], robot, acc), _margins(fb, fp, fm[:, 1], robot, acc))
+    levels = level_up(np.abs(base_row_accelerations(t, fb)).max(axis=1), robot)
+    mu_dyn = _dyn_margins(fb, fp, fm, levels, acc, robot)
     if plan_mu is not None:
         ref = plan_mu[sample]
         bad = np.abs(mu - ref) > _MU_RTOL * (1.0 + np.abs(ref))
@@ -584,7 +682,7 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     - tensions balance the dynamic wrench, W t = m_p (a + g z), to tol N, lie within
       [t_min - tol, c_j + tol] (c_j the tipping-capped bound) and tension_margin matches them;
     - µ equal to the capacity margin of ``robot`` (to tol (1 + |µ|)), mu_dyn to its dynamic
-      margin at the recomputed acceleration, and mu_dyn >= mu_dyn_min at every row.
+      margin at the recomputed platform and base accelerations, and mu_dyn >= mu_dyn_min at every row.
 
     Parameters
     ----------
@@ -706,7 +804,8 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     if mu_err.max() > 0.0:
         i = int(np.argmax(mu_err))
         problems.append(f"mu {traj.mu[i]:.6g} N at row {i} is not the capacity margin {mu[i]:.6g} N of this robot")
-    mu_dyn = np.minimum(_margins(b, p, pm[:, 0], robot, acc), _margins(b, p, pm[:, 1], robot, acc))
+    levels = level_up(np.abs(base_row_accelerations(t, b)).max(axis=1), robot)
+    mu_dyn = _dyn_margins(b, p, pm, levels, acc, robot)
     dyn_err = np.abs(mu_dyn - traj.mu_dyn) - tol * (1.0 + np.abs(mu_dyn))
     if dyn_err.max() > 0.0:
         i = int(np.argmax(dyn_err))

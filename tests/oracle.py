@@ -491,3 +491,41 @@ def check_plan(plan, scene, *, n_mu: int = 40, seed: int = 0) -> list[str]:
     if not plan.stats.success:
         out.append("stats.success is false")
     return out
+
+
+def oracle_lp_support_mu(bases, platform, robot, accel=None):
+    """µ from support functions, each found by a linear programme: min over the facet normals n of the
+    Available Wrench Set of h_A(n) - h_RWS(n), per pose (N,).
+
+    The AWS is A = {W t : t_min <= t_j <= c_j}; its facet normals are the normalised cross products of
+    pairs of cable directions (both signs); h_A(n) = max n.(W t) over the tension box is solved with
+    ``scipy.optimize.linprog`` (all poses and normals in one LP: the problems share no variable), and
+    h_RWS(n) = max over the RWS vertices of n.f (the RWS around m_p (a + g z) with ``accel``). The
+    largest r with RWS + r Ball inside A is this minimum (for a polytope A, over its facet normals).
+    Poses with (near) parallel cable pairs are the caller's to leave out.
+    """
+    bases = np.asarray(bases, float)
+    platform = np.asarray(platform, float)
+    n_pose = len(bases)
+    u = oracle_directions(bases, platform, robot)                              # (N, 4, 3)
+    caps = oracle_caps(bases, platform, robot)                                 # (N, 4)
+    normals = []
+    for j, k in itertools.combinations(range(4), 2):
+        c = np.cross(u[:, j], u[:, k])
+        c /= np.linalg.norm(c, axis=1, keepdims=True)
+        normals += [c, -c]
+    nrm = np.stack(normals, axis=1)                                            # (N, 12, 3)
+    gain = np.einsum("nfk,njk->nfj", nrm, u)                                   # n . u_j, (N, 12, 4)
+    lo = np.full(caps.shape, robot.tension_min)
+    res = linprog(-gain.reshape(-1), bounds=np.column_stack([np.repeat(lo[:, None, :], 12, 1).reshape(-1),
+                                                              np.repeat(caps[:, None, :], 12, 1).reshape(-1)]),
+                  method="highs")
+    assert res.status == 0, res.message
+    t = res.x.reshape(n_pose, 12, 4)
+    h_a = (gain * t).sum(axis=2)                                               # (N, 12)
+    out = np.empty(n_pose)
+    for i in range(n_pose):
+        verts = rws_vertices(robot, None if accel is None else accel[i])       # (8, 3)
+        h_b = (verts @ nrm[i].T).max(axis=0)                                   # (12,)
+        out[i] = (h_a[i] - h_b).min()
+    return out

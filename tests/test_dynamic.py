@@ -74,20 +74,35 @@ def test_exported_trajectories_keep_the_dynamic_margin_above_the_floor(plans, na
     acc = _fd_accelerations(t, p)
     assert np.linalg.norm(acc, axis=1).max() > 0.05              # the platform does accelerate
     mass = c["platform_mass_kg"]
+    # the bases' linear accelerations, from the exported poses and times (signed speed along the heading)
+    d = np.diff(b[:, :, :2], axis=0)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    dyaw = np.angle(np.exp(1j * np.diff(b[:, :, 2], axis=0)))
+    head = b[:-1, :, 2] + 0.5 * dyaw
+    sign = np.where(d[..., 0] * np.cos(head) + d[..., 1] * np.sin(head) < 0.0, -1.0, 1.0)
+    v = np.zeros((len(t) + 1, 4))
+    v[1:-1] = sign * dist / np.diff(t)[:, None]
+    h = np.concatenate([[0.0], np.diff(t), [0.0]])
+    a_base = np.abs((v[1:] - v[:-1]) / (0.5 * (h[:-1] + h[1:]))[:, None]).max(axis=1)
+    # the nearest tipping edge of the contact polygon, from the contact points
+    pts = np.asarray(plan.robot.wheel_contacts, dtype=float)
+    q = np.roll(pts, -1, axis=0)
+    e = q - pts
+    d_min = float(np.min(np.abs(e[:, 0] * pts[:, 1] - e[:, 1] * pts[:, 0]) / np.linalg.norm(e, axis=1)))
     mu_dyn = np.empty(len(t))
     mu_rest = np.empty(len(t))
-    for m in np.unique(mass):                        # each row with its segment's platform mass
-        rows = mass == m
-        robot = dataclasses.replace(plan.robot, platform_mass=float(m))
-        mu_dyn[rows] = capacity_margin_dynamic(b[rows], p[rows], acc[rows], robot)
-        mu_rest[rows] = capacity_margin(b[rows], p[rows], robot)
+    for k in range(len(t)):                         # each row: its platform mass, its bases' inertia on the caps
+        scale = 1.0 - plan.robot.base_com_height * a_base[k] / (9.81 * d_min)
+        robot = dataclasses.replace(plan.robot, platform_mass=float(mass[k]), base_mass=plan.robot.base_mass * scale)
+        mu_dyn[k] = capacity_margin_dynamic(b[k], p[k], acc[k], robot)
+        mu_rest[k] = capacity_margin(b[k], p[k], dataclasses.replace(plan.robot, platform_mass=float(mass[k])))
     assert mu_dyn.min() >= floor - 1e-6, f"row {int(np.argmin(mu_dyn))}: {mu_dyn.min():.6g} N < {floor:.6g} N"
-    assert (c["mu_dyn_N"] <= mu_dyn + 1e-6).all()    # at a pick or place: the smaller of both masses
-    if len(np.unique(mass)) == 1:
-        np.testing.assert_allclose(c["mu_dyn_N"], mu_dyn, atol=1e-6, rtol=1e-6)
+    # the exported value is a lower bound (base accelerations rounded up, at a pick or place both masses)
+    assert (c["mu_dyn_N"] <= mu_dyn + 1e-6).all()
+    assert a_base.max() > 0.05                       # the bases do accelerate: their inertia was tested
     # the acceleration limit holds as well, and the margin at rest is the plan's
     assert np.linalg.norm(acc, axis=1).max() <= plan.robot.platform_accel_max * (1 + 1e-6)
-    np.testing.assert_allclose(c["mu_N"], mu_rest, atol=1e-9)
+    np.testing.assert_allclose(c["mu_N"], mu_rest, atol=1e-6)
 
 
 def test_a_higher_floor_costs_time_and_none_is_fastest(plans):

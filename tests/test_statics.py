@@ -33,7 +33,7 @@ from mcdpr_ompl.statics import (
     tension_distribution,
 )
 from oracle import (G, oracle_caps, oracle_closest_tensions, oracle_directions, oracle_hull_mu,
-                    oracle_lp_margin, rws_vertices)
+                    oracle_lp_margin, oracle_lp_support_mu, rws_vertices)
 
 SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 
@@ -195,6 +195,15 @@ def test_dynamic_mu_equals_the_hull_distance_of_the_shifted_wrench_set(name):
     np.testing.assert_allclose(mu, hull, atol=1e-6, rtol=0)
     # the acceleration matters: µ at rest differs by more than the tolerance at most poses
     assert (np.abs(capacity_margin(b, p, robot) - mu) > 1e-3).mean() > 0.9
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_dynamic_mu_equals_the_lp_support_margin_of_the_shifted_wrench_set(name):
+    robot = ROBOTS[name]
+    b, p, a = _dynamic_set(robot, 3000, 29)
+    mu = capacity_margin_dynamic(b, p, a, robot)
+    assert len(b) >= 2000 and (mu > 0).sum() > 500 and (mu < 0).sum() > 500
+    np.testing.assert_allclose(mu, oracle_lp_support_mu(b, p, robot, a), atol=1e-6, rtol=0)
 
 
 def test_dynamic_mu_sign_agrees_with_the_lp_of_the_shifted_wrenches():

@@ -164,7 +164,7 @@ def fd_limits_from_rows(cols, robot):
 def test_straight_move_matches_trapezoid_or_triangle_profile(v, a):
     # 2 m in 200 steps of 0.01 m; the acceleration distance v²/2a (or the midpoint) falls on a sample
     robot = Robot(base_speed_max=v, base_accel_max=a, platform_speed_max=10.0, platform_accel_max=100.0)
-    traj = time_parameterise(line_plan(robot), robot)
+    traj = time_parameterise(line_plan(robot), robot, mu_dyn_min=-math.inf)      # the kinematic law alone
     L = 2.0
     if v * v / a <= L:
         expected = L / v + v / a
@@ -176,12 +176,13 @@ def test_straight_move_matches_trapezoid_or_triangle_profile(v, a):
 
 def test_stop_at_a_pick_in_the_middle_costs_one_extra_ramp():
     robot = Robot(base_speed_max=0.5, base_accel_max=0.5, platform_speed_max=10.0, platform_accel_max=100.0)
-    through = time_parameterise(line_plan(robot, tasks=(None, "via", None), mid_waypoint=100), robot)
-    stopping = time_parameterise(line_plan(robot, tasks=(None, "pick", None), mid_waypoint=100), robot)
+    kin = {"mu_dyn_min": -math.inf}                     # the kinematic law alone
+    through = time_parameterise(line_plan(robot, tasks=(None, "via", None), mid_waypoint=100), robot, **kin)
+    stopping = time_parameterise(line_plan(robot, tasks=(None, "pick", None), mid_waypoint=100), robot, **kin)
     # two 1 m trapezoids (1/0.5 + 0.5/0.5 each) instead of one 2 m trapezoid (2/0.5 + 0.5/0.5)
     assert through.duration == pytest.approx(5.0, rel=1e-9)
     assert stopping.duration == pytest.approx(6.0, rel=1e-9)
-    dwelling = time_parameterise(line_plan(robot, tasks=(None, "pick", None), mid_waypoint=100), robot, dwell=1.5)
+    dwelling = time_parameterise(line_plan(robot, tasks=(None, "pick", None), mid_waypoint=100), robot, dwell=1.5, **kin)
     assert dwelling.duration == pytest.approx(7.5, rel=1e-9)
 
 
@@ -394,7 +395,8 @@ def test_check_flags_balanced_tensions_outside_their_bounds(timed):
     null = np.linalg.svd(W)[2][-1]                      # W @ null = 0
     tension = traj.tension.copy()
     tension[i] += 50.0 * null / np.abs(null).max()      # still balanced, some cable far beyond a bound
-    assert np.abs(W @ tension[i] - [0.0, 0.0, robot.platform_mass * GRAVITY]).max() < 1e-9
+    want = robot.platform_mass * (traj.platform_acceleration[i] + [0.0, 0.0, GRAVITY])   # the dynamic wrench
+    assert np.abs(W @ tension[i] - want).max() < 1e-9
     problems = check_trajectory(_with(traj, tension=tension), robot)
     assert any("is outside" in p for p in problems), problems
     assert not any("balance" in p for p in problems), problems
