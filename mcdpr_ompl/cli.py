@@ -92,6 +92,8 @@ def _seed(text: str) -> int:
 def _cmd_check(args) -> int:
     import numpy as np
 
+    from dataclasses import replace
+
     from .geometry import CollisionChecker
     from .options import PlanOptions
     from .placement import waypoint_placement
@@ -108,6 +110,7 @@ def _cmd_check(args) -> int:
     print(f"  obstacles  {len(scene.obstacles)} ({tall} at or above the exit height {scene.robot.exit_height:g} m)")
     print(f"  way-points {len(scene.waypoints)}")
     unreachable = []
+    robots = scene.segment_robots()
     for i, w in enumerate(scene.waypoints):
         p = np.asarray(w.position)
         _, mu, how = waypoint_placement(scene, checker, i, rng, samples=args.samples)
@@ -118,6 +121,16 @@ def _cmd_check(args) -> int:
         extra = " (platform inside an obstacle or out of bounds)" if pv else ""
         mu_txt = f"{mu:7.2f} N" if math.isfinite(mu) else "   none  "
         print(f"  {i:2d} {w.task or '-':5s} ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f})  best µ {mu_txt} ({how})  {flag}{extra}")
+        # a payload: the way-points of loaded segments must hold the platform with its load too
+        for r in sorted({robots[k] for k in (i - 1, i) if 0 <= k < len(robots)} - {scene.robot},
+                        key=lambda r: r.platform_mass):
+            sc_r = replace(scene, robot=r)
+            _, mu_r, how_r = waypoint_placement(sc_r, CollisionChecker.from_scene(sc_r), i, rng, samples=args.samples)
+            if mu_r <= 0 and i not in unreachable:
+                unreachable.append(i)
+            mu_r_txt = f"{mu_r:7.2f} N" if math.isfinite(mu_r) else "   none  "
+            print(f"     with its payload ({r.platform_mass:g} kg)   best µ {mu_r_txt} ({how_r})  "
+                  f"{'ok' if mu_r > 0 else 'UNREACHABLE'}")
     if unreachable:
         print(f"not plannable: no wrench-feasible, collision-free base placement found for way-point(s) "
               f"{', '.join(map(str, unreachable))}")
