@@ -18,7 +18,7 @@ _NAMES = {
     "McdprError": "errors", "InputError": "errors", "SceneError": "errors", "PlanFileError": "errors",
     "PlanningFailed": "errors",
     "cable_vectors": "statics", "capacity_margin": "statics", "capacity_margin_one": "statics",
-    "capacity_margin_dynamic": "statics", "required_force": "statics",
+    "capacity_margin_dynamic": "statics", "capacity_margin_wrench": "statics", "required_force": "statics",
     "tension_caps_from_tipping": "statics", "tension_distribution": "statics", "TensionDistribution": "statics",
     "Scene": "scene", "Obstacle": "scene", "Waypoint": "scene", "load_scene": "scene", "parse_scene": "scene",
     "CollisionChecker": "geometry", "Rule": "geometry",

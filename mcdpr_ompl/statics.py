@@ -51,6 +51,7 @@ __all__ = [
     "tension_caps_from_tipping",
     "capacity_margin",
     "capacity_margin_dynamic",
+    "capacity_margin_wrench",
     "required_force",
     "capacity_margin_one",
     "tension_distribution",
@@ -414,6 +415,35 @@ def required_force(accel, batch: tuple, robot: Robot = _DEFAULT_ROBOT) -> np.nda
     return f
 
 
+def capacity_margin_wrench(bases, platform, force, robot: Robot = _DEFAULT_ROBOT) -> np.ndarray | float:
+    """µ for a Required Wrench Set centred at ``force``: ``force ± rws_half_width``, per pose.
+
+    The closed form of :func:`capacity_margin` with any force the cables must apply in place of
+    the weight (0, 0, m_p g): a platform of another mass, an accelerating one
+    (:func:`capacity_margin_dynamic`), or both. The platform mass of ``robot`` is not used (the
+    tipping caps do not depend on it).
+
+    Parameters
+    ----------
+    bases : array-like, shape (..., 4, 3); platform : array-like, shape (..., 3) [m]
+    force : array-like, shape (..., 3) [N], broadcast against the batch of ``platform``.
+    robot : Robot
+
+    Returns
+    -------
+    mu : ndarray, shape (...) [N] (a Python float for a single pose)
+    """
+    b, p, batch = _flatten(bases, platform)
+    try:
+        f = np.broadcast_to(np.asarray(force, dtype=np.float64), tuple(batch) + (3,)).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise InputError(f"force: expected shape (..., 3) broadcasting to {tuple(batch) + (3,)} [N]") from None
+    if not np.isfinite(f).all():
+        raise InputError("force: every value must be finite")
+    mu = _mu_flat(b, p, robot, f).reshape(batch)
+    return float(mu) if batch == () else mu
+
+
 def capacity_margin_dynamic(bases, platform, accel, robot: Robot = _DEFAULT_ROBOT) -> np.ndarray | float:
     """Dynamic capacity margin: µ of a platform accelerating at ``accel``.
 
@@ -432,9 +462,8 @@ def capacity_margin_dynamic(bases, platform, accel, robot: Robot = _DEFAULT_ROBO
     -------
     mu : ndarray, shape (...) [N] (a Python float for a single pose)
     """
-    b, p, batch = _flatten(bases, platform)
-    mu = _mu_flat(b, p, robot, required_force(accel, batch, robot)).reshape(batch)
-    return float(mu) if batch == () else mu
+    batch = check_configurations(bases, platform)[1].shape[:-1]
+    return capacity_margin_wrench(bases, platform, required_force(accel, batch, robot).reshape(batch + (3,)), robot)
 
 
 def capacity_margin(bases, platform, robot: Robot = _DEFAULT_ROBOT) -> np.ndarray | float:

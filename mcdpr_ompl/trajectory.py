@@ -31,7 +31,7 @@ from .robot import GRAVITY, N_BASES, Robot
 from .statics import (
     cable_vectors,
     capacity_margin,
-    capacity_margin_dynamic,
+    capacity_margin_wrench,
     tension_caps_from_tipping,
     tension_distribution,
 )
@@ -206,20 +206,13 @@ def _plan_samples(plan):
             np.column_stack([own, nxt]))
 
 
-def _with_mass(robot: Robot, m: float) -> Robot:
-    return robot if m == robot.platform_mass else replace(robot, platform_mass=float(m))
-
-
 def _margins(bases, platform, masses, robot: Robot, accel=None) -> np.ndarray:
     """µ [N] (dynamic with ``accel`` (N, 3)) of N rows, each with its platform mass ``masses`` (N,)."""
-    out = np.empty(masses.shape[0])
-    for m in np.unique(masses):
-        idx = np.flatnonzero(masses == m)
-        r = _with_mass(robot, m)
-        v = (capacity_margin(bases[idx], platform[idx], r) if accel is None
-             else capacity_margin_dynamic(bases[idx], platform[idx], accel[idx], r))
-        out[idx] = np.asarray(v, dtype=np.float64).reshape(-1)
-    return out
+    if accel is None and (masses == robot.platform_mass).all():
+        return np.asarray(capacity_margin(bases, platform, robot), dtype=np.float64).reshape(-1)
+    acc = np.zeros((masses.shape[0], 3)) if accel is None else accel
+    return np.asarray(capacity_margin_wrench(bases, platform, _force(acc, masses), robot),
+                      dtype=np.float64).reshape(-1)
 
 
 def _force(accel, masses) -> np.ndarray:

@@ -23,7 +23,7 @@ import numpy as np
 
 from .geometry import CollisionChecker, describe
 from .motion import BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, base_steps, heading_errors
-from .statics import capacity_margin
+from .statics import capacity_margin, capacity_margin_wrench
 
 __all__ = ["Violation", "ValidationReport", "validate_samples", "validate_plan"]
 
@@ -81,17 +81,14 @@ def segment_margins(bases, platform, segment, robots) -> np.ndarray:
     """µ [N] of every sample with the robot of its segment (a payload changes the platform mass).
 
     bases (T, 4, 3), platform (T, 3), segment (T,) ints in [0, len(robots)); robots: one Robot per
-    segment. Returns (T,)."""
+    segment, differing in ``platform_mass`` only (:meth:`Scene.segment_robots`). Returns (T,)."""
     seg = np.asarray(segment)
     robots = tuple(robots)
     if len(set(robots)) == 1:
         return np.asarray(capacity_margin(bases, platform, robots[0]), dtype=np.float64).reshape(-1)
-    out = np.empty(seg.shape[0])
-    for r in set(robots):
-        idx = np.flatnonzero(np.isin(seg, [i for i, x in enumerate(robots) if x == r]))
-        if idx.size:
-            out[idx] = np.asarray(capacity_margin(bases[idx], platform[idx], r), dtype=np.float64).reshape(-1)
-    return out
+    weight = np.zeros((seg.shape[0], 3))
+    weight[:, 2] = np.array([r.platform_weight for r in robots])[seg]
+    return np.asarray(capacity_margin_wrench(bases, platform, weight, robots[0]), dtype=np.float64).reshape(-1)
 
 
 def scene_segment_robots(scene, waypoints) -> tuple:

@@ -28,6 +28,7 @@ from mcdpr_ompl.statics import (
     cable_vectors,
     capacity_margin,
     capacity_margin_dynamic,
+    capacity_margin_wrench,
     capacity_margin_one,
     tension_caps_from_tipping,
     tension_distribution,
@@ -226,6 +227,23 @@ def test_dynamic_mu_at_rest_is_the_static_mu():
     heavier = dataclasses.replace(DEFAULT, platform_mass=DEFAULT.platform_mass * (1.0 + 2.0 / G))
     np.testing.assert_allclose(capacity_margin_dynamic(b, p, [0.0, 0.0, 2.0], DEFAULT),
                                capacity_margin(b, p, heavier), atol=1e-9)
+
+
+def test_mu_of_any_required_force_is_the_mu_of_that_platform_mass():
+    rng = np.random.default_rng(8)
+    b, p, _, _ = random_poses(rng, 1500)
+    masses = rng.choice([0.5, 1.0, 2.5], size=len(b))
+    force = np.zeros((len(b), 3))
+    force[:, 2] = masses * G
+    mu = capacity_margin_wrench(b, p, force, DEFAULT)
+    for m in (0.5, 1.0, 2.5):
+        rows = masses == m
+        np.testing.assert_allclose(mu[rows], capacity_margin(b[rows], p[rows], dataclasses.replace(DEFAULT, platform_mass=m)),
+                                   atol=1e-12, rtol=0)
+    with pytest.raises(InputError, match="force"):
+        capacity_margin_wrench(b, p, np.zeros((2, 3)))
+    with pytest.raises(InputError, match="finite"):
+        capacity_margin_wrench(b, p, [0.0, 0.0, np.inf])
 
 
 def test_dynamic_mu_rejects_bad_accelerations():
