@@ -399,17 +399,23 @@ def _mu_all_parallel(ux, uy, uz, rx, ry, rz, robot):
     return -(np.abs(nx) * dx + np.abs(ny) * dy) - np.abs(nx * rx + ny * ry) - 1e-12
 
 
+def _per_pose(value, batch: tuple, name: str, unit: str) -> np.ndarray:
+    """``value`` (..., 3) broadcast to ``batch + (3,)`` and flattened to (prod(batch), 3), finite."""
+    try:
+        v = np.broadcast_to(np.asarray(value, dtype=np.float64), tuple(batch) + (3,)).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected shape (..., 3) broadcasting to {tuple(batch) + (3,)} [{unit}]") from None
+    if not np.isfinite(v).all():
+        raise InputError(f"{name}: every value must be finite")
+    return v
+
+
 def required_force(accel, batch: tuple, robot: Robot = _DEFAULT_ROBOT) -> np.ndarray:
     """The force the cables must apply to a platform accelerating at ``accel``: m_p (a + g z).
 
     accel : array-like (..., 3) [m/s^2], broadcast to ``batch + (3,)``. Returns (prod(batch), 3) [N].
     """
-    try:
-        a = np.broadcast_to(np.asarray(accel, dtype=np.float64), tuple(batch) + (3,)).reshape(-1, 3)
-    except (TypeError, ValueError):
-        raise InputError(f"accel: expected shape (..., 3) broadcasting to {tuple(batch) + (3,)} [m/s^2]") from None
-    if not np.isfinite(a).all():
-        raise InputError("accel: every value must be finite")
+    a = _per_pose(accel, batch, "accel", "m/s^2")
     f = a * robot.platform_mass
     f[:, 2] += robot.platform_weight
     return f
@@ -434,13 +440,7 @@ def capacity_margin_wrench(bases, platform, force, robot: Robot = _DEFAULT_ROBOT
     mu : ndarray, shape (...) [N] (a Python float for a single pose)
     """
     b, p, batch = _flatten(bases, platform)
-    try:
-        f = np.broadcast_to(np.asarray(force, dtype=np.float64), tuple(batch) + (3,)).reshape(-1, 3)
-    except (TypeError, ValueError):
-        raise InputError(f"force: expected shape (..., 3) broadcasting to {tuple(batch) + (3,)} [N]") from None
-    if not np.isfinite(f).all():
-        raise InputError("force: every value must be finite")
-    mu = _mu_flat(b, p, robot, f).reshape(batch)
+    mu = _mu_flat(b, p, robot, _per_pose(force, batch, "force", "N")).reshape(batch)
     return float(mu) if batch == () else mu
 
 
