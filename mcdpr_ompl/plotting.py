@@ -335,7 +335,10 @@ def _segment_rows(pa: Plan, i: int, seg) -> np.ndarray:
 
 
 def _segment_name(seg) -> str:
-    return f"P{seg.index + 1}→P{seg.to + 1}"
+    """"P1→P2", with the platform mass when the segment carried a payload ("P1→P2, 1.5 kg")."""
+    m = seg.details.get("platform_mass") if isinstance(seg.details, dict) else None
+    mass = f", {float(m):g} kg" if isinstance(m, (int, float)) and not isinstance(m, bool) else ""
+    return f"P{seg.index + 1}→P{seg.to + 1}{mass}"
 
 
 def _planner_names(segs) -> str:

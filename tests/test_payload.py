@@ -157,3 +157,19 @@ def test_check_reports_the_loaded_margin_at_the_waypoints_of_loaded_segments(tmp
     assert main(["check", str(heavy)]) == 1
     out = capsys.readouterr().out
     assert "with its payload (13 kg)" in out and "UNREACHABLE" in out
+
+
+def test_the_figure_names_the_mass_of_each_segment(planned):
+    from mcdpr_ompl import plotting
+
+    sc, plan = planned
+    fig = plotting._figure(plan, 80)
+    fig.canvas.draw()
+    legends = [ax.get_legend() for ax in fig.get_axes() if ax.get_legend() is not None]
+    stack = [fig]
+    while stack:
+        f = stack.pop()
+        legends += list(f.legends)
+        stack += list(f.subfigs)
+    texts = {t.get_text() for leg in legends for t in leg.get_texts()}
+    assert {"P1→P2, 1.5 kg", "P2→P3, 1.5 kg", "P3→P4, 1 kg"} <= texts
