@@ -198,13 +198,21 @@ def run_jobs(jobs: Sequence[Job], on_outcome: Callable[[Outcome], None], *, work
 
 
 def _run_pool(jobs, on_outcome, workers, timeout, retries):
+    from concurrent.futures.process import BrokenProcessPool
+
     from pebble import ProcessExpired, ProcessPool
 
-    pool = ProcessPool(max_workers=workers, context=multiprocessing.get_context("spawn"))
+    def new_pool():
+        return ProcessPool(max_workers=workers, context=multiprocessing.get_context("spawn"))
+
+    pools = [new_pool()]
     pending: dict = {}
     try:
         def start(job, attempt):
-            fut = pool.schedule(job.fn, args=list(job.args), timeout=timeout)
+            if not pools[-1].active:            # every worker was lost at once: pebble gave the pool up
+                pools[-1].stop()
+                pools.append(new_pool())
+            fut = pools[-1].schedule(job.fn, args=list(job.args), timeout=timeout)
             pending[fut] = (job, attempt)
 
         for j in jobs:
@@ -219,8 +227,9 @@ def _run_pool(jobs, on_outcome, workers, timeout, retries):
                     on_outcome(Outcome(job.key, "timeout", None, attempt, f"stopped after {timeout:g} s (run timeout)",
                                        float(timeout)))
                     continue
-                except ProcessExpired as exc:
-                    why = f"worker died (exit code {exc.exitcode})"
+                except (ProcessExpired, BrokenProcessPool) as exc:
+                    why = (f"worker died (exit code {exc.exitcode})" if isinstance(exc, ProcessExpired)
+                           else "every worker of the pool died")
                     if attempt <= retries:
                         start(job, attempt + 1)
                     else:
@@ -229,11 +238,12 @@ def _run_pool(jobs, on_outcome, workers, timeout, retries):
                     continue
                 on_outcome(Outcome(job.key, "done", value, attempt))
     finally:
-        if pending:
-            pool.stop()
-        else:
-            pool.close()
-        pool.join()
+        for i, pool in enumerate(pools):
+            if pending or i < len(pools) - 1:
+                pool.stop()
+            else:
+                pool.close()
+            pool.join()
 
 
 def _run_dask(jobs, on_outcome, address, timeout):

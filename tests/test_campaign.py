@@ -221,17 +221,39 @@ def _pool_children(pid: int) -> list[int]:
     return out
 
 
+def test_the_pool_survives_losing_every_worker_at_once():
+    # both workers killed the moment a job ends: one is mid-run, the other between two jobs (pebble
+    # may then give the whole pool up: run_jobs starts a new one and runs the lost jobs again)
+    got = {}
+    killed = []
+
+    def on_outcome(o):
+        got.setdefault(o.key, o)
+        if not killed:
+            for pid in _pool_children(os.getpid()):
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+    jobs = [Job(f"j{k}", campaign_jobs.sleep_then, (k, 0.5 + 0.1 * k)) for k in range(8)]
+    run_jobs(jobs, on_outcome, workers=2)
+    assert len(killed) >= 2
+    assert {k: (o.status, o.value) for k, o in got.items()} == {f"j{k}": ("done", k) for k in range(8)}
+    assert max(o.attempts for o in got.values()) >= 2
+
+
 def test_a_pool_worker_killed_mid_run_does_not_lose_the_campaign(serial, scenes, tmp_path):
     store = tmp_path / "runs.jsonl"
     killed = []
 
     def progress(done, total, rec):
-        if not killed:                               # the other worker is planning the next run
-            pids = _pool_children(os.getpid())
+        if not killed:
+            # the first four runs (open_floor) take about a second each: 0.3 s after the first one
+            # ends, both workers are planning; one of them is killed mid-run
+            time.sleep(0.3)
+            pids = sorted(_pool_children(os.getpid()))
             assert pids, "no pool worker found"
-            for pid in pids:
-                os.kill(pid, signal.SIGKILL)
-                killed.append(pid)
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(pids[0])
 
     res = run_comparison(scenes, workers=2, store=store, progress=progress, **CAMPAIGN)
     assert killed

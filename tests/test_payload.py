@@ -160,16 +160,9 @@ def test_check_reports_the_loaded_margin_at_the_waypoints_of_loaded_segments(tmp
 
 
 def test_the_figure_names_the_mass_of_each_segment(planned):
-    from mcdpr_ompl import plotting
+    from test_plotting import _all_legends, _drawn
 
     sc, plan = planned
-    fig = plotting._figure(plan, 80)
-    fig.canvas.draw()
-    legends = [ax.get_legend() for ax in fig.get_axes() if ax.get_legend() is not None]
-    stack = [fig]
-    while stack:
-        f = stack.pop()
-        legends += list(f.legends)
-        stack += list(f.subfigs)
-    texts = {t.get_text() for leg in legends for t in leg.get_texts()}
+    fig, _ = _drawn(plan, dpi=80)
+    texts = {t.get_text() for leg in _all_legends(fig) for t in leg.get_texts()}
     assert {"P1→P2, 1.5 kg", "P2→P3, 1.5 kg", "P3→P4, 1 kg"} <= texts
