@@ -281,7 +281,8 @@ class ComparisonResult:
         if "greedy" in self.planners:
             note.append("Greedy is deterministic: one run per scene.")
         if any(p != "greedy" for p in self.planners):
-            note.append(f"Sampling planners: {c.get('runs')} seeded runs (seeds {c.get('seed')}…), budget "
+            runs = c.get("runs")
+            note.append(f"Sampling planners: {runs} seeded run{'' if runs == 1 else 's'} (seeds {c.get('seed')}…), budget "
                         f"{', '.join(budget) or 'unbounded'}.")
         note.append("Success = a plan that passes the validation gate on re-check. Times over all runs (wall clock, "
                     "whole pipeline); 1st solution = OMPL's time to its first solution summed over the segments; "

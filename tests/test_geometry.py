@@ -19,7 +19,7 @@ from mcdpr_ompl.geometry import CollisionChecker, Rule, describe
 from mcdpr_ompl.robot import Robot
 
 import oracle
-from oracle import circle_points, max_relative_speed, unit
+from oracle import circle_points, unit
 
 ROBOT = Robot()
 R_BASE = ROBOT.base_radius

@@ -3,7 +3,6 @@ scene's µ bound first, the user's --mu-min last; --first-solution keeps the fir
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
