@@ -17,7 +17,7 @@ from .errors import InputError, McdprError, PlanningFailed
 from .options import MAX_SEED
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INVALID = 0, 1, 2
-PLANNERS = ("greedy", "ompl")
+PLANNERS = ("greedy", "ompl", "auto")
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -110,10 +110,12 @@ def _cmd_check(args) -> int:
     print(f"  obstacles  {len(scene.obstacles)} ({tall} at or above the exit height {scene.robot.exit_height:g} m)")
     print(f"  way-points {len(scene.waypoints)}")
     unreachable = []
+    best = []
     robots = scene.segment_robots()
     for i, w in enumerate(scene.waypoints):
         p = np.asarray(w.position)
         _, mu, how = waypoint_placement(scene, checker, i, rng, samples=args.samples)
+        best.append(mu)
         pv = int(checker.platform_violations(p))
         flag = "ok" if mu > 0 else "UNREACHABLE"
         if mu <= 0:
@@ -131,12 +133,40 @@ def _cmd_check(args) -> int:
             mu_r_txt = f"{mu_r:7.2f} N" if math.isfinite(mu_r) else "   none  "
             print(f"     with its payload ({r.platform_mass:g} kg)   best µ {mu_r_txt} ({how_r})  "
                   f"{'ok' if mu_r > 0 else 'UNREACHABLE'}")
-    if unreachable:
-        print(f"not plannable: no wrench-feasible, collision-free base placement found for way-point(s) "
-              f"{', '.join(map(str, unreachable))}")
+    from .waypoints import line_blockers, sealed_off
+
+    wps = scene.waypoint_array
+    k = int(np.argmin(best))
+    if math.isfinite(best[k]) and best[k] > 0:
+        print(f"  µ bound    {best[k]:.2f} N (the smallest best µ, at way-point {k}: what µ as the objective aims at)")
+    sealed = []
+    print(f"  segments (straight platform line; obstacles taller than the exits, {scene.robot.exit_height:g} m, "
+          f"stop the platform and its cables)")
+    for i in range(len(wps) - 1):
+        wall = sealed_off(scene, wps[i], wps[i + 1])
+        line = line_blockers(scene, wps[i], wps[i + 1])
+        if wall:
+            sealed.append(i)
+            flag = f"SEALED: no route, tall obstacles close it ({_short(wall)})"
+        elif line:
+            flag = f"straight line blocked for cables by {_short(line)}: the plan must go round"
+        else:
+            flag = "straight line clear of tall obstacles"
+        print(f"  {i:2d}->{i + 1:<2d} {float(np.linalg.norm(wps[i + 1] - wps[i])):5.2f} m  {flag}")
+    if unreachable or sealed:
+        if unreachable:
+            print(f"not plannable: no wrench-feasible, collision-free base placement found for way-point(s) "
+                  f"{', '.join(map(str, unreachable))}")
+        if sealed:
+            print(f"not plannable: segment(s) {', '.join(map(str, sealed))} cannot be crossed")
         return EXIT_INFEASIBLE
     print("plannable as far as this check can tell")
     return EXIT_OK
+
+
+def _short(names, most: int = 5) -> str:
+    names = list(names)
+    return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
 
 
 def _plan_options(args, scene):
@@ -228,14 +258,14 @@ _PLANNER_FLAGS = {
 def _warn_unused_flags(args) -> None:
     for flag, (attr, planner) in _PLANNER_FLAGS.items():
         v = getattr(args, attr, None)
-        if planner != args.planner and v not in (None, False):
+        if planner != args.planner and args.planner != "auto" and v not in (None, False):
             print(f"mcdpr: warning: {flag} applies to --planner {planner} only; ignored with --planner {args.planner}",
                   file=sys.stderr)
 
 
 def _cmd_plan(args) -> int:
     from .pipeline import plan_scene
-    from .planfile import check_output, sibling_temp_path
+    from .planfile import check_output
     from .scene import load_scene
 
     # every output is checked before any work (exit 2 naming it), and never written over the input
@@ -262,6 +292,8 @@ def _cmd_plan(args) -> int:
         if progress is not None:
             progress.close()
             progress.report_solved()
+        if exc.partial is not None and (out is not None or rrd is not None):
+            _write_failed_run(exc.partial, out, rrd)
         if opts.mu_min > 0:
             raise PlanningFailed(f"{exc} (planned with --mu-min {opts.mu_min:g} N: a smaller margin may be feasible)",
                                  segment=exc.segment, reason=exc.reason) from None
@@ -288,9 +320,25 @@ def _cmd_plan(args) -> int:
         plan.stats.extra["quality"] = q.to_dict()
         if not args.quiet:
             print(_quality_line(q))
+    _write_outputs(plan, out, rrd)
+    if not args.quiet:
+        if out is not None:
+            print(f"plan written to {out}")
+        else:
+            print("plan not saved (give --plan-out PLAN.json to write it)")
+        if rrd is not None:
+            print(f"recording written to {rrd} (replay: mcdpr replay {rrd})")
+    return EXIT_OK
+
+
+def _write_outputs(plan, out, rrd) -> None:
+    """The plan file and the recording, each atomically: the recording first, under a temporary name,
+    so that both are written or neither."""
+    from .planfile import sibling_temp_path
+
     tmp_rrd = None
     try:
-        if rrd is not None:          # the recording first, under a temporary name: both outputs or neither
+        if rrd is not None:
             from .recording import write_recording
             tmp_rrd = write_recording(sibling_temp_path(rrd, ".rrd"), plan)
         if out is not None:
@@ -301,14 +349,16 @@ def _cmd_plan(args) -> int:
     finally:
         if tmp_rrd is not None:
             tmp_rrd.unlink(missing_ok=True)
-    if not args.quiet:
-        if out is not None:
-            print(f"plan written to {out}")
-        else:
-            print("plan not saved (give --plan-out PLAN.json to write it)")
-        if rrd is not None:
-            print(f"recording written to {rrd} (replay: mcdpr replay {rrd})")
-    return EXIT_OK
+
+
+def _write_failed_run(partial, out, rrd) -> None:
+    """Save what a failed run reached (``stats.success`` false), for debugging the scene: never a plan."""
+    _write_outputs(partial, out, rrd)
+    n = len(partial.segments)
+    for path, what in ((out, "record"), (rrd, "recording")):
+        if path is not None:
+            print(f"mcdpr: the failed run's {what} written to {path} (\"success\": false, {n} segment(s) solved "
+                  f"before the failure; not a plan: verify, export and plot refuse it)", file=sys.stderr)
 
 
 def _quality_line(q) -> str:
@@ -332,6 +382,12 @@ def _cmd_verify(args) -> int:
 
     scene = load_scene(args.scene)
     plan = read_plan(args.plan)
+    if not plan.stats.success:
+        f = plan.stats.extra.get("failure")
+        why = f.get("message") if isinstance(f, dict) else None
+        print(f"{args.plan}: INVALID: the record of a failed run (stats.success is false), not a plan"
+              + (f"; it failed at segment {f.get('segment')}: {why}" if why else ""))
+        return EXIT_INFEASIBLE
     samples = plan.samples
     problems = []
     if plan.scene != scene.name:
@@ -511,7 +567,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "[planner.ompl] tables, then from the defaults shown (the scene's table wins "
                                    "over a default, a flag over both).")
     c.add_argument("scene", help="scene file (TOML)")
-    c.add_argument("--planner", choices=PLANNERS, default="greedy", help="segment planner")
+    c.add_argument("--planner", choices=PLANNERS, default="greedy",
+                   help="segment planner; auto: per segment greedy first, then the sampling planner with its "
+                        "budget, then with 4x the budget and new seeds (the flags of both apply)")
     c.add_argument("--plan-out", metavar="PLAN.json", help="write the plan here (nothing is saved without it)")
     c.add_argument("--rrd", metavar="FILE.rrd", nargs="?", const="",
                    help="also write a rerun recording (without a name: logs/<scene>-<planner>.rrd)")

@@ -37,12 +37,17 @@ class PlanningFailed(McdprError):
         Index i of the way-point pair (i, i+1) that failed.
     reason : str
         Human-readable reason, e.g. "µ stayed at -3.2 N after 40 iterations".
+    partial : Plan or None
+        When a segment failed after search: the run so far, ``stats.success`` False (the solved
+        segments' samples and a ``stats.extra["failure"]`` record of where the failing one stopped),
+        for ``mcdpr plan --plan-out`` and ``--rrd`` to save. Never a plan to execute.
     """
 
-    def __init__(self, message: str, *, segment: int | None = None, reason: str = ""):
+    def __init__(self, message: str, *, segment: int | None = None, reason: str = "", partial=None):
         super().__init__(message)
         self.segment = segment
         self.reason = reason or message
+        self.partial = partial
 
 
 # ------------------------------------------------------------------ option checks shared by the parameter tables

@@ -221,7 +221,8 @@ def _climb(task: SegmentTask, ev: ValidityEvaluator, gp: GreedyParams, allow_coo
             return SegmentPlan.failed(
                 f"segment {i}: µ stayed at {r.mu[-1]:.2f} N after {sum(x.iterations for x in parts)} iterations "
                 f"at {where} (the greedy base search found no wrench-feasible, collision-free placement; it is a "
-                f"local method)", f"µ stayed at {r.mu[-1]:.2f} N after {r.iterations} iterations")
+                f"local method)", f"µ stayed at {r.mu[-1]:.2f} N after {r.iterations} iterations",
+                details={"stopped_at": {"target": q, "bases": r.keyframes[-1], "mu": float(r.mu[-1])}})
         cur = r.keyframes[-1]
     res = _merge_searches(parts)
     t1 = clock()

@@ -28,6 +28,7 @@ __all__ = [
     "SmoothingOptions",
     "MarginOptions",
     "OptimiseOptions",
+    "AutoOptions",
     "PlanOptions",
     "OMPL_PLANNERS",
     "REFUSED_OMPL_PLANNERS",
@@ -339,20 +340,49 @@ class OptimiseOptions:
             raise InputError(f"optimise.random_tries: must be an integer >= 0, got {self.random_tries!r}")
 
 
+# ------------------------------------------------------------------------------------- auto
+@dataclass(frozen=True)
+class AutoOptions:
+    """The ladder of ``--planner auto``: each segment is given to one planner after the other.
+
+    greedy : try the greedy planner first (deterministic, fast where the floor is open).
+    growth : the sampling planner's budgets, as factors of ``ompl.iterations`` and
+        ``ompl.time_limit``: one rung each, in order (the default: the configured budget, then four
+        times it). The first rung keeps µ as the objective (raised thresholds); the later ones only
+        ask for ``mu_min``, with new seeds (``seed_stride`` apart), to find a path at all.
+    seed_stride : seed offset between the sampling rungs.
+    """
+
+    greedy: bool = True
+    growth: tuple = (1.0, 4.0)
+    seed_stride: int = 500_000
+
+    def __post_init__(self):
+        if not isinstance(self.greedy, bool):
+            raise InputError(f"auto.greedy: must be true or false, got {self.greedy!r}")
+        g = tuple(self.growth) if isinstance(self.growth, (list, tuple)) else None
+        if g is None or not all(is_number(f) and f > 0 for f in g) or (not g and not self.greedy):
+            raise InputError(f"auto.growth: must be budget factors > 0 (at least one rung in all), got {self.growth!r}")
+        object.__setattr__(self, "growth", tuple(float(f) for f in g))
+        if not is_integer(self.seed_stride) or not 1 <= self.seed_stride <= MAX_SEED:
+            raise InputError(f"auto.seed_stride: must be an integer in [1, {MAX_SEED}], got {self.seed_stride!r}")
+
+
 # ----------------------------------------------------------------------------------- the run
-PLANNER_KINDS = ("greedy", "ompl")
+PLANNER_KINDS = ("greedy", "ompl", "auto")
 
 
 @dataclass(frozen=True)
 class PlanOptions:
     """Options of one planning run; build it with :meth:`from_scene` to honour the scene's tables.
 
-    planner : "greedy" or "ompl".
+    planner : "greedy", "ompl" or "auto" (the ladder of :class:`AutoOptions`, segment by segment).
     greedy : :class:`GreedyParams`; platform : :class:`PlatformParams`.
     ompl : :class:`OmplOptions` (a mapping of its fields is accepted and checked).
     smoothing : :class:`SmoothingOptions`.
     margin : :class:`MarginOptions` (µ as the objective; ``enabled=False`` for first solutions).
     optimise : :class:`OptimiseOptions` (the shared post-optimisation; ``enabled=False`` for raw output).
+    auto : :class:`AutoOptions` (the ladder of ``planner="auto"``).
     seed : seed of every random choice (numpy Generator, OMPL's RNG), in [0, :data:`MAX_SEED`].
     timings : put wall-clock times in the plan (omit them for byte-identical plan files).
     mu_min [N] : the plan must keep µ above this.
@@ -369,6 +399,7 @@ class PlanOptions:
     smoothing: SmoothingOptions = field(default_factory=SmoothingOptions)
     margin: MarginOptions = field(default_factory=MarginOptions)
     optimise: OptimiseOptions = field(default_factory=OptimiseOptions)
+    auto: AutoOptions = field(default_factory=AutoOptions)
     seed: int = 0
     timings: bool = True
     mu_min: float = 0.0
@@ -377,7 +408,7 @@ class PlanOptions:
 
     def __post_init__(self):
         if self.planner not in PLANNER_KINDS:
-            raise InputError(f"planner: expected 'greedy' or 'ompl', got {self.planner!r}")
+            raise InputError(f"planner: expected 'greedy', 'ompl' or 'auto', got {self.planner!r}")
         if not is_number(self.mu_min):
             raise InputError(f"mu_min: expected a finite number [N], got {self.mu_min!r}")
         if not is_number(self.clearance) or self.clearance < 0:
@@ -388,7 +419,7 @@ class PlanOptions:
             raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {self.seed!r}")
         for name, cls in (("greedy", GreedyParams), ("platform", PlatformParams), ("ompl", OmplOptions),
                           ("smoothing", SmoothingOptions), ("margin", MarginOptions),
-                          ("optimise", OptimiseOptions)):
+                          ("optimise", OptimiseOptions), ("auto", AutoOptions)):
             value = getattr(self, name)
             if isinstance(value, dict):
                 object.__setattr__(self, name, _build(cls, value, "planner.ompl" if name == "ompl" else name))
@@ -397,8 +428,9 @@ class PlanOptions:
 
     @property
     def label(self) -> str:
-        """The planner as a plan file names it: ``"greedy"`` or ``"ompl:<Name>"``."""
-        return "greedy" if self.planner == "greedy" else f"ompl:{self.ompl.planner}"
+        """The planner as a plan file names it: ``"greedy"``, ``"ompl:<Name>"`` or ``"auto"`` (whose
+        segments name the planner of the ladder that solved them)."""
+        return self.planner if self.planner in ("greedy", "auto") else f"ompl:{self.ompl.planner}"
 
     @classmethod
     def from_scene(cls, scene, **overrides) -> "PlanOptions":
@@ -434,7 +466,7 @@ class PlanOptions:
         if unknown:
             raise InputError(f"PlanOptions: unknown option(s) {', '.join(unknown)}")
         parts = {"greedy": greedy, "platform": platform, "ompl": ompl, "smoothing": {}, "margin": {},
-                 "optimise": {}}
+                 "optimise": {}, "auto": {}}
         for name, base in parts.items():
             over = overrides.pop(name, None)
             if over is None:

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from os import PathLike
 from typing import Callable
 
@@ -38,16 +38,17 @@ from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
 from .optimise import optimise_segment, relax_headings
-from .options import PlanOptions
+from .options import MAX_SEED, PlanOptions
 from .placement import search_placement, waypoint_margins
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .robot import Robot
 from .scene import Scene, load_scene
 from .statics import capacity_margin
-from .task import ProgressEvent, SegmentPlanner, SegmentTask
+from .task import ProgressEvent, SegmentPlan, SegmentPlanner, SegmentTask
 from .validation import segment_margins, validate_samples
+from .waypoints import line_blockers, sealed_off
 
-__all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options"]
+__all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options", "ladder", "Rung"]
 
 #: ``progress(event)``, called with a :class:`~mcdpr_ompl.task.ProgressEvent` as the run goes.
 Progress = Callable[[ProgressEvent], None]
@@ -123,8 +124,17 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
             f"segment {max(int(k) - 1, 0)}: way-point {int(k)} {wps[k].tolist()} is unreachable: the placement search "
             f"found no base placement with µ > {opts.mu_min:g} N there ({best}; `mcdpr check` lists every way-point)",
             segment=max(int(k) - 1, 0), reason="way-point unreachable")
+    for i in range(n_seg):
+        wall = sealed_off(scene, wps[i], wps[i + 1])
+        if wall:
+            raise PlanningFailed(
+                f"segment {i}: way-point {i + 1} {wps[i + 1].tolist()} cannot be reached from way-point {i} "
+                f"{wps[i].tolist()}: obstacles at least as tall as the cable exits ({scene.robot.exit_height:g} m) "
+                f"close every route between them ({_names(wall)}); neither the platform nor a cable passes over them",
+                segment=i, reason="sealed off by tall obstacles")
     # the clearance: required (one value) or preferred (then none where a segment cannot keep it)
     levels = [opts.clearance] if opts.clearance_required or opts.clearance == 0 else [opts.clearance, 0.0]
+    rungs = ladder(opts)
     planners: dict[tuple, SegmentPlanner] = {}
     keepers: dict[tuple, CollisionChecker] = {(0.0, scene.robot): checker}
     scenes = {scene.robot: scene}
@@ -135,12 +145,12 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
             scenes[robot] = replace(scene, robot=robot)
         return scenes[robot]
 
-    def planner_for(tau: float, c: float, robot: Robot | None = None) -> tuple[SegmentPlanner, PlanOptions]:
+    def planner_for(tau: float, c: float, robot: Robot | None = None, rung: int = 0) -> tuple[SegmentPlanner, PlanOptions]:
         robot = scene.robot if robot is None else robot
-        o = raised_options(replace(opts, clearance=c), tau)
-        if (tau, c, robot) not in planners:
-            planners[(tau, c, robot)] = segment_planner(scene_of(robot), o, keeper(0.0, robot))
-        return planners[(tau, c, robot)], o
+        o = raised_options(replace(rungs[rung].options, clearance=c), tau)
+        if (rung, tau, c, robot) not in planners:
+            planners[(rung, tau, c, robot)] = segment_planner(scene_of(robot), o, keeper(0.0, robot))
+        return planners[(rung, tau, c, robot)], o
 
     def keeper(c: float, robot: Robot | None = None) -> CollisionChecker:
         """The collision rules with clearance c (what the post-optimisation keeps)."""
@@ -195,29 +205,52 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                 f"segment {i}: the bases that reached way-point {i} {wps[i].tolist()} cannot hold the platform with "
                 f"its payload ({rob.platform_mass:g} kg): µ = {mu_start:.3f} N <= {opts.mu_min:g} N there",
                 segment=i, reason="payload too heavy")
-        for c in levels:
-            # a preferred clearance that the segment's start or target cannot have is skipped
-            if c != levels[-1] and (keeper(c).violations(cur, wps[i]) or _within(scene, wps[i + 1], c)):
-                trials.append({"clearance": c, "reason": "the segment's start or target is within the clearance"})
+        failures = []                 # (rung, the failed SegmentPlan) at mu_min, for the message
+        wall = line_blockers(scene, wps[i], wps[i + 1])
+        for r, rung in enumerate(rungs):
+            if wall and len(rungs) > 1 and rung.options.planner == "greedy":
+                # the greedy climb and its platform path follow the straight line, which a tall obstacle
+                # stops (minutes of local search that cannot succeed): the ladder goes on without it
+                why = f"skipped: the straight line passes {_names(wall)}, taller than the cable exits"
+                trials.append({"rung": rung.name, "reason": why})
+                failures.append((rung, SegmentPlan.failed(f"segment {i}: greedy {why}", why)))
                 continue
-            for tau in thresholds(opts, bound, mu_start):
-                p, o = planner_for(tau, c, rob)
-                t0 = clock()
-                out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report))
+            for c in levels:
+                # a preferred clearance that the segment's start or target cannot have is skipped
+                if c != levels[-1] and (keeper(c).violations(cur, wps[i]) or _within(scene, wps[i + 1], c)):
+                    if r == 0:
+                        trials.append({"clearance": c,
+                                       "reason": "the segment's start or target is within the clearance"})
+                    continue
+                for tau in thresholds(opts, bound, mu_start) if rung.raise_mu else [opts.mu_min]:
+                    p, o = planner_for(tau, c, rob, r)
+                    t0 = clock()
+                    out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report))
+                    if out.solved:
+                        break
+                    trials.append({**({"rung": rung.name} if len(rungs) > 1 else {}), "mu_floor": tau,
+                                   "clearance": c, "reason": out.reason,
+                                   **({"time_s": clock() - t0} if opts.timings else {})})
+                    if tau == opts.mu_min and c == levels[-1]:
+                        failures.append((rung, out))
                 if out.solved:
                     break
-                trials.append({"mu_floor": tau, "clearance": c, "reason": out.reason,
-                               **({"time_s": clock() - t0} if opts.timings else {})})
             if out.solved:
                 break
         if not out.solved:
-            tell("failed", i, message=out.message)
-            raise PlanningFailed(out.message, segment=i, reason=out.reason)
+            message = _failure_message(i, failures, margins, wps, scene, n_rungs=len(rungs))
+            tell("failed", i, message=message)
+            partial = _partial_plan(scene, opts, wps, parts_b, parts_p, parts_seg, records, robots, bound, i,
+                                    message, failures, trials, cur, margins)
+            raise PlanningFailed(message, segment=i, reason=failures[-1][1].reason, partial=partial)
+        if len(rungs) > 1:
+            out.details["rung"] = rung.name
+            out.details["fallback"] = r
         out.details["clearance"] = c
         if payload:
             out.details["platform_mass"] = rob.platform_mass
         used.append(c)
-        if opts.margin.enabled or len(levels) > 1:
+        if opts.margin.enabled or len(levels) > 1 or len(rungs) > 1:
             out.details.update(mu_floor=tau, margin_trials=trials)
             out.times["margin_trials"] = sum(t.get("time_s", 0.0) for t in trials)
         if opts.optimise.enabled:
@@ -278,6 +311,39 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                 samples=samples, segments=tuple(records), stats=stats)
 
 
+@dataclass(frozen=True)
+class Rung:
+    """One step of the ladder a segment is given to: ``name`` (as the segment record names it),
+    the run's ``options`` for it (``planner`` "greedy" or "ompl"), and whether it first tries the
+    raised thresholds of µ as the objective (``raise_mu``) or only asks for ``mu_min``."""
+
+    name: str
+    options: PlanOptions
+    raise_mu: bool = True
+
+
+def ladder(opts: PlanOptions) -> list[Rung]:
+    """The planners each segment is given to, in order, until one solves it.
+
+    ``planner="greedy"`` or ``"ompl"``: that planner alone. ``"auto"`` (:class:`~.options.AutoOptions`):
+    the greedy planner (when ``auto.greedy``), then the sampling planner once per budget factor of
+    ``auto.growth``: ``ompl.iterations`` and ``ompl.time_limit`` times the factor, with seeds
+    ``auto.seed_stride`` apart from one rung to the next; the first sampling rung keeps µ as the
+    objective, the later ones only look for a path with µ > ``mu_min``.
+    """
+    if opts.planner != "auto":
+        return [Rung(opts.label, opts)]
+    out = [Rung("greedy", replace(opts, planner="greedy"))] if opts.auto.greedy else []
+    o = opts.ompl
+    for k, g in enumerate(opts.auto.growth):
+        budget = replace(o, iterations=None if o.iterations is None else max(1, int(round(o.iterations * g))),
+                         time_limit=None if o.time_limit is None else o.time_limit * g)
+        seed = (opts.seed + k * opts.auto.seed_stride) % (MAX_SEED + 1)
+        name = f"ompl:{o.planner}" + ("" if g == 1 else f" x{g:g}")
+        out.append(Rung(name, replace(opts, planner="ompl", ompl=budget, seed=seed), raise_mu=k == 0))
+    return out
+
+
 def thresholds(opts: PlanOptions, bound: float | None, mu_start: float) -> list[float]:
     """The validity thresholds τ [N] a segment is tried with, largest first; ``opts.mu_min`` last.
 
@@ -327,6 +393,65 @@ def initial_placement(scene: Scene, checker: CollisionChecker, rng: np.random.Ge
             f"(best µ {mu:.2f} N" + (f", with a clearance of {margin:g} m)" if margin else ")"),
             segment=0, reason="initial placement")
     return best, mu
+
+
+def _names(names, most: int = 6) -> str:
+    names = list(names)
+    return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
+
+
+def _failure_message(i: int, failures: list, margins: np.ndarray, wps: np.ndarray, scene: Scene, *,
+                     n_rungs: int) -> str:
+    """What failed on segment ``i`` after search, and what a user can do about it.
+
+    ``failures``: (rung, failed SegmentPlan) of every rung at ``mu_min``; ``margins``: the best µ the
+    placement search found at each way-point (both ends are reachable, or planning would not have
+    started).
+    """
+    rung, last = failures[-1]
+    head = last.message if n_rungs == 1 else (
+        f"segment {i} (way-point {i} -> {i + 1}): every planner of the ladder failed: "
+        + "; ".join(f"{r.name}: {o.reason}" for r, o in failures))
+    ends = f"both way-points are reachable (best µ {margins[i]:.2f} N and {margins[i + 1]:.2f} N)"
+    wall = line_blockers(scene, wps[i], wps[i + 1])
+    blocked = (f"; the straight line passes {_names(wall)}, taller than the cable exits: the platform and its "
+               f"cables must go round" if wall else "")
+    budget = any(o.reason.startswith(("time limit", "no exact solution")) or ": no exact solution within" in o.reason
+                 for _, o in failures)
+    hint = ("; budget used up: try a larger --time-limit / --iterations" + ("" if n_rungs > 1 else
+                                                                             " or --planner auto")
+            if budget else ("" if n_rungs > 1 else "; try --planner auto"))
+    return f"{head}. Diagnosis: {ends}{blocked}{hint}"
+
+
+def _partial_plan(scene, opts, wps, parts_b, parts_p, parts_seg, records, robots, bound, i, message, failures,
+                  trials, cur, margins) -> Plan:
+    """The run up to the failure of segment ``i``: the solved segments' samples (not validated as a
+    plan), and a ``failure`` record of where the failing segment stopped; ``stats.success`` is False."""
+    bases, plat = np.concatenate(parts_b), np.concatenate(parts_p)
+    seg = np.concatenate(parts_seg)
+    mu = segment_margins(bases, plat, seg, robots)
+    stuck = []
+    for rung, o in failures:
+        entry = {"planner": rung.name, "reason": o.reason, "message": o.message}
+        if o.bases is not None and o.platform is not None and len(o.bases) > 1:
+            entry["reached"] = {"bases": o.bases, "platform": o.platform}
+        if "stopped_at" in o.details:
+            entry["stopped_at"] = o.details["stopped_at"]
+        stuck.append(entry)
+    failure = {"segment": i, "from": i, "to": i + 1, "message": message, "start_bases": cur,
+               "best_mu_from": float(margins[i]), "best_mu_to": float(margins[i + 1]),
+               "attempts": trials, "planners": stuck}
+    lb, lp = path_lengths(bases, plat)
+    stats = PlanStats(success=False, mu_min=float(mu.min()), mu_mean=float(mu.mean()), base_path_length=lb,
+                      platform_path_length=lp, n_samples=int(bases.shape[0]), seed=int(opts.seed), timed=False,
+                      validated=False, mu_bound=None if bound is None else float(bound),
+                      extra={"failure": failure})
+    samples = Samples(np.arange(bases.shape[0], dtype=np.float64), seg, bases, plat, mu)
+    return Plan(scene=scene.name, planner=opts.label, robot=scene.robot, waypoints=wps,
+                tasks=tuple(w.task for w in scene.waypoints), bounds=np.asarray(scene.bounds, dtype=np.float64),
+                obstacles=tuple(Obstacle(o.name, tuple(o.center), o.radius, o.height) for o in scene.obstacles),
+                samples=samples, segments=tuple(records), stats=stats)
 
 
 def _within(scene: Scene, p: np.ndarray, c: float) -> str | None:

@@ -19,6 +19,13 @@ timeline ``sample`` (sample index; plus ``time``, a duration in seconds, when
     so far, refreshed at <= 100 key samples, <= 200 vertices each), ``plots/mu`` (µ [N], one
     value per sample, exactly ``plan.samples.mu``), ``plots/tensions/<j>`` [N]; 2-D twins under
     ``top/``.
+    ``log/segments`` (at each segment's first sample: which planner, and which rung of the
+    ``auto`` ladder, produced it).
+a failed run (``stats.success`` false, its ``stats.extra["failure"]``; static)
+    ``failure/message`` (the reason, as text), ``world/failure/start`` and ``top/failure/start`` (the
+    bases where the failing segment started, and its target way-point), ``world/failure/<planner>``
+    (each planner's path as far as it got, platform and bases) and ``world/failure/<planner>/stopped``
+    (the bases where it stopped, red).
 timeline ``iteration`` (the search; segments one after the other)
     greedy segments (a :class:`~mcdpr_ompl.plan.GreedyHistory`): ``plots/search_mu`` (µ of configuration k at
     iteration k), ``world/search/bases`` (configuration k, with headings), ``world/search/steps``
@@ -462,6 +469,55 @@ def _log_tree(wr: _Writer, i: int, edges: np.ndarray, offset: int, span: int) ->
     wr.columns(f"top/search/tree/{i}", idx, rr.LineStrips2D.columns(strips=_segments(_flip(strips))).partition(counts))
 
 
+def _log_segments(wr: _Writer, pa: Plan) -> None:
+    """Which planner (and rung of the ``auto`` ladder) produced each segment, at its first sample."""
+    rr = wr.rr
+    if not pa.segments or not pa.n_samples:
+        return
+    rows = np.array([min(s.sample_start, pa.n_samples - 1) for s in pa.segments], dtype=np.int64)
+    text = [f"segment {s.index}->{s.to}: {s.planner}" + (f" (ladder rung {s.details['rung']!r})"
+                                                         if "rung" in s.details else "")
+            + f", µ min {s.mu_min:.2f} N" for s in pa.segments]
+    cols = [rr.TimeColumn("sample", sequence=rows)]
+    if pa.timed:
+        cols.append(rr.TimeColumn("time", duration=pa.samples.t[rows]))
+    wr.columns("log/segments", cols, rr.TextLog.columns(text=text, level=["INFO"] * len(text)))
+
+
+def _log_failure(wr: _Writer, pa: Plan) -> None:
+    """Where a failed run stopped: its message, the failing segment's start, each planner's reach."""
+    rr = wr.rr
+    f = pa.stats.extra.get("failure")
+    if not isinstance(f, dict):
+        return
+    red = [220, 30, 30]
+    wr.static("failure/message", rr.TextDocument(str(f.get("message", "planning failed"))))
+    start = np.asarray(f.get("start_bases", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
+    to = int(f.get("to", -1))
+    target = pa.waypoints[to][None] if 0 <= to < pa.waypoints.shape[0] else np.zeros((0, 3))
+    if start.size:
+        pts = np.vstack([np.column_stack([start[:, :2], np.full(len(start), 0.05)]), target])
+        labels = [f"start base {j}" for j in range(len(start))] + ["target"] * len(target)
+        wr.static("world/failure/start", rr.Points3D(pts, radii=0.09, colors=[[250, 160, 0]], labels=labels))
+        wr.static("top/failure/start", rr.Points2D(_flip(pts), radii=0.1, colors=[[250, 160, 0]], draw_order=7.0))
+    for k, entry in enumerate(f.get("planners", [])):
+        if not isinstance(entry, dict):
+            continue
+        name = _entity(rr, "world", "failure", f"{k}-{entry.get('planner', 'planner')}")
+        reached = entry.get("reached")
+        if isinstance(reached, dict):
+            b = np.asarray(reached.get("bases"), dtype=np.float64).reshape(-1, 4, 3)
+            pl = np.asarray(reached.get("platform"), dtype=np.float64).reshape(-1, 3)
+            base_xyz = np.concatenate([b[:, :, :2], np.full(b.shape[:2] + (1,), 0.01)], axis=2)
+            wr.static(name, rr.LineStrips3D([pl] + [base_xyz[:, j] for j in range(4)], colors=[red], radii=0.012))
+        stop = entry.get("stopped_at")
+        if isinstance(stop, dict) and stop.get("bases") is not None:
+            b = np.asarray(stop["bases"], dtype=np.float64).reshape(-1, 3)
+            wr.static(name + "/stopped", rr.Points3D(np.column_stack([b[:, :2], np.full(len(b), 0.05)]),
+                                                      radii=0.1, colors=[red],
+                                                      labels=[f"{entry.get('planner')} stopped"] * len(b)))
+
+
 def _log_properties(wr: _Writer, pa: Plan) -> None:
     rr = wr.rr
     name = " · ".join(s for s in (pa.scene, pa.planner) if s) or "mcdpr plan"
@@ -539,6 +595,8 @@ def write_recording(path, plan: Plan | dict, *, include_search: bool = True, rec
         _log_scene(wr, pa)
         if pa.n_samples:
             _log_motion(wr, pa)
+            _log_segments(wr, pa)
+        _log_failure(wr, pa)
         if include_search:
             _log_search(wr, pa)
         rec.disconnect()

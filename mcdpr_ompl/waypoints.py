@@ -25,7 +25,7 @@ from scipy.sparse.csgraph import dijkstra
 from .errors import InputError, PlanningFailed
 from .scene import Scene, Waypoint
 
-__all__ = ["clearance_route", "insert_via_points", "grid_graph"]
+__all__ = ["clearance_route", "insert_via_points", "grid_graph", "sealed_off", "line_blockers"]
 
 _C_MIN = 0.05
 
@@ -151,3 +151,53 @@ def insert_via_points(scene: Scene, spacing: float = 0.6, *, resolution: float =
             out.extend(Waypoint((float(xi), float(yi), float(zi)), "via") for xi, yi, zi in zip(x, y, zz))
         out.append(w1)
     return replace(scene, waypoints=tuple(out))
+
+
+def _tall(scene: Scene):
+    """The obstacles at least as tall as the cable exits: no cable and no platform passes over them
+    (the platform hangs below the exits, and a cable runs between the exit height and the platform)."""
+    return [o for o in scene.obstacles if o.height >= scene.robot.exit_height]
+
+
+def sealed_off(scene: Scene, a, b) -> tuple[str, ...] | None:
+    """Obstacles that close every route of the platform between way-points ``a`` and ``b``, or None.
+
+    A proof, not a search: the platform (x, y) must stay outside every obstacle at least as tall
+    as the cable exits, since it hangs below them (``robot.exit_height``) and the cables run from
+    the exits down to it. If ``a`` and ``b`` (shape (3,) [m]) lie in different connected parts of
+    the floor minus those footprints, no plan joins them. The footprints are inscribed polygons
+    (slightly smaller than the discs), so a passage the discs leave is never taken for a wall.
+
+    Returns the names of the tall obstacles bounding ``a``'s part of the floor when it is sealed
+    from ``b``'s (every name, unnamed ones as ``obstacle-k``), else None.
+    """
+    import shapely
+
+    tall = _tall(scene)
+    if not tall:
+        return None
+    xmin, ymin, xmax, ymax = scene.bounds
+    discs = [shapely.Point(o.center[0], o.center[1]).buffer(o.radius, quad_segs=16) for o in tall]
+    free = shapely.box(xmin, ymin, xmax, ymax).difference(shapely.unary_union(discs))
+    parts = list(getattr(free, "geoms", [free]))
+    pa, pb = shapely.Point(a[0], a[1]), shapely.Point(b[0], b[1])
+    ka = [k for k, g in enumerate(parts) if g.covers(pa)]
+    kb = [k for k, g in enumerate(parts) if g.covers(pb)]
+    if not ka or not kb or set(ka) & set(kb):
+        return None                  # inside a footprint (reported elsewhere), or connected
+    edge = parts[ka[0]].boundary.buffer(1e-6)
+    return tuple(o.name for o, d in zip(tall, discs) if d.intersects(edge))
+
+
+def line_blockers(scene: Scene, a, b) -> tuple[str, ...]:
+    """The obstacles taller than the cable exits whose footprint the straight platform line
+    ``a`` -> ``b`` (shape (3,) [m]) crosses: the platform must go round them, with its cables."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    d = b[:2] - a[:2]
+    out = []
+    for o in _tall(scene):
+        c = np.asarray(o.center, dtype=np.float64) - a[:2]
+        t = float(np.clip(c @ d / (d @ d), 0.0, 1.0)) if d @ d > 0 else 0.0
+        if math.hypot(*(c - t * d)) < o.radius:
+            out.append(o.name)
+    return tuple(out)

@@ -35,8 +35,8 @@ def wheel(tmp_path_factory) -> Path:
 def test_wheel_holds_every_module(wheel):
     source = {p.relative_to(ROOT).as_posix() for p in (ROOT / "mcdpr_ompl").rglob("*.py")}
     assert "mcdpr_ompl/sampling/solve.py" in source            # a subpackage: the case a fixed list misses
-    scenes = {p.relative_to(ROOT).as_posix() for p in (ROOT / "mcdpr_ompl" / "scenes").glob("*.toml")}
-    assert len(scenes) >= 5
+    scenes = {p.relative_to(ROOT).as_posix() for p in (ROOT / "mcdpr_ompl" / "scenes").rglob("*.toml")}
+    assert len(scenes) >= 5 and any("/hard/" in s for s in scenes)
     with zipfile.ZipFile(wheel) as z:
         packed = set(z.namelist())
     assert source - packed == set()

@@ -89,7 +89,9 @@ class OmplSegmentPlanner:
                 break
             out = self._once(task, attempt, left)
             if not out.solved:
-                first = first or out
+                # keep the attempt that got farthest (what a partial plan shows of the failure)
+                if first is None or (out.bases is not None and (first.bases is None or len(out.bases) > len(first.bases))):
+                    first = out
                 continue
             out.details["attempt"] = attempt
             return out
@@ -139,7 +141,8 @@ class OmplSegmentPlanner:
             remaining = deadline - clock()
             if remaining <= 0.05:
                 return SegmentPlan.failed(f"{task.where()}: time limit used up after {len(stats_list)} "
-                                          f"sub-problems, {len(queue)} left", "time limit")
+                                          f"sub-problems, {len(queue)} left", "time limit",
+                                          **_reached(parts_b, parts_p, q))
             budget = remaining
             if not o.first_solution:
                 # an optimising planner uses its whole budget: share what is left among the sub-problems left
@@ -154,7 +157,8 @@ class OmplSegmentPlanner:
                     continue
                 where = (f"way-point {i + 1}" if len(queue) == 1
                          else f"an intermediate target ({len(queue) - 1} more after it)")
-                return SegmentPlan.failed(f"{task.where()}, towards {where}: {res.message}", res.reason)
+                return SegmentPlan.failed(f"{task.where()}, towards {where}: {res.message}", res.reason,
+                                          **_reached(parts_b, parts_p, q))
             b = res.bases.copy()
             b[:, :, 2] = wrap_angle(b[:, :, 2])
             parts_b.append(b[1:])
@@ -184,6 +188,16 @@ class OmplSegmentPlanner:
             details={"sub_problems": len(targets), "smoothed_spans": int(sp.smoothed_spans.sum()),
                      "spans": int(sp.smoothed_spans.size), "smoothing_repairs": sp.repairs},
             times={"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0})
+
+
+def _reached(parts_b: list, parts_p: list, target: np.ndarray) -> dict:
+    """The fields of a failed :class:`SegmentPlan` that say where it stopped: the raw path of the
+    solved sub-problems (bases (K, 4, 3), platform (K, 3); not smoothed, not re-checked as a plan)
+    and the target it was heading for."""
+    bases, plat = np.concatenate(parts_b), np.concatenate(parts_p)
+    return {"bases": bases, "platform": plat,
+            "details": {"stopped_at": {"target": np.asarray(target, float), "bases": bases[-1],
+                                       "platform": plat[-1]}}}
 
 
 def _straight_misses(goals, bases, p_from, p_to, evaluator: ValidityEvaluator, n: int = 8):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["FOLDER", "names", "path"]
+__all__ = ["FOLDER", "names", "hard_names", "path"]
 
 #: The folder holding the ``*.toml`` scene files.
 FOLDER = Path(__file__).resolve().parent
@@ -22,8 +22,14 @@ def names() -> list[str]:
     return sorted(p.stem for p in FOLDER.glob("*.toml"))
 
 
+def hard_names() -> list[str]:
+    """The hard scenes (``hard/<family>_<variant>``, see ``scenes/hard/README.md``), sorted; ``path``
+    takes these names too."""
+    return sorted(f"hard/{p.stem}" for p in (FOLDER / "hard").glob("*.toml"))
+
+
 def path(name: str) -> Path:
-    """The file of the shipped scene ``name`` (e.g. ``"paper_fig4"``; ``.toml`` optional).
+    """The file of the shipped scene ``name`` (e.g. ``"paper_fig4"``, ``"hard/forest_a"``; ``.toml`` optional).
 
     Raises
     ------
@@ -35,5 +41,5 @@ def path(name: str) -> Path:
     stem = name[:-5] if name.endswith(".toml") else name
     f = FOLDER / f"{stem}.toml"
     if not f.is_file():
-        raise InputError(f"no shipped scene {name!r}; shipped: {', '.join(names())}")
+        raise InputError(f"no shipped scene {name!r}; shipped: {', '.join(names() + hard_names())}")
     return f
