@@ -648,7 +648,8 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=fmt)
     c.add_argument("scenes", nargs="*", metavar="SCENE", help="scene files (TOML)")
     c.add_argument("--planners", metavar="LIST",
-                   help=f"comma-separated: greedy, ompl:<Name> with Name one of {', '.join(OMPL_PLANNERS)} "
+                   help=f"comma-separated: greedy, ompl:<Name> with Name one of {', '.join(OMPL_PLANNERS)}, "
+                        "auto (the ladder of `mcdpr plan --planner auto`; auto:<Name> with another OMPL planner) "
                         "(default greedy,ompl:RRTConnect)")
     c.add_argument("--runs", type=_positive_int, help="seeded runs per sampling planner and scene (default 5)")
     c.add_argument("--time-limit", type=_positive_float, metavar="S",

@@ -90,7 +90,9 @@ Progress = Callable[[int, int, "RunRecord"], None]
 
 
 def parse_planner_spec(spec: str) -> tuple[str, str | None]:
-    """``"greedy"`` -> ``("greedy", None)``; ``"ompl:RRTstar"`` -> ``("ompl", "RRTstar")``.
+    """``"greedy"`` -> ``("greedy", None)``; ``"ompl:RRTstar"`` -> ``("ompl", "RRTstar")``;
+    ``"auto"`` -> ``("auto", "RRTConnect")`` (the ladder of ``--planner auto``; ``"auto:<Name>"`` with
+    another OMPL planner on its sampling rungs).
 
     ``"ompl"`` alone means the default OMPL planner (``OmplOptions().planner``); the comparison
     then labels it ``"ompl:<Name>"``. Unknown names are an :class:`InputError` listing the choices.
@@ -100,13 +102,15 @@ def parse_planner_spec(spec: str) -> tuple[str, str | None]:
     s = spec.strip()
     if s == "greedy":
         return "greedy", None
-    if s == "ompl" or s.startswith("ompl:"):
-        name = s[5:].strip() if s.startswith("ompl:") else OmplOptions.planner
-        if name not in OMPL_PLANNERS:
-            raise InputError(f"planner spec {spec!r}: unknown OMPL planner {name!r}; choose one of "
-                             f"{', '.join(OMPL_PLANNERS)}")
-        return "ompl", name
-    raise InputError(f"planner spec {spec!r}: expected 'greedy' or 'ompl:<Name>' (e.g. 'ompl:RRTConnect')")
+    for kind in ("ompl", "auto"):
+        if s == kind or s.startswith(kind + ":"):
+            name = s[len(kind) + 1:].strip() if ":" in s else OmplOptions.planner
+            if name not in OMPL_PLANNERS:
+                raise InputError(f"planner spec {spec!r}: unknown OMPL planner {name!r}; choose one of "
+                                 f"{', '.join(OMPL_PLANNERS)}")
+            return kind, name
+    raise InputError(f"planner spec {spec!r}: expected 'greedy', 'ompl:<Name>' (e.g. 'ompl:RRTConnect') or "
+                     f"'auto' (the ladder, with the default OMPL planner; 'auto:<Name>' with another)")
 
 
 @dataclass(frozen=True)
@@ -431,9 +435,9 @@ def _ompl_log(res: ComparisonResult, scene: str) -> str:
            f"{len(planners)} planners"]
     for p in planners:
         rs = [r for r in rows if r.planner == p]
-        kind, name = p.split(":", 1) if ":" in p else (p, None)
+        kind, name = p.split(":", 1) if ":" in p else (p, None if p == "greedy" else OmplOptions.planner)
         common = {"deterministic": int(kind == "greedy")}
-        if kind == "ompl":
+        if kind != "greedy":
             common.update(resolved)
             common["planner"] = name
         out.append(p)
@@ -482,7 +486,7 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
         lb, lp = path_lengths(bases, plat)
         ok, why = rep.ok, ("" if rep.ok else f"re-check: {rep.first(1)[0]} ({rep.summary()})")
         first = [getattr(seg.history, "time_to_first_solution_s", None) for seg in plan.segments]
-        first_s = (float(sum(first)) if kind == "ompl" and first and all(isinstance(x, (int, float)) for x in first)
+        first_s = (float(sum(first)) if kind != "greedy" and first and all(isinstance(x, (int, float)) for x in first)
                    else math.nan)
         vals = dict(first_solution_s=first_s, mu_min=float(mu.min()), mu_mean=float(mu.mean()),
                     base_path_length_total=float(lb.sum()),
@@ -668,7 +672,8 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     _check_budget(time_limit, iterations, runs, seed)
     if isinstance(planners, str):
         planners = [planners]
-    specs = [("greedy" if k == "greedy" else f"ompl:{n}", k, n) for k, n in map(parse_planner_spec, planners)]
+    specs = [("greedy" if k == "greedy" else "auto" if k == "auto" and n == OmplOptions.planner else f"{k}:{n}", k, n)
+             for k, n in map(parse_planner_spec, planners)]
     if not specs:
         raise InputError("compare: no planners given")
     if len({s for s, _, _ in specs}) != len(specs):
@@ -696,7 +701,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
             opts = replace_options(plan_options, **over)
         else:
             opts = PlanOptions.from_scene(sc, **over)
-        if kind == "ompl" and iterations is not None:
+        if kind != "greedy" and iterations is not None:
             # an iteration-bounded campaign: the raised tries end on their iterations too (their
             # quick wall-clock cap would make the plans depend on the machine's load)
             opts = replace_options(opts, margin={"trial_time_limit": opts.ompl.time_limit or opts.margin.trial_time_limit})
@@ -707,7 +712,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
         for spec, kind, name in specs:
             n = 1 if kind == "greedy" else int(runs)
             for k in range(n):
-                o = {**extra, **budget, "planner": name} if kind == "ompl" else {}
+                o = {**extra, **budget, "planner": name} if kind != "greedy" else {}
                 opts = options(sc, kind, k, o)
                 jobs.append((run_identity(sc, spec, opts, run_timeout), sc, spec, kind, k, opts))
     if store is not None and not isinstance(store, RunStore):
@@ -724,7 +729,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     info = {sc.name: {"path": str(sc.source), "obstacles": len(sc.obstacles), "waypoints": len(sc.waypoints)}
             for sc in scenes}
     for _, sc, _, kind, _, opts in jobs:
-        if kind == "ompl":
+        if kind != "greedy":
             info[sc.name]["ompl_resolved"] = {k: v for k, v in option_dict(opts.ompl).items() if k != "planner"}
     by_key = {key: (sc, spec, kind, k, opts) for key, sc, spec, kind, k, opts in jobs}
     done: dict[str, RunRecord] = {key: _record_from_entry(recorded[key]) for key in by_key if key in recorded}

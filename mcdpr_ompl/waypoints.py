@@ -186,7 +186,10 @@ def sealed_off(scene: Scene, a, b) -> tuple[str, ...] | None:
     if not ka or not kb or set(ka) & set(kb):
         return None                  # inside a footprint (reported elsewhere), or connected
     edge = parts[ka[0]].boundary.buffer(1e-6)
-    return tuple(o.name for o, d in zip(tall, discs) if d.intersects(edge))
+    line = shapely.LineString([(a[0], a[1]), (b[0], b[1])])
+    wall = sorted((line.distance(shapely.Point(o.center)), k) for k, (o, d) in enumerate(zip(tall, discs))
+                  if d.intersects(edge))
+    return tuple(tall[k].name for _, k in wall)
 
 
 def line_blockers(scene: Scene, a, b) -> tuple[str, ...]:

@@ -1,0 +1,168 @@
+"""Hard scenes: the ``auto`` ladder, proofs of impossibility, failures that say why, failed-run records.
+
+The sealed-off proof is checked against a brute-force oracle (a fine raster of the floor and a flood
+fill, no shapely); plans of the hard scene library are checked by the gate and by ``oracle.check_plan``
+(which shares no code with it).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from mcdpr_ompl import PlanOptions, PlanningFailed, load_scene, plan_scene, read_plan
+from mcdpr_ompl.cli import main
+from mcdpr_ompl.pipeline import ladder
+from mcdpr_ompl.scene import Obstacle, parse_scene
+from mcdpr_ompl.waypoints import line_blockers, sealed_off
+
+ROOT = Path(__file__).resolve().parents[1]
+INFEASIBLE = Path(__file__).parent / "fixtures" / "infeasible"
+
+FLOOR = """
+name = "walls"
+[floor]
+bounds = [0.0, 0.0, 6.0, 4.0]
+[[waypoints]]
+position = [1.0, 2.0, 0.8]
+[[waypoints]]
+position = [5.0, 2.0, 0.8]
+"""
+
+
+# ------------------------------------------------------------------------------ the sealed-off proof
+def _raster_connected(scene, a, b, grow: float, h: float = 0.015) -> bool:
+    """Brute force: are a and b in one 4-connected part of the floor raster minus the tall discs
+    grown by ``grow`` [m]?"""
+    xmin, ymin, xmax, ymax = scene.bounds
+    xs = np.arange(xmin + h / 2, xmax, h)
+    ys = np.arange(ymin + h / 2, ymax, h)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    free = np.ones(gx.shape, dtype=bool)
+    for o in scene.obstacles:
+        if o.height >= scene.robot.exit_height:
+            free &= np.hypot(gx - o.center[0], gy - o.center[1]) >= o.radius + grow
+    lab, _ = ndimage.label(free)
+
+    def cell(p):
+        return lab[int((p[0] - xmin) / h), int((p[1] - ymin) / h)]
+
+    return cell(a) != 0 and cell(a) == cell(b)
+
+
+def _random_wall_scene(rng):
+    """A floor crossed at x = 3 by a line of discs with random gaps, plus a few random posts."""
+    base = parse_scene(FLOOR)
+    obs = []
+    low = rng.uniform() < 0.3                 # a wall with a low disc or two (a passage for the platform)
+    y, r = 0.0, rng.uniform(0.2, 0.45)
+    while y < 4.2:
+        obs.append(Obstacle(f"w{len(obs)}", (3.0 + rng.uniform(-0.05, 0.05), y), r,
+                            float(rng.choice([0.9, 1.2]) if low and rng.uniform() < 0.15 else 2.4)))
+        r_next = rng.uniform(0.2, 0.45)
+        y += rng.uniform(0.5, 1.08) * (r + r_next)      # a gap where the factor exceeds 1
+        r = r_next
+    for k in range(3):
+        obs.append(Obstacle(f"p{k}", (float(rng.uniform(1.5, 4.5)), float(rng.uniform(0.3, 3.7))),
+                            float(rng.uniform(0.1, 0.5)), float(rng.choice([0.7, 2.4]))))
+    return replace(base, obstacles=tuple(obs))
+
+
+def test_sealed_off_agrees_with_a_raster_flood_fill():
+    rng = np.random.default_rng(7)
+    decided = {True: 0, False: 0}
+    for _ in range(250):
+        scene = _random_wall_scene(rng)
+        a, b = scene.waypoint_array
+        if any(math.hypot(p[0] - o.center[0], p[1] - o.center[1]) < o.radius + 0.02
+               for o in scene.obstacles for p in (a, b)):
+            continue
+        open_wide = _raster_connected(scene, a, b, grow=0.02)     # connected even with discs grown 2 cm
+        open_tight = _raster_connected(scene, a, b, grow=-0.02)   # connected once they shrink 2 cm
+        wall = sealed_off(scene, a, b)
+        if open_wide:
+            assert wall is None
+            decided[False] += 1
+        elif not open_tight:
+            assert wall, "the raster finds no passage, the proof must say so"
+            assert all(scene.obstacles[[o.name for o in scene.obstacles].index(n)].height >= 1.2 for n in wall)
+            decided[True] += 1
+    assert decided[True] >= 15 and decided[False] >= 15, decided        # both answers were exercised
+
+
+def test_low_obstacles_never_seal_and_line_blockers_names_the_tall_ones():
+    base = parse_scene(FLOOR)
+    low = tuple(Obstacle(f"w{k}", (3.0, 0.2 * k), 0.15, 1.1) for k in range(21))        # 1.1 m < exits
+    scene = replace(base, obstacles=low)
+    a, b = scene.waypoint_array
+    assert sealed_off(scene, a, b) is None and line_blockers(scene, a, b) == ()
+    tall = replace(base, obstacles=low[:10] + (Obstacle("pillar", (3.0, 2.0), 0.3, 2.4),) + low[11:])
+    assert line_blockers(tall, a, b) == ("pillar",)
+    sealed = replace(base, obstacles=tuple(replace(o, height=2.4) for o in low))
+    assert set(sealed_off(sealed, a, b)) <= {o.name for o in low} and len(sealed_off(sealed, a, b)) >= 10
+
+
+def test_a_sealed_segment_fails_at_once_naming_the_wall(tmp_path, capsys):
+    scene = replace(parse_scene(FLOOR), obstacles=tuple(Obstacle(f"wall-{k}", (3.0, 0.25 * k), 0.2, 2.4)
+                                                          for k in range(17)))
+    with pytest.raises(PlanningFailed) as e:
+        plan_scene(scene, PlanOptions.from_scene(scene, planner="auto"))
+    assert e.value.segment == 0 and e.value.reason == "sealed off by tall obstacles"
+    assert "wall-8" in str(e.value) and e.value.partial is None
+
+
+# ------------------------------------------------------------------------------------- the ladder
+def test_ladder_rungs():
+    opts = PlanOptions(planner="auto", seed=5, ompl={"iterations": 1000, "time_limit": 10.0})
+    rungs = ladder(opts)
+    assert [r.options.planner for r in rungs] == ["greedy", "ompl", "ompl"]
+    assert [r.raise_mu for r in rungs] == [True, True, False]
+    assert rungs[1].options.ompl.iterations == 1000 and rungs[2].options.ompl.iterations == 4000
+    assert rungs[2].options.ompl.time_limit == 40.0
+    assert rungs[1].options.seed == 5 and rungs[2].options.seed == 5 + opts.auto.seed_stride
+    assert [r.name for r in ladder(PlanOptions(planner="ompl"))] == ["ompl:RRTConnect"]
+    no_greedy = ladder(replace(opts, auto={"greedy": False, "growth": (1.0, 2.0, 8.0)}))
+    assert [r.options.ompl.iterations for r in no_greedy] == [1000, 2000, 8000]
+    with pytest.raises(Exception, match="auto.growth"):
+        PlanOptions(planner="auto", auto={"greedy": False, "growth": ()})
+
+
+# ------------------------------------------------------------------- failure after search, its record
+def test_failed_run_record_and_recording_are_never_a_plan(tmp_path, capsys):
+    scene = INFEASIBLE / "slit_wall.toml"
+    out, rrd = tmp_path / "failed.json", tmp_path / "failed.rrd"
+    rc = main(["plan", str(scene), "--planner", "ompl", "--first-solution", "--iterations", "100",
+               "--no-timings", "--plan-out", str(out), "--rrd", str(rrd), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "segment 0" in err and "both way-points are reachable" in err and "budget used up" in err
+    assert "Traceback" not in err
+    d = json.loads(out.read_text())
+    assert d["stats"]["success"] is False and d["stats"]["validated"] is False
+    f = d["stats"]["failure"]
+    assert f["segment"] == 0 and f["to"] == 1 and np.asarray(f["start_bases"]).shape == (4, 3)
+    assert f["planners"] and all("reason" in p for p in f["planners"])
+    stop = [p["stopped_at"] for p in f["planners"] if "stopped_at" in p]
+    assert stop and np.asarray(stop[0]["bases"]).shape == (4, 3)
+    assert rrd.read_bytes()[:4] == b"RRF2"
+    # verify says it is not a plan (exit 1); export and plot refuse it (exit 2)
+    assert main(["verify", str(scene), str(out)]) == 1
+    assert "not a plan" in capsys.readouterr().out
+    assert main(["export", str(out), "-o", str(tmp_path / "t.csv")]) == 2
+    assert main(["plot", str(out), "-o", str(tmp_path / "f.png")]) == 2
+    assert not (tmp_path / "t.csv").exists() and not (tmp_path / "f.png").exists()
+    assert read_plan(out).stats.success is False
+
+
+def test_check_flags_blocked_and_sealed_segments(capsys):
+    assert main(["check", str(ROOT / "scenes" / "hard" / "wall_doorway_a.toml"), "--samples", "500"]) == 0
+    text = capsys.readouterr().out
+    assert "µ bound" in text and "straight line blocked for cables by wall-" in text
+    assert main(["check", str(INFEASIBLE / "sealed_wall.toml"), "--samples", "500"]) == 1
+    assert "SEALED" in capsys.readouterr().out
