@@ -403,7 +403,7 @@ def _cmd_verify(args) -> int:
     if not math.isfinite(clearance):
         clearance = 0.0
     robots = scene_segment_robots(scene, wps)
-    if scene.has_payload or len(set(plan.segment_robots())) > 1:
+    if scene.has_payload or any(r != plan.robot for r in plan.segment_robots()):
         recorded = plan.segment_robots()
         for i, (want, got) in enumerate(zip(robots, recorded)):
             if want.platform_mass != got.platform_mass:
@@ -411,7 +411,7 @@ def _cmd_verify(args) -> int:
                                 f"payload makes it {want.platform_mass:g} kg")
     rep = validate_samples(samples, wps, CollisionChecker.from_scene(scene, base_margin=clearance,
                                                                      cable_margin=clearance),
-                           robots=robots if len(set(robots)) > 1 else None)
+                           robots=robots if any(r != scene.robot for r in robots) else None)
     if problems or not rep.ok:
         print(f"{args.plan}: INVALID" + (f" (checked with a clearance of {clearance:g} m)" if clearance else ""))
         for p in problems:

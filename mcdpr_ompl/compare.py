@@ -477,7 +477,7 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
     try:
         s = plan.samples
         robots = scene_segment_robots(scene, scene.waypoint_array)
-        payload = len(set(robots)) > 1
+        payload = any(r != scene.robot for r in robots)
         rep = validate_samples(s, scene.waypoint_array, checker, robots=robots if payload else None)
         bases = np.asarray(s.bases, dtype=np.float64)
         plat = np.asarray(s.platform, dtype=np.float64)

@@ -5,16 +5,19 @@
 1. the options (:meth:`PlanOptions.from_scene` when none are given) and the gate's collision
    checker; every way-point's platform position must be free, and the placement search of
    ``mcdpr check`` must find a valid base placement at every way-point (a fast, honest failure
-   before any planning; its best µ per way-point also gives the µ bound);
-2. the segment planner: :class:`~mcdpr_ompl.greedy_planner.GreedySegmentPlanner` (Algorithm 1,
-   smoothing, Algorithm 2, fallbacks) or :class:`~mcdpr_ompl.sampling.planner.OmplSegmentPlanner`
-   (imported only then: it loads ``ompl``); each runs the shared smoothing stage on its segments;
+   before any planning; its best µ per way-point also gives the µ bound), and no segment may be
+   sealed off by obstacles taller than the cable exits (:func:`~.waypoints.sealed_off`, a proof);
+2. the segment planners (:func:`ladder`): :class:`~mcdpr_ompl.greedy_planner.GreedySegmentPlanner`
+   (Algorithm 1, smoothing, Algorithm 2, fallbacks) or :class:`~mcdpr_ompl.sampling.planner.OmplSegmentPlanner`
+   (imported only then: it loads ``ompl``), or for ``planner="auto"`` greedy, then the sampling
+   planner with growing budgets, segment by segment; each runs the shared smoothing stage on its segments;
 3. the initial placement: the scene's ``[start]``, or the best placement found for way-point 0;
 4. one :class:`~mcdpr_ompl.task.SegmentTask` per way-point pair, from where the bases stopped,
    with the clearance (``opts.clearance``; a preferred one dropped where the segment cannot keep
    it) and µ as the objective: the segment is tried with the validity threshold raised to fractions
-   of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last; a segment that fails at
-   ``mu_min`` too raises :class:`~mcdpr_ompl.errors.PlanningFailed` naming it and the reason;
+   of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last, by each rung of the ladder in
+   turn; a segment that fails at ``mu_min`` on every rung raises :class:`~mcdpr_ompl.errors.PlanningFailed`
+   naming it, the reason and a diagnosis, with the run so far (``partial``, ``success`` False);
 5. the shared post-optimisation of each solved segment (:mod:`.optimise`: shortcuts, corner
    smoothing, µ kept above the segment's floor), with its own seeded generator per segment;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
@@ -97,7 +100,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     t0 = clock()
     margins = waypoint_margins(scene, mu_min=opts.mu_min)
     robots = scene.segment_robots()
-    payload = len(set(robots)) > 1
+    payload = any(r != scene.robot for r in robots)      # a payload on some segment (maybe every one)
     if payload:
         # a way-point touched by a loaded segment must also hold the platform with that load
         for r in sorted(set(robots) - {scene.robot}, key=lambda r: r.platform_mass):
@@ -234,6 +237,12 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                     if tau == opts.mu_min and c == levels[-1]:
                         failures.append((rung, out))
                 if out.solved:
+                    break
+                if r < len(rungs) - 1 and rung.options.planner == "ompl" and _budget_failure(out.reason):
+                    # the sampling budget ran out: the ladder's next rung grows it (dropping the
+                    # preferred clearance is what its last rung tries)
+                    if not failures or failures[-1][1] is not out:
+                        failures.append((rung, out))
                     break
             if out.solved:
                 break
@@ -416,12 +425,16 @@ def _failure_message(i: int, failures: list, margins: np.ndarray, wps: np.ndarra
     wall = line_blockers(scene, wps[i], wps[i + 1])
     blocked = (f"; the straight line passes {_names(wall)}, taller than the cable exits: the platform and its "
                f"cables must go round" if wall else "")
-    budget = any(o.reason.startswith(("time limit", "no exact solution")) or ": no exact solution within" in o.reason
-                 for _, o in failures)
+    budget = any(_budget_failure(o.reason) for _, o in failures)
     hint = ("; budget used up: try a larger --time-limit / --iterations" + ("" if n_rungs > 1 else
                                                                              " or --planner auto")
             if budget else ("" if n_rungs > 1 else "; try --planner auto"))
     return f"{head}. Diagnosis: {ends}{blocked}{hint}"
+
+
+def _budget_failure(reason: str) -> bool:
+    """The sampling planner's reason says its budget (time or iterations) ran out."""
+    return reason.startswith(("time limit", "no exact solution")) or ": no exact solution within" in reason
 
 
 def _partial_plan(scene, opts, wps, parts_b, parts_p, parts_seg, records, robots, bound, i, message, failures,

@@ -280,7 +280,7 @@ def _log_motion(wr: _Writer, pa: Plan) -> None:
     robots = pa.segment_robots()
     seg_mass = np.array([r.platform_mass for r in robots] or [robot.platform_mass])
     mass = seg_mass[np.clip(np.asarray(pa.samples.segment, dtype=np.int64), 0, seg_mass.size - 1)]
-    if np.unique(mass).size > 1:                    # a payload: each sample balances its segment's weight
+    if np.any(mass != robot.platform_mass):         # a payload: each sample balances its segment's weight
         weight = np.zeros((mass.size, 3))
         weight[:, 2] = mass * GRAVITY
         td = tension_distribution(pa.samples.bases, pa.samples.platform, robot, wrench=weight)
@@ -353,7 +353,7 @@ def _log_motion(wr: _Writer, pa: Plan) -> None:
 
     wr.static("plots/mu", rr.SeriesLines(colors=[[20, 20, 20]], names=["µ [N]"], widths=[2.0]))
     wr.columns("plots/mu", every, rr.Scalars.columns(scalars=pa.samples.mu))
-    if np.unique(mass).size > 1:
+    if np.any(mass != robot.platform_mass):
         # a payload: µ of each segment is taken with its platform mass, plotted beside it
         wr.static("plots/platform_mass", rr.SeriesLines(colors=[[90, 90, 200]], names=["platform mass [kg]"],
                                                         widths=[2.0]))

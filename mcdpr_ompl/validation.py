@@ -244,5 +244,5 @@ def validate_plan(plan, checker: CollisionChecker, *, swept: bool = True, robots
     (``robots``: one per segment, default the plan's :meth:`~mcdpr_ompl.plan.Plan.segment_robots`)."""
     if robots is None and hasattr(plan, "segment_robots"):
         rs = plan.segment_robots()
-        robots = rs if len(set(rs)) > 1 else None
+        robots = rs if any(r != plan.robot for r in rs) else None
     return validate_samples(plan.samples, plan.waypoints, checker, swept=swept, robots=robots)

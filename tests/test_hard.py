@@ -16,10 +16,13 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from oracle import check_plan
+
 from mcdpr_ompl import PlanOptions, PlanningFailed, load_scene, plan_scene, read_plan
 from mcdpr_ompl.cli import main
 from mcdpr_ompl.pipeline import ladder
 from mcdpr_ompl.scene import Obstacle, parse_scene
+from mcdpr_ompl.scenes import hard_names, path as scene_path
 from mcdpr_ompl.waypoints import line_blockers, sealed_off
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -166,3 +169,32 @@ def test_check_flags_blocked_and_sealed_segments(capsys):
     assert "µ bound" in text and "straight line blocked for cables by wall-" in text
     assert main(["check", str(INFEASIBLE / "sealed_wall.toml"), "--samples", "500"]) == 1
     assert "SEALED" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------- the hard scene library
+HARD = hard_names()
+#: reproducible: iteration-bounded sampling (no wall-clock cap), first solutions (no raised tries on
+#: a quick clock); what is tested is that the ladder finds a plan, not its quality
+BOUNDED = dict(planner="auto", seed=1, timings=False, margin={"enabled": False}, ompl={"time_limit": None})
+
+
+def test_the_library_has_two_scenes_per_family():
+    families = {}
+    for name in HARD:
+        fam = name.split("/", 1)[1].rsplit("_", 1)[0]
+        families.setdefault(fam, []).append(name)
+    assert set(families) >= {"wall_doorway", "bin_shelf", "forest", "hall", "large_robot"}
+    assert all(len(v) >= 2 for v in families.values()), families
+    for name in HARD:
+        scene = load_scene(scene_path(name))
+        assert scene.description and len(scene.description) > 100          # says what makes it hard
+
+
+@pytest.mark.parametrize("name", HARD)
+def test_auto_solves_every_hard_scene(name):
+    scene = load_scene(scene_path(name))
+    plan = plan_scene(scene, PlanOptions.from_scene(scene, **BOUNDED))
+    assert plan.stats.success and plan.planner == "auto"
+    assert check_plan(plan, scene) == []                       # an oracle that shares no code with the gate
+    assert {s.planner for s in plan.segments} <= {"greedy", "ompl:RRTConnect"}
+    assert all("rung" in s.details for s in plan.segments)

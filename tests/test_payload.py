@@ -166,3 +166,31 @@ def test_the_figure_names_the_mass_of_each_segment(planned):
     fig, _ = _drawn(plan, dpi=80)
     texts = {t.get_text() for leg in _all_legends(fig) for t in leg.get_texts()}
     assert {"P1→P2, 1.5 kg", "P2→P3, 1.5 kg", "P3→P4, 1 kg"} <= texts
+
+
+def test_a_payload_on_every_segment_is_planned_and_checked_with_it():
+    # the pick is the first way-point and the place the last: no segment runs empty, so the plan's
+    # robots all differ from the scene's (once taken for "no payload": the gate checked 1 kg)
+    sc = parse_scene("""
+name = "carry-all-the-way"
+[floor]
+bounds = [0.0, 0.0, 6.0, 5.0]
+[[waypoints]]
+position = [2.0, 2.5, 0.8]
+task = "pick"
+payload = 0.4
+[[waypoints]]
+position = [3.0, 2.5, 0.85]
+[[waypoints]]
+position = [4.0, 2.5, 0.8]
+task = "place"
+""")
+    plan = plan_scene(sc, PlanOptions.from_scene(sc, timings=False))
+    assert [s.details.get("platform_mass") for s in plan.segments] == [1.4, 1.4]
+    heavy = dataclasses.replace(sc.robot, platform_mass=1.4)
+    assert np.allclose(plan.samples.mu, capacity_margin(plan.samples.bases, plan.samples.platform, heavy))
+    checker = CollisionChecker.from_scene(sc)
+    assert validate_plan(plan, checker).ok
+    # checked as if empty, the stored µ would not match: the gate must see the loaded robot
+    light = dataclasses.replace(plan, segments=tuple(dataclasses.replace(s, details={}) for s in plan.segments))
+    assert not validate_plan(light, checker).ok

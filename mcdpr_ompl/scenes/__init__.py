@@ -23,7 +23,7 @@ def names() -> list[str]:
 
 
 def hard_names() -> list[str]:
-    """The hard scenes (``hard/<family>_<variant>``, see ``scenes/hard/README.md``), sorted; ``path``
+    """The hard scenes (``hard/<family>_<variant>``, listed in the README), sorted; ``path``
     takes these names too."""
     return sorted(f"hard/{p.stem}" for p in (FOLDER / "hard").glob("*.toml"))
 
