@@ -198,3 +198,20 @@ def test_auto_solves_every_hard_scene(name):
     assert check_plan(plan, scene) == []                       # an oracle that shares no code with the gate
     assert {s.planner for s in plan.segments} <= {"greedy", "ompl:RRTConnect"}
     assert all("rung" in s.details for s in plan.segments)
+
+
+@pytest.mark.parametrize("name, reason, words", [
+    ("corner_unreachable", "way-point unreachable", ["way-point 1", "unreachable"]),
+    ("heavy_payload", "payload too heavy", ["way-point 0", "4 kg"]),
+    ("wall_doorway_sealed", "sealed off by tall obstacles", ["cannot be reached from way-point 0", "wall-"]),
+    ("sealed_wall", "sealed off by tall obstacles", ["cannot be reached", "wall-8"]),
+])
+def test_impossible_variants_fail_before_any_search_with_the_reason(name, reason, words, capsys):
+    scene = load_scene(INFEASIBLE / f"{name}.toml")
+    with pytest.raises(PlanningFailed) as e:
+        plan_scene(scene, PlanOptions.from_scene(scene, planner="auto"))
+    assert e.value.reason == reason and e.value.partial is None          # nothing was searched
+    assert all(w in str(e.value) for w in words), str(e.value)
+    assert main(["plan", str(INFEASIBLE / f"{name}.toml"), "--planner", "auto", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "no feasible plan" in err and "Traceback" not in err
