@@ -197,16 +197,32 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
 
     parts_b, parts_p, parts_seg, records, used = [start[None]], [wps[0][None]], [np.array([0])], [], []
     cur, n_before = start, 1
-    for i in range(n_seg):
+    # the platform mass each segment is planned with: its own, or the next segment's where the bases it
+    # left could not hold the next mass (a pick): that segment is planned again, ending where they can
+    plan_robot, starts, sizes = list(robots), [], []
+    i = 0
+    while i < n_seg:
         tell("segment", i)
         report = (lambda done, total, what, i=i: tell("step", i, done=done, total=total, what=what)) if progress else None
         trials = []
-        rob = robots[i]
-        mu_start = float(capacity_margin(cur, wps[i], rob))
+        rob = plan_robot[i]
+        starts[i:] = [cur]
+        mu_start = float(capacity_margin(cur, wps[i], robots[i]))
         if payload and mu_start <= opts.mu_min:
+            if i > 0 and plan_robot[i - 1] == robots[i - 1] != robots[i]:
+                plan_robot[i - 1] = robots[i]
+                for part in (parts_b, parts_p, parts_seg):
+                    part.pop()
+                records.pop()
+                used.pop()
+                n_before -= sizes.pop()
+                i -= 1
+                cur = starts[i]
+                continue
             raise PlanningFailed(
                 f"segment {i}: the bases that reached way-point {i} {wps[i].tolist()} cannot hold the platform with "
-                f"its payload ({rob.platform_mass:g} kg): µ = {mu_start:.3f} N <= {opts.mu_min:g} N there",
+                f"its payload ({robots[i].platform_mass:g} kg): µ = {mu_start:.3f} N <= {opts.mu_min:g} N there"
+                + (f" (segment {i - 1} was planned again with that mass, in vain)" if i > 0 else ""),
                 segment=i, reason="payload too heavy")
         failures = []                 # (rung, the failed SegmentPlan) at mu_min, for the message
         wall = line_blockers(scene, wps[i], wps[i + 1])
@@ -257,7 +273,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
             out.details["fallback"] = r
         out.details["clearance"] = c
         if payload:
-            out.details["platform_mass"] = rob.platform_mass
+            out.details["platform_mass"] = robots[i].platform_mass
         used.append(c)
         if opts.margin.enabled or len(levels) > 1 or len(rungs) > 1:
             out.details.update(mu_floor=tau, margin_trials=trials)
@@ -269,7 +285,18 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
             out.bases, out.platform, out.mu = opt.bases, opt.platform, opt.mu
             out.details["optimise"] = opt.details
             out.times["optimise"] = clock() - t0
+        if rob != robots[i]:
+            # planned with the next segment's mass: it must hold its own too, all the way
+            out.mu = capacity_margin(out.bases, out.platform, robots[i])
+            if not (out.mu > opts.mu_min).all():
+                raise PlanningFailed(
+                    f"segment {i + 1}: the bases that reached way-point {i + 1} {wps[i + 1].tolist()} cannot hold the "
+                    f"platform with its payload ({rob.platform_mass:g} kg), and segment {i} planned with that mass "
+                    f"loses µ with its own ({robots[i].platform_mass:g} kg): {float(out.mu.min()):.3f} N",
+                    segment=i + 1, reason="payload too heavy")
+            out.details["planned_with_mass"] = rob.platform_mass
         k = out.bases.shape[0] - 1
+        sizes.append(k)
         parts_b.append(out.bases[1:])
         parts_p.append(out.platform[1:])
         parts_seg.append(np.full(k, i))
@@ -282,6 +309,7 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
             stage[key] = stage.get(key, 0.0) + v
         cur, n_before = out.bases[-1], n_before + k
         tell("segment-done", i, record=records[-1])
+        i += 1
 
     bases = _hold_still(np.concatenate(parts_b))
     plat = np.concatenate(parts_p)
