@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -320,7 +321,7 @@ def cable_hits(bases, platform, obstacles, exit_height, n_points=CABLE_POINTS) -
     return hits
 
 
-def check_plan(plan, scene, *, n_mu: int = 40, seed: int = 0) -> list[str]:
+def check_plan(plan, scene, *, n_mu: int = 40, seed: int = 0, robots=None) -> list[str]:
     """Every rule of the plan format checked independently; returns the problems (``[]``: plan OK).
 
     Parameters
@@ -329,6 +330,8 @@ def check_plan(plan, scene, *, n_mu: int = 40, seed: int = 0) -> list[str]:
     scene : mcdpr_ompl.scene.Scene the plan was made for (floor, obstacles, robot, way-points).
     n_mu : number of samples (drawn with ``numpy.random.default_rng(seed)``) whose µ > 0 is checked by
         the LP oracle, on top of the first, the last and the one of smallest stored µ.
+    robots : one robot per segment (a payload changes the platform mass: ``scene.segment_robots()``);
+        default the scene's robot everywhere. The LP of a sample uses its segment's robot.
 
     Checks (tolerance 1e-9 m where a length is compared):
 
@@ -462,7 +465,14 @@ def check_plan(plan, scene, *, n_mu: int = 40, seed: int = 0) -> list[str]:
     if bad.size:
         out.append(f"mu: stored µ <= 0 at samples {_first(bad)}")
     chosen = _mu_samples(mu, n_mu, seed)
-    s_lp = oracle_lp_margin(bases[chosen], plat[chosen], robot)
+    s_lp = np.empty(chosen.size)
+    per_seg = np.asarray([rb.platform_mass for rb in robots]) if robots is not None else None
+    for m in ([robot.platform_mass] if per_seg is None else np.unique(per_seg)):
+        rows = (np.ones(chosen.size, bool) if per_seg is None
+                else per_seg[np.clip(seg[chosen], 0, per_seg.size - 1)] == m)
+        if rows.any():
+            s_lp[rows] = oracle_lp_margin(bases[chosen[rows]], plat[chosen[rows]],
+                                          dataclasses.replace(robot, platform_mass=float(m)))
     bad = chosen[s_lp <= 0]
     if bad.size:
         out.append(f"mu: the LP finds no positive tension margin (µ <= 0) at samples {_first(bad)}")

@@ -185,17 +185,24 @@ def test_the_library_has_two_scenes_per_family():
         families.setdefault(fam, []).append(name)
     assert set(families) >= {"wall_doorway", "bin_shelf", "forest", "hall", "large_robot"}
     assert all(len(v) >= 2 for v in families.values()), families
+    assert set(IN_TESTS) <= set(HARD)
     for name in HARD:
         scene = load_scene(scene_path(name))
         assert scene.description and len(scene.description) > 100          # says what makes it hard
 
 
-@pytest.mark.parametrize("name", HARD)
-def test_auto_solves_every_hard_scene(name):
+#: the hard scenes planned here (about 15, 70 and 70 s): both doorways and the payloads from a bin.
+#: The others take 1.5-10 minutes each (a greedy search that fails first, the forests); every one
+#: is planned by the benchmark (README, "Hard scenes"), whose comparison re-checks every plan.
+IN_TESTS = ("hard/wall_doorway_a", "hard/wall_doorway_b", "hard/bin_shelf_b")
+
+
+@pytest.mark.parametrize("name", IN_TESTS)
+def test_auto_solves_hard_scenes(name):
     scene = load_scene(scene_path(name))
     plan = plan_scene(scene, PlanOptions.from_scene(scene, **BOUNDED))
     assert plan.stats.success and plan.planner == "auto"
-    assert check_plan(plan, scene) == []                       # an oracle that shares no code with the gate
+    assert check_plan(plan, scene, robots=scene.segment_robots()) == []     # shares no code with the gate
     assert {s.planner for s in plan.segments} <= {"greedy", "ompl:RRTConnect"}
     assert all("rung" in s.details for s in plan.segments)
 
