@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -175,8 +176,14 @@ def _edited(src: Path, dst: Path, edit) -> Path:
     return dst
 
 
+def _sideways(d, k=100, j=1, by=0.3):
+    """Move base j of sample k by ``by`` metres across its own heading (a sideways slide)."""
+    x, y, yaw = d["samples"]["bases"][k][j]
+    d["samples"]["bases"][k][j] = [x - by * math.sin(yaw), y + by * math.cos(yaw), yaw]
+
+
 @pytest.mark.parametrize("edit, rule", [
-    (lambda d: d["samples"]["bases"][100][1].__setitem__(0, d["samples"]["bases"][100][1][0] + 0.3), "[heading]"),
+    (_sideways, "heading"),             # the first violation or in the counts: "[heading]" / "heading: n"
     (lambda d: d["samples"]["mu"].__setitem__(50, d["samples"]["mu"][50] + 1.0), "[mu-stored]"),
     (lambda d: d["stats"].__setitem__("success", False), "stats.success is false"),
 ], ids=["sideways", "edited-mu", "partial"])
