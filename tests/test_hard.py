@@ -173,9 +173,9 @@ def test_check_flags_blocked_and_sealed_segments(capsys):
 
 # ----------------------------------------------------------------------- the hard scene library
 HARD = hard_names()
-#: reproducible: iteration-bounded sampling (no wall-clock cap), first solutions (no raised tries on
+#: reproducible: iteration-bounded sampling (a wall-clock cap far above what it needs), first solutions (no raised tries on
 #: a quick clock); what is tested is that the ladder finds a plan, not its quality
-BOUNDED = dict(planner="auto", seed=1, timings=False, margin={"enabled": False}, ompl={"time_limit": None})
+BOUNDED = dict(planner="auto", seed=1, timings=False, margin={"enabled": False}, ompl={"time_limit": 900.0})
 
 
 def test_the_library_has_two_scenes_per_family():
