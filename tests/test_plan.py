@@ -361,12 +361,12 @@ READ_ERRORS = [
     ("missing-keys", r"missing key\(s\) robot, stats"),
     ("samples-not-object", "samples: must be an object"),
     ("samples-missing-t", r"samples: missing key\(s\) t, mu"),
-    ("bases-shape", r"plan\.samples\.bases: expected shape \(851, 4, 3\), got \(850, 4, 3\)"),
-    ("platform-shape", r"plan\.samples\.platform: expected shape \(851, 3\), got \(851, 2\)"),
+    ("bases-shape", r"plan\.samples\.bases: expected shape \({n}, 4, 3\), got \({n1}, 4, 3\)"),
+    ("platform-shape", r"plan\.samples\.platform: expected shape \({n}, 3\), got \({n}, 2\)"),
     ("mu-nan", r"plan\.samples\.mu: every value must be finite"),
     ("tasks", r"plan\.tasks: expected 3 entries \(one per way-point\)"),
     ("robot", r"robot\.base_radius: must be > 0"),
-    ("history-shape", r"plan\.segments\[1\]\.history\.bases: expected shape \(25, 4, 3\), got \(24, 4, 3\)"),
+    ("history-shape", r"plan\.segments\[1\]\.history\.bases: expected shape \({h}, 4, 3\), got \({h1}, 4, 3\)"),
 ]
 
 
@@ -375,7 +375,10 @@ def test_read_errors_are_plan_file_errors_naming_the_path(tmp_path, greedy_plan,
     text = greedy_plan.to_json()
     doc = _doc(greedy_plan)
     n = len(greedy_plan.samples)
-    assert n == 851 and greedy_plan.segments[1].history.mu.shape[0] == 25     # the counts the messages name
+    h = greedy_plan.segments[1].history.mu.shape[0]
+    assert n > 100 and h > 2                                     # the counts the messages name
+    message = message.replace("{n}", str(n)).replace("{n1}", str(n - 1))
+    message = message.replace("{h}", str(h)).replace("{h1}", str(h - 1))
     if case == "missing":
         path = tmp_path / "nope.json"
     elif case == "directory":
