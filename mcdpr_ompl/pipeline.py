@@ -321,11 +321,13 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         t0 = clock()
         bases, plat, origin = relax_headings(bases, plat, ValidityEvaluator(
             keeper(min(used)), max(opts.mu_min, float(mu.min()) - 1e-9)), scene.robot)
+        # a flipped leg changes headings only, and µ depends on them (the wheel contacts): recompute
+        mu = capacity_margin(bases, plat, checker.robot)
         if origin.size != seg.size:
             seg = seg[origin]
-            mu = capacity_margin(bases, plat, checker.robot)
             records = [replace(r, sample_start=0 if r.index == 0 else int(np.flatnonzero(seg == r.index)[0]),
                                sample_stop=int(np.flatnonzero(seg == r.index)[-1]) + 1) for r in records]
+        records = [replace(r, mu_min=float(mu[r.sample_start:r.sample_stop].min())) for r in records]
         stage["optimise"] = stage.get("optimise", 0.0) + clock() - t0
     samples = Samples(np.arange(bases.shape[0], dtype=np.float64), seg, bases, plat, mu)
     t0 = clock()

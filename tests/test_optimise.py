@@ -272,3 +272,18 @@ def test_flip_legs_keeps_a_turn_that_has_too_few_samples_for_the_other_way():
     ev = _evaluator()
     out = flip_legs(bases, plat[:bases.shape[0]], ev, ev.robot)
     assert np.array_equal(out, bases)
+
+
+def test_flipped_legs_get_their_margin_recomputed():
+    """µ depends on the headings (the wheel contacts): after relax_headings flips a leg, the stored
+    µ must be the flipped plan's. Random scene 140, greedy seed 1, was rejected by the gate for a
+    stale stored µ (5.58 N stored, 5.37 N true) before the pipeline recomputed it."""
+    from mcdpr_ompl.random_scene import generate
+
+    scene = parse_scene(generate(140, 3, 3), "random:140")
+    plan = plan_scene(scene, PlanOptions(seed=1, timings=False))
+    s = plan.samples
+    np.testing.assert_allclose(s.mu, capacity_margin(s.bases, s.platform, scene.robot), rtol=1e-9, atol=1e-9)
+    for r in plan.segments:
+        assert r.mu_min == pytest.approx(float(s.mu[r.sample_start:r.sample_stop].min()), abs=1e-12)
+    assert check_plan(plan, scene) == []
