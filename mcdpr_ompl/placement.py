@@ -18,7 +18,8 @@ from .geometry import CollisionChecker
 from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
-           "mu_bound", "waypoint_margins", "waypoint_placement", "search_placement", "pooled_placement"]
+           "mu_bound", "waypoint_margins", "waypoint_placement", "search_placement", "pooled_placement",
+           "pooled_placements"]
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -216,17 +217,22 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
     return cand[j].copy(), float(worst[j])
 
 
-def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n_positions: int = 4000,
-                     n_combinations: int = 20000, rotations: int = 8) -> tuple[np.ndarray | None, float]:
-    """A stronger search where :func:`best_placement` finds nothing: bases combined from pools of
-    positions that are free on their own.
+def pooled_placements(checker: CollisionChecker, platform, rng: np.random.Generator, *, n_positions: int = 4000,
+                      n_combinations: int = 20000, rotations: int = 8,
+                      mu_min: float = -math.inf) -> tuple[np.ndarray, np.ndarray]:
+    """Placements combined from pools of positions that are free on their own (a stronger search
+    where random placements find nothing: a random placement needs all four bases free at once,
+    which is rare in clutter; this one needs each base free on its own).
 
     ``n_positions`` random positions in the ring around the platform (0.45 m to 2.2 m, uniform in
-    area) are kept where a base fits (floor, obstacles); for each of
-    ``rotations`` rotations of four 90° sectors, random combinations of one pooled position per
-    sector (headings aimed at the platform half of the time) are checked against every rule. A
-    random placement needs all four bases free at once, which is rare in clutter; this one needs
-    each base free on its own. Returns the best placement (refined) and its µ, or (None, -inf).
+    area) are kept where a base fits (floor, obstacles); for each of ``rotations`` rotations of
+    four 90° sectors, random combinations of one pooled position per sector (headings aimed at the
+    platform half of the time) are checked against every rule.
+
+    Returns
+    -------
+    bases : ndarray (m, 4, 3); mu : ndarray (m,) [N] — the collision-free combinations with
+        µ > ``mu_min``, best first (not refined).
     """
     from .statics import capacity_margin
     p = np.asarray(platform, dtype=np.float64)
@@ -236,7 +242,7 @@ def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generat
     xy = p[None, :2] + r[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
     keep = checker.base_free_xy(xy)
     xy, ang = xy[keep], ang[keep]
-    best, best_mu = None, -math.inf
+    found, found_mu = [np.empty((0, 4, 3))], [np.empty(0)]
     per = max(1, n_combinations // rotations)
     for k in range(rotations):
         rot = k * (math.pi / 2) / rotations
@@ -255,14 +261,28 @@ def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generat
         if not free.any():
             continue
         mu = capacity_margin(cand[free], np.broadcast_to(p, (int(free.sum()), 3)), checker.robot)
-        i = int(np.argmax(mu))
-        if mu[i] > best_mu:
-            best, best_mu = cand[free][i], float(mu[i])
-    if best is not None:
-        from .greedy import GreedyParams, base_search
-        res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
-        if res.mu[-1] > best_mu:
-            best, best_mu = res.keyframes[-1], float(res.mu[-1])
+        keep = mu > mu_min
+        found.append(cand[free][keep])
+        found_mu.append(mu[keep])
+    bases, mu = np.concatenate(found), np.concatenate(found_mu)
+    order = np.argsort(-mu, kind="stable")
+    return bases[order], mu[order]
+
+
+def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n_positions: int = 4000,
+                     n_combinations: int = 20000, rotations: int = 8) -> tuple[np.ndarray | None, float]:
+    """The best of :func:`pooled_placements` (where :func:`best_placement` finds nothing), refined
+    by a greedy base search; its µ [N]. (None, -inf) when no combination is collision-free."""
+    p = np.asarray(platform, dtype=np.float64)
+    cand, mu = pooled_placements(checker, p, rng, n_positions=n_positions, n_combinations=n_combinations,
+                                 rotations=rotations)
+    if cand.shape[0] == 0:
+        return None, -math.inf
+    best, best_mu = cand[0], float(mu[0])
+    from .greedy import GreedyParams, base_search
+    res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
+    if res.mu[-1] > best_mu:
+        best, best_mu = res.keyframes[-1], float(res.mu[-1])
     return best, best_mu
 
 

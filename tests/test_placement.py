@@ -108,3 +108,28 @@ def test_the_pooled_search_finds_a_placement_where_random_placements_find_none()
     assert best_placement(checker, p, rng)[0] is None
     plan = plan_scene(scene, PlanOptions(seed=0, margin={"enabled": False}, optimise={"enabled": False}))
     assert check_plan(plan, scene) == []
+
+
+def test_pooled_placements_are_all_valid_best_first_and_give_the_pooled_placement():
+    """Every combination the pooled search returns holds the platform (LP oracle, brute-force cable
+    check), they come best first, and pooled_placement starts its refinement from the first."""
+    from mcdpr_ompl.placement import best_placement, pooled_placement, pooled_placements
+    from mcdpr_ompl.statics import capacity_margin
+    scene = load_scene(Path(__file__).parent / "fixtures" / "cluttered_pick.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p = np.asarray(scene.waypoints[0].position)
+    cand, mu = pooled_placements(checker, p, np.random.default_rng(0), mu_min=0.0)
+    assert cand.shape[0] >= 1 and cand.shape[1:] == (4, 3) and mu.shape == (cand.shape[0],)
+    assert (np.diff(mu) <= 0).all() and (mu > 0).all()
+    pp = np.broadcast_to(p, (cand.shape[0], 3))
+    np.testing.assert_allclose(mu, capacity_margin(cand, pp, scene.robot))
+    k = min(20, cand.shape[0])
+    assert (oracle_lp_margin(cand[:k], pp[:k], scene.robot) > 0).all()
+    assert not cable_hits(cand[:k], pp[:k], [(*o.center, o.radius, o.height) for o in scene.obstacles],
+                          scene.robot.exit_height, 400).any()
+    # a floor: none below it
+    _, mu_hi = pooled_placements(checker, p, np.random.default_rng(0), mu_min=float(mu[0]) / 2)
+    assert (mu_hi > mu[0] / 2).all() and mu_hi.size <= mu.size
+    best, best_mu = pooled_placement(checker, p, np.random.default_rng(0))
+    assert best_mu >= mu[0] - 1e-12
+    assert best_placement(checker, p, np.random.default_rng(0), n=4000)[0] is None   # why the fallback exists

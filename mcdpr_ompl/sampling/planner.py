@@ -29,7 +29,7 @@ from ..evaluator import ValidityEvaluator
 from ..geometry import CollisionChecker
 from ..motion import base_steps, wrap_angle
 from ..options import PlanOptions
-from ..placement import match_slots, valid_placements
+from ..placement import match_slots, pooled_placements, valid_placements
 from ..plan import OmplHistory
 from ..smoothing import RawPath, repair_headings, smooth_path
 from ..statics import capacity_margin
@@ -122,6 +122,10 @@ class OmplSegmentPlanner:
                 # side of every post for each cable), then the shortest move, each newton of µ along
                 # it counting as GOAL_MU_WORTH metres less
                 found, _ = valid_placements(strict.checker, q, g, n=max(2000, 100 * n), mu_min=mu_min, aim=True)
+                if found.shape[0] == 0:
+                    # clutter where four random bases are rarely free at once: the pooled search
+                    # of the reachability check (bases free one by one, combined per sector)
+                    found, _ = pooled_placements(strict.checker, q, g, mu_min=mu_min)
                 found, moved = match_slots(found, near)
                 misses, worst = _straight_misses(found, near, from_p, q, strict)
                 return found[np.lexsort((moved - GOAL_MU_WORTH * np.minimum(worst, 10.0), misses))[:n]]
