@@ -219,7 +219,8 @@ class _PlanProgress:
     def __call__(self, ev) -> None:
         if ev.kind == "segment-done":
             r = ev.record
-            self.solved.append(r)
+            # a segment planned again (the one before a payload pick) replaces its first record
+            self.solved = [s for s in self.solved if s.index < r.index] + [r]
             if not self.bar.active:
                 print(f"segment {r.index}->{r.to} solved by {r.planner}: µ min {r.mu_min:.2f} N, "
                       f"{ev.elapsed:.1f} s elapsed", file=self.stream, flush=True)

@@ -534,7 +534,9 @@ class Plan:
         return tuple(out)
 
     def with_samples(self, samples: Samples, **stats) -> "Plan":
-        """A copy with other samples (e.g. timed ones) and some statistics changed or added."""
+        """A copy with other samples (e.g. timed ones) and some statistics changed or added
+        (``n_samples`` follows the new samples unless given)."""
+        stats = {"n_samples": len(samples), **stats}
         known = {k: v for k, v in stats.items() if k in PlanStats._KNOWN}
         extra = {k: v for k, v in stats.items() if k not in PlanStats._KNOWN}
         st = replace(self.stats, **known, extra={**self.stats.extra, **extra})

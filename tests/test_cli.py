@@ -315,6 +315,24 @@ def test_after_a_failure_the_solved_segments_are_listed(capsys):
     assert out.getvalue().splitlines()[-1] == "solved before the failure: segment(s) 0->1, 1->2"
 
 
+def test_a_segment_planned_again_is_listed_once():
+    """The payload re-plan solves segment i-1 again after segment i failed to hold the load: the
+    list of solved segments keeps the last plan of each, in order."""
+    import io
+
+    from mcdpr_ompl.cli import _PlanProgress
+    from mcdpr_ompl.plan import SegmentRecord
+    from mcdpr_ompl.task import ProgressEvent
+
+    out = io.StringIO()
+    prog = _PlanProgress("s", 4, stream=out)
+    for i in (0, 1, 1, 2):                      # segment 1 planned again before segment 2
+        prog(ProgressEvent("segment-done", i, 4, 1.0 + i, record=SegmentRecord(i, i + 1, "greedy", mu_min=0.5)))
+    prog(ProgressEvent("failed", 3, 4, 5.0, message="nope"))
+    prog.report_solved()
+    assert out.getvalue().splitlines()[-1] == "solved before the failure: segment(s) 0->1, 1->2, 2->3"
+
+
 def test_bit_star_leaves_no_nanobind_leak_report_and_the_plan_is_written(tmp_path):
     """BIT* keeps OMPL objects alive until the interpreter's teardown, where nanobind would print
     "leaked instance" reports; the console script ends the process once every output is written."""

@@ -520,7 +520,7 @@ def test_with_samples_changes_the_samples_and_stats_of_a_copy(greedy_plan):
     assert q.stats.extra == {"duration_s": float(seconds[-1]), "dwell_s": 0.0}
     # a failed plan: no samples
     f = p.with_samples(Samples.empty(), success=False)
-    assert len(f.samples) == 0 and f.n_samples == 0 and f.stats.success is False
+    assert len(f.samples) == 0 and f.n_samples == 0 and f.stats.n_samples == 0 and f.stats.success is False
     doc = json.loads(f.to_json())
     assert doc["samples"] == {"t": [], "segment": [], "bases": [], "platform": [], "mu": []}
     g = Plan.from_json(f.to_json())
