@@ -570,7 +570,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("scene", help="scene file (TOML)")
     c.add_argument("--planner", choices=PLANNERS, default="greedy",
                    help="segment planner; auto: per segment greedy first, then the sampling planner with its "
-                        "budget, then with 4x the budget and new seeds (the flags of both apply)")
+                        "budget, then with 5x the budget and new seeds (the flags of both apply)")
     c.add_argument("--plan-out", metavar="PLAN.json", help="write the plan here (nothing is saved without it)")
     c.add_argument("--rrd", metavar="FILE.rrd", nargs="?", const="",
                    help="also write a rerun recording (without a name: logs/<scene>-<planner>.rrd)")

@@ -347,14 +347,14 @@ class AutoOptions:
 
     greedy : try the greedy planner first (deterministic, fast where the floor is open).
     growth : the sampling planner's budgets, as factors of ``ompl.iterations`` and
-        ``ompl.time_limit``: one rung each, in order (the default: the configured budget, then four
-        times it). The first rung keeps µ as the objective (raised thresholds); the later ones only
+        ``ompl.time_limit``: one rung each, in order (the default: the configured budget, then five
+        times it, so that ``auto`` has the budget of a 5x sampling run as its last resort). The first rung keeps µ as the objective (raised thresholds); the later ones only
         ask for ``mu_min``, with new seeds (``seed_stride`` apart), to find a path at all.
     seed_stride : seed offset between the sampling rungs.
     """
 
     greedy: bool = True
-    growth: tuple = (1.0, 4.0)
+    growth: tuple = (1.0, 5.0)
     seed_stride: int = 500_000
 
     def __post_init__(self):

@@ -126,8 +126,8 @@ def test_ladder_rungs():
     rungs = ladder(opts)
     assert [r.options.planner for r in rungs] == ["greedy", "ompl", "ompl"]
     assert [r.raise_mu for r in rungs] == [True, True, False]
-    assert rungs[1].options.ompl.iterations == 1000 and rungs[2].options.ompl.iterations == 4000
-    assert rungs[2].options.ompl.time_limit == 40.0
+    assert rungs[1].options.ompl.iterations == 1000 and rungs[2].options.ompl.iterations == 5000
+    assert rungs[2].options.ompl.time_limit == 50.0 and rungs[2].name == "ompl:RRTConnect x5"
     assert rungs[1].options.seed == 5 and rungs[2].options.seed == 5 + opts.auto.seed_stride
     assert [r.name for r in ladder(PlanOptions(planner="ompl"))] == ["ompl:RRTConnect"]
     no_greedy = ladder(replace(opts, auto={"greedy": False, "growth": (1.0, 2.0, 8.0)}))
