@@ -21,8 +21,8 @@
 5. the shared post-optimisation of each solved segment (:mod:`.optimise`: shortcuts, corner
    smoothing, µ kept above the segment's floor), with its own seeded generator per segment;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
-   and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`),
-   µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
+   and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`; kept
+   only if no segment's smallest µ drops), µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
 """
 
@@ -317,17 +317,21 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     mu = segment_margins(bases, plat, seg, robots)
     if opts.optimise.enabled and not payload:
         # legs driven forward or in reverse, whichever turns less; one turn where a segment's last turn
-        # meets the next one's first (µ kept above the plan's min; one platform mass over the plan)
+        # meets the next one's first (searched with µ above the plan's min; one platform mass over the plan)
         t0 = clock()
-        bases, plat, origin = relax_headings(bases, plat, ValidityEvaluator(
+        nb, npl, origin = relax_headings(bases, plat, ValidityEvaluator(
             keeper(min(used)), max(opts.mu_min, float(mu.min()) - 1e-9)), scene.robot)
-        # a flipped leg changes headings only, and µ depends on them (the wheel contacts): recompute
-        mu = capacity_margin(bases, plat, checker.robot)
-        if origin.size != seg.size:
-            seg = seg[origin]
+        # a flipped leg changes headings only, and µ depends on them (the wheel contacts): recompute,
+        # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
+        nmu = capacity_margin(nb, npl, checker.robot)
+        nseg = seg[origin]
+        kept = all(np.any(nseg == r.index) and nmu[nseg == r.index].min() >= mu[seg == r.index].min() - 1e-9
+                   for r in records)
+        if kept:
+            bases, plat, mu, seg = nb, npl, nmu, nseg
             records = [replace(r, sample_start=0 if r.index == 0 else int(np.flatnonzero(seg == r.index)[0]),
                                sample_stop=int(np.flatnonzero(seg == r.index)[-1]) + 1) for r in records]
-        records = [replace(r, mu_min=float(mu[r.sample_start:r.sample_stop].min())) for r in records]
+            records = [replace(r, mu_min=float(mu[r.sample_start:r.sample_stop].min())) for r in records]
         stage["optimise"] = stage.get("optimise", 0.0) + clock() - t0
     samples = Samples(np.arange(bases.shape[0], dtype=np.float64), seg, bases, plat, mu)
     t0 = clock()
