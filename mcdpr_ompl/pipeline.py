@@ -22,7 +22,8 @@
    smoothing, µ kept above the segment's floor), with its own seeded generator per segment;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
    and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`; kept
-   only if no segment's smallest µ drops), µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
+   only if no segment's smallest µ drops), µ recomputed, the validation gate (:mod:`.validation`);
+   a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
 """
 
@@ -330,8 +331,8 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         if kept:
             bases, plat, mu, seg = nb, npl, nmu, nseg
             records = [replace(r, sample_start=0 if r.index == 0 else int(np.flatnonzero(seg == r.index)[0]),
-                               sample_stop=int(np.flatnonzero(seg == r.index)[-1]) + 1) for r in records]
-            records = [replace(r, mu_min=float(mu[r.sample_start:r.sample_stop].min())) for r in records]
+                               sample_stop=int(np.flatnonzero(seg == r.index)[-1]) + 1,
+                               mu_min=float(nmu[seg == r.index].min())) for r in records]
         stage["optimise"] = stage.get("optimise", 0.0) + clock() - t0
     samples = Samples(np.arange(bases.shape[0], dtype=np.float64), seg, bases, plat, mu)
     t0 = clock()

@@ -163,11 +163,16 @@ def best_placement(checker: CollisionChecker, platform, rng: np.random.Generator
     mu = capacity_margin(cand, np.broadcast_to(p, (cand.shape[0], 3)), checker.robot)
     k = int(np.argmax(mu))
     best, best_mu = cand[k], float(mu[k])
-    if refine:
-        from .greedy import GreedyParams, base_search
-        res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
-        if res.mu[-1] > best_mu:
-            best, best_mu = res.keyframes[-1], float(res.mu[-1])
+    return _refine(checker, p, best, best_mu) if refine else (best, best_mu)
+
+
+def _refine(checker: CollisionChecker, p: np.ndarray, best: np.ndarray, best_mu: float) -> tuple[np.ndarray, float]:
+    """A short greedy base search from ``best`` (4, 3) for platform ``p``; the better of the two
+    and its µ [N]."""
+    from .greedy import GreedyParams, base_search
+    res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
+    if res.mu[-1] > best_mu:
+        return res.keyframes[-1], float(res.mu[-1])
     return best, best_mu
 
 
@@ -278,12 +283,7 @@ def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generat
                                  rotations=rotations)
     if cand.shape[0] == 0:
         return None, -math.inf
-    best, best_mu = cand[0], float(mu[0])
-    from .greedy import GreedyParams, base_search
-    res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
-    if res.mu[-1] > best_mu:
-        best, best_mu = res.keyframes[-1], float(res.mu[-1])
-    return best, best_mu
+    return _refine(checker, p, cand[0], float(mu[0]))
 
 
 def search_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n: int = 4000,
