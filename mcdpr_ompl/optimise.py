@@ -124,7 +124,16 @@ def path_cost(bases: np.ndarray, platform: np.ndarray, robot) -> float:
     return path_duration(bases, platform, robot) + REVERSAL_PENALTY_S * float(drive_reversals(bases).sum())
 
 
-def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator):
+def _valid_at(evaluator: ValidityEvaluator, bases: np.ndarray, platform: np.ndarray, floor) -> np.ndarray:
+    """``evaluator.valid`` and, where ``floor`` (N,) [N] is given, µ strictly above it, per sample."""
+    ok = evaluator.valid(bases, platform)
+    if floor is None:
+        return ok
+    return ok & (evaluator.mu(bases, platform) > floor)
+
+
+def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator,
+                floor: np.ndarray | None = None):
     """Replace every run of in-place turns (no base translates, the platform holds) by the shortest
     turn from its first headings to its last, where the new samples are valid.
 
@@ -136,6 +145,8 @@ def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEval
     Parameters
     ----------
     bases : (T, 4, 3); platform : (T, 3)
+    floor : (T,) [N] or None — a per-sample µ floor on top of the evaluator's: a new turn sample
+        must have µ above the floor of the input sample it stands for (its ``origin``).
 
     Returns
     -------
@@ -161,7 +172,7 @@ def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEval
         mid = np.repeat(bases[a:a + 1], max(n - 1, 0), axis=0)
         mid[:, :, 2] = wrap_angle(bases[a, :, 2][None] + f * dy[None])
         mp = np.repeat(platform[a:a + 1], mid.shape[0], axis=0)
-        if mid.shape[0] and not evaluator.valid(mid, mp).all():
+        if mid.shape[0] and not _valid_at(evaluator, mid, mp, None if floor is None else floor[b]).all():
             continue
         keep = a + 1 if n > 0 else a                 # no turn left: sample b stands for a
         out_b += [bases[prev:keep], mid]
@@ -176,18 +187,22 @@ def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEval
     return np.concatenate(out_b), np.concatenate(out_p), np.concatenate(out_o)
 
 
-def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot) -> np.ndarray:
+def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
+              floor: np.ndarray | None = None) -> np.ndarray:
     """Drive each leg forward or in reverse, whichever turns the base least in place overall.
 
     For every base, a *leg* is a maximal run of samples in which it translates. Driving a leg in
     reverse (every heading of the leg turned by π) keeps it a differential-drive motion; the turns
-    in place between legs are then re-spread, as the shortest turn from one leg's last heading to
-    the next leg's first, over the same samples (at most
+    in place next to a flipped leg are then re-spread, as the shortest turn from one leg's last
+    heading to the next leg's first, over the same samples (at most
     :data:`~mcdpr_ompl.smoothing.MAX_TURN_STEP_DEG` per sample). A dynamic programme over the
     legs picks the directions that minimise turning time (``robot.base_yaw_rate_max``) plus
-    :data:`REVERSAL_PENALTY_S` per drive reversal; after the last leg the base keeps its heading.
+    :data:`REVERSAL_PENALTY_S` per drive reversal; after a flipped last leg the base keeps its
+    heading.
     Sample 0 is kept. A base's new headings are kept only if every changed sample is valid for
-    ``evaluator`` (µ depends on the heading through the tipping limits).
+    ``evaluator`` (µ depends on the heading through the tipping limits) and, where ``floor`` (T,)
+    [N] is given, has µ above its own floor; where some are not, the legs at those samples (and at
+    the turns next to them) are pinned to their own direction and the programme runs again.
 
     bases (T, 4, 3), platform (T, 3) -> bases (T, 4, 3) (headings changed only).
     """
@@ -206,64 +221,99 @@ def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvalua
         yaw = out[:, j, 2]
         fwd = d[:, j, 0] * np.cos(yaw[:-1]) + d[:, j, 1] * np.sin(yaw[:-1])
         sign = [1.0 if fwd[a:b].sum() >= 0.0 else -1.0 for a, b in runs]
-        R = len(runs)
-        INF = math.inf
-
-        def turn(r, fp, fr):
-            """Cost of the turn before leg r (from leg r-1, or from sample 0)."""
-            a = runs[r][0]
-            prev_end, gap = (yaw[0], a) if r == 0 else (yaw[runs[r - 1][1]] + math.pi * fp, a - runs[r - 1][1])
-            if r == 0 and a == 0:
-                return 0.0 if fr == 0 else INF          # the start sample keeps its heading
-            dy = abs(float(wrap_angle(yaw[a] + math.pi * fr - prev_end)))
-            return dy / w if dy <= gap * cap + 1e-9 else INF
-
-        cost = np.full((R, 2), INF)
-        back = np.zeros((R, 2), dtype=np.int64)
-        for fr in (0, 1):
-            cost[0, fr] = turn(0, 0, fr)
-        for r in range(1, R):
-            for fr in (0, 1):
-                for fp in (0, 1):
-                    rev = REVERSAL_PENALTY_S if sign[r] * (-1) ** fr != sign[r - 1] * (-1) ** fp else 0.0
-                    c = cost[r - 1, fp] + turn(r, fp, fr) + rev
-                    if c < cost[r, fr]:
-                        cost[r, fr], back[r, fr] = c, fp
-        flips = [int(np.argmin(cost[-1]))]
-        for r in range(R - 1, 0, -1):
-            flips.append(int(back[r, flips[-1]]))
-        flips.reverse()
-        if not any(flips) or not math.isfinite(cost[-1].min()):
-            continue
-        new = yaw.copy()
-        for (a, b), f in zip(runs, flips):
-            if f:
-                new[a:b + 1] = wrap_angle(yaw[a:b + 1] + math.pi)
-        # re-spread the turns between legs (and hold the heading after the last one)
-        bounds = [(0, runs[0][0])] + [(runs[r - 1][1], runs[r][0]) for r in range(1, R)]
-        for (s0, s1) in bounds:
-            if s1 - s0 >= 1:
-                f = np.arange(0, s1 - s0 + 1) / (s1 - s0)
-                new[s0:s1 + 1] = wrap_angle(new[s0] + f * wrap_angle(new[s1] - new[s0]))
-        new[runs[-1][1]:] = new[runs[-1][1]]
-        changed = np.flatnonzero(np.abs(wrap_angle(new - yaw)) > 1e-12)
-        if changed.size == 0:
-            continue
-        trial = out[changed].copy()
-        trial[:, j, 2] = new[changed]
-        if evaluator.valid(trial, platform[changed]).all():
-            out[:, j, 2] = new
+        pinned = np.zeros(len(runs), dtype=bool)     # legs kept in their own direction
+        for _ in range(len(runs)):
+            new = _leg_headings(yaw, runs, sign, pinned, cap, w)
+            if new is None:
+                break
+            changed = np.flatnonzero(np.abs(wrap_angle(new - yaw)) > 1e-12)
+            if changed.size == 0:
+                break
+            trial = out[changed].copy()
+            trial[:, j, 2] = new[changed]
+            bad = changed[~_valid_at(evaluator, trial, platform[changed], None if floor is None else floor[changed])]
+            if bad.size == 0:
+                out[:, j, 2] = new
+                break
+            # pin the legs whose samples, or the turns next to them, fail; then search again
+            starts = np.array([r[0] for r in runs])
+            leg = np.clip(np.searchsorted(starts, bad, side="right") - 1, 0, len(runs) - 1)   # leg at or before
+            nxt = np.minimum(leg + 1, len(runs) - 1)                                        # and the next one
+            before = pinned.copy()
+            pinned[leg] = True
+            pinned[nxt[bad > np.array([runs[k][1] for k in leg])]] = True                  # in the turn after it
+            pinned[0] |= bool((bad < starts[0]).any())
+            if np.array_equal(before, pinned):
+                break
     return out
 
 
-def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot):
+def _leg_headings(yaw: np.ndarray, runs, sign, pinned: np.ndarray, cap: float, w: float):
+    """One base's headings (T,) after the best choice of leg directions (:func:`flip_legs`), with the
+    ``pinned`` legs kept in their own direction; None when no leg is flipped."""
+    R = len(runs)
+    INF = math.inf
+
+    def turn(r, fp, fr):
+        """Cost of the turn before leg r (from leg r-1, or from sample 0)."""
+        a = runs[r][0]
+        prev_end, gap = (yaw[0], a) if r == 0 else (yaw[runs[r - 1][1]] + math.pi * fp, a - runs[r - 1][1])
+        if r == 0 and a == 0:
+            return 0.0 if fr == 0 else INF          # the start sample keeps its heading
+        dy = abs(float(wrap_angle(yaw[a] + math.pi * fr - prev_end)))
+        return dy / w if dy <= gap * cap + 1e-9 else INF
+
+    cost = np.full((R, 2), INF)
+    back = np.zeros((R, 2), dtype=np.int64)
+    for fr in (0, 1):
+        if not (fr and pinned[0]):
+            cost[0, fr] = turn(0, 0, fr)
+    for r in range(1, R):
+        for fr in (0, 1):
+            if fr and pinned[r]:
+                continue
+            for fp in (0, 1):
+                rev = REVERSAL_PENALTY_S if sign[r] * (-1) ** fr != sign[r - 1] * (-1) ** fp else 0.0
+                c = cost[r - 1, fp] + turn(r, fp, fr) + rev
+                if c < cost[r, fr]:
+                    cost[r, fr], back[r, fr] = c, fp
+    if not math.isfinite(cost[-1].min()):
+        return None
+    flips = [int(np.argmin(cost[-1]))]
+    for r in range(R - 1, 0, -1):
+        flips.append(int(back[r, flips[-1]]))
+    flips.reverse()
+    if not any(flips):
+        return None
+    new = yaw.copy()
+    for (a, b), f in zip(runs, flips):
+        if f:
+            new[a:b + 1] = wrap_angle(yaw[a:b + 1] + math.pi)
+    # re-spread the turns next to a flipped leg (and hold the heading after the last leg if flipped);
+    # a turn between two legs driven as before keeps its own samples
+    bounds = [(0, runs[0][0], flips[0])] + [(runs[r - 1][1], runs[r][0], flips[r - 1] or flips[r])
+                                            for r in range(1, R)]
+    for (s0, s1, f_any) in bounds:
+        if f_any and s1 - s0 >= 1:
+            f = np.arange(0, s1 - s0 + 1) / (s1 - s0)
+            new[s0:s1 + 1] = wrap_angle(new[s0] + f * wrap_angle(new[s1] - new[s0]))
+    if flips[-1]:
+        new[runs[-1][1]:] = new[runs[-1][1]]
+    return new
+
+
+def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
+                   floor: np.ndarray | None = None):
     """:func:`flip_legs` then :func:`merge_turns`, kept only if the cost (:func:`path_cost`) falls;
-    returns bases, platform and the origin of each sample (see :func:`merge_turns`)."""
-    flipped = flip_legs(bases, platform, evaluator, robot)
-    b0, p0, o0 = merge_turns(bases, platform, evaluator)
+    returns bases, platform and the origin of each sample (see :func:`merge_turns`).
+
+    ``floor`` (T,) [N]: an optional per-sample µ floor (e.g. each sample's segment minimum), so
+    that no changed sample falls below the margin its own part of the path was planned with."""
+    flipped = flip_legs(bases, platform, evaluator, robot, floor)
+    b0, p0, o0 = merge_turns(bases, platform, evaluator, floor)
     if np.array_equal(flipped, bases):               # no leg flipped: nothing to compare
         return b0, p0, o0
-    b1, p1, o1 = merge_turns(flipped, platform, evaluator)
+    b1, p1, o1 = merge_turns(flipped, platform, evaluator, floor)
     if path_cost(b1, p1, robot) < path_cost(b0, p0, robot):
         return b1, p1, o1
     return b0, p0, o0

@@ -318,10 +318,13 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     mu = segment_margins(bases, plat, seg, robots)
     if opts.optimise.enabled and not payload:
         # legs driven forward or in reverse, whichever turns less; one turn where a segment's last turn
-        # meets the next one's first (searched with µ above the plan's min; one platform mass over the plan)
+        # meets the next one's first (every changed sample keeps µ above its own segment's minimum;
+        # one platform mass over the plan)
         t0 = clock()
-        nb, npl, origin = relax_headings(bases, plat, ValidityEvaluator(
-            keeper(min(used)), max(opts.mu_min, float(mu.min()) - 1e-9)), scene.robot)
+        seg_floor = np.full(int(seg.max()) + 1, np.inf)
+        np.minimum.at(seg_floor, seg, mu)
+        nb, npl, origin = relax_headings(bases, plat, ValidityEvaluator(keeper(min(used)), opts.mu_min),
+                                         scene.robot, floor=seg_floor[seg] - 1e-9)
         # a flipped leg changes headings only, and µ depends on them (the wheel contacts): recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = capacity_margin(nb, npl, checker.robot)

@@ -274,6 +274,41 @@ def test_flip_legs_keeps_a_turn_that_has_too_few_samples_for_the_other_way():
     assert np.array_equal(out, bases)
 
 
+def test_flip_legs_pins_a_leg_below_its_floor_and_still_flips_the_others():
+    """East, turn around, west, turn around, east. Reversing the middle leg saves both turns; a
+    per-sample µ floor that leg cannot meet pins it, and the programme then reverses the last leg
+    instead (one turn saved) rather than giving up on the base."""
+    from mcdpr_ompl.optimise import flip_legs
+    bases, plat = _out_turn_back()
+    tail = [bases[-1]]
+    for k in range(1, 19):
+        b = tail[-1].copy()
+        b[:, 2] = math.radians(180 + 10 * k)
+        tail.append(b)
+    for _ in range(10):
+        b = tail[-1].copy()
+        b[:, 0] += 0.04
+        tail.append(b)
+    bases = np.concatenate([bases, np.array(tail[1:])])
+    plat = np.repeat(plat[:1], bases.shape[0], axis=0)
+    ev = _evaluator()
+    assert ev.valid(bases, plat).all()
+    free = flip_legs(bases, plat, ev, ev.robot)                           # no floor: the middle leg reverses
+    np.testing.assert_allclose(np.cos(free[28:39, :, 2]), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.cos(free[56:, :, 2]), 1.0, atol=1e-9)
+    floor = np.full(bases.shape[0], -np.inf)
+    floor[28:39] = np.inf                                                 # the middle leg's samples
+    out = flip_legs(bases, plat, ev, ev.robot, floor)
+    assert np.array_equal(out[:, :, :2], bases[:, :, :2])                 # only headings change
+    assert np.abs(np.sin(out[28:39, :, 2] - bases[28:39, :, 2])).max() < 1e-12   # pinned: as before
+    np.testing.assert_allclose(np.cos(out[28:39, :, 2]), -1.0, atol=1e-9)
+    np.testing.assert_allclose(np.cos(out[56:, :, 2]), -1.0, atol=1e-9)   # the last leg in reverse
+    np.testing.assert_allclose(np.cos(out[38:57, :, 2]), -1.0, atol=1e-9)  # so no second turn
+    assert drive_reversals(out).sum() == 4
+    err, moved = heading_errors(out)
+    assert err[moved].max() < 1e-6
+
+
 def test_flipped_legs_get_their_margin_recomputed():
     """µ depends on the headings (the wheel contacts): after relax_headings flips a leg, the stored
     µ must be the flipped plan's. Random scene 140, greedy seed 1, was rejected by the gate for a
