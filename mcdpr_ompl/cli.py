@@ -227,6 +227,14 @@ class _PlanProgress:
             self.bar.note = f"{ev.elapsed:.1f} s"
             self.bar(ev.segment + 1)
             return
+        if ev.kind == "restart":
+            self.solved = []
+            if self.bar.active:
+                self.bar.close()
+                from .recording import ProgressBar
+                self.bar = ProgressBar(ev.n_segments, label=self.bar.label, stream=self.stream, min_interval=0.2)
+            print(f"{ev.message} ({ev.elapsed:.1f} s elapsed)", file=self.stream, flush=True)
+            return
         if not self.bar.active or ev.kind not in ("segment", "step"):
             return
         frac = (ev.segment + (ev.done / ev.total if ev.total else 0.0)) / max(ev.n_segments, 1)

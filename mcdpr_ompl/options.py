@@ -351,11 +351,17 @@ class AutoOptions:
         times it, so that ``auto`` has the budget of a 5x sampling run as its last resort). The first rung keeps µ as the objective (raised thresholds); the later ones only
         ask for ``mu_min``, with new seeds (``seed_stride`` apart), to find a path at all.
     seed_stride : seed offset between the sampling rungs.
+    whole_plan : when a segment fails on every rung after search, give the whole task, from the
+        start, to the sampling planner alone with the last rung's budget and the run's own seed (a
+        plain run: µ as the objective, its own placements all the way). The ladder inherits each
+        segment's start from the rung that solved the segment before; a plain run does not, and it
+        is the run ``auto`` is compared with.
     """
 
     greedy: bool = True
     growth: tuple = (1.0, 5.0)
     seed_stride: int = 500_000
+    whole_plan: bool = True
 
     def __post_init__(self):
         if not isinstance(self.greedy, bool):
@@ -366,6 +372,8 @@ class AutoOptions:
         object.__setattr__(self, "growth", tuple(float(f) for f in g))
         if not is_integer(self.seed_stride) or not 1 <= self.seed_stride <= MAX_SEED:
             raise InputError(f"auto.seed_stride: must be an integer in [1, {MAX_SEED}], got {self.seed_stride!r}")
+        if not isinstance(self.whole_plan, bool):
+            raise InputError(f"auto.whole_plan: must be true or false, got {self.whole_plan!r}")
 
 
 # ----------------------------------------------------------------------------------- the run

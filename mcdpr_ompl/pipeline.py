@@ -52,7 +52,8 @@ from .task import ProgressEvent, SegmentPlan, SegmentPlanner, SegmentTask
 from .validation import segment_margins, validate_samples
 from .waypoints import line_blockers, sealed_off
 
-__all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options", "ladder", "Rung"]
+__all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options", "ladder", "Rung",
+           "whole_plan_options"]
 
 #: ``progress(event)``, called with a :class:`~mcdpr_ompl.task.ProgressEvent` as the run goes.
 Progress = Callable[[ProgressEvent], None]
@@ -84,8 +85,46 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         opts = PlanOptions.from_scene(scene)
     if not isinstance(opts, PlanOptions):
         raise InputError(f"opts: expected a PlanOptions, got {type(opts).__name__}")
+    t_start = time.perf_counter()
+    try:
+        return _plan_run(scene, opts, progress, t_start)
+    except PlanningFailed as failed:
+        if opts.planner != "auto" or not opts.auto.whole_plan or failed.partial is None or not opts.auto.growth:
+            raise
+        ladder_failure = failed
+    # the ladder failed after search: the whole task to the sampling planner alone (AutoOptions.whole_plan)
+    name = ladder(opts)[-1].name + " (whole plan)"
+    if progress:
+        progress(ProgressEvent("restart", 0, scene.waypoint_array.shape[0] - 1, time.perf_counter() - t_start,
+                               message=f"the ladder failed at segment {ladder_failure.segment}; the whole task "
+                                       f"goes to {name}, from the start"))
+    try:
+        plan = _plan_run(scene, whole_plan_options(opts), progress, t_start)
+    except PlanningFailed as again:
+        if again.partial is not None and again.segment > ladder_failure.segment:      # it got further
+            raise PlanningFailed(f"{again} ({name}; the ladder of --planner auto failed before, at segment "
+                                 f"{ladder_failure.segment}: {ladder_failure.reason})", segment=again.segment,
+                                 reason=again.reason, partial=again.partial) from None
+        raise PlanningFailed(f"{ladder_failure} (then {name}, from the start, failed too, at segment "
+                             f"{again.segment}: {again.reason})", segment=ladder_failure.segment,
+                             reason=ladder_failure.reason, partial=ladder_failure.partial) from None
+    n = len(ladder(opts))
+    segments = tuple(replace(r, details={**r.details, "rung": name, "fallback": n}) for r in plan.segments)
+    segments = (replace(segments[0], details={**segments[0].details, "ladder_failure": str(ladder_failure)}),
+                *segments[1:])
+    return replace(plan, planner=opts.label, segments=segments)
+
+
+def whole_plan_options(opts: PlanOptions) -> PlanOptions:
+    """The options of ``auto``'s whole-plan fallback: the sampling planner alone, the budget of the
+    ladder's last rung (``ompl`` budgets times ``auto.growth[-1]``), the run's own seed."""
+    return replace(opts, planner="ompl", ompl=_grown(opts.ompl, opts.auto.growth[-1]))
+
+
+def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_start: float) -> Plan:
+    """One run of :func:`plan_scene` with the planners of ``ladder(opts)``; times count from ``t_start``
+    (``time.perf_counter``)."""
     clock = time.perf_counter
-    t_start = clock()
     rng = np.random.default_rng(opts.seed)
     checker = CollisionChecker.from_scene(scene)
     wps = scene.waypoint_array
@@ -383,12 +422,17 @@ def ladder(opts: PlanOptions) -> list[Rung]:
     out = [Rung("greedy", replace(opts, planner="greedy"))] if opts.auto.greedy else []
     o = opts.ompl
     for k, g in enumerate(opts.auto.growth):
-        budget = replace(o, iterations=None if o.iterations is None else max(1, int(round(o.iterations * g))),
-                         time_limit=None if o.time_limit is None else o.time_limit * g)
         seed = (opts.seed + k * opts.auto.seed_stride) % (MAX_SEED + 1)
         name = f"ompl:{o.planner}" + ("" if g == 1 else f" x{g:g}")
+        budget = _grown(o, g)
         out.append(Rung(name, replace(opts, planner="ompl", ompl=budget, seed=seed), raise_mu=k == 0))
     return out
+
+
+def _grown(o, g: float):
+    """The sampling budget ``o`` (OmplOptions) with its iterations and time limit times ``g``."""
+    return replace(o, iterations=None if o.iterations is None else max(1, int(round(o.iterations * g))),
+                   time_limit=None if o.time_limit is None else o.time_limit * g)
 
 
 def thresholds(opts: PlanOptions, bound: float | None, mu_start: float) -> list[float]:

@@ -129,7 +129,8 @@ class ProgressEvent:
     """What :func:`~mcdpr_ompl.pipeline.plan_scene` tells its ``progress`` callback.
 
     kind : "segment" (segment ``segment`` starts), "step" (a step inside it: ``done`` of ``total``
-        ``what``), "segment-done" (it is solved: ``record``), "failed" (it failed: ``message``).
+        ``what``), "segment-done" (it is solved: ``record``), "failed" (it failed: ``message``),
+        "restart" (``auto``'s whole-plan fallback starts again from segment 0: ``message``).
     segment, n_segments : int
     elapsed : float [s] since the run started
     """

@@ -136,6 +136,68 @@ def test_ladder_rungs():
         PlanOptions(planner="auto", auto={"greedy": False, "growth": ()})
 
 
+def _ladder_fails(monkeypatch, whole_fails_at=None):
+    """Make every run of the ladder (``planner="auto"``) fail after search at segment 0; the whole-plan
+    fallback (``planner="ompl"``) runs for real, or fails at ``whole_fails_at``. Returns the options seen."""
+    import mcdpr_ompl.pipeline as pipeline
+    real, seen = pipeline._plan_run, []
+
+    def run(scene, opts, progress, t_start):
+        seen.append(opts)
+        if opts.planner == "auto":
+            raise PlanningFailed("segment 0: the ladder's own failure", segment=0, reason="ladder reason",
+                                 partial="the ladder's partial run")
+        if whole_fails_at is not None:
+            raise PlanningFailed(f"segment {whole_fails_at}: the whole plan's failure", segment=whole_fails_at,
+                                 reason="whole reason", partial="the whole plan's partial run")
+        return real(scene, opts, progress, t_start)
+
+    monkeypatch.setattr(pipeline, "_plan_run", run)
+    return seen
+
+
+def test_auto_gives_the_whole_task_to_the_sampling_planner_when_the_ladder_fails(monkeypatch, capsys, tmp_path):
+    from mcdpr_ompl.pipeline import whole_plan_options
+    scene = parse_scene(FLOOR)
+    opts = PlanOptions(planner="auto", seed=7, timings=False, ompl={"iterations": 2000, "time_limit": 100.0})
+    seen = _ladder_fails(monkeypatch)
+    plan = plan_scene(scene, opts)
+    assert [o.planner for o in seen] == ["auto", "ompl"]
+    whole = seen[1]
+    assert whole == whole_plan_options(opts)
+    assert whole.seed == 7 and whole.ompl.iterations == 10_000 and whole.ompl.time_limit == 500.0
+    assert whole.margin == opts.margin and whole.clearance == opts.clearance    # a plain run otherwise
+    assert plan.planner == "auto" and plan.stats.success
+    assert [r.details["rung"] for r in plan.segments] == ["ompl:RRTConnect x5 (whole plan)"] * len(plan.segments)
+    assert all(r.details["fallback"] == len(ladder(opts)) for r in plan.segments)
+    assert "the ladder's own failure" in plan.segments[0].details["ladder_failure"]
+    assert check_plan(plan, scene) == []                                  # shares no code with the gate
+    # switched off: the ladder's failure as it was
+    with pytest.raises(PlanningFailed, match="the ladder's own failure$"):
+        plan_scene(scene, replace(opts, auto={"whole_plan": False}))
+    # the command line says when the whole task starts again
+    (tmp_path / "walls.toml").write_text(FLOOR)
+    capsys.readouterr()
+    assert main(["plan", str(tmp_path / "walls.toml"), "--planner", "auto", "--iterations", "2000",
+                 "--plan-out", str(tmp_path / "p.json")]) == 0
+    err = capsys.readouterr().err
+    assert "the ladder failed at segment 0; the whole task goes to ompl:RRTConnect x5 (whole plan)" in err
+    assert read_plan(tmp_path / "p.json").segments[0].details["rung"] == "ompl:RRTConnect x5 (whole plan)"
+
+
+@pytest.mark.parametrize("at, first, partial", [(0, "the ladder's own failure", "the ladder's partial run"),
+                                                (1, "the whole plan's failure", "the whole plan's partial run")])
+def test_when_both_fail_the_run_that_got_further_is_reported_with_the_other(monkeypatch, at, first, partial):
+    scene = parse_scene(FLOOR)
+    _ladder_fails(monkeypatch, whole_fails_at=at)
+    with pytest.raises(PlanningFailed) as e:
+        plan_scene(scene, PlanOptions(planner="auto", seed=7))
+    assert str(e.value).startswith(f"segment {at}: {first}") and e.value.partial == partial
+    assert e.value.segment == at
+    other = "ladder reason" if at == 1 else "whole reason"
+    assert other in str(e.value) and "ompl:RRTConnect x5 (whole plan)" in str(e.value)
+
+
 # ------------------------------------------------------------------- failure after search, its record
 def test_failed_run_record_and_recording_are_never_a_plan(tmp_path, capsys):
     scene = INFEASIBLE / "slit_wall.toml"
