@@ -193,16 +193,17 @@ def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvalua
 
     For every base, a *leg* is a maximal run of samples in which it translates. Driving a leg in
     reverse (every heading of the leg turned by π) keeps it a differential-drive motion; the turns
-    in place next to a flipped leg are then re-spread, as the shortest turn from one leg's last
-    heading to the next leg's first, over the same samples (at most
+    in place between legs are then re-spread, as the shortest turn from one leg's last heading to
+    the next leg's first, over the same samples (at most
     :data:`~mcdpr_ompl.smoothing.MAX_TURN_STEP_DEG` per sample). A dynamic programme over the
     legs picks the directions that minimise turning time (``robot.base_yaw_rate_max``) plus
     :data:`REVERSAL_PENALTY_S` per drive reversal; after a flipped last leg the base keeps its
     heading.
     Sample 0 is kept. A base's new headings are kept only if every changed sample is valid for
     ``evaluator`` (µ depends on the heading through the tipping limits) and, where ``floor`` (T,)
-    [N] is given, has µ above its own floor; where some are not, the legs at those samples (and at
-    the turns next to them) are pinned to their own direction and the programme runs again.
+    [N] is given, has µ above its own floor; where some are not, the legs at those samples (or next to
+    a failing turn) are pinned to their own direction, a failing turn between two legs driven as
+    before keeps its own samples, and the programme runs again.
 
     bases (T, 4, 3), platform (T, 3) -> bases (T, 4, 3) (headings changed only).
     """
@@ -221,9 +222,13 @@ def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvalua
         yaw = out[:, j, 2]
         fwd = d[:, j, 0] * np.cos(yaw[:-1]) + d[:, j, 1] * np.sin(yaw[:-1])
         sign = [1.0 if fwd[a:b].sum() >= 0.0 else -1.0 for a, b in runs]
-        pinned = np.zeros(len(runs), dtype=bool)     # legs kept in their own direction
-        for _ in range(len(runs)):
-            new = _leg_headings(yaw, runs, sign, pinned, cap, w)
+        R = len(runs)
+        pinned = np.zeros(R, dtype=bool)             # legs kept in their own direction
+        kept = np.zeros(R, dtype=bool)               # turns before leg r kept as they were
+        starts = np.array([r[0] for r in runs])
+        ends = np.array([r[1] for r in runs])
+        for _ in range(2 * R + 1):
+            new, flips = _leg_headings(yaw, runs, sign, pinned, kept, cap, w)
             if new is None:
                 break
             changed = np.flatnonzero(np.abs(wrap_angle(new - yaw)) > 1e-12)
@@ -235,22 +240,30 @@ def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvalua
             if bad.size == 0:
                 out[:, j, 2] = new
                 break
-            # pin the legs whose samples, or the turns next to them, fail; then search again
-            starts = np.array([r[0] for r in runs])
-            leg = np.clip(np.searchsorted(starts, bad, side="right") - 1, 0, len(runs) - 1)   # leg at or before
-            nxt = np.minimum(leg + 1, len(runs) - 1)                                        # and the next one
-            before = pinned.copy()
-            pinned[leg] = True
-            pinned[nxt[bad > np.array([runs[k][1] for k in leg])]] = True                  # in the turn after it
-            pinned[0] |= bool((bad < starts[0]).any())
-            if np.array_equal(before, pinned):
+            # where a sample fails: its leg is pinned; a turn next to a flipped leg pins that leg and its
+            # neighbour, a re-spread turn between two legs driven as before keeps its own samples; then again
+            before = (pinned.copy(), kept.copy())
+            leg = np.searchsorted(starts, bad, side="right") - 1          # the leg starting at or before
+            for k, t in zip(leg.tolist(), bad.tolist()):
+                if k >= 0 and t <= ends[k] or k == R - 1:                 # in leg k, or after the last leg
+                    pinned[max(k, 0)] = True
+                    continue
+                nxt = k + 1                                               # in the turn before leg nxt
+                near = [i for i in (k, nxt) if i >= 0]
+                if any(flips[i] for i in near):
+                    pinned[[i for i in near if flips[i]]] = True
+                else:
+                    kept[nxt] = True
+            if np.array_equal(before[0], pinned) and np.array_equal(before[1], kept):
                 break
     return out
 
 
-def _leg_headings(yaw: np.ndarray, runs, sign, pinned: np.ndarray, cap: float, w: float):
+def _leg_headings(yaw: np.ndarray, runs, sign, pinned: np.ndarray, kept: np.ndarray, cap: float, w: float):
     """One base's headings (T,) after the best choice of leg directions (:func:`flip_legs`), with the
-    ``pinned`` legs kept in their own direction; None when no leg is flipped."""
+    ``pinned`` legs kept in their own direction and the turns before the legs of ``kept`` as they
+    were where neither neighbour is flipped, and the flips (list of 0/1 per leg); None, None when
+    nothing changes."""
     R = len(runs)
     INF = math.inf
 
@@ -278,28 +291,28 @@ def _leg_headings(yaw: np.ndarray, runs, sign, pinned: np.ndarray, cap: float, w
                 if c < cost[r, fr]:
                     cost[r, fr], back[r, fr] = c, fp
     if not math.isfinite(cost[-1].min()):
-        return None
+        return None, None
     flips = [int(np.argmin(cost[-1]))]
     for r in range(R - 1, 0, -1):
         flips.append(int(back[r, flips[-1]]))
     flips.reverse()
     if not any(flips):
-        return None
+        return None, None
     new = yaw.copy()
     for (a, b), f in zip(runs, flips):
         if f:
             new[a:b + 1] = wrap_angle(yaw[a:b + 1] + math.pi)
-    # re-spread the turns next to a flipped leg (and hold the heading after the last leg if flipped);
-    # a turn between two legs driven as before keeps its own samples
+    # re-spread the turns between legs (and hold the heading after the last one), but where a turn
+    # between two legs driven as before failed once (``kept``): that one keeps its samples
     bounds = [(0, runs[0][0], flips[0])] + [(runs[r - 1][1], runs[r][0], flips[r - 1] or flips[r])
                                             for r in range(1, R)]
-    for (s0, s1, f_any) in bounds:
-        if f_any and s1 - s0 >= 1:
+    for r, (s0, s1, f_any) in enumerate(bounds):
+        if (f_any or not kept[r]) and s1 - s0 >= 1:
             f = np.arange(0, s1 - s0 + 1) / (s1 - s0)
             new[s0:s1 + 1] = wrap_angle(new[s0] + f * wrap_angle(new[s1] - new[s0]))
     if flips[-1]:
         new[runs[-1][1]:] = new[runs[-1][1]]
-    return new
+    return new, flips
 
 
 def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
