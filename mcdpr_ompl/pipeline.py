@@ -21,10 +21,13 @@
 5. the shared post-optimisation of each solved segment (:mod:`.optimise`: shortcuts, corner
    smoothing, µ kept above the segment's floor), with its own seeded generator per segment;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
-   and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`; kept
-   only if no segment's smallest µ drops), µ recomputed, the validation gate (:mod:`.validation`);
-   a plan that fails it is never returned;
+   and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`, each
+   changed sample above its own segment's smallest µ; kept only if no segment's smallest µ drops),
+   µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
+
+For ``planner="auto"``, a run whose ladder fails after search is followed by one plain run of the
+sampling planner over the whole task (:func:`whole_plan_options`, ``AutoOptions.whole_plan``).
 """
 
 from __future__ import annotations
