@@ -215,6 +215,7 @@ class _PlanProgress:
         self.stream = sys.stderr if stream is None else stream
         self.bar = ProgressBar(n_segments, label=label, stream=self.stream, min_interval=0.2)
         self.solved = []
+        self.offset = 0.0            # elapsed time [s] at a restart (auto's whole-plan fallback)
 
     def __call__(self, ev) -> None:
         if ev.kind == "segment-done":
@@ -228,7 +229,7 @@ class _PlanProgress:
             self.bar(ev.segment + 1)
             return
         if ev.kind == "restart":
-            self.solved = []
+            self.solved, self.offset = [], ev.elapsed
             if self.bar.active:
                 self.bar.close()
                 from .recording import ProgressBar
@@ -238,7 +239,7 @@ class _PlanProgress:
         if not self.bar.active or ev.kind not in ("segment", "step"):
             return
         frac = (ev.segment + (ev.done / ev.total if ev.total else 0.0)) / max(ev.n_segments, 1)
-        eta = f", about {ev.elapsed * (1 - frac) / frac:.0f} s left" if frac > 0.02 else ""
+        eta = f", about {(ev.elapsed - self.offset) * (1 - frac) / frac:.0f} s left" if frac > 0.02 else ""
         step = f"{ev.what} {ev.done + 1}/{ev.total}, " if ev.kind == "step" and ev.total else ""
         self.bar.note = f"segment {ev.segment}->{ev.segment + 1}: {step}{ev.elapsed:.1f} s{eta}"
         self.bar(ev.segment)
@@ -246,9 +247,12 @@ class _PlanProgress:
     def close(self) -> None:
         self.bar.close()
 
-    def report_solved(self) -> None:
-        if self.solved:
-            done = ", ".join(f"{r.index}->{r.to}" for r in self.solved)
+    def report_solved(self, records=None) -> None:
+        """List the solved segments: ``records`` (the failed run's, e.g. ``exc.partial.segments``) or
+        those the events reported."""
+        solved = self.solved if records is None else list(records)
+        if solved:
+            done = ", ".join(f"{r.index}->{r.to}" for r in solved)
             print(f"solved before the failure: segment(s) {done}", file=self.stream, flush=True)
 
 
@@ -300,7 +304,7 @@ def _cmd_plan(args) -> int:
     except PlanningFailed as exc:
         if progress is not None:
             progress.close()
-            progress.report_solved()
+            progress.report_solved(None if exc.partial is None else exc.partial.segments)
         if exc.partial is not None and (out is not None or rrd is not None):
             _write_failed_run(exc.partial, out, rrd)
         if opts.mu_min > 0:

@@ -240,8 +240,8 @@ def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvalua
             if bad.size == 0:
                 out[:, j, 2] = new
                 break
-            # where a sample fails: its leg is pinned; a turn next to a flipped leg pins that leg and its
-            # neighbour, a re-spread turn between two legs driven as before keeps its own samples; then again
+            # where a sample fails: its leg is pinned; a failing turn next to a flipped leg pins the flipped
+            # neighbour(s), a failing turn between two legs driven as before keeps its own samples; then again
             before = (pinned.copy(), kept.copy())
             leg = np.searchsorted(starts, bad, side="right") - 1          # the leg starting at or before
             for k, t in zip(leg.tolist(), bad.tolist()):

@@ -348,7 +348,7 @@ class AutoOptions:
     greedy : try the greedy planner first (deterministic, fast where the floor is open).
     growth : the sampling planner's budgets, as factors of ``ompl.iterations`` and
         ``ompl.time_limit``: one rung each, in order (the default: the configured budget, then five
-        times it, so that ``auto`` has the budget of a 5x sampling run as its last resort). The first rung keeps µ as the objective (raised thresholds); the later ones only
+        times it, the budget of a 5x sampling run). The first rung keeps µ as the objective (raised thresholds); the later ones only
         ask for ``mu_min``, with new seeds (``seed_stride`` apart), to find a path at all.
     seed_stride : seed offset between the sampling rungs.
     whole_plan : when a segment fails on every rung after search, give the whole task, from the

@@ -92,13 +92,27 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     try:
         return _plan_run(scene, opts, progress, t_start)
     except PlanningFailed as failed:
-        if opts.planner != "auto" or not opts.auto.whole_plan or failed.partial is None or not opts.auto.growth:
-            raise
+        rungs = ladder(opts) if opts.planner == "auto" else []
+        same = len(rungs) == 1 and rungs[0].raise_mu and rungs[0].options == whole_plan_options(opts)
+        if opts.planner != "auto" or not opts.auto.whole_plan or failed.partial is None or same:
+            raise                                     # (same: the fallback would be the very same run)
         ladder_failure = failed
     # the ladder failed after search: the whole task to the sampling planner alone (AutoOptions.whole_plan)
-    name = ladder(opts)[-1].name + " (whole plan)"
+    t_ladder = time.perf_counter() - t_start
+    name = rungs[-1].name + " (whole plan)"
+
+    def relabel(plan: Plan) -> Plan:
+        """The whole-plan run's plan (or partial run) as auto's: its rung on every segment record."""
+        segs = tuple(replace(r, details={**r.details, "rung": name, "fallback": len(rungs)}) for r in plan.segments)
+        if segs:
+            segs = (replace(segs[0], details={**segs[0].details, "ladder_failure": str(ladder_failure)}), *segs[1:])
+        stats = plan.stats
+        if stats.stage_time_s is not None:
+            stats = replace(stats, stage_time_s={"ladder": t_ladder, **stats.stage_time_s})
+        return replace(plan, planner=opts.label, segments=segs, stats=stats)
+
     if progress:
-        progress(ProgressEvent("restart", 0, scene.waypoint_array.shape[0] - 1, time.perf_counter() - t_start,
+        progress(ProgressEvent("restart", 0, scene.waypoint_array.shape[0] - 1, t_ladder,
                                message=f"the ladder failed at segment {ladder_failure.segment}; the whole task "
                                        f"goes to {name}, from the start"))
     try:
@@ -107,15 +121,11 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
         if again.partial is not None and again.segment > ladder_failure.segment:      # it got further
             raise PlanningFailed(f"{again} ({name}; the ladder of --planner auto failed before, at segment "
                                  f"{ladder_failure.segment}: {ladder_failure.reason})", segment=again.segment,
-                                 reason=again.reason, partial=again.partial) from None
+                                 reason=again.reason, partial=relabel(again.partial)) from None
         raise PlanningFailed(f"{ladder_failure} (then {name}, from the start, failed too, at segment "
                              f"{again.segment}: {again.reason})", segment=ladder_failure.segment,
                              reason=ladder_failure.reason, partial=ladder_failure.partial) from None
-    n = len(ladder(opts))
-    segments = tuple(replace(r, details={**r.details, "rung": name, "fallback": n}) for r in plan.segments)
-    segments = (replace(segments[0], details={**segments[0].details, "ladder_failure": str(ladder_failure)}),
-                *segments[1:])
-    return replace(plan, planner=opts.label, segments=segments)
+    return relabel(plan)
 
 
 def whole_plan_options(opts: PlanOptions) -> PlanOptions:

@@ -136,9 +136,10 @@ def test_ladder_rungs():
         PlanOptions(planner="auto", auto={"greedy": False, "growth": ()})
 
 
-def _ladder_fails(monkeypatch, whole_fails_at=None):
+def _ladder_fails(monkeypatch, whole_fails_at=None, partials=(None, None)):
     """Make every run of the ladder (``planner="auto"``) fail after search at segment 0; the whole-plan
-    fallback (``planner="ompl"``) runs for real, or fails at ``whole_fails_at``. Returns the options seen."""
+    fallback (``planner="ompl"``) runs for real, or fails at ``whole_fails_at``. ``partials``: the two
+    runs' partial plans (a placeholder string where None). Returns the options seen."""
     import mcdpr_ompl.pipeline as pipeline
     real, seen = pipeline._plan_run, []
 
@@ -146,10 +147,10 @@ def _ladder_fails(monkeypatch, whole_fails_at=None):
         seen.append(opts)
         if opts.planner == "auto":
             raise PlanningFailed("segment 0: the ladder's own failure", segment=0, reason="ladder reason",
-                                 partial="the ladder's partial run")
+                                 partial=partials[0] or "the ladder's partial run")
         if whole_fails_at is not None:
             raise PlanningFailed(f"segment {whole_fails_at}: the whole plan's failure", segment=whole_fails_at,
-                                 reason="whole reason", partial="the whole plan's partial run")
+                                 reason="whole reason", partial=partials[1] or "the whole plan's partial run")
         return real(scene, opts, progress, t_start)
 
     monkeypatch.setattr(pipeline, "_plan_run", run)
@@ -185,17 +186,55 @@ def test_auto_gives_the_whole_task_to_the_sampling_planner_when_the_ladder_fails
     assert read_plan(tmp_path / "p.json").segments[0].details["rung"] == "ompl:RRTConnect x5 (whole plan)"
 
 
-@pytest.mark.parametrize("at, first, partial", [(0, "the ladder's own failure", "the ladder's partial run"),
-                                                (1, "the whole plan's failure", "the whole plan's partial run")])
-def test_when_both_fail_the_run_that_got_further_is_reported_with_the_other(monkeypatch, at, first, partial):
+def test_no_whole_plan_run_without_a_search_failure_or_for_one_planner(monkeypatch):
+    """Failures without a partial run (pre-checks, the gate) and runs of greedy or ompl alone are never re-run;
+    nor is auto's when its only rung is the very run the fallback would make."""
+    import mcdpr_ompl.pipeline as pipeline
+    scene, seen = parse_scene(FLOOR), []
+
+    def run(scene, opts, progress, t_start, partial="a partial run"):
+        seen.append(opts.planner)
+        raise PlanningFailed("segment 0: failed", segment=0, reason="r", partial=partial)
+
+    monkeypatch.setattr(pipeline, "_plan_run", lambda *a: run(*a, partial=None))
+    with pytest.raises(PlanningFailed):
+        plan_scene(scene, PlanOptions(planner="auto"))
+    assert seen == ["auto"]
+    monkeypatch.setattr(pipeline, "_plan_run", run)
+    for planner in ("greedy", "ompl"):
+        seen.clear()
+        with pytest.raises(PlanningFailed):
+            plan_scene(scene, PlanOptions(planner=planner))
+        assert seen == [planner]
+    seen.clear()
+    with pytest.raises(PlanningFailed):
+        plan_scene(scene, PlanOptions(planner="auto", auto={"greedy": False, "growth": (5.0,)}))
+    assert seen == ["auto"]
+    seen.clear()
+    with pytest.raises(PlanningFailed):                   # greedy first: the fallback is another run
+        plan_scene(scene, PlanOptions(planner="auto", auto={"growth": (5.0,)}))
+    assert seen == ["auto", "ompl"]
+
+
+@pytest.mark.parametrize("at, first", [(0, "the ladder's own failure"), (1, "the whole plan's failure")])
+def test_when_both_fail_the_run_that_got_further_is_reported_with_the_other(monkeypatch, at, first):
     scene = parse_scene(FLOOR)
-    _ladder_fails(monkeypatch, whole_fails_at=at)
+    # stand-ins for the partial runs: one real plan of the scene, labelled as each run would label it
+    real = plan_scene(scene, PlanOptions(planner="ompl", seed=1, timings=False, ompl={"iterations": 2000}))
+    ladders, wholes = replace(real, planner="auto"), replace(real, planner="ompl:RRTConnect")
+    _ladder_fails(monkeypatch, whole_fails_at=at, partials=(ladders, wholes))
     with pytest.raises(PlanningFailed) as e:
         plan_scene(scene, PlanOptions(planner="auto", seed=7))
-    assert str(e.value).startswith(f"segment {at}: {first}") and e.value.partial == partial
-    assert e.value.segment == at
+    assert str(e.value).startswith(f"segment {at}: {first}") and e.value.segment == at
     other = "ladder reason" if at == 1 else "whole reason"
     assert other in str(e.value) and "ompl:RRTConnect x5 (whole plan)" in str(e.value)
+    if at == 0:                                              # the ladder's own partial run, as it was
+        assert e.value.partial is ladders
+    else:                                                    # the whole-plan run's, labelled as auto's
+        p = e.value.partial
+        assert p.planner == "auto" and p.samples is wholes.samples
+        assert [r.details["rung"] for r in p.segments] == ["ompl:RRTConnect x5 (whole plan)"] * len(p.segments)
+        assert "the ladder's own failure" in p.segments[0].details["ladder_failure"]
 
 
 # ------------------------------------------------------------------- failure after search, its record

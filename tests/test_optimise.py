@@ -309,6 +309,69 @@ def test_flip_legs_pins_a_leg_below_its_floor_and_still_flips_the_others():
     assert err[moved].max() < 1e-6
 
 
+class _HeadingFloorEvaluator:
+    """A stub evaluator: every configuration is collision-free and µ = 1 N, but µ = 0 N where base 0
+    heads south-east (yaw in (-π/2, 0)), so that a floor of 0.5 N refuses those samples."""
+
+    def __init__(self, robot):
+        self.robot = robot
+
+    def valid(self, bases, platform):
+        y = bases[:, 0, 2]
+        self._mu = np.where((y > -math.pi / 2 + 1e-6) & (y < -1e-6), 0.0, 1.0)
+        return np.ones(bases.shape[0], dtype=bool)
+
+    def mu(self, bases, platform):
+        return self._mu
+
+
+def test_flip_legs_keeps_a_turn_between_unflipped_legs_whose_respread_fails():
+    """East, a 270° turn to the left, south, a 180° turn, north. Reversing the north leg saves its
+    turn; the turns are then re-spread as the shortest ones, the first as 90° to the right, through
+    the south-east. Where base 0 may not head south-east, that turn (between two legs driven as
+    before) keeps its own samples, and the north leg is still reversed."""
+    from mcdpr_ompl.optimise import flip_legs
+    ev = _evaluator()
+    bases = [_square((0.0, 0.0))]
+
+    def step(dx=0.0, dy=0.0, yaw=None):
+        b = bases[-1].copy()
+        b[:, 0] += dx
+        b[:, 1] += dy
+        if yaw is not None:
+            b[:, 2] = math.atan2(math.sin(yaw), math.cos(yaw))
+        bases.append(b)
+
+    for _ in range(10):
+        step(dx=0.04)                                          # leg A: east, samples 0..10
+    for k in range(1, 28):
+        step(yaw=math.radians(10 * k))                         # 270° left: samples 10..37
+    for _ in range(10):
+        step(dy=-0.04)                                         # leg B: south, samples 37..47
+    for k in range(1, 19):
+        step(yaw=math.radians(270 + 10 * k))                   # 180° left: samples 47..65
+    for _ in range(10):
+        step(dy=0.04)                                          # leg C: north, samples 65..75
+    bases = np.array(bases)
+    plat = np.repeat(np.array([[0.0, 0.0, 0.8]]), bases.shape[0], axis=0)
+    stub = _HeadingFloorEvaluator(ev.robot)
+    floor = np.full(bases.shape[0], 0.5)
+    free = flip_legs(bases, plat, ev, ev.robot)                # the real rules: nothing refused
+    out = flip_legs(bases, plat, stub, ev.robot, floor)
+    assert np.array_equal(out[:, :, :2], bases[:, :, :2])
+    for o in (free, out):
+        np.testing.assert_allclose(np.sin(o[65:, :, 2]), -1.0, atol=1e-9)   # leg C in reverse
+        np.testing.assert_allclose(np.sin(o[47:66, :, 2]), -1.0, atol=1e-9)  # so no turn before it
+    turn = slice(11, 37)
+    assert (np.cos(free[turn, :, 2]) > 0).all()               # re-spread: 90° right, through the south-east
+    assert (np.cos(out[turn, 1:, 2]) > 0).all()               # bases 1-3 too ...
+    np.testing.assert_allclose(out[turn, 0, 2], bases[turn, 0, 2], atol=1e-12)   # ... base 0 keeps its turn
+    y = out[:, 0, 2]
+    assert not ((y > -math.pi / 2 + 1e-6) & (y < -1e-6)).any()
+    err, moved = heading_errors(out)
+    assert err[moved].max() < 1e-6
+
+
 def test_flipped_legs_get_their_margin_recomputed():
     """µ depends on the headings (the wheel contacts): after relax_headings flips a leg, the stored
     µ must be the flipped plan's. Random scene 140, greedy seed 1, was rejected by the gate for a
