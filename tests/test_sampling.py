@@ -572,3 +572,57 @@ def test_an_anytime_planner_stops_when_its_best_cost_stalls_reproducibly(few_rou
     # it stopped 100 iterations after its last improvement: the whole budget finds a cost at least as good
     assert full.stats["mu_min"] >= stalled.stats["mu_min"] - 1e-9 or full.stats["best_cost"][-1][1] >= \
         stalled.stats["best_cost"][-1][1] - 1e-9
+
+
+def test_a_segment_start_inside_the_sampling_margin_is_planned_without_it():
+    """The sampling planner keeps 5 mm more base clearance than the segment's own; a segment that
+    starts closer (where greedy or a try at another clearance left the bases) is sampled without
+    those 5 mm, on every segment (the check used to run on a planner's first segment only: the
+    sampling planner with seed 2 on hard/large_robot_b stopped with an InputError there). A start that
+    breaks the try's own clearance fails the try with its reason."""
+    import time
+    from mcdpr_ompl import CollisionChecker, PlanOptions, parse_scene
+    from mcdpr_ompl.sampling.planner import OMPL_BASE_MARGIN, OmplSegmentPlanner
+    from mcdpr_ompl.task import SegmentTask
+
+    rb, c = ROBOT.base_radius, 0.03
+
+    def scene_with_gap(gap):
+        return parse_scene(f"""
+name = "gap"
+[floor]
+bounds = [0.0, 0.0, 6.0, 6.0]
+[[obstacles]]
+name = "block"
+center = [{1.0 - rb - 0.3 - gap}, 1.0]
+radius = 0.3
+height = 0.5
+[[waypoints]]
+position = [2.0, 2.0, 0.8]
+[[waypoints]]
+position = [2.5, 2.0, 0.8]
+""")
+
+    def square(p):
+        b = np.zeros((4, 3))
+        b[:, :2] = np.asarray(p[:2]) + SQUARE
+        b[:, 2] = YAWS
+        return b
+
+    far, p_far = np.array([4.0, 4.0, 0.8]), np.array([4.3, 4.0, 0.8])
+    p0, p1 = np.array([2.0, 2.0, 0.8]), np.array([2.5, 2.0, 0.8])
+    opts = PlanOptions(planner="ompl", clearance=c, seed=1, timings=False, ompl={"iterations": 3000})
+    for gap, solvable in ((c + OMPL_BASE_MARGIN / 2, True), (c - 0.01, False)):
+        scene = scene_with_gap(gap)
+        planner = OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene))
+        first = planner.plan(SegmentTask(0, square(far), far, p_far, scene, opts, time.perf_counter))
+        assert first.solved
+        out = planner.plan(SegmentTask(1, square(p0), p0, p1, scene, opts, time.perf_counter))
+        if solvable:
+            assert out.solved
+            centre = np.array([1.0 - rb - 0.3 - gap, 1.0])
+            gaps = np.linalg.norm(out.bases[:, :, :2] - centre, axis=-1) - 0.3 - rb
+            assert gaps.min() >= c - 1e-9                         # the segment's own clearance holds
+        else:
+            assert not out.solved and out.reason == "start not valid for the try"
+            assert "clearance of 0.03 m" in out.message

@@ -14,8 +14,10 @@
    the re-check; a segment that still fails is planned again with the next seeds, ``attempts``
    times in all, within ``time_limit``.
 
-The validity checker keeps :data:`OMPL_BASE_MARGIN` of extra base clearance (dropped when a
-given ``[start]`` is closer than that).
+The validity checker keeps :data:`OMPL_BASE_MARGIN` of extra base clearance (dropped for a
+segment whose start is closer than that: a given ``[start]``, or where greedy or a try at another
+clearance left the bases); a start that is not valid for the try at all (clearance, µ above the
+try's threshold) fails the try with its reason.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import numpy as np
 
 from ..errors import PlanningFailed
 from ..evaluator import ValidityEvaluator
-from ..geometry import CollisionChecker
+from ..geometry import CollisionChecker, describe
 from ..motion import base_steps, wrap_angle
 from ..options import PlanOptions
 from ..placement import match_slots, pooled_placements, valid_placements
@@ -70,14 +72,21 @@ class OmplSegmentPlanner:
         #: the checker the planner samples with (and the initial placement is searched with)
         self.checker = CollisionChecker.from_scene(scene, base_margin=c + OMPL_BASE_MARGIN, cable_margin=c)
         self.strict = ValidityEvaluator(self.checker, options.mu_min)
-        self._start_checked = False
 
     def plan(self, task: SegmentTask) -> SegmentPlan:
-        if not self._start_checked:
-            self._start_checked = True
-            if self.checker.violations(task.start_bases, task.p_from) != 0:
-                # a given [start] closer than the margin: plan without the margin
-                self.strict = ValidityEvaluator(self.evaluator.checker, self.options.mu_min)
+        strict = self.strict
+        start, p_from = np.asarray(task.start_bases, float), np.asarray(task.p_from, float)
+        if self.checker.violations(start, p_from) != 0:
+            # a start closer than the margin (a given [start], or where greedy or a try at another
+            # clearance left the bases): this segment is sampled without the margin
+            strict = ValidityEvaluator(self.evaluator.checker, self.options.mu_min)
+        if not strict.valid(start[None], p_from[None])[0]:
+            mu = float(strict.mu(start[None], p_from[None])[0])
+            rules = describe(int(strict.violations(start[None], p_from[None])[0]))
+            return SegmentPlan.failed(
+                f"{task.where()}: the start placement is not valid for this try ("
+                + (", ".join(rules) + f" with a clearance of {self.options.clearance:g} m" if rules else
+                   f"µ {mu:.2f} N <= {self.options.mu_min:.2f} N") + ")", "start not valid for the try")
         o = self.options.ompl
         clock = task.clock
         t0 = clock()
@@ -87,7 +96,7 @@ class OmplSegmentPlanner:
             left = cap - (clock() - t0)
             if left <= 0.05:
                 break
-            out = self._once(task, attempt, left)
+            out = self._once(task, attempt, left, strict)
             if not out.solved:
                 # keep the attempt that got farthest (what a partial plan shows of the failure)
                 if first is None or (out.bases is not None and (first.bases is None or len(out.bases) > len(first.bases))):
@@ -97,9 +106,9 @@ class OmplSegmentPlanner:
             return out
         return first or SegmentPlan.failed(f"{task.where()}: time limit of {cap:.1f} s used up", "time limit")
 
-    def _once(self, task: SegmentTask, attempt: int, time_limit: float) -> SegmentPlan:
+    def _once(self, task: SegmentTask, attempt: int, time_limit: float, strict: ValidityEvaluator) -> SegmentPlan:
         i, start, p0, p1, opts, clock = task.index, task.start_bases, task.p_from, task.p_to, task.options, task.clock
-        strict, robot = self.strict, self.evaluator.robot
+        robot = self.evaluator.robot
         checker = self.evaluator.checker
         o = opts.ompl
         mu_min = opts.mu_min
