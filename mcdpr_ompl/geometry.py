@@ -63,6 +63,8 @@ from typing import Any
 import numpy as np
 import shapely
 
+from . import _kernels
+from ._kernels import SMALL_BATCH
 from .errors import InputError
 from .robot import Robot
 from .statics import check_configurations
@@ -353,6 +355,9 @@ class CollisionChecker:
         for arr in (self._cx, self._cy, self._rad, self._hgt, self._rad2, self._crad2, self._chgt, self._infl,
                     self._infl2):
             arr.setflags(write=False)
+        # the same arrays, writable and contiguous, for the compiled loop of small batches
+        self._kc = tuple(np.array(a, dtype=np.float64) for a in (self._cx, self._cy, self._infl2, self._chgt,
+                                                                 self._crad2))
         self._use_tree = m > 0 and (prune == "strtree" or (prune == "auto" and m >= STRTREE_MIN_OBSTACLES))
         self.prune = prune
         self._tree = None
@@ -460,6 +465,14 @@ class CollisionChecker:
         if self.n_obstacles == 0 or n == 0:
             return base_hit, cable_hit
         if not self._use_tree:
+            if n <= SMALL_BATCH and (kernel := _kernels.obstacle_hits()) is not None:
+                # small batches: the compiled loop (numpy's per-call overhead dominates there)
+                if base_hit is None:
+                    base_hit = np.zeros(n, dtype=bool)
+                kernel(np.require(x, np.float64, ("C", "W")), np.require(y, np.float64, ("C", "W")),
+                       np.require(p, np.float64, ("C", "W")), self._kc[0], self._kc[1], self._kc[2],
+                       self._kc[3], self._kc[4], self._h_exit, want_base, base_hit, cable_hit)
+                return (base_hit if want_base else None), cable_hit
             step = max(1, _CHUNK_ELEMENTS // (4 * self.n_obstacles))
             for i in range(0, n, step):
                 sl = slice(i, i + step)

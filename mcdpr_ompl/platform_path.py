@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _kernels
 from .geometry import CollisionChecker
 from .options import PlatformParams
 from .statics import capacity_margin
@@ -229,9 +230,18 @@ def _widest_path(val: np.ndarray):
     Returns the widest value at (S-1, L-1) and the move table (codes 1..5, see :func:`coordinate`).
     Two sweeps per row (left to right, right to left) reach the fixed point of the in-row moves.
     """
+    kernel = _kernels.widest_path()
+    if kernel is None:
+        return _widest_path_python(val)
+    move = np.zeros(val.shape, dtype=np.int8)      # the same loops, compiled
+    return float(kernel(np.require(val, np.float64, ("C", "W")), move)), move
+
+
+def _widest_path_python(val: np.ndarray):
+    """:func:`_widest_path` in plain Python (where numba is missing; the reference of its test)."""
     S, L = val.shape
-    ninf = -math.inf
     move = np.zeros((S, L), dtype=np.int8)
+    ninf = -math.inf
     prev = [ninf] * L
     for s in range(S):
         v = val[s].tolist()

@@ -2,8 +2,9 @@
 
 Rasheed, Long, Marquez-Gamez, Caro, "Path Planning of a Mobile Cable-Driven Parallel Robot in a
 Constrained Environment", CableCon 2019, eqs. (1)-(8); conventions of
-``docs/statics.md``. Pure numpy (plus a plain-Python single-pose path), no other
-dependency.
+``docs/statics.md``. numpy, plus a plain-Python single-pose path and, for batches of up to
+``SMALL_BATCH`` poses, the same single-pose formula compiled by numba (:mod:`~mcdpr_ompl._kernels`:
+numpy's per-call overhead, about 0.2 ms, dominates the planners' many small batches).
 
 Arrays: ``bases`` has shape ``(..., 4, 3)`` holding x [m], y [m], yaw [rad] per base;
 ``platform`` has shape ``(..., 3)`` holding x, y, z [m]; the leading batch axes broadcast.
@@ -42,6 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _kernels
 from .errors import InputError
 from .robot import Robot
 
@@ -84,6 +86,9 @@ _RADII = tuple((_TRIPLE_SETS.index(tuple(sorted((j, k, l)))), l, _parity((j, k, 
                 _TRIPLE_SETS.index(tuple(sorted((j, k, m)))), m, _parity((j, k, m)))
                for j, k, l, m in _PAIRS)
 _THREAD_LOCAL = threading.local()
+#: batches of at most this many poses go to the compiled kernel (:func:`_mu_small`)
+SMALL_BATCH = _kernels.SMALL_BATCH
+_KERNEL_CONSTS: dict = {}
 _WORKSPACE_ROWS = (("bt", 12), ("pt", 3), ("ux", 4), ("uy", 4), ("uz", 4), ("a", 4), ("q", 4), ("g", 4),
                    ("tt", 4), ("w1", 4), ("w2", 4), ("cx", 6), ("cy", 6), ("cz", 6), ("nn", 6), ("s", 6),
                    ("v1", 6), ("det", 4), ("z", 1), ("z2", 1), ("z3", 1))
@@ -127,6 +132,8 @@ def check_configurations(bases, platform) -> tuple[np.ndarray, np.ndarray]:
         raise InputError("bases: every value must be finite (got NaN or inf)")
     if not np.isfinite(p).all():
         raise InputError("platform: every value must be finite (got NaN or inf)")
+    if b.shape[:-2] == p.shape[:-1]:
+        return b, p                             # nothing to broadcast (the common case, and cheap)
     try:
         batch = np.broadcast_shapes(b.shape[:-2], p.shape[:-1])
     except ValueError:
@@ -231,12 +238,49 @@ def _mu_flat(b: np.ndarray, p: np.ndarray, robot: Robot, f: np.ndarray | None = 
     ``f`` (N, 3) [N]: the force the cables must apply, the RWS centre (None: the weight, at rest).
     """
     n = b.shape[0]
+    if n <= SMALL_BATCH:
+        out = _mu_small(b, p, robot, f)
+        if out is not None:
+            return out
     out = np.empty(n)
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, n, _CHUNK):
             stop = min(n, start + _CHUNK)
             _mu_chunk(b[start:stop], p[start:stop], robot, _workspace(stop - start), out[start:stop],
                       None if f is None else f[start:stop])
+    return out
+
+
+def _mu_small(b: np.ndarray, p: np.ndarray, robot: Robot, f: np.ndarray | None) -> np.ndarray | None:
+    """µ of a small batch with the compiled kernel of :mod:`~mcdpr_ompl._kernels` (None: no numba).
+
+    Same formula pose by pose; a pose whose cable pairs are all parallel comes back NaN from the
+    kernel and is computed here by the numpy path."""
+    kernel = _kernels.mu_small()
+    if kernel is None:
+        return None
+    key = id(robot)
+    consts = _KERNEL_CONSTS.get(key)
+    if consts is None or consts[0] is not robot:
+        consts = (robot, np.ascontiguousarray(robot.edges, dtype=np.float64),
+                  np.ascontiguousarray(robot.rws_half_width, dtype=np.float64))
+        if len(_KERNEL_CONSTS) > 64:
+            _KERNEL_CONSTS.clear()
+        _KERNEL_CONSTS[key] = consts
+    if f is None:
+        f = np.zeros((b.shape[0], 3))
+        f[:, 2] = robot.platform_weight
+    b, p, f = (np.require(a, np.float64, ("C", "W")) for a in (b, p, f))
+    out = kernel(b, p, f, robot.exit_height, robot.base_weight, robot.tension_max, robot.tension_min,
+                 consts[1], consts[2], _kernels.PAIRS, PARALLEL_TOL, _BETA_TOL, np.empty(b.shape[0]))
+    bad = np.isnan(out)
+    if bad.any():
+        # every pair parallel: the numpy path's formula (never reached by the kernel)
+        idx = np.flatnonzero(bad)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sub = np.empty(idx.size)
+            _mu_chunk(b[idx], p[idx], robot, _workspace(idx.size), sub, f[idx])
+        out[idx] = sub
     return out
 
 

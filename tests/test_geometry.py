@@ -14,6 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from mcdpr_ompl import _kernels
 from mcdpr_ompl.errors import InputError
 from mcdpr_ompl.geometry import CollisionChecker, Rule, describe
 from mcdpr_ompl.robot import Robot
@@ -195,6 +196,30 @@ def test_cables_match_dense_point_sampling():
     # the grazing cables are within 2 % of R of the surface, and most are still decided
     g = verdict[1500:, 0]
     assert (g == 1).sum() > 100 and (g == -1).sum() > 100
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.04])
+def test_small_batches_compiled_and_large_batches_numpy_give_the_same_hits(margin):
+    # batches up to SMALL_BATCH go to the compiled loop of mcdpr_ompl._kernels, larger ones to the
+    # numpy path: the brute force above checks the first (2000 poses), this the agreement of both
+    assert _kernels.obstacle_hits() is not None, "numba is a dependency: the compiled loop must be used"
+    rng = np.random.default_rng(12)
+    b1, p1 = cable_configurations(rng, 1500)
+    b2, p2 = grazing_cables(rng, 500)
+    bases, platform = np.concatenate([b1, b2]), np.concatenate([p1, p2])
+    platform[:150, 2] = H_EXIT                       # horizontal cables
+    platform[150:300, 2] = rng.uniform(0.0, 0.05, 150)
+    obs = OBSTACLES
+    checker = CollisionChecker(BOUNDS, obs[:, :2], obs[:, 2], obs[:, 3], ROBOT, base_margin=margin,
+                               cable_margin=margin, prune="dense")
+    big_b, big_p = np.concatenate([bases] * 3), np.concatenate([platform] * 3)
+    assert big_p.shape[0] > _kernels.SMALL_BATCH >= platform.shape[0]
+    small_cable, big_cable = checker.cable_violations(bases, platform), checker.cable_violations(big_b, big_p)
+    np.testing.assert_array_equal(big_cable, np.concatenate([small_cable] * 3))
+    small_all, big_all = checker.violations(bases, platform), checker.violations(big_b, big_p)
+    np.testing.assert_array_equal(big_all, np.concatenate([small_all] * 3))
+    assert 0.2 < small_cable.mean() < 0.8
+    assert (small_all & int(Rule.BASE_OBSTACLE)).any() and not (small_all & int(Rule.BASE_OBSTACLE)).all()
 
 
 def brute_cable_gap(bases, platform, obstacles, n_samples=2000):

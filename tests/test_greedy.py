@@ -104,7 +104,9 @@ def test_greedy_plans_warehouse_posts_with_the_relay():
     s = plan.samples
     assert not cable_hits(s.bases, s.platform, _obstacles(scene), scene.robot.exit_height, 400).any()
     relayed = [seg for seg in plan.segments if seg.details.get("relay_pieces")]
-    assert relayed and relayed[0].index == 5
+    # the relay serves segment 5 with the numpy µ and segment 4 with the compiled small-batch kernel: the
+    # two differ by rounding (1e-14 N), enough to break a tie between two of Algorithm 1's candidates
+    assert relayed and relayed[0].index in (4, 5)
     assert all(seg.planner == "greedy" for seg in plan.segments)
     # in the relay the platform only moves while the bases stand still
     a, b = relayed[0].sample_start, relayed[0].sample_stop

@@ -79,10 +79,19 @@ def test_wheel_installs_and_plans_a_scene(wheel, tmp_path):
 def test_command_line_starts_without_heavy_imports(argv):
     code = ("import sys\nfrom mcdpr_ompl.cli import main\n"
             f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
-            "print(sorted({m.split('.')[0] for m in sys.modules} & {'ompl', 'scipy', 'shapely', 'rerun', 'matplotlib'}))")
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'ompl', 'scipy', 'shapely', 'rerun', 'matplotlib', 'numba'}))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_only_the_kernels_module_imports_numba():
+    importers = []
+    for path in (ROOT / "mcdpr_ompl").rglob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        if any(line.lstrip().startswith(("import numba", "from numba")) for line in text.splitlines()):
+            importers.append(path.relative_to(ROOT / "mcdpr_ompl").as_posix())
+    assert importers == ["_kernels.py"]
 
 
 def test_only_the_sampling_package_imports_ompl():
@@ -97,7 +106,7 @@ def test_only_the_sampling_package_imports_ompl():
 #: The layers of docs/CONTRACTS.md, bottom first: a module may import from earlier layers and from
 #: modules before it in its own layer.
 LAYERS = [
-    ["errors", "robot", "motion", "scenes"],
+    ["errors", "robot", "motion", "scenes", "_kernels"],
     ["options"],
     ["statics", "scene", "geometry", "waypoints", "timing"],
     ["evaluator", "validation"],

@@ -105,3 +105,54 @@ def test_platform_that_arrives_early_stays_on_the_way_point_when_it_can():
     assert capacity_margin(far[20:], np.broadcast_to(p1, (T - 20, 3)), scene.robot).min() <= 0
     kept, _ = _settle(far, plat, mu_far, p1, checker)
     assert np.array_equal(kept, plat)
+
+
+def _oracle_widest(val):
+    """Largest t such that (S-1, L-1) is reachable from (0, 0) through cells >= t (breadth-first
+    search per candidate t; moves: the next sample with the platform point -1, 0, +1, or the same
+    sample with the platform point -1 or +1): shares no code with the dynamic programme."""
+    S, L = val.shape
+    best = -math.inf
+    for t in sorted(set(val.ravel().tolist()), reverse=True):
+        if not math.isfinite(t) or val[0, 0] < t:
+            continue
+        seen = {(0, 0)}
+        todo = [(0, 0)]
+        while todo:
+            s, l = todo.pop()
+            for ds, dl in ((1, -1), (1, 0), (1, 1), (0, -1), (0, 1)):
+                n = (s + ds, l + dl)
+                if 0 <= n[0] < S and 0 <= n[1] < L and n not in seen and val[n] >= t:
+                    seen.add(n)
+                    todo.append(n)
+        if (S - 1, L - 1) in seen:
+            return t
+    return best
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_widest_path_compiled_and_python_match_a_search_oracle(seed):
+    from mcdpr_ompl import _kernels
+    from mcdpr_ompl.platform_path import _widest_path, _widest_path_python
+
+    assert _kernels.widest_path() is not None, "numba is a dependency: the compiled DP must be used"
+    rng = np.random.default_rng(seed)
+    S, L = int(rng.integers(2, 14)), int(rng.integers(2, 14))
+    val = np.round(rng.normal(1.0, 1.0, (S, L)), 1)          # rounded: many ties
+    val[rng.random((S, L)) < 0.2] = -np.inf                   # collisions
+    want = _oracle_widest(val)
+    got, move = _widest_path(val)
+    ref, move_py = _widest_path_python(val)
+    assert got == ref == want or (not math.isfinite(want) and got == ref == -math.inf)
+    np.testing.assert_array_equal(move, move_py)
+    if math.isfinite(want):
+        # the move table leads back from the goal to the start through cells no worse than the value
+        step = {1: (-1, -1), 2: (-1, 0), 3: (-1, 1), 4: (0, -1), 5: (0, 1)}
+        s, l, low = S - 1, L - 1, val[S - 1, L - 1]
+        for _ in range(S * L * 4):
+            if s == 0 and l == 0:
+                break
+            ds, dl = step[int(move[s, l])]
+            s, l = s + ds, l + dl
+            low = min(low, val[s, l])
+        assert (s, l) == (0, 0) and low == want

@@ -22,9 +22,11 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from mcdpr_ompl import _kernels
 from mcdpr_ompl.errors import InputError
 from mcdpr_ompl.robot import Robot
 from mcdpr_ompl.statics import (
+    SMALL_BATCH,
     cable_vectors,
     capacity_margin,
     capacity_margin_dynamic,
@@ -285,10 +287,46 @@ def test_batch_equals_single(name):
     np.testing.assert_allclose(one, mu, rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(single, one)
     assert isinstance(capacity_margin(b[0], p[0], robot), float)
-    # any chunk boundary: a large batch equals its pieces
+    # any chunk boundary: a large batch (the numpy path) equals its pieces (the compiled kernel of
+    # small batches, the same formula pose by pose: equal to rounding)
     big_b = np.concatenate([b] * 41)
     big_p = np.concatenate([p] * 41)
-    np.testing.assert_array_equal(capacity_margin(big_b, big_p, robot), np.tile(mu, 41))
+    assert big_p.shape[0] > SMALL_BATCH >= mu.shape[0]
+    big = capacity_margin(big_b, big_p, robot)
+    np.testing.assert_allclose(big, np.tile(mu, 41), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(big[:500], big[500:1000])
+
+
+def test_the_compiled_small_batch_kernel_is_used():
+    # numba is a dependency: small batches must not silently fall back to the numpy path
+    assert _kernels.mu_small() is not None
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 100])
+def test_small_batches_agree_with_the_lp_and_the_large_batch_path(lp_set, chunk):
+    # lp_set's µ came from the numpy path (one batch of ~3500 poses); the same poses in small
+    # batches go to the compiled kernel: same values to rounding, same signs as the LP oracle
+    robot, b, p, mu, s_lp = lp_set
+    assert p.shape[0] > SMALL_BATCH
+    small = np.array([capacity_margin(b[i:i + chunk], p[i:i + chunk], robot)
+                      for i in range(0, p.shape[0], chunk)], dtype=object)
+    small = np.concatenate([np.atleast_1d(np.asarray(x, dtype=float)) for x in small])
+    np.testing.assert_allclose(small, mu, rtol=0, atol=1e-9)
+    decided = np.abs(small) > 1e-6
+    assert not (decided & ((small > 0) != (s_lp > 0))).any()
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_small_batches_of_the_dynamic_margin_agree_with_the_large_batch_path(name):
+    robot = ROBOTS[name]
+    rng = np.random.default_rng(31)
+    b, p, _, _ = random_poses(rng, 3000)
+    acc = rng.normal(0.0, 1.5, (3000, 3))
+    big = capacity_margin_dynamic(b, p, acc, robot)
+    small = np.concatenate([capacity_margin_dynamic(b[i:i + 50], p[i:i + 50], acc[i:i + 50], robot)
+                            for i in range(0, 3000, 50)])
+    np.testing.assert_allclose(small, big, rtol=0, atol=1e-9)
+    assert (big > 0).mean() > 0.1 and (big < 0).mean() > 0.1
 
 
 def test_broadcasting_of_batch_axes():

@@ -7,7 +7,9 @@ Prints markdown tables:
 1. the paper's case study (``scenes/paper_fig4.toml``) with the greedy planner: whole pipeline
    (both stages, smoothing, validation, plan file written; Python start-up and imports excluded),
    median and spread of ``--repeats`` runs, stage breakdown, and the ratio to the paper's MATLAB
-   time (109.9 min + 15.92 min);
+   time (109.9 min + 15.92 min); the defaults also with the compiled kernels off
+   (``mcdpr_ompl._kernels.ENABLED = False``: numpy and plain Python only), the runs of both
+   interleaved, and whether both give the same plan;
 2. scaling with the number of way-points (open floor, a zig-zag of k way-points);
 3. the sampling planner on the same case study (time to a verified plan, µ min), per seed;
 4. reproducibility: two runs with the same seed give byte-identical plan files (``--no-timings``).
@@ -26,6 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mcdpr_ompl import _kernels  # noqa: E402
 from mcdpr_ompl.errors import PlanningFailed  # noqa: E402
 from mcdpr_ompl.pipeline import PlanOptions, plan_scene  # noqa: E402
 from mcdpr_ompl.plan import plan_to_json, write_plan  # noqa: E402
@@ -39,6 +42,16 @@ def _run(scene, opts, out: Path):
     plan = plan_scene(scene, opts)
     write_plan(out, plan)
     return time.perf_counter() - t0, plan
+
+
+def _same(a, b) -> bool:
+    """Two plans with the same segments and samples (to 1e-9; timings differ)."""
+    import numpy as np
+
+    sa, sb = a.samples, b.samples
+    return (len(a.segments) == len(b.segments) and sa.bases.shape == sb.bases.shape
+            and np.allclose(sa.bases, sb.bases, atol=1e-9, rtol=0)
+            and np.allclose(sa.platform, sb.platform, atol=1e-9, rtol=0))
 
 
 def zigzag_scene(k: int) -> str:
@@ -63,11 +76,18 @@ def main(argv=None) -> int:
     variants = (("defaults: µ as the objective, post-optimisation, 3 cm clearance", {}),
                 ("--first-solution --no-optimise --clearance 0",
                  dict(margin={"enabled": False}, optimise={"enabled": False}, clearance=0.0)))
-    for label, over in variants:
-        times, plan = [], None
+    for n, (label, over) in enumerate(variants):
+        times, plan, plain, plain_plan = [], None, [], None
         for _ in range(args.repeats):
             t, plan = _run(paper, PlanOptions(seed=0, **over), tmp / "p.json")
             times.append(t)
+            if n == 0:              # interleaved: the same run without the compiled kernels
+                _kernels.ENABLED = False
+                try:
+                    t, plain_plan = _run(paper, PlanOptions(seed=0, **over), tmp / "q.json")
+                finally:
+                    _kernels.ENABLED = True
+                plain.append(t)
         med = statistics.median(times)
         st = plan.stats.stage_time_s
         print(f"### Greedy planner on `scenes/paper_fig4.toml` ({label})\n")
@@ -78,7 +98,13 @@ def main(argv=None) -> int:
         print(f"| samples | {plan.stats.n_samples} |")
         print(f"| µ min / mean along the path | {plan.stats.mu_min:.2f} N / {plan.stats.mu_mean:.2f} N |")
         print(f"| paper (MATLAB): 109.9 min + 15.92 min | {PAPER_MIN * 60:.0f} s |")
-        print(f"| speed-up over the paper | {PAPER_MIN * 60 / med:,.0f}x |\n")
+        print(f"| speed-up over the paper | {PAPER_MIN * 60 / med:,.0f}x |")
+        if plain:
+            same = _same(plan, plain_plan)
+            print(f"| the same without the compiled kernels (numpy only), median of {args.repeats} | "
+                  f"{statistics.median(plain):.3f} s (min {min(plain):.3f}, max {max(plain):.3f}); "
+                  f"same plan (samples to 1e-9): {same} |")
+        print()
 
     # 2. scaling with way-points
     print("### Scaling with the number of way-points (open floor zig-zag, greedy, default options)\n")

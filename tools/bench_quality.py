@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 from mcdpr_ompl import PlanOptions, PlanningFailed, load_scene, plan_scene  # noqa: E402
 from mcdpr_ompl.quality import mu_bound, plan_quality  # noqa: E402
 
-SCENES = ("paper_fig4", "open_floor", "narrow_gap", "warehouse_posts", "custom_robot")
+SCENES = ("paper_fig4", "open_floor", "narrow_gap", "warehouse_posts", "custom_robot", "pick_and_carry")
 
 
 def main(argv=None) -> int:

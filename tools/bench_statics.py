@@ -1,8 +1,10 @@
 #!/usr/bin/env python
 """Benchmark of the capacity margin µ: configurations per second on one core, and pycapacity.
 
-Times :func:`mcdpr_ompl.statics.capacity_margin` on seeded random poses for batches of 1, 100,
-10 000 and 1 000 000 configurations (median over repeats, input checking included), and, side by
+Times :func:`mcdpr_ompl.statics.capacity_margin` on seeded random poses for batches of 1, 10, 100,
+1 000, 10 000 and 1 000 000 configurations (median over repeats, input checking included; batches of
+up to ``statics.SMALL_BATCH`` poses go to the compiled kernel of ``mcdpr_ompl._kernels``, and for
+those sizes the numpy path is timed beside it, forced by setting that limit to 0), and, side by
 side in the same run, the pycapacity route on a smaller batch: per pose,
 ``pycapacity.algorithms.hyper_plane_shift_method(W, t_min, c)`` on the same tipping-capped
 tension box (W and the caps computed beforehand, batched, and not timed), then the H-rep
@@ -32,6 +34,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+import mcdpr_ompl.statics as statics  # noqa: E402
 from mcdpr_ompl.robot import Robot  # noqa: E402
 from mcdpr_ompl.statics import (  # noqa: E402
     cable_vectors,
@@ -94,7 +97,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=7, help="repeats per measurement (median)")
     ap.add_argument("--pycapacity-batch", type=int, default=2000, help="poses for the pycapacity route")
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 100, 10_000, 1_000_000])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 10, 100, 1_000, 10_000, 1_000_000])
     ap.add_argument("--seed", type=int, default=2019)
     ap.add_argument("--cpu", type=int, default=None, help="pin the process to this core")
     args = ap.parse_args(argv)
@@ -114,7 +117,15 @@ def main(argv=None) -> int:
         capacity_margin(b, p, robot)                         # warm-up
         wall, cpu = median_time(lambda: capacity_margin(b, p, robot), number, args.repeats)
         rate[n] = n / wall
-        rows.append((f"`capacity_margin`, batch of {n:,}", n, wall, cpu))
+        small = 1 < n <= statics.SMALL_BATCH
+        rows.append((f"`capacity_margin`, batch of {n:,}" + (" (compiled kernel)" if small else ""), n, wall, cpu))
+        if small:
+            limit, statics.SMALL_BATCH = statics.SMALL_BATCH, 0
+            try:
+                wall, cpu = median_time(lambda: capacity_margin(b, p, robot), number, args.repeats)
+            finally:
+                statics.SMALL_BATCH = limit
+            rows.append((f"`capacity_margin`, batch of {n:,} (numpy path)", n, wall, cpu))
     if 1 in args.sizes:
         wall, cpu = median_time(lambda: capacity_margin_one(*one, robot), 2000, args.repeats)
         rows.append(("`capacity_margin_one` (same pose, no input checks)", 1, wall, cpu))

@@ -1,0 +1,276 @@
+"""Compiled kernels (numba) for small batches, where numpy's per-call overhead dominates.
+
+The batched numpy path of :mod:`~mcdpr_ompl.statics` runs about 150 array operations per call
+whatever the batch size: about 0.19 ms for 10 poses (measured, ``tools/bench_statics.py``), while the
+planners' inner loops (Algorithm 2's candidates, the greedy grid, shortcut checks) ask for a few
+poses at a time, tens of thousands of times per plan. :func:`mu_small` computes the same µ pose by
+pose in compiled code (about 2 µs + 0.2 µs per pose). It is the plain-Python single-pose formula of
+:func:`~mcdpr_ompl.statics.capacity_margin_one`, so it agrees with the numpy path to rounding.
+
+The same holds for the cable-vs-obstacle test of small batches (:func:`obstacle_hits`, the loop of
+``geometry.CollisionChecker._dense_kernel``) and the widest-path dynamic programme of the platform
+coordination (:func:`widest_path`, a plain-Python double loop otherwise).
+
+numba is imported on the first call only (about 0.4 s, plus about 1 s per kernel to compile the first
+time; the machine code is cached next to this file when the folder is writable). Where numba cannot be
+imported or compile, or with the environment variable ``MCDPR_NUMBA=0`` (or :data:`ENABLED` set to
+False), the getters return None and the numpy (or plain-Python) paths serve every call: the same
+booleans and move tables, and µ equal to rounding (about 1e-14 N; enough, rarely, to break a tie
+between two greedy candidates the other way).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+
+import numpy as np
+
+__all__ = ["mu_small", "obstacle_hits", "widest_path", "PAIRS", "SMALL_BATCH", "ENABLED"]
+
+#: generator pairs (j, k) and the two other cables (l, m) of each pair (as in ``statics``)
+PAIRS = np.array([(0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1)],
+                 dtype=np.int64)
+#: batches of at most this many poses go to the compiled kernels, larger ones to the numpy paths;
+#: both agree (tests/test_statics.py, tests/test_geometry.py). Measured (tools/bench_statics.py): the
+#: kernel is faster at every size up to a few thousand poses, the numpy path as fast above.
+SMALL_BATCH = 2048
+#: False: every getter returns None (the numpy paths); from ``MCDPR_NUMBA=0`` in the environment.
+ENABLED = os.environ.get("MCDPR_NUMBA", "1").strip() != "0"
+_LOCK = threading.Lock()
+_STATE: dict = {}
+
+
+def _mu_loop(b, p, f, h, w, tmax, tmin, edges, rws, pairs, parallel_tol, beta_tol, out):
+    """µ of each pose: b (N, 4, 3), p (N, 3), f (N, 3) [N] the force the cables apply -> out (N,).
+
+    A pose whose six generator pairs are all (near) parallel gets NaN: the caller computes it
+    with the numpy path (a degenerate case that formula handles)."""
+    n = b.shape[0]
+    u = np.empty((4, 3))
+    half = np.empty(4)
+    for i in range(n):
+        px = p[i, 0]
+        py = p[i, 1]
+        dz = h - p[i, 2]
+        worst = math.inf
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        for j in range(4):
+            dx = b[i, j, 0] - px
+            dy = b[i, j, 1] - py
+            length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if length > 0.0:
+                ux = dx / length
+                uy = dy / length
+                uz = dz / length
+            else:
+                ux = 0.0
+                uy = 0.0
+                uz = 0.0
+            c = math.cos(b[i, j, 2])
+            s = math.sin(b[i, j, 2])
+            ubx = c * ux + s * uy
+            uby = c * uy - s * ux
+            cap = tmax
+            for o in range(edges.shape[0]):
+                d = edges[o, 2]
+                beta = h * (edges[o, 0] * uby - edges[o, 1] * ubx) - d * uz
+                if beta > beta_tol:
+                    v = w * d / beta
+                    if v < cap:
+                        cap = v
+            span = cap - tmin
+            if span < worst:
+                worst = span
+            hf = 0.5 * span if span > 0.0 else 0.0
+            mid = tmin + hf
+            cx += ux * mid
+            cy += uy * mid
+            cz += uz * mid
+            u[j, 0] = ux
+            u[j, 1] = uy
+            u[j, 2] = uz
+            half[j] = hf
+        rx = f[i, 0] - cx
+        ry = f[i, 1] - cy
+        rz = f[i, 2] - cz
+        mu = math.inf
+        for q in range(6):
+            j = pairs[q, 0]
+            k = pairs[q, 1]
+            l = pairs[q, 2]
+            m = pairs[q, 3]
+            nx = u[j, 1] * u[k, 2] - u[j, 2] * u[k, 1]
+            ny = u[j, 2] * u[k, 0] - u[j, 0] * u[k, 2]
+            nz = u[j, 0] * u[k, 1] - u[j, 1] * u[k, 0]
+            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+            if norm <= parallel_tol:
+                continue
+            nx /= norm
+            ny /= norm
+            nz /= norm
+            v = (abs(nx * u[l, 0] + ny * u[l, 1] + nz * u[l, 2]) * half[l]
+                 + abs(nx * u[m, 0] + ny * u[m, 1] + nz * u[m, 2]) * half[m]
+                 - abs(nx) * rws[0] - abs(ny) * rws[1] - abs(nz) * rws[2]
+                 - abs(nx * rx + ny * ry + nz * rz))
+            if v < mu:
+                mu = v
+        if mu == math.inf:
+            out[i] = math.nan
+            continue
+        if worst < 0.0 and worst < mu:
+            mu = worst
+        out[i] = mu
+    return out
+
+
+def mu_small():
+    """The compiled :func:`_mu_loop`, compiled on first use; None without numba."""
+    return _compiled(_mu_loop, "float64[:](float64[:, :, ::1], float64[:, ::1], float64[:, ::1], float64, float64, "
+                     "float64, float64, float64[:, ::1], float64[::1], int64[:, ::1], float64, float64, float64[::1])")
+
+
+def _obstacle_loop(x, y, p, cx, cy, infl2, chgt, crad2, h, want_base, base_hit, cable_hit):
+    """Base-vs-obstacle and cable-vs-obstacle hits of every pose against every cylinder.
+
+    x, y (N, 4) base centres [m]; p (N, 3) platform [m]; per obstacle m: centre (cx, cy), the base
+    centre's squared exclusion radius ``infl2``, the cable test's height ``chgt`` and squared
+    radius ``crad2``; h the cable exit height. Fills base_hit (N,) (when ``want_base``) and
+    cable_hit (N, 4), in the operation order of ``geometry.CollisionChecker._dense_kernel``."""
+    n = x.shape[0]
+    n_obs = cx.shape[0]
+    for i in range(n):
+        px = p[i, 0]
+        py = p[i, 1]
+        dz = p[i, 2] - h
+        for j in range(4):
+            xj = x[i, j]
+            yj = y[i, j]
+            ddx = px - xj
+            ddy = py - yj
+            dd = ddx * ddx + ddy * ddy
+            ninv = -1.0 / dd if dd > 0.0 else 0.0
+            for m in range(n_obs):
+                ax = xj - cx[m]
+                ay = yj - cy[m]
+                a2 = ax * ax
+                a2 += ay * ay
+                if want_base and a2 < infl2[m]:
+                    base_hit[i] = True
+                if cable_hit[i, j]:
+                    continue
+                if dz < 0.0:
+                    inv = 1.0 / dz
+                    lo = (chgt[m] - h) * inv
+                    hi = (-h) * inv
+                elif dz > 0.0:
+                    inv = 1.0 / dz
+                    lo = (-h) * inv
+                    hi = (chgt[m] - h) * inv
+                elif h <= chgt[m]:
+                    lo = 0.0
+                    hi = 1.0
+                else:
+                    lo = 1.0
+                    hi = 0.0
+                lo = max(lo, 0.0)
+                hi = min(hi, 1.0)
+                if lo > hi:
+                    continue
+                ad = ax * ddx
+                ad += ay * ddy
+                t = ad * ninv
+                t = max(t, lo)
+                t = min(t, hi)
+                q = t * dd
+                q += ad
+                q += ad
+                q *= t
+                q += a2
+                if q < crad2[m]:
+                    cable_hit[i, j] = True
+    return cable_hit
+
+
+def obstacle_hits():
+    """The compiled :func:`_obstacle_loop`, compiled on first use; None without numba."""
+    return _compiled(_obstacle_loop, "boolean[:, ::1](float64[:, ::1], float64[:, ::1], float64[:, ::1], "
+                     "float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, boolean, "
+                     "boolean[::1], boolean[:, ::1])")
+
+
+def _widest_loop(val, move):
+    """The bottleneck DP of ``platform_path._widest_path`` (same moves, same tie-breaking) on
+    val (S, L); fills move (S, L) int8 and returns the widest value at (S-1, L-1)."""
+    n_s, n_l = val.shape
+    ninf = -math.inf
+    prev = np.full(n_l, ninf)
+    row = np.empty(n_l)
+    for s in range(n_s):
+        for l in range(n_l):
+            row[l] = ninf
+            move[s, l] = 0
+        if s == 0:
+            row[0] = val[0, 0]
+        else:
+            for l in range(n_l):
+                best = prev[l]
+                m = 2
+                if l > 0 and prev[l - 1] > best:
+                    best = prev[l - 1]
+                    m = 1
+                if l < n_l - 1 and prev[l + 1] > best:
+                    best = prev[l + 1]
+                    m = 3
+                v = val[s, l]
+                row[l] = v if v < best else best
+                move[s, l] = m
+        for l in range(1, n_l):                    # slide right while the bases wait
+            v = val[s, l]
+            c = row[l - 1] if row[l - 1] < v else v
+            if c > row[l]:
+                row[l] = c
+                move[s, l] = 4
+        for l in range(n_l - 2, -1, -1):           # slide left
+            v = val[s, l]
+            c = row[l + 1] if row[l + 1] < v else v
+            if c > row[l]:
+                row[l] = c
+                move[s, l] = 5
+        for l in range(n_l):
+            prev[l] = row[l]
+    return prev[n_l - 1]
+
+
+def widest_path():
+    """The compiled :func:`_widest_loop`, compiled on first use; None without numba."""
+    return _compiled(_widest_loop, "float64(float64[:, ::1], int8[:, ::1])")
+
+
+def _compiled(func, sig: str):
+    """``func`` compiled for ``sig`` on the first call (then kept); None when disabled or without numba."""
+    if not ENABLED:
+        return None
+    name = func.__name__
+    if name not in _STATE:
+        with _LOCK:
+            if name not in _STATE:
+                _STATE[name] = _compile_sig(func, sig)
+    return _STATE[name]
+
+
+def _compile_sig(func, sig: str):
+    """``func`` compiled by numba for ``sig`` (cached on disk where it can be), or None."""
+    try:
+        import numba
+    except Exception:                       # noqa: BLE001 - any import failure: numpy serves
+        return None
+    for cache in (True, False):
+        try:
+            return numba.njit(sig, cache=cache, nogil=True)(func)
+        except Exception:                   # noqa: BLE001 - e.g. a read-only cache folder
+            continue
+    return None
