@@ -381,7 +381,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = capacity_margin(nb, npl, checker.robot)
         nseg = seg[origin]
-        kept = all(np.any(nseg == r.index) and nmu[nseg == r.index].min() >= mu[seg == r.index].min() - 1e-9
+        kept = all(np.any(nseg == r.index) and nmu[nseg == r.index].min() >= seg_floor[r.index] - 1e-9
                    for r in records)
         if kept:
             bases, plat, mu, seg = nb, npl, nmu, nseg
