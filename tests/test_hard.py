@@ -292,10 +292,10 @@ def test_the_library_has_two_scenes_per_family():
         assert scene.description and len(scene.description) > 100          # says what makes it hard
 
 
-#: the hard scenes planned here (about 15, 70 and 70 s): both doorways and the payloads from a bin.
-#: The others take 1.5-10 minutes each (a greedy search that fails first, the forests); every one
-#: is planned by the benchmark (README, "Hard scenes"), whose comparison re-checks every plan.
-IN_TESTS = ("hard/wall_doorway_a", "hard/wall_doorway_b", "hard/bin_shelf_b")
+#: the hard scenes planned here: every one (with the compiled kernels of mcdpr_ompl._kernels each takes
+#: 7-71 s in this bounded, reproducible mode: 4 minutes for the seven added on 2026-12-18; the
+#: benchmark, README "Hard scenes", plans them with the defaults too).
+IN_TESTS = tuple(HARD)
 
 
 @pytest.mark.parametrize("name", IN_TESTS)
