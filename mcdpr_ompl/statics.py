@@ -37,6 +37,7 @@ Rounding: the normal of a nearly parallel pair carries a relative error ~ eps / 
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 from typing import NamedTuple
@@ -88,7 +89,6 @@ _RADII = tuple((_TRIPLE_SETS.index(tuple(sorted((j, k, l)))), l, _parity((j, k, 
 _THREAD_LOCAL = threading.local()
 #: batches of at most this many poses go to the compiled kernel (:func:`_mu_small`)
 SMALL_BATCH = _kernels.SMALL_BATCH
-_KERNEL_CONSTS: dict = {}
 _WORKSPACE_ROWS = (("bt", 12), ("pt", 3), ("ux", 4), ("uy", 4), ("uz", 4), ("a", 4), ("q", 4), ("g", 4),
                    ("tt", 4), ("w1", 4), ("w2", 4), ("cx", 6), ("cy", 6), ("cz", 6), ("nn", 6), ("s", 6),
                    ("v1", 6), ("det", 4), ("z", 1), ("z2", 1), ("z3", 1))
@@ -251,6 +251,13 @@ def _mu_flat(b: np.ndarray, p: np.ndarray, robot: Robot, f: np.ndarray | None = 
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _robot_arrays(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The footprint edges (E, 3) and RWS half-widths (3,) of a robot as the kernel's arrays (kept per robot)."""
+    return (np.ascontiguousarray(robot.edges, dtype=np.float64),
+            np.ascontiguousarray(robot.rws_half_width, dtype=np.float64))
+
+
 def _mu_small(b: np.ndarray, p: np.ndarray, robot: Robot, f: np.ndarray | None) -> np.ndarray | None:
     """µ of a small batch with the compiled kernel of :mod:`~mcdpr_ompl._kernels` (None: no numba).
 
@@ -259,20 +266,13 @@ def _mu_small(b: np.ndarray, p: np.ndarray, robot: Robot, f: np.ndarray | None) 
     kernel = _kernels.mu_small()
     if kernel is None:
         return None
-    key = id(robot)
-    consts = _KERNEL_CONSTS.get(key)
-    if consts is None or consts[0] is not robot:
-        consts = (robot, np.ascontiguousarray(robot.edges, dtype=np.float64),
-                  np.ascontiguousarray(robot.rws_half_width, dtype=np.float64))
-        if len(_KERNEL_CONSTS) > 64:
-            _KERNEL_CONSTS.clear()
-        _KERNEL_CONSTS[key] = consts
+    edges, rws = _robot_arrays(robot)
     if f is None:
         f = np.zeros((b.shape[0], 3))
         f[:, 2] = robot.platform_weight
     b, p, f = (np.require(a, np.float64, ("C", "W")) for a in (b, p, f))
     out = kernel(b, p, f, robot.exit_height, robot.base_weight, robot.tension_max, robot.tension_min,
-                 consts[1], consts[2], _kernels.PAIRS, PARALLEL_TOL, _BETA_TOL, np.empty(b.shape[0]))
+                 edges, rws, _kernels.PAIRS, PARALLEL_TOL, _BETA_TOL, np.empty(b.shape[0]))
     bad = np.isnan(out)
     if bad.any():
         # every pair parallel: the numpy path's formula (never reached by the kernel)
