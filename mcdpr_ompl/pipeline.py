@@ -278,6 +278,9 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 + (f" (segment {i - 1} was planned again with that mass, in vain)" if i > 0 else ""),
                 segment=i, reason="payload too heavy")
         failures = []                 # (rung, the failed SegmentPlan) at mu_min, for the message
+        # the next segment's highest threshold, below the µ of its start placement (the one this
+        # segment ends at): a wish for where the planner picks the end placement
+        end_mu = max(thresholds(opts, bound, math.inf)) if i < n_seg - 1 else 0.0
         wall = line_blockers(scene, wps[i], wps[i + 1])
         for r, rung in enumerate(rungs):
             if wall and len(rungs) > 1 and rung.options.planner == "greedy":
@@ -294,12 +297,15 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                         trials.append({"clearance": c,
                                        "reason": "the segment's start or target is within the clearance"})
                     continue
+                missed = []           # the raised thresholds that failed: a solved path may be lifted to them
                 for tau in thresholds(opts, bound, mu_start) if rung.raise_mu else [opts.mu_min]:
                     p, o = planner_for(tau, c, rob, r)
                     t0 = clock()
-                    out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report))
+                    out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report,
+                                             end_mu=end_mu, lift_to=tuple(missed)))
                     if out.solved:
                         break
+                    missed.append(tau)
                     trials.append({**({"rung": rung.name} if len(rungs) > 1 else {}), "mu_floor": tau,
                                    "clearance": c, "reason": out.reason,
                                    **({"time_s": clock() - t0} if opts.timings else {})})

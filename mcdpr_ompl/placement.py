@@ -19,7 +19,7 @@ from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
            "mu_bound", "waypoint_margins", "waypoint_placement", "search_placement", "pooled_placement",
-           "pooled_placements"]
+           "pooled_placements", "refine_placement"]
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -163,12 +163,13 @@ def best_placement(checker: CollisionChecker, platform, rng: np.random.Generator
     mu = capacity_margin(cand, np.broadcast_to(p, (cand.shape[0], 3)), checker.robot)
     k = int(np.argmax(mu))
     best, best_mu = cand[k], float(mu[k])
-    return _refine(checker, p, best, best_mu) if refine else (best, best_mu)
+    return refine_placement(checker, p, best, best_mu) if refine else (best, best_mu)
 
 
-def _refine(checker: CollisionChecker, p: np.ndarray, best: np.ndarray, best_mu: float) -> tuple[np.ndarray, float]:
-    """A short greedy base search from ``best`` (4, 3) for platform ``p``; the better of the two
-    and its µ [N]."""
+def refine_placement(checker: CollisionChecker, p, best: np.ndarray, best_mu: float) -> tuple[np.ndarray, float]:
+    """A short greedy base search from ``best`` (4, 3) for platform ``p`` (3,); the better of the two
+    (4, 3) and its µ [N] (``best_mu`` is µ of ``best``)."""
+    p = np.asarray(p, dtype=np.float64)
     from .greedy import GreedyParams, base_search
     res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
     if res.mu[-1] > best_mu:
@@ -283,7 +284,7 @@ def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generat
                                  rotations=rotations)
     if cand.shape[0] == 0:
         return None, -math.inf
-    return _refine(checker, p, cand[0], float(mu[0]))
+    return refine_placement(checker, p, cand[0], float(mu[0]))
 
 
 def search_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n: int = 4000,

@@ -55,6 +55,11 @@ class SegmentTask:
     clock : () -> seconds — the run's clock (``time.perf_counter``).
     report : optional ``(done, total, what)`` — the planner reports its steps inside the segment
         (``what``: "sub-problem", "attempt", ...); it must not print.
+    end_mu : float [N] — a wish, not a rule: µ worth keeping at the end placement where the planner
+        chooses it (the next segment starts there, and its raised thresholds lie below its µ);
+        0 for none.
+    lift_to : tuple of float [N] — thresholds worth raising a solved segment's smallest µ to,
+        warm-started from its path (the ones its raised tries failed at); a planner may ignore it.
     """
 
     index: int
@@ -65,6 +70,8 @@ class SegmentTask:
     options: PlanOptions
     clock: Callable[[], float]
     report: Callable[[int, int, str], None] | None = None
+    end_mu: float = 0.0
+    lift_to: tuple = ()
 
     def step(self, done: int, total: int, what: str) -> None:
         """Report progress inside the segment (nothing without a ``report`` callback)."""

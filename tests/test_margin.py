@@ -69,3 +69,55 @@ def test_the_mu_floor_stays_a_hard_floor(fig4):
     plan = plan_scene(fig4, PlanOptions(seed=0, timings=False, mu_min=1.0))
     assert plan.stats.mu_min > 1.0
     assert all(rec.details["mu_floor"] >= 1.0 for rec in plan.segments)
+
+
+def test_each_segment_but_the_last_wishes_for_an_end_placement_above_the_next_ones_top_threshold(monkeypatch):
+    from mcdpr_ompl import pipeline
+    seen, real = [], pipeline.segment_planner
+
+    def recording(scene, opts, checker):
+        inner = real(scene, opts, checker)
+
+        class Recording:
+            label, checker = inner.label, inner.checker
+
+            def plan(self, task):
+                seen.append((task.index, task.end_mu))
+                return inner.plan(task)
+        return Recording()
+
+    monkeypatch.setattr(pipeline, "segment_planner", recording)
+    scene = load_scene(path("open_floor"))
+    plan = plan_scene(scene, PlanOptions(seed=0, timings=False, margin={"schedule": (0.5, 0.25)}))
+    n = len(scene.waypoints) - 1
+    assert sorted({i for i, _ in seen}) == list(range(n))
+    for i, wish in seen:
+        assert wish == (0.0 if i == n - 1 else pytest.approx(0.5 * plan.stats.mu_bound))
+    seen.clear()
+    plan_scene(scene, PlanOptions(seed=0, timings=False, margin={"enabled": False}))
+    assert {wish for _, wish in seen} == {0.0}
+
+
+def test_the_sampling_planner_ends_a_segment_where_the_next_one_can_keep_the_wished_margin():
+    # custom_robot's first segment: the random placements at way-point 1 hold ~1.5 N at best; the
+    # greedy climb of the end placements (asked for by end_mu) finds far more there
+    import time
+    from mcdpr_ompl.geometry import CollisionChecker
+    from mcdpr_ompl.pipeline import initial_placement
+    from mcdpr_ompl.sampling.planner import GOAL_END_MARGIN, OmplSegmentPlanner
+    from mcdpr_ompl.statics import capacity_margin
+    from mcdpr_ompl.task import SegmentTask
+    scene = load_scene(path("custom_robot"))
+    opts = PlanOptions(planner="ompl", seed=2, timings=False, ompl={"iterations": 3000})
+    planner = OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene))
+    wps = scene.waypoint_array
+    start, _ = initial_placement(scene, planner.checker, np.random.default_rng(2))
+    wish = 4.0
+    ends = {}
+    for end_mu in (0.0, wish):
+        out = planner.plan(SegmentTask(0, start, wps[0], wps[1], scene, opts, time.perf_counter, end_mu=end_mu))
+        assert out.solved
+        assert np.array_equal(out.platform[-1], wps[1])
+        ends[end_mu] = float(capacity_margin(out.bases[-1], wps[1], scene.robot))   # µ there, recomputed
+    assert ends[0.0] < wish                 # without the wish the end placement holds less ...
+    assert ends[wish] > GOAL_END_MARGIN * wish > ends[0.0]     # ... with it, more than asked for

@@ -299,3 +299,40 @@ def test_the_reachability_check_accepts_every_way_point_the_planners_reach(name)
     scene = load_scene(SCENES / f"{name}.toml")
     m = waypoint_margins(scene)
     assert m.shape == (len(scene.waypoints),) and (m > 0.5).all(), m
+
+
+def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_threshold(tmp_path):
+    # a segment that dips: the bases stay parked on a square while the platform detours from p0 past
+    # (3.0, 2.6) (µ 3 N there) to p1; its ends hold 5.5 N. Lifted to 4 N, the dip must go
+    import time
+    from mcdpr_ompl.motion import BASE_SPACING, PLATFORM_SPACING
+    from mcdpr_ompl.sampling.planner import OmplSegmentPlanner
+    from mcdpr_ompl.task import SegmentPlan, SegmentTask, Status
+    from oracle import brute_base_depths, oracle_lp_margin
+    p0, via, p1 = np.array([2.8, 3.0, 0.8]), np.array([3.0, 2.6, 0.8]), np.array([3.2, 3.0, 0.8])
+    scene = _two_waypoint_scene(tmp_path, p0, p1, SQUARE_START)
+    opts = PlanOptions(planner="ompl", seed=3, timings=False, clearance=0.03, ompl={"iterations": 3000})
+    planner = OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene))
+    leg = lambda a, b: a + np.linspace(0.0, 1.0, 60)[:, None] * (b - a)        # noqa: E731 (steps < 1 cm)
+    plat = np.concatenate([leg(p0, via), leg(via, p1)[1:]])
+    bases = np.repeat(np.asarray(SQUARE_START)[None], plat.shape[0], axis=0)
+    mu = capacity_margin(bases, plat, scene.robot)
+    assert mu.min() < 3.5 and min(mu[0], mu[-1]) > 5.0                      # the set-up: a dip, high ends
+    task = SegmentTask(0, bases[0], p0, p1, scene, opts, time.perf_counter, lift_to=(4.0,))
+    out = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()),
+                        planner.strict)
+    assert out.details["lift"]["reached"] == 4.0
+    b, p = out.bases, out.platform
+    assert np.array_equal(b[0], bases[0]) and np.array_equal(p[0], p0) and np.array_equal(p[-1], p1)
+    assert (capacity_margin(b, p, scene.robot) > 4.0).all() and np.allclose(out.mu, capacity_margin(b, p, scene.robot))
+    k = int(np.argmin(out.mu))
+    assert oracle_lp_margin(b[k:k + 1], p[k:k + 1], scene.robot)[0] > 2.0    # the LP's own margin, s >= µ/2
+    assert np.linalg.norm(np.diff(p, axis=0), axis=1).max() <= PLATFORM_SPACING + 1e-12
+    assert np.hypot(*np.diff(b[..., :2], axis=0).transpose(2, 0, 1)).max() <= BASE_SPACING + 1e-12
+    floor, _, pair = brute_base_depths(b[..., :2], [], 0.03, base_radius=scene.robot.base_radius,
+                                       bounds=scene.bounds)
+    assert floor.max() <= 0.0 and pair.max() <= 1e-5         # on the floor; bases apart by the clearance
+    # a threshold above the start's own µ: nothing to lift to, the path is kept as it was
+    task = SegmentTask(0, bases[0], p0, p1, scene, opts, time.perf_counter, lift_to=(6.0,))
+    kept = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()), planner.strict)
+    assert kept.details["lift"]["reached"] is None and np.array_equal(kept.platform, plat)

@@ -23,6 +23,7 @@ try's threshold) fails the try with its reason.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from ..evaluator import ValidityEvaluator
 from ..geometry import CollisionChecker, describe
 from ..motion import base_steps, wrap_angle
 from ..options import PlanOptions
-from ..placement import match_slots, pooled_placements, valid_placements
+from ..placement import match_slots, pooled_placements, refine_placement, valid_placements
 from ..plan import OmplHistory
 from ..smoothing import RawPath, repair_headings, smooth_path
 from ..statics import capacity_margin
@@ -49,6 +50,13 @@ OMPL_BASE_MARGIN = 0.005
 #: Ranking of the sampling planner's goal placements: one newton of µ along the straight move
 #: to a placement is worth this much less base travel [m/N].
 GOAL_MU_WORTH = 0.1
+
+#: Where the pipeline asks for an end placement of µ >= ``SegmentTask.end_mu`` (the next segment's
+#: highest threshold) and no placement found at the way-point has this much more, the best
+#: ``GOAL_REFINED`` found are raised by a short greedy climb and join the goal pool (a start just
+#: above a threshold leaves the next segment a thin valid set around it).
+GOAL_END_MARGIN = 1.25
+GOAL_REFINED = 3
 
 
 class OmplSegmentPlanner:
@@ -103,8 +111,50 @@ class OmplSegmentPlanner:
                     first = out
                 continue
             out.details["attempt"] = attempt
+            if task.lift_to:
+                out = self._lift(task, out, strict)
             return out
         return first or SegmentPlan.failed(f"{task.where()}: time limit of {cap:.1f} s used up", "time limit")
+
+    def _lift(self, task: SegmentTask, out: SegmentPlan, strict: ValidityEvaluator) -> SegmentPlan:
+        """Raise a solved segment's smallest µ towards the thresholds ``task.lift_to`` (ascending:
+        the ones its raised tries failed at), warm-started from its path: for each threshold τ in
+        turn, every stretch of samples with µ <= τ is planned again at µ > τ, from the last sample
+        before it that is valid at τ to the first one after it (an exact goal state), in a box
+        around the stretch; a stretch that fails is widened (``LIFT_WIDENINGS`` times). The first
+        threshold whose stretches do not all succeed, or whose spliced path fails the re-check at
+        τ, ends the lift; the segment keeps the last path that passed. Each threshold gets the
+        quick budget of the raised tries (``margin.trial_iterations`` per stretch,
+        ``margin.trial_time_limit`` in all)."""
+        opts, clock = task.options, task.clock
+        m = opts.margin
+        robot = self.evaluator.robot
+        quick = replace(opts.ompl, iterations=min(opts.ompl.iterations or m.trial_iterations, m.trial_iterations))
+        b, plat, mu = out.bases, out.platform, out.mu
+        reached, tries = None, []
+        for j, tau in enumerate(sorted(float(t) for t in task.lift_to)):
+            if tau <= float(mu.min()):
+                continue
+            at_tau = ValidityEvaluator(strict.checker, tau)
+            deadline = clock() + m.trial_time_limit
+            new_b, new_p = _lifted(b, plat, mu, at_tau, robot, quick, deadline, clock, self.checker.bounds,
+                                   seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1))
+            if new_b is None:
+                tries.append({"mu_floor": tau, "reason": new_p})
+                break
+            new_mu = capacity_margin(new_b, new_p, robot)
+            why = ValidityEvaluator(self.evaluator.checker, tau).path_problem(new_b, new_p, new_mu)
+            if why:
+                tries.append({"mu_floor": tau, "reason": f"re-check: {why}"})
+                break
+            b, plat, mu, reached = new_b, new_p, new_mu, tau
+            tries.append({"mu_floor": tau, "reason": "lifted"})
+        if reached is None and not tries:
+            return out
+        out.bases, out.platform, out.mu = b, plat, mu
+        out.mu_after = float(mu[-1])
+        out.details["lift"] = {"reached": reached, "tries": tries}
+        return out
 
     def _once(self, task: SegmentTask, attempt: int, time_limit: float, strict: ValidityEvaluator) -> SegmentPlan:
         i, start, p0, p1, opts, clock = task.index, task.start_bases, task.p_from, task.p_to, task.options, task.clock
@@ -119,6 +169,8 @@ class OmplSegmentPlanner:
         cur_b, cur_p = np.asarray(start, float), np.asarray(p0, float)
         parts_b, parts_p, stats_list = [cur_b[None]], [cur_p[None]], []
         queue = [(np.asarray(q, float), 0) for q in targets]      # (target, times halved)
+        last = queue[-1][0]
+        wish = GOAL_END_MARGIN * task.end_mu
         k = -1
         while queue:
             q, depth = queue[0]
@@ -130,11 +182,18 @@ class OmplSegmentPlanner:
                 # states on the straight move from the bases first (platform moving along: the same
                 # side of every post for each cable), then the shortest move, each newton of µ along
                 # it counting as GOAL_MU_WORTH metres less
-                found, _ = valid_placements(strict.checker, q, g, n=max(2000, 100 * n), mu_min=mu_min, aim=True)
+                found, g_mu = valid_placements(strict.checker, q, g, n=max(2000, 100 * n), mu_min=mu_min, aim=True)
                 if found.shape[0] == 0:
                     # clutter where four random bases are rarely free at once: the pooled search
                     # of the reachability check (bases free one by one, combined per sector)
-                    found, _ = pooled_placements(strict.checker, q, g, mu_min=mu_min)
+                    found, g_mu = pooled_placements(strict.checker, q, g, mu_min=mu_min)
+                if wish > 0 and found.shape[0] and q is last and g_mu[0] < wish:
+                    # the end placement is the next segment's start, whose raised thresholds must lie
+                    # below its µ: where no placement found keeps the wish, the best few are raised
+                    # by a short greedy climb and join the pool
+                    up = [refine_placement(strict.checker, q, found[j], float(g_mu[j]))
+                          for j in range(min(GOAL_REFINED, found.shape[0]))]
+                    found = np.concatenate([np.stack([u[0] for u in up]), found])
                 found, moved = match_slots(found, near)
                 misses, worst = _straight_misses(found, near, from_p, q, strict)
                 return found[np.lexsort((moved - GOAL_MU_WORTH * np.minimum(worst, 10.0), misses))[:n]]
@@ -201,6 +260,99 @@ class OmplSegmentPlanner:
             details={"sub_problems": len(targets), "smoothed_spans": int(sp.smoothed_spans.sum()),
                      "spans": int(sp.smoothed_spans.size), "smoothing_repairs": sp.repairs},
             times={"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0})
+
+
+#: How many times a stretch that the lift fails to plan again is widened (doubled) before it gives up.
+LIFT_WIDENINGS = 2
+#: Samples added on each side of a low stretch before the lift plans it again.
+LIFT_PAD = 5
+
+
+def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline, clock, floor_bounds, *, seed):
+    """``bases`` (K, 4, 3), ``plat`` (K, 3) with every stretch of µ <= τ (``at_tau.mu_min``) planned
+    again at µ > τ (see :meth:`OmplSegmentPlanner._lift`) -> (bases, platform), or (None, reason)."""
+    tau = at_tau.mu_min
+    k_last = bases.shape[0] - 1
+    ok = at_tau.valid(bases, plat)
+    if not ok[0]:
+        return None, "the segment's start is not valid at the threshold"
+    parts_b, parts_p, prev = [], [], 0
+    low = np.flatnonzero(~ok)
+    n_pieces = 0
+    while low.size:
+        s = int(low[0])
+        e = s
+        for k in low[1:]:
+            if k - e > 2 * LIFT_PAD:
+                break
+            e = int(k)
+        low = low[low > e]
+        pad, solved = LIFT_PAD, None
+        for _ in range(LIFT_WIDENINGS + 1):
+            a, z = max(prev, s - pad), min(k_last, e + pad)
+            while a > prev and not ok[a]:
+                a -= 1
+            while z < k_last and not ok[z]:
+                z += 1
+            free_end = z == k_last and not ok[z]      # the end placement itself is too low: a new one
+            if not ok[a]:
+                break
+            left = deadline - clock()
+            if left <= 0.05:
+                return None, "time limit"
+            goal = bases[z].copy()
+            pts = np.vstack([plat[a:z + 1, :2], bases[a:z + 1, :, :2].reshape(-1, 2)])
+            fx0, fy0, fx1, fy1 = floor_bounds
+            lo, hi = pts.min(axis=0) - options.region_margin, pts.max(axis=0) + options.region_margin
+            zs = plat[a:z + 1, 2]
+            problem = SegmentProblem(
+                robot=robot, bounds=(max(fx0, lo[0]), max(fy0, lo[1]), min(fx1, hi[0]), min(fy1, hi[1])),
+                start_bases=bases[a], start_platform=plat[a], goal_platform=plat[z],
+                z_range=(max(0.05, float(zs.min()) - 0.2), min(robot.exit_height - 0.05, float(zs.max()) + 0.2)),
+                valid_batch=at_tau.valid, mu_batch=at_tau.mu,
+                goal_bases_sampler=(lambda g, n, goal=goal: goal[None]) if not free_end else
+                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n)))
+            res = plan_segment(problem, options, seed=(seed + 31 * n_pieces) % (2**32 - 1), mu_min=tau,
+                               time_limit=left)
+            n_pieces += 1
+            if res.solved and (free_end or np.allclose(res.bases[-1, :, :2], goal[:, :2], atol=1e-6)
+                               and np.allclose(wrap_angle(res.bases[-1, :, 2] - goal[:, 2]), 0.0, atol=1e-6)):
+                solved = (a, z, res, free_end)
+                break
+            pad *= 2
+        if solved is None:
+            return None, "a stretch below the threshold could not be planned again"
+        a, z, res, free_end = solved
+        piece = res.bases.copy()
+        piece[:, :, 2] = wrap_angle(piece[:, :, 2])
+        piece[0] = bases[a]
+        pp = res.platform.copy()
+        pp[-1], pp[0] = plat[z], plat[a]
+        if not free_end:
+            piece[-1] = bases[z]
+        piece, pp = repair_headings(piece, pp)
+        parts_b += [bases[prev:a], piece[:-1]]
+        parts_p += [plat[prev:a], pp[:-1]]
+        prev = z
+        low = low[low > z]
+        if free_end:
+            parts_b.append(piece[-1:])
+            parts_p.append(pp[-1:])
+            return np.concatenate(parts_b), np.concatenate(parts_p)
+    parts_b.append(bases[prev:])
+    parts_p.append(plat[prev:])
+    return np.concatenate(parts_b), np.concatenate(parts_p)
+
+
+def _end_placements(at_tau: ValidityEvaluator, p, near, rng, n):
+    """Placements for the segment's last platform position ``p`` valid at the lift's threshold,
+    slots matched to ``near`` (4, 3), best µ first (the best few raised by a short greedy climb)."""
+    found, mu = valid_placements(at_tau.checker, p, rng, n=max(2000, 100 * n), mu_min=at_tau.mu_min, aim=True)
+    if found.shape[0]:
+        up = [refine_placement(at_tau.checker, p, found[j], float(mu[j])) for j in range(min(GOAL_REFINED, len(found)))]
+        found = np.concatenate([np.stack([u[0] for u in up]), found])
+    found, moved = match_slots(found, near)
+    return found[np.argsort(moved, kind="stable")[:n]]
 
 
 def _reached(parts_b: list, parts_p: list, target: np.ndarray) -> dict:
