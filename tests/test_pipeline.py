@@ -301,18 +301,28 @@ def test_the_reachability_check_accepts_every_way_point_the_planners_reach(name)
     assert m.shape == (len(scene.waypoints),) and (m > 0.5).all(), m
 
 
-def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_threshold(tmp_path):
+@pytest.mark.parametrize("segment_planner", ["RRTConnect", "BITstar"])
+def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_threshold(tmp_path, monkeypatch,
+                                                                                    segment_planner):
     # a segment that dips: the bases stay parked on a square while the platform detours from p0 past
     # (3.0, 2.6) (µ 3 N there) to p1; its ends hold 5.5 N. Lifted to 4 N, the dip must go
     import time
     from mcdpr_ompl.motion import BASE_SPACING, PLATFORM_SPACING
+    from mcdpr_ompl.sampling import planner as planner_module
     from mcdpr_ompl.sampling.planner import OmplSegmentPlanner
     from mcdpr_ompl.task import SegmentPlan, SegmentTask, Status
     from oracle import brute_base_depths, oracle_lp_margin
     p0, via, p1 = np.array([2.8, 3.0, 0.8]), np.array([3.0, 2.6, 0.8]), np.array([3.2, 3.0, 0.8])
     scene = _two_waypoint_scene(tmp_path, p0, p1, SQUARE_START)
-    opts = PlanOptions(planner="ompl", seed=3, timings=False, clearance=0.03, ompl={"iterations": 3000})
+    opts = PlanOptions(planner="ompl", seed=3, timings=False, clearance=0.03,
+                       ompl={"iterations": 3000, "planner": segment_planner})
     planner = OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene))
+    used, real = [], planner_module.plan_segment
+
+    def spy(problem, options, **kw):
+        used.append(options.planner)
+        return real(problem, options, **kw)
+    monkeypatch.setattr(planner_module, "plan_segment", spy)
     leg = lambda a, b: a + np.linspace(0.0, 1.0, 60)[:, None] * (b - a)        # noqa: E731 (steps < 1 cm)
     plat = np.concatenate([leg(p0, via), leg(via, p1)[1:]])
     bases = np.repeat(np.asarray(SQUARE_START)[None], plat.shape[0], axis=0)
@@ -322,6 +332,7 @@ def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_thre
     out = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()),
                         planner.strict)
     assert out.details["lift"]["reached"] == 4.0
+    assert used and set(used) == {"RRTConnect"}           # a repair: the first solution, whatever the planner
     b, p = out.bases, out.platform
     assert np.array_equal(b[0], bases[0]) and np.array_equal(p[0], p0) and np.array_equal(p[-1], p1)
     assert (capacity_margin(b, p, scene.robot) > 4.0).all() and np.allclose(out.mu, capacity_margin(b, p, scene.robot))

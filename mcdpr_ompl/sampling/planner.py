@@ -125,11 +125,13 @@ class OmplSegmentPlanner:
         threshold whose stretches do not all succeed, or whose spliced path fails the re-check at
         τ, ends the lift; the segment keeps the last path that passed. Each threshold gets the
         quick budget of the raised tries (``margin.trial_iterations`` per stretch,
-        ``margin.trial_time_limit`` in all)."""
+        ``margin.trial_time_limit`` in all), with :data:`LIFT_PLANNER` whatever the segment's planner."""
         opts, clock = task.options, task.clock
         m = opts.margin
         robot = self.evaluator.robot
-        quick = replace(opts.ompl, iterations=min(opts.ompl.iterations or m.trial_iterations, m.trial_iterations))
+        # a repair, not an optimisation: RRTConnect (the first solution), whatever planner the segment used
+        quick = replace(opts.ompl, planner=LIFT_PLANNER,
+                        iterations=min(opts.ompl.iterations or m.trial_iterations, m.trial_iterations))
         b, plat, mu = out.bases, out.platform, out.mu
         reached, tries = None, []
         for j, tau in enumerate(sorted(float(t) for t in task.lift_to)):
@@ -262,6 +264,8 @@ class OmplSegmentPlanner:
             times={"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0})
 
 
+#: The OMPL planner of the lift's stretches (each is a short repair: the first solution is what counts).
+LIFT_PLANNER = "RRTConnect"
 #: How many times a stretch that the lift fails to plan again is widened (doubled) before it gives up.
 LIFT_WIDENINGS = 2
 #: Samples added on each side of a low stretch before the lift plans it again.
