@@ -347,3 +347,67 @@ def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_thre
     task = SegmentTask(0, bases[0], p0, p1, scene, opts, time.perf_counter, lift_to=(6.0,))
     kept = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()), planner.strict)
     assert kept.details["lift"]["reached"] is None and np.array_equal(kept.platform, plat)
+
+
+def _parked_path(a, b, n=60):
+    """The square of bases parked while the platform moves straight from a to b in n samples."""
+    plat = np.asarray(a) + np.linspace(0.0, 1.0, n)[:, None] * (np.asarray(b) - np.asarray(a))
+    return np.repeat(np.asarray(SQUARE_START, float)[None], n, axis=0), plat
+
+
+def test_the_sampling_planner_lifts_what_it_solved_and_a_low_end_gets_a_new_placement(tmp_path, monkeypatch):
+    # the segment ends where the parked square holds only 3 N: lifted to 4 N, the bases must move to
+    # a new end placement, and with end_mu the next segment's wish (1.25 x 4.4 N) is kept there too
+    import time
+    from mcdpr_ompl.sampling.planner import GOAL_END_MARGIN, OmplSegmentPlanner
+    from mcdpr_ompl.task import SegmentPlan, SegmentTask, Status
+    p0, end = np.array([2.8, 3.0, 0.8]), np.array([3.0, 2.6, 0.8])
+    scene = _two_waypoint_scene(tmp_path, p0, end, SQUARE_START)
+    opts = PlanOptions(planner="ompl", seed=3, timings=False, clearance=0.03, ompl={"iterations": 3000})
+    planner = OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene))
+    bases, plat = _parked_path(p0, end)
+    mu = capacity_margin(bases, plat, scene.robot)
+    assert mu[-1] < 3.5 < 5.0 < mu[0]
+    # plan() hands what it solved to the lift: its own search is replaced by the parked path
+    monkeypatch.setattr(planner, "_once", lambda task, attempt, left, strict:
+                        SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()))
+    wish = 4.4
+    out = planner.plan(SegmentTask(0, bases[0], p0, end, scene, opts, time.perf_counter, lift_to=(4.0,),
+                                   end_mu=wish))
+    assert out.solved and out.details["lift"]["reached"] == 4.0
+    assert np.array_equal(out.platform[-1], end) and np.array_equal(out.bases[0], bases[0])
+    assert not np.allclose(out.bases[-1], bases[-1])                          # a new end placement ...
+    assert float(capacity_margin(out.bases[-1], end, scene.robot)) >= GOAL_END_MARGIN * wish   # ... with the wish
+    assert (capacity_margin(out.bases, out.platform, scene.robot) > 4.0).all()
+    assert "lift" in out.times
+    # without lift_to nothing is lifted
+    out = planner.plan(SegmentTask(0, bases[0], p0, end, scene, opts, time.perf_counter))
+    assert "lift" not in out.details and np.array_equal(out.bases, bases)
+
+
+def test_the_pipeline_hands_each_try_the_thresholds_that_failed_before_it(monkeypatch):
+    from mcdpr_ompl import pipeline
+    from mcdpr_ompl.task import SegmentPlan
+    seen, real = [], pipeline.segment_planner
+
+    def failing_raised_tries(scene, opts, checker):
+        inner = real(scene, opts, checker)
+
+        class Stub:
+            label, checker = inner.label, inner.checker
+
+            def plan(self, task):
+                seen.append((task.index, task.options.mu_min, task.lift_to))
+                if task.options.mu_min > 0:
+                    return SegmentPlan.failed("stand-in: raised tries fail", "stand-in")
+                return inner.plan(task)
+        return Stub()
+
+    monkeypatch.setattr(pipeline, "segment_planner", failing_raised_tries)
+    scene = load_scene(SCENES / "open_floor.toml")
+    plan_scene(scene, PlanOptions(seed=0, timings=False, margin={"schedule": (0.5, 0.25)}))
+    for i in sorted({i for i, _, _ in seen}):
+        calls = [(tau, lift) for k, tau, lift in seen if k == i]
+        assert calls[-1][0] == 0.0 and len(calls) >= 2
+        taus = [tau for tau, _ in calls]
+        assert [lift for _, lift in calls] == [tuple(taus[:j]) for j in range(len(calls))]

@@ -120,13 +120,15 @@ class OmplSegmentPlanner:
         """Raise a solved segment's smallest µ towards the thresholds ``task.lift_to`` (ascending:
         the ones its raised tries failed at), warm-started from its path: for each threshold τ in
         turn, every stretch of samples with µ <= τ is planned again at µ > τ, from the last sample
-        before it that is valid at τ to the first one after it (an exact goal state), in a box
-        around the stretch; a stretch that fails is widened (``LIFT_WIDENINGS`` times). The first
+        before it that is valid at τ to the first one after it (an exact goal state; where the
+        stretch reaches the segment's end, a new end placement, those with µ >= ``GOAL_END_MARGIN *
+        task.end_mu`` first), in a box around the stretch; a stretch that fails is widened (``LIFT_WIDENINGS`` times). The first
         threshold whose stretches do not all succeed, or whose spliced path fails the re-check at
         τ, ends the lift; the segment keeps the last path that passed. Each threshold gets the
         quick budget of the raised tries (``margin.trial_iterations`` per stretch,
         ``margin.trial_time_limit`` in all), with :data:`LIFT_PLANNER` whatever the segment's planner."""
         opts, clock = task.options, task.clock
+        t_start = clock()
         m = opts.margin
         robot = self.evaluator.robot
         # a repair, not an optimisation: RRTConnect (the first solution), whatever planner the segment used
@@ -140,7 +142,8 @@ class OmplSegmentPlanner:
             at_tau = ValidityEvaluator(strict.checker, tau)
             deadline = clock() + m.trial_time_limit
             new_b, new_p = _lifted(b, plat, mu, at_tau, robot, quick, deadline, clock, self.checker.bounds,
-                                   seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1))
+                                   seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1),
+                                   wish=GOAL_END_MARGIN * task.end_mu)
             if new_b is None:
                 tries.append({"mu_floor": tau, "reason": new_p})
                 break
@@ -156,6 +159,7 @@ class OmplSegmentPlanner:
         out.bases, out.platform, out.mu = b, plat, mu
         out.mu_after = float(mu[-1])
         out.details["lift"] = {"reached": reached, "tries": tries}
+        out.times = {**(out.times or {}), "lift": clock() - t_start}
         return out
 
     def _once(self, task: SegmentTask, attempt: int, time_limit: float, strict: ValidityEvaluator) -> SegmentPlan:
@@ -193,9 +197,7 @@ class OmplSegmentPlanner:
                     # the end placement is the next segment's start, whose raised thresholds must lie
                     # below its µ: where no placement found keeps the wish, the best few are raised
                     # by a short greedy climb and join the pool
-                    up = [refine_placement(strict.checker, q, found[j], float(g_mu[j]))
-                          for j in range(min(GOAL_REFINED, found.shape[0]))]
-                    found = np.concatenate([np.stack([u[0] for u in up]), found])
+                    found, g_mu = _climbed(strict.checker, q, found, g_mu)
                 found, moved = match_slots(found, near)
                 misses, worst = _straight_misses(found, near, from_p, q, strict)
                 return found[np.lexsort((moved - GOAL_MU_WORTH * np.minimum(worst, 10.0), misses))[:n]]
@@ -272,9 +274,11 @@ LIFT_WIDENINGS = 2
 LIFT_PAD = 5
 
 
-def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline, clock, floor_bounds, *, seed):
+def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline, clock, floor_bounds, *, seed,
+            wish: float = 0.0):
     """``bases`` (K, 4, 3), ``plat`` (K, 3) with every stretch of µ <= τ (``at_tau.mu_min``) planned
-    again at µ > τ (see :meth:`OmplSegmentPlanner._lift`) -> (bases, platform), or (None, reason)."""
+    again at µ > τ (see :meth:`OmplSegmentPlanner._lift`) -> (bases, platform), or (None, reason).
+    A new end placement, where the stretch reaches the end, prefers µ >= ``wish`` [N]."""
     tau = at_tau.mu_min
     k_last = bases.shape[0] - 1
     ok = at_tau.valid(bases, plat)
@@ -315,7 +319,7 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
                 z_range=(max(0.05, float(zs.min()) - 0.2), min(robot.exit_height - 0.05, float(zs.max()) + 0.2)),
                 valid_batch=at_tau.valid, mu_batch=at_tau.mu,
                 goal_bases_sampler=(lambda g, n, goal=goal: goal[None]) if not free_end else
-                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n)))
+                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n, wish)))
             res = plan_segment(problem, options, seed=(seed + 31 * n_pieces) % (2**32 - 1), mu_min=tau,
                                time_limit=left)
             n_pieces += 1
@@ -348,15 +352,25 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
     return np.concatenate(parts_b), np.concatenate(parts_p)
 
 
-def _end_placements(at_tau: ValidityEvaluator, p, near, rng, n):
-    """Placements for the segment's last platform position ``p`` valid at the lift's threshold,
-    slots matched to ``near`` (4, 3), best µ first (the best few raised by a short greedy climb)."""
+def _end_placements(at_tau: ValidityEvaluator, p, near, rng, n, wish: float = 0.0):
+    """Placements for the segment's last platform position ``p`` (3,) valid at the lift's threshold
+    (the best few raised by a short greedy climb), slots matched to ``near`` (4, 3): those with
+    µ >= ``wish`` [N] first (the next segment starts there), the least base travel first within
+    each group -> (<= n, 4, 3)."""
     found, mu = valid_placements(at_tau.checker, p, rng, n=max(2000, 100 * n), mu_min=at_tau.mu_min, aim=True)
-    if found.shape[0]:
-        up = [refine_placement(at_tau.checker, p, found[j], float(mu[j])) for j in range(min(GOAL_REFINED, len(found)))]
-        found = np.concatenate([np.stack([u[0] for u in up]), found])
+    found, mu = _climbed(at_tau.checker, p, found, mu)
     found, moved = match_slots(found, near)
-    return found[np.argsort(moved, kind="stable")[:n]]
+    return found[np.lexsort((moved, mu < wish))[:n]]
+
+
+def _climbed(checker: CollisionChecker, p, found: np.ndarray, mu: np.ndarray):
+    """The placements ``found`` (m, 4, 3) with µ ``mu`` (m,) for platform ``p``, best first, with
+    the best ``GOAL_REFINED`` raised by a short greedy climb put in front where it raised them."""
+    up = [refine_placement(checker, p, found[j], float(mu[j])) for j in range(min(GOAL_REFINED, found.shape[0]))]
+    up = [(b, m) for j, (b, m) in enumerate(up) if m > mu[j]]
+    if not up:
+        return found, mu
+    return np.concatenate([np.stack([b for b, _ in up]), found]), np.concatenate([[m for _, m in up], mu])
 
 
 def _reached(parts_b: list, parts_p: list, target: np.ndarray) -> dict:
