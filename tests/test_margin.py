@@ -71,22 +71,10 @@ def test_the_mu_floor_stays_a_hard_floor(fig4):
     assert all(rec.details["mu_floor"] >= 1.0 for rec in plan.segments)
 
 
-def test_each_segment_but_the_last_wishes_for_an_end_placement_above_the_next_ones_top_threshold(monkeypatch):
-    from mcdpr_ompl import pipeline
-    seen, real = [], pipeline.segment_planner
-
-    def recording(scene, opts, checker):
-        inner = real(scene, opts, checker)
-
-        class Recording:
-            label, checker = inner.label, inner.checker
-
-            def plan(self, task):
-                seen.append((task.index, task.end_mu))
-                return inner.plan(task)
-        return Recording()
-
-    monkeypatch.setattr(pipeline, "segment_planner", recording)
+def test_each_segment_but_the_last_wishes_for_an_end_placement_above_the_next_ones_top_threshold(
+        intercept_segment_plans):
+    seen = []
+    intercept_segment_plans(lambda task: seen.append((task.index, task.end_mu)))
     scene = load_scene(path("open_floor"))
     plan = plan_scene(scene, PlanOptions(seed=0, timings=False, margin={"schedule": (0.5, 0.25)}))
     n = len(scene.waypoints) - 1

@@ -385,25 +385,17 @@ def test_the_sampling_planner_lifts_what_it_solved_and_a_low_end_gets_a_new_plac
     assert "lift" not in out.details and np.array_equal(out.bases, bases)
 
 
-def test_the_pipeline_hands_each_try_the_thresholds_that_failed_before_it(monkeypatch):
-    from mcdpr_ompl import pipeline
+def test_the_pipeline_hands_each_try_the_thresholds_that_failed_before_it(intercept_segment_plans):
     from mcdpr_ompl.task import SegmentPlan
-    seen, real = [], pipeline.segment_planner
+    seen = []
 
-    def failing_raised_tries(scene, opts, checker):
-        inner = real(scene, opts, checker)
+    def failing_raised_tries(task):
+        seen.append((task.index, task.options.mu_min, task.lift_to))
+        if task.options.mu_min > 0:
+            return SegmentPlan.failed("stand-in: raised tries fail", "stand-in")
+        return None
 
-        class Stub:
-            label, checker = inner.label, inner.checker
-
-            def plan(self, task):
-                seen.append((task.index, task.options.mu_min, task.lift_to))
-                if task.options.mu_min > 0:
-                    return SegmentPlan.failed("stand-in: raised tries fail", "stand-in")
-                return inner.plan(task)
-        return Stub()
-
-    monkeypatch.setattr(pipeline, "segment_planner", failing_raised_tries)
+    intercept_segment_plans(failing_raised_tries)
     scene = load_scene(SCENES / "open_floor.toml")
     plan_scene(scene, PlanOptions(seed=0, timings=False, margin={"schedule": (0.5, 0.25)}))
     for i in sorted({i for i, _, _ in seen}):
