@@ -357,9 +357,9 @@ def _parked_path(a, b, n=60):
 
 def test_the_sampling_planner_lifts_what_it_solved_and_a_low_end_gets_a_new_placement(tmp_path, monkeypatch):
     # the segment ends where the parked square holds only 3 N: lifted to 4 N, the bases must move to
-    # a new end placement, and with end_mu the next segment's wish (1.25 x 4.4 N) is kept there too
+    # a new end placement
     import time
-    from mcdpr_ompl.sampling.planner import GOAL_END_MARGIN, OmplSegmentPlanner
+    from mcdpr_ompl.sampling.planner import OmplSegmentPlanner
     from mcdpr_ompl.task import SegmentPlan, SegmentTask, Status
     p0, end = np.array([2.8, 3.0, 0.8]), np.array([3.0, 2.6, 0.8])
     scene = _two_waypoint_scene(tmp_path, p0, end, SQUARE_START)
@@ -371,13 +371,10 @@ def test_the_sampling_planner_lifts_what_it_solved_and_a_low_end_gets_a_new_plac
     # plan() hands what it solved to the lift: its own search is replaced by the parked path
     monkeypatch.setattr(planner, "_once", lambda task, attempt, left, strict:
                         SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()))
-    wish = 4.4
-    out = planner.plan(SegmentTask(0, bases[0], p0, end, scene, opts, time.perf_counter, lift_to=(4.0,),
-                                   end_mu=wish))
+    out = planner.plan(SegmentTask(0, bases[0], p0, end, scene, opts, time.perf_counter, lift_to=(4.0,)))
     assert out.solved and out.details["lift"]["reached"] == 4.0
     assert np.array_equal(out.platform[-1], end) and np.array_equal(out.bases[0], bases[0])
-    assert not np.allclose(out.bases[-1], bases[-1])                          # a new end placement ...
-    assert float(capacity_margin(out.bases[-1], end, scene.robot)) >= GOAL_END_MARGIN * wish   # ... with the wish
+    assert not np.allclose(out.bases[-1], bases[-1])                          # a new end placement
     assert (capacity_margin(out.bases, out.platform, scene.robot) > 4.0).all()
     assert "lift" in out.times
     # without lift_to nothing is lifted

@@ -121,8 +121,8 @@ class OmplSegmentPlanner:
         the ones its raised tries failed at), warm-started from its path: for each threshold τ in
         turn, every stretch of samples with µ <= τ is planned again at µ > τ, from the last sample
         before it that is valid at τ to the first one after it (an exact goal state; where the
-        stretch reaches the segment's end, a new end placement, those with µ >= ``GOAL_END_MARGIN *
-        task.end_mu`` first), in a box around the stretch; a stretch that fails is widened (``LIFT_WIDENINGS`` times). The first
+        stretch reaches the segment's end, a new end placement nearest the bases), in a box around
+        the stretch; a stretch that fails is widened (``LIFT_WIDENINGS`` times). The first
         threshold whose stretches do not all succeed, or whose spliced path fails the re-check at
         τ, ends the lift; the segment keeps the last path that passed. Each threshold gets the
         quick budget of the raised tries (``margin.trial_iterations`` per stretch,
@@ -142,8 +142,7 @@ class OmplSegmentPlanner:
             at_tau = ValidityEvaluator(strict.checker, tau)
             deadline = clock() + m.trial_time_limit
             new_b, new_p = _lifted(b, plat, mu, at_tau, robot, quick, deadline, clock, self.checker.bounds,
-                                   seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1),
-                                   wish=GOAL_END_MARGIN * task.end_mu)
+                                   seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1))
             if new_b is None:
                 tries.append({"mu_floor": tau, "reason": new_p})
                 break
@@ -274,11 +273,9 @@ LIFT_WIDENINGS = 2
 LIFT_PAD = 5
 
 
-def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline, clock, floor_bounds, *, seed,
-            wish: float = 0.0):
+def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline, clock, floor_bounds, *, seed):
     """``bases`` (K, 4, 3), ``plat`` (K, 3) with every stretch of µ <= τ (``at_tau.mu_min``) planned
-    again at µ > τ (see :meth:`OmplSegmentPlanner._lift`) -> (bases, platform), or (None, reason).
-    A new end placement, where the stretch reaches the end, prefers µ >= ``wish`` [N]."""
+    again at µ > τ (see :meth:`OmplSegmentPlanner._lift`) -> (bases, platform), or (None, reason)."""
     tau = at_tau.mu_min
     k_last = bases.shape[0] - 1
     ok = at_tau.valid(bases, plat)
@@ -319,7 +316,7 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
                 z_range=(max(0.05, float(zs.min()) - 0.2), min(robot.exit_height - 0.05, float(zs.max()) + 0.2)),
                 valid_batch=at_tau.valid, mu_batch=at_tau.mu,
                 goal_bases_sampler=(lambda g, n, goal=goal: goal[None]) if not free_end else
-                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n, wish)))
+                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n)))
             res = plan_segment(problem, options, seed=(seed + 31 * n_pieces) % (2**32 - 1), mu_min=tau,
                                time_limit=left)
             n_pieces += 1
@@ -352,15 +349,16 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
     return np.concatenate(parts_b), np.concatenate(parts_p)
 
 
-def _end_placements(at_tau: ValidityEvaluator, p, near, rng, n, wish: float = 0.0):
+def _end_placements(at_tau: ValidityEvaluator, p, near, rng, n):
     """Placements for the segment's last platform position ``p`` (3,) valid at the lift's threshold
-    (the best few raised by a short greedy climb), slots matched to ``near`` (4, 3): those with
-    µ >= ``wish`` [N] first (the next segment starts there), the least base travel first within
-    each group -> (<= n, 4, 3)."""
+    (the best few raised by a short greedy climb), slots matched to ``near`` (4, 3), the least base
+    travel first -> (<= n, 4, 3). (Preferring the next segment's wish here, µ >= 1.25 end_mu, was
+    measured: far placements that the stretch then fails to reach; custom_robot seeds 1 and 3 kept
+    12 and 11 % of the bound instead of 26 and 24 %.)"""
     found, mu = valid_placements(at_tau.checker, p, rng, n=max(2000, 100 * n), mu_min=at_tau.mu_min, aim=True)
     found, mu = _climbed(at_tau.checker, p, found, mu)
     found, moved = match_slots(found, near)
-    return found[np.lexsort((moved, mu < wish))[:n]]
+    return found[np.argsort(moved, kind="stable")[:n]]
 
 
 def _climbed(checker: CollisionChecker, p, found: np.ndarray, mu: np.ndarray):
