@@ -343,10 +343,18 @@ def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_thre
     floor, _, pair = brute_base_depths(b[..., :2], [], 0.03, base_radius=scene.robot.base_radius,
                                        bounds=scene.bounds)
     assert floor.max() <= 0.0 and pair.max() <= 1e-5         # on the floor; bases apart by the clearance
-    # a threshold above the start's own µ: nothing to lift to, the path is kept as it was
+    # a threshold above the start's own µ fails; the one try half-way between the path's smallest µ
+    # and it succeeds
     task = SegmentTask(0, bases[0], p0, p1, scene, opts, time.perf_counter, lift_to=(6.0,))
+    half = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()), planner.strict)
+    mid = 0.5 * (mu.min() + 6.0)
+    assert [t["mu_floor"] for t in half.details["lift"]["tries"]] == [6.0, pytest.approx(mid)]
+    assert half.details["lift"]["reached"] == pytest.approx(mid)
+    assert (capacity_margin(half.bases, half.platform, scene.robot) > mid).all()
+    # a threshold the path already keeps: nothing to lift, the path is kept as it was
+    task = SegmentTask(0, bases[0], p0, p1, scene, opts, time.perf_counter, lift_to=(2.0,))
     kept = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()), planner.strict)
-    assert kept.details["lift"]["reached"] is None and np.array_equal(kept.platform, plat)
+    assert "lift" not in kept.details and np.array_equal(kept.platform, plat)
 
 
 def _parked_path(a, b, n=60):

@@ -124,7 +124,8 @@ class OmplSegmentPlanner:
         stretch reaches the segment's end, a new end placement nearest the bases), in a box around
         the stretch; a stretch that fails is widened (``LIFT_WIDENINGS`` times). The first
         threshold whose stretches do not all succeed, or whose spliced path fails the re-check at
-        τ, ends the lift; the segment keeps the last path that passed. Each threshold gets the
+        τ, is followed by one try half-way between the path's smallest µ and τ (``LIFT_HALF_GAP``),
+        and the next failure ends the lift; the segment keeps the last path that passed. Each threshold gets the
         quick budget of the raised tries (``margin.trial_iterations`` per stretch,
         ``margin.trial_time_limit`` in all), with :data:`LIFT_PLANNER` whatever the segment's planner."""
         opts, clock = task.options, task.clock
@@ -136,21 +137,31 @@ class OmplSegmentPlanner:
                         iterations=min(opts.ompl.iterations or m.trial_iterations, m.trial_iterations))
         b, plat, mu = out.bases, out.platform, out.mu
         reached, tries = None, []
-        for j, tau in enumerate(sorted(float(t) for t in task.lift_to)):
+        levels = sorted(float(t) for t in task.lift_to)
+        halved = False
+        j = 0
+        while j < len(levels):
+            tau = levels[j]
+            j += 1
             if tau <= float(mu.min()):
                 continue
             at_tau = ValidityEvaluator(strict.checker, tau)
             deadline = clock() + m.trial_time_limit
             new_b, new_p = _lifted(b, plat, mu, at_tau, robot, quick, deadline, clock, self.checker.bounds,
                                    seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1))
-            if new_b is None:
-                tries.append({"mu_floor": tau, "reason": new_p})
-                break
-            new_mu = capacity_margin(new_b, new_p, robot)
-            why = ValidityEvaluator(self.evaluator.checker, tau).path_problem(new_b, new_p, new_mu)
-            if why:
-                tries.append({"mu_floor": tau, "reason": f"re-check: {why}"})
-                break
+            why = None
+            if new_b is not None:
+                new_mu = capacity_margin(new_b, new_p, robot)
+                why = ValidityEvaluator(self.evaluator.checker, tau).path_problem(new_b, new_p, new_mu)
+            if new_b is None or why:
+                tries.append({"mu_floor": tau, "reason": new_p if new_b is None else f"re-check: {why}"})
+                mid = 0.5 * (float(mu.min()) + tau)
+                if halved or mid - float(mu.min()) < LIFT_HALF_GAP * tau:
+                    break
+                # once per segment: half-way to the threshold that failed
+                halved = True
+                levels[j:] = [mid]
+                continue
             b, plat, mu, reached = new_b, new_p, new_mu, tau
             tries.append({"mu_floor": tau, "reason": "lifted"})
         if reached is None and not tries:
@@ -269,6 +280,9 @@ class OmplSegmentPlanner:
 LIFT_PLANNER = "RRTConnect"
 #: How many times a stretch that the lift fails to plan again is widened (doubled) before it gives up.
 LIFT_WIDENINGS = 2
+#: After a threshold that fails, the lift tries once half-way between the path's smallest µ and it,
+#: if that lies at least this share of the threshold above the smallest µ.
+LIFT_HALF_GAP = 0.1
 #: Samples added on each side of a low stretch before the lift plans it again.
 LIFT_PAD = 5
 
