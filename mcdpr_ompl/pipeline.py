@@ -280,7 +280,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         failures = []                 # (rung, the failed SegmentPlan) at mu_min, for the message
         # the next segment's highest threshold, below the µ of its start placement (the one this
         # segment ends at): a wish for where the planner picks the end placement
-        end_mu = max(thresholds(opts, bound, math.inf)) if i < n_seg - 1 else 0.0
+        end_mu = max(thresholds(opts, bound, math.inf)) if i < n_seg - 1 and opts.margin.enabled else 0.0
         wall = line_blockers(scene, wps[i], wps[i + 1])
         for r, rung in enumerate(rungs):
             if wall and len(rungs) > 1 and rung.options.planner == "greedy":

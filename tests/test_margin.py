@@ -82,8 +82,8 @@ def test_each_segment_but_the_last_wishes_for_an_end_placement_above_the_next_on
     for i, wish in seen:
         assert wish == (0.0 if i == n - 1 else pytest.approx(0.5 * plan.stats.mu_bound))
     seen.clear()
-    plan_scene(scene, PlanOptions(seed=0, timings=False, margin={"enabled": False}))
-    assert {wish for _, wish in seen} == {0.0}
+    plan_scene(scene, PlanOptions(seed=0, timings=False, mu_min=0.5, margin={"enabled": False}))
+    assert {wish for _, wish in seen} == {0.0}              # --first-solution: no wish, whatever the floor
 
 
 def test_the_sampling_planner_ends_a_segment_where_the_next_one_can_keep_the_wished_margin():
