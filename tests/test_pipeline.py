@@ -138,7 +138,7 @@ def _fake_sampling_planner(monkeypatch, max_length):
     and otherwise moves the platform straight with the bases parked; returns the call log."""
     calls = []
 
-    def fake(problem, options, *, seed, mu_min=0.0, time_limit=None):
+    def fake(problem, options, *, seed, mu_min=0.0, time_limit=None, **_):
         a, b = np.asarray(problem.start_platform), np.asarray(problem.goal_platform)
         d = float(np.linalg.norm(b - a))
         calls.append((a.copy(), b.copy(), seed))
@@ -200,7 +200,7 @@ def test_goal_placements_are_offered_easiest_to_reach_first(tmp_path, monkeypatc
     scene = _two_waypoint_scene(tmp_path, [2.8, 3.0, 0.8], [3.2, 3.0, 0.8], SQUARE_START)
     seen = {}
 
-    def fake(problem, options, *, seed, mu_min=0.0, time_limit=None):
+    def fake(problem, options, *, seed, mu_min=0.0, time_limit=None, **_):
         seen["goals"] = problem.goal_bases_sampler(np.random.default_rng(0), 20)
         seen["start"] = np.asarray(problem.start_bases)
         seen["q"] = np.asarray(problem.goal_platform)
@@ -242,7 +242,7 @@ def test_optimising_planners_share_the_segment_budget_among_its_sub_problems(tmp
     scene = _two_waypoint_scene(tmp_path, p0, p1, SQUARE_START)
     budgets = []
 
-    def fake(problem, options, *, seed, mu_min=0.0, time_limit=None):
+    def fake(problem, options, *, seed, mu_min=0.0, time_limit=None, **_):
         budgets.append(time_limit)
         a, b = np.asarray(problem.start_platform), np.asarray(problem.goal_platform)
         n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / 0.01)) + 1)

@@ -626,3 +626,33 @@ position = [2.5, 2.0, 0.8]
         else:
             assert not out.solved and out.reason == "start not valid for the try"
             assert "clearance of 0.03 m" in out.message
+
+
+def test_an_optimising_planner_past_its_share_searches_on_until_its_first_solution():
+    # the termination condition of solve(): the share (time_limit) is used up at once here; with a
+    # first-solution limit the search goes on while no solution exists, and stops once one does
+    class Cost:
+        def __init__(self, v):
+            self.v = v
+
+        def value(self):
+            return self.v
+
+    class Planner:
+        cost = math.inf
+
+        def bestCost(self):
+            return Cost(self.cost)
+
+        def numIterations(self):
+            return 0
+
+    info = solve._INFO["RRTstar"]
+    pl = Planner()
+    searching = solve._Progress(pl, info, 0.0, None, 0, first_limit=1e9)
+    assert searching() is False and searching() is False           # no solution yet: on past the share
+    pl.cost = 3.0
+    assert searching() is True and searching.stopped_by == "time"  # a solution: the share ends it
+    pl.cost = math.inf
+    assert solve._Progress(pl, info, 0.0, None, 0)() is True       # without the limit: the share ends it
+    assert solve._Progress(pl, info, 0.0, None, 0, first_limit=0.0)() is True   # the limit itself ends it

@@ -232,9 +232,11 @@ class OmplSegmentPlanner:
             budget = remaining
             if not o.first_solution:
                 # an optimising planner uses its whole budget: share what is left among the sub-problems left
+                # (a share too short for a first solution may run on until one is found, within what is left)
                 budget = remaining / len(queue)
             res = plan_segment(problem, o, seed=(int(opts.seed) + 1000 * i + 100 * attempt + k) % (2**32 - 1),
-                               mu_min=mu_min, time_limit=budget if math.isfinite(budget) else None)
+                               mu_min=mu_min, time_limit=budget if math.isfinite(budget) else None,
+                               **({"first_solution_limit": remaining} if budget < remaining else {}))
             if not res.solved:
                 if depth < o.splits:
                     # a sub-problem too hard for the budget: aim half-way first
