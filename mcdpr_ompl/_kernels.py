@@ -9,7 +9,9 @@ pose in compiled code (about 2 µs + 0.2 µs per pose). It is the plain-Python s
 
 The same holds for the cable-vs-obstacle test of small batches (:func:`obstacle_hits`, the loop of
 ``geometry.CollisionChecker._dense_kernel``) and the widest-path dynamic programme of the platform
-coordination (:func:`widest_path`, a plain-Python double loop otherwise).
+coordination (:func:`widest_path`, a plain-Python double loop otherwise), and for the backward and
+forward passes of the time law (:func:`reachability`, one numpy call per row otherwise: the cost of
+every shortcut the post-optimisation weighs).
 
 numba is imported on the first call only (about 0.4 s, plus about 1 s per kernel to compile the first
 time; the machine code is cached next to this file when the folder is writable). Where numba cannot be
@@ -27,7 +29,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["mu_small", "obstacle_hits", "widest_path", "PAIRS", "SMALL_BATCH", "ENABLED"]
+__all__ = ["mu_small", "obstacle_hits", "widest_path", "reachability", "PAIRS", "SMALL_BATCH", "ENABLED"]
 
 #: generator pairs (j, k) and the two other cables (l, m) of each pair (as in ``statics``)
 PAIRS = np.array([(0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1)],
@@ -248,6 +250,57 @@ def _widest_loop(val, move):
 def widest_path():
     """The compiled :func:`_widest_loop`, compiled on first use; None without numba."""
     return _compiled(_widest_loop, "float64(float64[:, ::1], int8[:, ::1])")
+
+
+def _reach_loop(a, b, cap, x):
+    """The greedy profile of ``timing._reachability`` (same lines, same order of operations) for
+    a, b (K, M), cap (K + 1,); fills x (K + 1,)."""
+    n_k, n_m = a.shape
+    hi = np.empty(n_k + 1)
+    hi[n_k] = cap[n_k]
+    for k in range(n_k - 1, -1, -1):
+        h = cap[k]
+        nxt = hi[k + 1]
+        for m in range(n_m):
+            am = a[k, m]
+            bm = b[k, m]
+            if am > 0.0 and bm >= 0.0:             # b = 0: x <= 1/a; upper line at y = 0: x <= 1/a
+                v = 1.0 / am
+                if v < h:
+                    h = v
+            if bm < 0.0:
+                if am > 0.0:                       # the lower line under y = hi_{k+1}
+                    v = (nxt * -bm + 1.0) * (1.0 / am)
+                    if v < h:
+                        h = v
+                sl = am / -bm
+                il = 1.0 / bm
+                for u in range(n_m):               # the lower line crossing an upper one
+                    bu = b[k, u]
+                    if bu > 0.0:
+                        c = sl - (-a[k, u] / bu)
+                        if c > 0.0:
+                            v = (1.0 / bu - il) / c
+                            if v < h:
+                                h = v
+        hi[k] = h
+    x[0] = hi[0]
+    for k in range(n_k):
+        y = hi[k + 1]
+        xk = x[k]
+        for m in range(n_m):
+            bm = b[k, m]
+            if bm > 0.0:
+                v = (1.0 - a[k, m] * xk) * (1.0 / bm)
+                if v < y:
+                    y = v
+        x[k + 1] = y if y > 0.0 else 0.0
+    return x
+
+
+def reachability():
+    """The compiled :func:`_reach_loop`, compiled on first use; None without numba."""
+    return _compiled(_reach_loop, "float64[::1](float64[:, ::1], float64[:, ::1], float64[::1], float64[::1])")
 
 
 def _compiled(func, sig: str):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
 from .motion import wrap_angle
 from .robot import N_BASES, Robot
 from .statics import cable_vectors
@@ -146,6 +147,16 @@ def _reachability(a, b, cap):
     -------
     x : ndarray, shape (K + 1,)
     """
+    K = a.shape[0]
+    kernel = _kernels.reachability()
+    if kernel is not None:
+        return kernel(np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64),
+                      np.ascontiguousarray(cap, dtype=np.float64), np.empty(K + 1))
+    return _reachability_numpy(a, b, cap)
+
+
+def _reachability_numpy(a, b, cap):
+    """:func:`_reachability` with numpy (one call per row), where the compiled kernel is not available."""
     K = a.shape[0]
     upper = b > 0.0
     lower = b < 0.0

@@ -218,6 +218,33 @@ def test_halving_one_binding_limit_lengthens_the_duration():
     assert time_parameterise(plan, relaxed).duration == pytest.approx(base, rel=1e-9)
 
 
+def test_compiled_and_numpy_profiles_agree_and_start_as_fast_as_a_linear_programme_allows():
+    # the backward/forward passes of the time law run compiled (mcdpr_ompl._kernels) or with numpy:
+    # the same profile, feasible, and its first row is the largest x_0 of any feasible profile (an LP)
+    from scipy.optimize import linprog
+
+    from mcdpr_ompl import _kernels, timing
+    assert _kernels.reachability() is not None, "numba is a dependency: the compiled passes must be used"
+    rng = np.random.default_rng(4)
+    for _ in range(60):
+        K, M = int(rng.integers(1, 12)), int(rng.integers(1, 8))
+        a, b = rng.normal(size=(K, M)), rng.normal(size=(K, M))
+        b[rng.random((K, M)) < 0.2] = 0.0
+        cap = rng.uniform(0.1, 2.0, K + 1)
+        cap[rng.random(K + 1) < 0.15] = 0.0
+        x = timing._reachability(a, b, cap)
+        np.testing.assert_array_equal(x, timing._reachability_numpy(a, b, cap))
+        assert (x >= 0.0).all() and (x <= cap + 1e-12).all()
+        assert (a * x[:-1, None] + b * x[1:, None] <= 1.0 + 1e-9).all()
+        A = np.zeros((K * M, K + 1))
+        for k in range(K):
+            A[k * M:(k + 1) * M, k], A[k * M:(k + 1) * M, k + 1] = a[k], b[k]
+        c = np.zeros(K + 1)
+        c[0] = -1.0
+        lp = linprog(c, A_ub=A, b_ub=np.ones(K * M), bounds=list(zip(np.zeros(K + 1), cap)), method="highs")
+        assert lp.status == 0 and x[0] == pytest.approx(-lp.fun, rel=1e-7, abs=1e-9)
+
+
 # ----------------------------------------------------------- brute force on the exported rows
 @pytest.mark.parametrize("dwell", [0.0, 0.4])
 def test_exported_rows_respect_every_limit_by_finite_differences(tmp_path, dwell):

@@ -310,14 +310,11 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
         low = low[low > e]
         pad, solved = LIFT_PAD, None
         for _ in range(LIFT_WIDENINGS + 1):
+            # every sample from ``prev`` (the last stretch's valid end, or the start) to s is valid
             a, z = max(prev, s - pad), min(k_last, e + pad)
-            while a > prev and not ok[a]:
-                a -= 1
             while z < k_last and not ok[z]:
                 z += 1
             free_end = z == k_last and not ok[z]      # the end placement itself is too low: a new one
-            if not ok[a]:
-                break
             left = deadline - clock()
             if left <= 0.05:
                 return None, "time limit"
