@@ -10,8 +10,9 @@ pose in compiled code (about 2 µs + 0.2 µs per pose). It is the plain-Python s
 The same holds for the cable-vs-obstacle test of small batches (:func:`obstacle_hits`, the loop of
 ``geometry.CollisionChecker._dense_kernel``) and the widest-path dynamic programme of the platform
 coordination (:func:`widest_path`, a plain-Python double loop otherwise), and for the backward and
-forward passes of the time law (:func:`reachability`, one numpy call per row otherwise: the cost of
-every shortcut the post-optimisation weighs).
+forward passes of the time law (:func:`reachability`, one numpy call per row otherwise) and the
+two-point constraints of the fast duration estimate (:func:`duration_constraints`, about 60 array
+operations per call otherwise): together the cost of every shortcut the post-optimisation weighs.
 
 numba is imported on the first call only (about 0.4 s, plus about 1 s per kernel to compile the first
 time; the machine code is cached next to this file when the folder is writable). Where numba cannot be
@@ -29,7 +30,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["mu_small", "obstacle_hits", "widest_path", "reachability", "PAIRS", "SMALL_BATCH", "ENABLED"]
+__all__ = ["mu_small", "obstacle_hits", "widest_path", "reachability", "duration_constraints", "PAIRS", "SMALL_BATCH", "ENABLED"]
 
 #: generator pairs (j, k) and the two other cables (l, m) of each pair (as in ``statics``)
 PAIRS = np.array([(0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1)],
@@ -301,6 +302,116 @@ def _reach_loop(a, b, cap, x):
 def reachability():
     """The compiled :func:`_reach_loop`, compiled on first use; None without numba."""
     return _compiled(_reach_loop, "float64[::1](float64[:, ::1], float64[:, ::1], float64[::1], float64[::1])")
+
+
+def _duration_loop(bases, plat, lim, ds, a, b):
+    """The constraints of ``timing.path_duration`` (rest at both ends, tangent bounds with λ = 1).
+
+    bases (T, 4, 3), plat (T, 3); lim = (exit height, base speed, yaw rate, winch speed, platform
+    speed, base acceleration, platform acceleration, still time); fills ds (K,) and the first K rows
+    of a, b (T - 1, 20) over the K intervals between the rows that move (a row whose full-speed time
+    from the previous input row is at most the still time is dropped, as in ``path_duration``);
+    returns K (0 when fewer than two rows are left)."""
+    n_t = bases.shape[0]
+    h = lim[0]
+    two_pi = 2.0 * math.pi
+    keep = np.empty(n_t, dtype=np.int64)
+    keep[0] = 0
+    n_keep = 1
+    ql = np.empty((n_t, 4))
+    qp = np.empty((n_t, 3))
+    lin = np.empty(4)
+    for step in range(2):                  # 0: the rows that move; 1: the intervals between them
+        n_pairs = n_t - 1 if step == 0 else n_keep - 1
+        for k in range(n_pairs):
+            i = k if step == 0 else keep[k]
+            t = k + 1 if step == 0 else keep[k + 1]
+            f = 0.0
+            for j in range(4):
+                dx = bases[t, j, 0] - bases[i, j, 0]
+                dy = bases[t, j, 1] - bases[i, j, 1]
+                dist = math.sqrt(dx * dx + dy * dy)
+                dyaw = (bases[t, j, 2] - bases[i, j, 2] + math.pi) % two_pi - math.pi
+                hd = bases[i, j, 2] + 0.5 * dyaw
+                along = dx * math.cos(hd) + dy * math.sin(hd)
+                lin[j] = -dist if along < 0.0 else dist
+                f = max(f, dist / lim[1], abs(dyaw) / lim[2])
+                ex = bases[t, j, 0] - plat[t, 0]
+                ey = bases[t, j, 1] - plat[t, 1]
+                ez = h - plat[t, 2]
+                l1 = math.sqrt(ex * ex + ey * ey + ez * ez)
+                ex = bases[i, j, 0] - plat[i, 0]
+                ey = bases[i, j, 1] - plat[i, 1]
+                ez = h - plat[i, 2]
+                f = max(f, abs(l1 - math.sqrt(ex * ex + ey * ey + ez * ez)) / lim[3])
+            px = plat[t, 0] - plat[i, 0]
+            py = plat[t, 1] - plat[i, 1]
+            pz = plat[t, 2] - plat[i, 2]
+            f = max(f, math.sqrt(px * px + py * py + pz * pz) / lim[4])
+            if step == 0:
+                if f > lim[7]:
+                    keep[n_keep] = t
+                    n_keep += 1
+            else:
+                ds[k] = f
+                inv = 1.0 / f
+                for j in range(4):
+                    ql[k, j] = lin[j] * inv
+                qp[k, 0] = px * inv
+                qp[k, 1] = py * inv
+                qp[k, 2] = pz * inv
+        if n_keep < 2:
+            return 0
+    n_k = n_keep - 1
+    jl = np.zeros((n_k + 1, 4))
+    jp = np.zeros((n_k + 1, 3))
+    for r in range(1, n_k):                # the tangent jumps at the inner rows
+        for j in range(4):
+            jl[r, j] = ql[r, j] - ql[r - 1, j]
+        for c in range(3):
+            jp[r, c] = qp[r, c] - qp[r - 1, c]
+    qbar = np.empty(3)
+    delta = np.empty(3)
+    for k in range(n_k):
+        m = 0
+        g = 2.0 * lim[5] * ds[k]
+        for j in range(4):
+            for kind in range(2):          # 0: departure (the jump at row k + 1), 1: arrival (at row k)
+                dj = jl[k + 1, j] if kind == 0 else jl[k, j]
+                qj = ql[k, j] + 0.5 * dj if kind == 0 else ql[k, j] - 0.5 * dj
+                Q = math.sqrt(qj * qj)
+                dn = math.sqrt(dj * dj)
+                along = qj * dj / Q if Q > 0.0 else dn
+                across = math.sqrt(max(dn * dn - along * along, 0.0))
+                for sg in (1.0, -1.0):
+                    c = 0.5 * (sg * along + across)
+                    w = 2.0 if c > 0.0 else 1.0
+                    a[k, m] = (-sg * Q + c * w) / g
+                    b[k, m] = (sg * Q + c * w) / g
+                    m += 1
+        g = 2.0 * lim[6] * ds[k]
+        for kind in range(2):
+            for c in range(3):
+                dc = jp[k + 1, c] if kind == 0 else jp[k, c]
+                delta[c] = dc
+                qbar[c] = qp[k, c] + 0.5 * dc if kind == 0 else qp[k, c] - 0.5 * dc
+            Q = math.sqrt(qbar[0] * qbar[0] + qbar[1] * qbar[1] + qbar[2] * qbar[2])
+            dn = math.sqrt(delta[0] * delta[0] + delta[1] * delta[1] + delta[2] * delta[2])
+            along = (qbar[0] * delta[0] + qbar[1] * delta[1] + qbar[2] * delta[2]) / Q if Q > 0.0 else dn
+            across = math.sqrt(max(dn * dn - along * along, 0.0))
+            for sg in (1.0, -1.0):
+                c = 0.5 * (sg * along + across)
+                w = 2.0 if c > 0.0 else 1.0
+                a[k, m] = (-sg * Q + c * w) / g
+                b[k, m] = (sg * Q + c * w) / g
+                m += 1
+    return n_k
+
+
+def duration_constraints():
+    """The compiled :func:`_duration_loop`, compiled on first use; None without numba."""
+    return _compiled(_duration_loop, "int64(float64[:, :, ::1], float64[:, ::1], float64[::1], float64[::1], "
+                     "float64[:, ::1], float64[:, ::1])")
 
 
 def _compiled(func, sig: str):

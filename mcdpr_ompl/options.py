@@ -327,7 +327,7 @@ class OptimiseOptions:
 
     enabled: bool = True
     min_gap: int = 4
-    random_tries: int = 60
+    random_tries: int = 200
     smooth: bool = True
 
     def __post_init__(self):

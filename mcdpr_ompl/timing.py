@@ -340,7 +340,28 @@ def path_duration(bases: np.ndarray, platform: np.ndarray, robot: Robot) -> floa
     :func:`~mcdpr_ompl.trajectory.time_parameterise` finds, in milliseconds.
 
     bases : (T, 4, 3); platform : (T, 3). Returns 0.0 for a path that does not move.
+    The constraints of paths up to ``SMALL_BATCH`` samples are built by a compiled loop
+    (:func:`~mcdpr_ompl._kernels.duration_constraints`, equal to rounding).
     """
+    kernel = _kernels.duration_constraints()
+    if (kernel is not None and np.ndim(bases) == 3 and np.shape(bases)[1:] == (4, 3)
+            and np.shape(platform) == (np.shape(bases)[0], 3) and 2 <= np.shape(bases)[0] <= _kernels.SMALL_BATCH):
+        b = np.ascontiguousarray(bases, dtype=np.float64)
+        k = max(b.shape[0] - 1, 1)
+        ds, a, bb = np.empty(k), np.empty((k, 20)), np.empty((k, 20))
+        lim = np.array([robot.exit_height, robot.base_speed_max, robot.base_yaw_rate_max, robot.winch_speed_max,
+                        robot.platform_speed_max, robot.base_accel_max, robot.platform_accel_max, STILL_S])
+        n = kernel(b, np.ascontiguousarray(platform, dtype=np.float64), lim, ds, a, bb)
+        if n == 0:
+            return 0.0
+        cap = np.ones(n + 1)
+        cap[[0, -1]] = 0.0
+        return _path_time(ds[:n], _reachability(a[:n], bb[:n], cap))
+    return _path_duration_numpy(bases, platform, robot)
+
+
+def _path_duration_numpy(bases: np.ndarray, platform: np.ndarray, robot: Robot) -> float:
+    """:func:`path_duration` with numpy alone."""
     _, lengths = cable_vectors(bases, platform, robot)
     lin, dyaw, dl, dp = _interval_motion(bases, platform, lengths)
     keep = np.concatenate([[True], _full_speed_time(lin, dyaw, dl, dp, robot) > STILL_S])

@@ -245,6 +245,33 @@ def test_compiled_and_numpy_profiles_agree_and_start_as_fast_as_a_linear_program
         assert lp.status == 0 and x[0] == pytest.approx(-lp.fun, rel=1e-7, abs=1e-9)
 
 
+def test_the_fast_duration_compiled_equals_numpy_and_ignores_repeated_rows():
+    # path_duration builds its constraints with a compiled loop (mcdpr_ompl._kernels) for paths of up
+    # to SMALL_BATCH samples: the same figure as the numpy path, on driving forwards and backwards,
+    # turns in place and platform motion; a row repeated (a pause of no length) changes nothing
+    from mcdpr_ompl import _kernels, timing
+    assert _kernels.duration_constraints() is not None, "numba is a dependency: the compiled loop must be used"
+    robot = Robot()
+    d = synthetic_plan(robot)
+    bases, plat = np.asarray(d["samples"]["bases"], float), np.asarray(d["samples"]["platform"], float)
+    rng = np.random.default_rng(8)
+    for _ in range(40):
+        i = int(rng.integers(0, bases.shape[0] - 2))
+        j = int(rng.integers(i + 2, bases.shape[0] + 1))
+        b = bases[i:j] + rng.normal(scale=0.003, size=bases[i:j].shape)
+        p = plat[i:j] + rng.normal(scale=0.003, size=plat[i:j].shape)
+        fast = timing.path_duration(b, p, robot)
+        assert fast == pytest.approx(timing._path_duration_numpy(b, p, robot), rel=1e-12, abs=1e-12)
+        rep = np.sort(np.concatenate([np.arange(b.shape[0]), rng.integers(0, b.shape[0], 5)]))
+        assert timing.path_duration(b[rep], p[rep], robot) == pytest.approx(fast, rel=1e-12)
+    assert fast > 0.0
+    assert timing.path_duration(bases[:1].repeat(5, axis=0), plat[:1].repeat(5, axis=0), robot) == 0.0
+    # the estimate lies above the optimum of the time law (no stop between the ends), not far above
+    optimum = time_parameterise(synthetic_plan(robot, tasks=(None, "via", "via", "via")), robot,
+                                mu_dyn_min=-math.inf).duration
+    assert optimum <= timing.path_duration(bases, plat, robot) <= 1.15 * optimum
+
+
 # ----------------------------------------------------------- brute force on the exported rows
 @pytest.mark.parametrize("dwell", [0.0, 0.4])
 def test_exported_rows_respect_every_limit_by_finite_differences(tmp_path, dwell):
