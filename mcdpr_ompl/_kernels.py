@@ -374,37 +374,33 @@ def _duration_loop(bases, plat, lim, ds, a, b):
     delta = np.empty(3)
     for k in range(n_k):
         m = 0
-        g = 2.0 * lim[5] * ds[k]
-        for j in range(4):
+        for ch in range(5):                # the signed speed of each base, then the platform velocity
+            dims = 1 if ch < 4 else 3
+            g = 2.0 * (lim[5] if ch < 4 else lim[6]) * ds[k]
             for kind in range(2):          # 0: departure (the jump at row k + 1), 1: arrival (at row k)
-                dj = jl[k + 1, j] if kind == 0 else jl[k, j]
-                qj = ql[k, j] + 0.5 * dj if kind == 0 else ql[k, j] - 0.5 * dj
-                Q = math.sqrt(qj * qj)
-                dn = math.sqrt(dj * dj)
-                along = qj * dj / Q if Q > 0.0 else dn
+                row = k + 1 if kind == 0 else k
+                half = 0.5 if kind == 0 else -0.5
+                for c in range(dims):
+                    dc = jl[row, ch] if ch < 4 else jp[row, c]
+                    delta[c] = dc
+                    qbar[c] = (ql[k, ch] if ch < 4 else qp[k, c]) + half * dc
+                q2 = 0.0
+                d2 = 0.0
+                qd = 0.0
+                for c in range(dims):
+                    q2 += qbar[c] * qbar[c]
+                    d2 += delta[c] * delta[c]
+                    qd += qbar[c] * delta[c]
+                Q = math.sqrt(q2)
+                dn = math.sqrt(d2)
+                along = qd / Q if Q > 0.0 else dn
                 across = math.sqrt(max(dn * dn - along * along, 0.0))
                 for sg in (1.0, -1.0):
-                    c = 0.5 * (sg * along + across)
-                    w = 2.0 if c > 0.0 else 1.0
-                    a[k, m] = (-sg * Q + c * w) / g
-                    b[k, m] = (sg * Q + c * w) / g
+                    cs = 0.5 * (sg * along + across)
+                    w = 2.0 if cs > 0.0 else 1.0
+                    a[k, m] = (-sg * Q + cs * w) / g
+                    b[k, m] = (sg * Q + cs * w) / g
                     m += 1
-        g = 2.0 * lim[6] * ds[k]
-        for kind in range(2):
-            for c in range(3):
-                dc = jp[k + 1, c] if kind == 0 else jp[k, c]
-                delta[c] = dc
-                qbar[c] = qp[k, c] + 0.5 * dc if kind == 0 else qp[k, c] - 0.5 * dc
-            Q = math.sqrt(qbar[0] * qbar[0] + qbar[1] * qbar[1] + qbar[2] * qbar[2])
-            dn = math.sqrt(delta[0] * delta[0] + delta[1] * delta[1] + delta[2] * delta[2])
-            along = (qbar[0] * delta[0] + qbar[1] * delta[1] + qbar[2] * delta[2]) / Q if Q > 0.0 else dn
-            across = math.sqrt(max(dn * dn - along * along, 0.0))
-            for sg in (1.0, -1.0):
-                c = 0.5 * (sg * along + across)
-                w = 2.0 if c > 0.0 else 1.0
-                a[k, m] = (-sg * Q + c * w) / g
-                b[k, m] = (sg * Q + c * w) / g
-                m += 1
     return n_k
 
 
