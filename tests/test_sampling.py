@@ -628,31 +628,54 @@ position = [2.5, 2.0, 0.8]
             assert "clearance of 0.03 m" in out.message
 
 
-def test_an_optimising_planner_past_its_share_searches_on_until_its_first_solution():
-    # the termination condition of solve(): the share (time_limit) is used up at once here; with a
-    # first-solution limit the search goes on while no solution exists, and stops once one does
-    class Cost:
-        def __init__(self, v):
-            self.v = v
+def test_an_optimising_planner_without_a_first_solution_in_its_share_hands_the_sub_problem_to_rrtconnect(monkeypatch):
+    """Where an anytime planner finds no solution for a sub-problem within its share of the segment's
+    time, RRTConnect plans that sub-problem (stopping at its first solution) and the segment goes on
+    with the anytime planner; the record counts the hand-overs. A first-solution planner that fails
+    is not handed over (its sub-problem is halved, as before)."""
+    import time
+    from mcdpr_ompl import CollisionChecker, PlanOptions, parse_scene
+    from mcdpr_ompl.sampling import planner as P
+    from mcdpr_ompl.sampling.solve import SegmentResult
+    from mcdpr_ompl.task import SegmentTask
 
-        def value(self):
-            return self.v
+    scene = parse_scene("""
+name = "open"
+[floor]
+bounds = [0.0, 0.0, 6.0, 6.0]
+[[waypoints]]
+position = [2.0, 2.0, 0.8]
+[[waypoints]]
+position = [3.2, 2.0, 0.8]
+""")
+    real, calls = P.plan_segment, []
 
-    class Planner:
-        cost = math.inf
+    def anytime_never_solves(problem, o, *, seed, mu_min, time_limit=None):
+        calls.append((o.planner, time_limit))
+        if o.planner == "RRTstar":
+            return SegmentResult.failed("stand-in: no exact solution", "stand-in")
+        return real(problem, o, seed=seed, mu_min=mu_min, time_limit=time_limit)
 
-        def bestCost(self):
-            return Cost(self.cost)
-
-        def numIterations(self):
-            return 0
-
-    info = solve._INFO["RRTstar"]
-    pl = Planner()
-    searching = solve._Progress(pl, info, 0.0, None, 0, first_limit=1e9)
-    assert searching() is False and searching() is False           # no solution yet: on past the share
-    pl.cost = 3.0
-    assert searching() is True and searching.stopped_by == "time"  # a solution: the share ends it
-    pl.cost = math.inf
-    assert solve._Progress(pl, info, 0.0, None, 0)() is True       # without the limit: the share ends it
-    assert solve._Progress(pl, info, 0.0, None, 0, first_limit=0.0)() is True   # the limit itself ends it
+    monkeypatch.setattr(P, "plan_segment", anytime_never_solves)
+    b = np.zeros((4, 3))
+    b[:, :2] = np.array([2.0, 2.0]) + 0.7 * SQUARE
+    b[:, 2] = YAWS
+    p0, p1 = np.array([2.0, 2.0, 0.8]), np.array([3.2, 2.0, 0.8])
+    opts = PlanOptions(planner="ompl", seed=1, timings=False, clearance=0.0,
+                       ompl={"planner": "RRTstar", "iterations": 2000, "time_limit": 20.0, "sub_length": 0.5})
+    out = P.OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene)).plan(
+        SegmentTask(0, b, p0, p1, scene, opts, time.perf_counter))
+    assert out.solved and np.array_equal(out.platform[-1], p1)
+    n_sub = out.details["sub_problems"]
+    assert n_sub >= 2 and out.details["first_solution_fallbacks"] == n_sub
+    assert [c[0] for c in calls] == ["RRTstar", "RRTConnect"] * n_sub
+    # the anytime planner had a share of what was left, the hand-over the rest of the segment's time
+    assert calls[0][1] == pytest.approx(20.0 / n_sub, rel=0.05) and calls[1][1] > calls[0][1]
+    # a first-solution planner is not handed over
+    calls.clear()
+    monkeypatch.setattr(P, "plan_segment", lambda problem, o, **kw: calls.append(o.planner) or
+                        SegmentResult.failed("stand-in: no exact solution", "stand-in"))
+    rrtc = dataclasses.replace(opts, ompl=dataclasses.replace(opts.ompl, planner="RRTConnect"))
+    out = P.OmplSegmentPlanner(scene, rrtc, CollisionChecker.from_scene(scene)).plan(
+        SegmentTask(0, b, p0, p1, scene, rrtc, time.perf_counter))
+    assert not out.solved and set(calls) == {"RRTConnect"}

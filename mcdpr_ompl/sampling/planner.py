@@ -9,7 +9,11 @@
    bases; its goal is a pool of valid base placements for its platform target, headings aimed
    so that a wheel contact points at the platform, slots matched to the bases, ranked by the
    straight move to them (fewest invalid states, then shortest, µ along it counted in);
-3. a sub-problem that fails is halved (a target half-way first), at most ``splits`` times;
+3. an optimising planner (RRTstar, BITstar, ...) gets a share of the segment's time left per
+   sub-problem left; where it finds no solution within its share, RRTConnect plans that
+   sub-problem (stopping at its first solution) within what the segment has left
+   (:data:`FIRST_SOLUTION_FALLBACK`; the record counts these hand-overs);
+   a sub-problem that still fails is halved (a target half-way first), at most ``splits`` times;
 4. the segment's path goes through the shared smoothing stage (µ kept above ``mu_min``) and
    the re-check; a segment that still fails is planned again with the next seeds, ``attempts``
    times in all, within ``time_limit``.
@@ -188,6 +192,7 @@ class OmplSegmentPlanner:
         last = queue[-1][0]
         wish = GOAL_END_MARGIN * task.end_mu
         k = -1
+        fallbacks = 0
         while queue:
             q, depth = queue[0]
             k += 1
@@ -232,11 +237,20 @@ class OmplSegmentPlanner:
             budget = remaining
             if not o.first_solution:
                 # an optimising planner uses its whole budget: share what is left among the sub-problems left
-                # (a share too short for a first solution may run on until one is found, within what is left)
                 budget = remaining / len(queue)
-            res = plan_segment(problem, o, seed=(int(opts.seed) + 1000 * i + 100 * attempt + k) % (2**32 - 1),
-                               mu_min=mu_min, time_limit=budget if math.isfinite(budget) else None,
-                               **({"first_solution_limit": remaining} if budget < remaining else {}))
+            sub_seed = (int(opts.seed) + 1000 * i + 100 * attempt + k) % (2**32 - 1)
+            res = plan_segment(problem, o, seed=sub_seed, mu_min=mu_min,
+                               time_limit=budget if math.isfinite(budget) else None)
+            if not res.solved and not o.first_solution:
+                # no first solution within the share: RRTConnect finds one (it stops there), within
+                # what the segment has left
+                left = deadline - clock()
+                if left > 0.05:
+                    fb = plan_segment(problem, replace(o, planner=FIRST_SOLUTION_FALLBACK), seed=sub_seed,
+                                      mu_min=mu_min, time_limit=left if math.isfinite(left) else None)
+                    if fb.solved:
+                        res = fb
+                        fallbacks += 1
             if not res.solved:
                 if depth < o.splits:
                     # a sub-problem too hard for the budget: aim half-way first
@@ -273,11 +287,15 @@ class OmplSegmentPlanner:
         return SegmentPlan(
             Status.SOLVED, b, plat, mu, iterations=int(history.iterations),
             mu_before=float(capacity_margin(start, p1, robot)), mu_after=float(mu[-1]), history=history,
-            details={"sub_problems": len(targets), "smoothed_spans": int(sp.smoothed_spans.sum()),
+            details={"sub_problems": len(targets), **({"first_solution_fallbacks": fallbacks} if fallbacks else {}),
+                     "smoothed_spans": int(sp.smoothed_spans.sum()),
                      "spans": int(sp.smoothed_spans.size), "smoothing_repairs": sp.repairs},
             times={"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0})
 
 
+#: Where an optimising planner finds no first solution for a sub-problem within its share of the
+#: segment's time, this planner finds one (it stops there), within what the segment has left.
+FIRST_SOLUTION_FALLBACK = "RRTConnect"
 #: The OMPL planner of the lift's stretches (each is a short repair: the first solution is what counts).
 LIFT_PLANNER = "RRTConnect"
 #: How many times a stretch that the lift fails to plan again is widened (doubled) before it gives up.

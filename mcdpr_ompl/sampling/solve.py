@@ -65,11 +65,10 @@ PLANNERS: dict[str, Callable] = {name: info.allocate for name, info in _INFO.ite
 class _Progress:
     """Termination condition (iterations and/or wall clock) that also records the best cost."""
 
-    def __init__(self, planner, info: _PlannerInfo, time_limit, iterations, stall=0, first_limit=None):
+    def __init__(self, planner, info: _PlannerInfo, time_limit, iterations, stall=0):
         self.planner = planner
         self.info = info
         self.time_limit = time_limit
-        self.first_limit = first_limit      # past time_limit, still searching for a first solution until then
         self.iterations = iterations
         self.stall = stall
         self._improved_at = 0
@@ -102,9 +101,6 @@ class _Progress:
             self.stopped_by = "iterations"
             return True
         if self.time_limit is not None and now >= self.time_limit:
-            if (self.first_limit is not None and now < self.first_limit and self.info.has_best_cost
-                    and self._last is None):
-                return False
             self.stopped_by = "time"
             return True
         return False
@@ -189,7 +185,7 @@ _FROM_OPTIONS = object()
 
 
 def plan_segment(problem: SegmentProblem, options: OmplOptions = OmplOptions(), *, seed: int = 0,
-                 mu_min: float = 0.0, time_limit=_FROM_OPTIONS, first_solution_limit=None) -> SegmentResult:
+                 mu_min: float = 0.0, time_limit=_FROM_OPTIONS) -> SegmentResult:
     """Plan one segment with an OMPL geometric planner.
 
     Parameters
@@ -205,10 +201,6 @@ def plan_segment(problem: SegmentProblem, options: OmplOptions = OmplOptions(), 
         Wall-clock budget of the whole segment (not reproducible). Optimising planners get
         ``SOLVE_SHARE`` of it for ``solve()``; RRTConnect/RRT stop at their first solution;
         the improvement rounds (``simplify``) then run until ``time_limit`` is used up.
-    first_solution_limit : float or None [s]
-        For an optimising planner: where ``time_limit`` ends its ``solve()`` before any solution,
-        the search goes on until it finds one or this much time has passed (a share of a segment's
-        budget can be too short for a first solution; what it then leaves is shared anew).
     options.iterations : int or None
         Iteration budget of ``solve()`` (``numIterations()`` for RRT*/BIT*, otherwise the number
         of termination checks, about one per iteration), followed by exactly ``IMPROVE_ROUNDS``
@@ -256,8 +248,7 @@ def plan_segment(problem: SegmentProblem, options: OmplOptions = OmplOptions(), 
     previous_level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_DEBUG if options.debug else ou.LOG_NONE)
     try:
-        return _plan(problem, sb, sp, gp, options, info, time_limit, int(seed), float(mu_min),
-                     first_solution_limit)
+        return _plan(problem, sb, sp, gp, options, info, time_limit, int(seed), float(mu_min))
     finally:
         ou.setLogLevel(previous_level)
 
@@ -328,8 +319,7 @@ def _direct_path(setup: "_Setup", gp: np.ndarray):
     return None
 
 
-def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_min,
-          first_limit=None) -> SegmentResult:
+def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_min) -> SegmentResult:
     t_begin = time.perf_counter()
     ou.RNG.setSeed(seed + 1)    # before any sampler or planner exists; OMPL ignores seed 0
     rng = np.random.default_rng(seed)
@@ -341,7 +331,7 @@ def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_
         return SegmentResult.failed("no valid goal base placement found for the goal platform",
                                     "goal_bases_sampler gave no valid placement for the goal platform")
     try:
-        result = _solve(problem, options, info, setup, time_limit, t_begin, sb, sp, gp, first_limit)
+        result = _solve(problem, options, info, setup, time_limit, t_begin, sb, sp, gp)
         result.stats.update(base_model=options.base_model, turning_radius=float(options.turning_radius),
                             objective=options.objective, seed=seed)
         return result
@@ -350,7 +340,7 @@ def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_
 
 
 def _solve(problem: SegmentProblem, options: OmplOptions, info, setup: _Setup, time_limit, t_begin: float,
-           sb, sp, gp, first_limit=None) -> SegmentResult:
+           sb, sp, gp) -> SegmentResult:
     """Solve, simplify, close on the goal, densify and re-check one set-up problem."""
     planner_name, iterations, improve_rounds = options.planner, options.iterations, options.improve_rounds
     simplify, direct = bool(options.simplify), bool(options.direct)
@@ -363,12 +353,7 @@ def _solve(problem: SegmentProblem, options: OmplOptions, info, setup: _Setup, t
     solve_limit = time_limit
     if time_limit is not None and iterations is None and simplify and info.optimizing:
         solve_limit = SOLVE_SHARE * time_limit
-    if first_limit is not None:
-        first_limit -= time.perf_counter() - t_begin             # counted from plan_segment's call, as time_limit
-        if solve_limit is None or first_limit <= solve_limit:
-            first_limit = None
-    progress = _Progress(pl, info, solve_limit, iterations, options.stall_iterations if info.optimizing else 0,
-                         first_limit if info.optimizing else None)
+    progress = _Progress(pl, info, solve_limit, iterations, options.stall_iterations if info.optimizing else 0)
     t0 = progress.t0
     # a planner that stops at its first solution: try the direct motion to each goal state first
     direct = _direct_path(setup, gp) if direct and not info.optimizing else None
