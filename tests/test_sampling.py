@@ -414,6 +414,9 @@ def test_bad_option_fields_raise_input_error(fields, match):
     (dict(iterations=10), dict(seed=-1), "seed"),
     (dict(iterations=10), dict(seed=1.5), "seed"),
     (dict(iterations=10), dict(mu_min=math.nan), "mu_min"),
+    (dict(iterations=10), dict(first_solution_share=0.0), "first_solution_share"),
+    (dict(iterations=10), dict(first_solution_share=1.5), "first_solution_share"),
+    (dict(iterations=10), dict(first_solution_share=True), "first_solution_share"),
 ])
 def test_bad_plan_segment_arguments_raise_input_error(fields, kwargs, match):
     with pytest.raises(InputError, match=match):
@@ -574,6 +577,28 @@ def test_an_anytime_planner_stops_when_its_best_cost_stalls_reproducibly(few_rou
         stalled.stats["best_cost"][-1][1] - 1e-9
 
 
+def test_an_anytime_planner_without_a_solution_gives_up_at_its_first_solution_deadline(few_rounds):
+    """With ``first_solution_share``, an optimising planner that has no solution after that share of
+    its iteration budget stops there (failed, reproducibly); one that has a solution by then runs on
+    exactly as without the deadline."""
+    wall = [(2.05, 0.15 * k, 0.08) for k in range(28)]        # pillars across the floor at x = 2.05
+    walled = make_problem(start_p=(1.0, 2.0, 0.75), goal_p=(3.05, 2.0, 0.75), pillars=wall)
+    opts = ompl(planner="RRTstar", iterations=1200, stall_iterations=0)
+    full = S.plan_segment(walled, opts, seed=4, time_limit=60.0)
+    early = S.plan_segment(walled, opts, seed=4, time_limit=60.0, first_solution_share=0.25)
+    assert not full.solved and not early.solved
+    assert full.stats["iterations"] == 1200 and "1200 iterations" in full.message
+    assert early.stats["iterations"] == 300 and "first-solution deadline" in early.message
+    # an open floor: the first solution comes well before the deadline, which then changes nothing
+    problem = make_problem()
+    opts = ompl(planner="RRTstar", iterations=1500, stall_iterations=0)
+    free = S.plan_segment(problem, opts, seed=2, time_limit=60.0)
+    held = S.plan_segment(problem, opts, seed=2, time_limit=60.0, first_solution_share=0.25)
+    assert free.stats["time_to_first_solution_s"] < 0.25 * free.stats["solve_time_s"]
+    assert held.stats["stopped_by"] == "iterations" and held.stats["iterations"] == 1500
+    np.testing.assert_array_equal(free.bases, held.bases)
+
+
 def test_a_segment_start_inside_the_sampling_margin_is_planned_without_it():
     """The sampling planner keeps 5 mm more base clearance than the segment's own; a segment that
     starts closer (where greedy or a try at another clearance left the bases) is sampled without
@@ -650,11 +675,12 @@ position = [3.2, 2.0, 0.8]
 """)
     real, calls = P.plan_segment, []
 
-    def anytime_never_solves(problem, o, *, seed, mu_min, time_limit=None):
-        calls.append((o.planner, time_limit))
+    def anytime_never_solves(problem, o, *, seed, mu_min, time_limit=None, first_solution_share=None):
+        calls.append((o.planner, time_limit, first_solution_share))
         if o.planner == "RRTstar":
             return SegmentResult.failed("stand-in: no exact solution", "stand-in")
-        return real(problem, o, seed=seed, mu_min=mu_min, time_limit=time_limit)
+        return real(problem, o, seed=seed, mu_min=mu_min, time_limit=time_limit,
+                    first_solution_share=first_solution_share)
 
     monkeypatch.setattr(P, "plan_segment", anytime_never_solves)
     b = np.zeros((4, 3))
@@ -671,6 +697,8 @@ position = [3.2, 2.0, 0.8]
     assert [c[0] for c in calls] == ["RRTstar", "RRTConnect"] * n_sub
     # the anytime planner had a share of what was left, the hand-over the rest of the segment's time
     assert calls[0][1] == pytest.approx(20.0 / n_sub, rel=0.05) and calls[1][1] > calls[0][1]
+    # the anytime planner is told to give up early without a first solution, the hand-over is not
+    assert {c[2] for c in calls[::2]} == {P.FIRST_SOLUTION_SHARE} and {c[2] for c in calls[1::2]} == {None}
     # a first-solution planner is not handed over
     calls.clear()
     monkeypatch.setattr(P, "plan_segment", lambda problem, o, **kw: calls.append(o.planner) or

@@ -10,7 +10,8 @@
    so that a wheel contact points at the platform, slots matched to the bases, ranked by the
    straight move to them (fewest invalid states, then shortest, µ along it counted in);
 3. an optimising planner (RRTstar, BITstar, ...) gets a share of the segment's time left per
-   sub-problem left; where it finds no solution within its share, RRTConnect plans that
+   sub-problem left; where it finds no solution within :data:`FIRST_SOLUTION_SHARE` of its share
+   (time or iterations), RRTConnect plans that
    sub-problem (stopping at its first solution) within what the segment has left
    (:data:`FIRST_SOLUTION_FALLBACK`; the record counts these hand-overs);
    a sub-problem that still fails is halved (a target half-way first), at most ``splits`` times;
@@ -240,10 +241,11 @@ class OmplSegmentPlanner:
                 budget = remaining / len(queue)
             sub_seed = (int(opts.seed) + 1000 * i + 100 * attempt + k) % (2**32 - 1)
             res = plan_segment(problem, o, seed=sub_seed, mu_min=mu_min,
-                               time_limit=budget if math.isfinite(budget) else None)
+                               time_limit=budget if math.isfinite(budget) else None,
+                               first_solution_share=None if o.first_solution else FIRST_SOLUTION_SHARE)
             if not res.solved and not o.first_solution:
-                # no first solution within the share: RRTConnect finds one (it stops there), within
-                # what the segment has left
+                # no first solution within FIRST_SOLUTION_SHARE of its share (or none at all):
+                # RRTConnect finds one (it stops there), within what the segment has left
                 left = deadline - clock()
                 if left > 0.05:
                     fb = plan_segment(problem, replace(o, planner=FIRST_SOLUTION_FALLBACK), seed=sub_seed,
@@ -296,6 +298,10 @@ class OmplSegmentPlanner:
 #: Where an optimising planner finds no first solution for a sub-problem within its share of the
 #: segment's time, this planner finds one (it stops there), within what the segment has left.
 FIRST_SOLUTION_FALLBACK = "RRTConnect"
+#: An optimising planner that has no solution of a sub-problem after this share of its budget (time
+#: or iterations) gives up there and the sub-problem is handed over (the rest of its share is
+#: left to the segment).
+FIRST_SOLUTION_SHARE = 0.25
 #: The OMPL planner of the lift's stretches (each is a short repair: the first solution is what counts).
 LIFT_PLANNER = "RRTConnect"
 #: How many times a stretch that the lift fails to plan again is widened (doubled) before it gives up.

@@ -63,14 +63,22 @@ PLANNERS: dict[str, Callable] = {name: info.allocate for name, info in _INFO.ite
 
 
 class _Progress:
-    """Termination condition (iterations and/or wall clock) that also records the best cost."""
+    """Termination condition (iterations and/or wall clock) that also records the best cost.
 
-    def __init__(self, planner, info: _PlannerInfo, time_limit, iterations, stall=0):
+    ``first_share`` (0 < share <= 1, or None): a planner that reports its best cost and has none
+    yet stops once it has used this share of either budget (``stopped_by`` "first-solution
+    deadline").
+    """
+
+    def __init__(self, planner, info: _PlannerInfo, time_limit, iterations, stall=0, first_share=None):
         self.planner = planner
         self.info = info
         self.time_limit = time_limit
         self.iterations = iterations
         self.stall = stall
+        share = first_share if first_share is not None and info.has_best_cost else None
+        self.first_time = None if share is None or time_limit is None else share * time_limit
+        self.first_iterations = None if share is None or iterations is None else share * iterations
         self._improved_at = 0
         self.calls = 0
         self.t0 = time.perf_counter()
@@ -96,6 +104,12 @@ class _Progress:
             # an anytime planner whose best cost stopped improving: done (counted in iterations)
             if self.stall and self._last is not None and self.iteration_count() - self._improved_at >= self.stall:
                 self.stopped_by = "stall"
+                return True
+            # no first solution within its share of the budget: done (the caller hands over)
+            if self._last is None and ((self.first_time is not None and now >= self.first_time) or
+                                       (self.first_iterations is not None
+                                        and self.iteration_count() >= self.first_iterations)):
+                self.stopped_by = "first-solution deadline"
                 return True
         if self.iterations is not None and self.iteration_count() >= self.iterations:
             self.stopped_by = "iterations"
@@ -185,7 +199,7 @@ _FROM_OPTIONS = object()
 
 
 def plan_segment(problem: SegmentProblem, options: OmplOptions = OmplOptions(), *, seed: int = 0,
-                 mu_min: float = 0.0, time_limit=_FROM_OPTIONS) -> SegmentResult:
+                 mu_min: float = 0.0, time_limit=_FROM_OPTIONS, first_solution_share=None) -> SegmentResult:
     """Plan one segment with an OMPL geometric planner.
 
     Parameters
@@ -226,6 +240,11 @@ def plan_segment(problem: SegmentProblem, options: OmplOptions = OmplOptions(), 
         For a planner that stops at its first solution (RRTConnect, RRT), first try the single
         motion from the start to each goal state of the pool (in the sampler's order) and take
         the first valid one without searching (``stats["direct"]``, 0 iterations).
+    first_solution_share : float or None
+        For an optimising planner (RRT*, BIT*, ...): give up, failed, when it has no solution
+        after this share (0 < share <= 1) of its solve budget, in time or in iterations, whichever
+        comes first (``stats["stopped_by"]`` "first-solution deadline"), so that a caller can hand
+        the problem to a first-solution planner early. None: it searches its whole budget.
 
     Returns
     -------
@@ -244,11 +263,16 @@ def plan_segment(problem: SegmentProblem, options: OmplOptions = OmplOptions(), 
         time_limit = options.time_limit
     sb, sp, gp = _check_problem(problem)
     _check_budget(options, time_limit, seed, mu_min)
+    if first_solution_share is not None and (isinstance(first_solution_share, bool)
+                                             or not isinstance(first_solution_share, (int, float))
+                                             or not 0 < first_solution_share <= 1):
+        raise InputError(f"first_solution_share: expected a number in (0, 1] or None, got {first_solution_share!r}")
     info = _INFO[options.planner]
     previous_level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_DEBUG if options.debug else ou.LOG_NONE)
     try:
-        return _plan(problem, sb, sp, gp, options, info, time_limit, int(seed), float(mu_min))
+        return _plan(problem, sb, sp, gp, options, info, time_limit, int(seed), float(mu_min),
+                     first_solution_share)
     finally:
         ou.setLogLevel(previous_level)
 
@@ -319,7 +343,8 @@ def _direct_path(setup: "_Setup", gp: np.ndarray):
     return None
 
 
-def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_min) -> SegmentResult:
+def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_min,
+          first_share=None) -> SegmentResult:
     t_begin = time.perf_counter()
     ou.RNG.setSeed(seed + 1)    # before any sampler or planner exists; OMPL ignores seed 0
     rng = np.random.default_rng(seed)
@@ -331,7 +356,7 @@ def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_
         return SegmentResult.failed("no valid goal base placement found for the goal platform",
                                     "goal_bases_sampler gave no valid placement for the goal platform")
     try:
-        result = _solve(problem, options, info, setup, time_limit, t_begin, sb, sp, gp)
+        result = _solve(problem, options, info, setup, time_limit, t_begin, sb, sp, gp, first_share)
         result.stats.update(base_model=options.base_model, turning_radius=float(options.turning_radius),
                             objective=options.objective, seed=seed)
         return result
@@ -340,7 +365,7 @@ def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_
 
 
 def _solve(problem: SegmentProblem, options: OmplOptions, info, setup: _Setup, time_limit, t_begin: float,
-           sb, sp, gp) -> SegmentResult:
+           sb, sp, gp, first_share=None) -> SegmentResult:
     """Solve, simplify, close on the goal, densify and re-check one set-up problem."""
     planner_name, iterations, improve_rounds = options.planner, options.iterations, options.improve_rounds
     simplify, direct = bool(options.simplify), bool(options.direct)
@@ -353,7 +378,8 @@ def _solve(problem: SegmentProblem, options: OmplOptions, info, setup: _Setup, t
     solve_limit = time_limit
     if time_limit is not None and iterations is None and simplify and info.optimizing:
         solve_limit = SOLVE_SHARE * time_limit
-    progress = _Progress(pl, info, solve_limit, iterations, options.stall_iterations if info.optimizing else 0)
+    progress = _Progress(pl, info, solve_limit, iterations, options.stall_iterations if info.optimizing else 0,
+                         first_share if info.optimizing else None)
     t0 = progress.t0
     # a planner that stops at its first solution: try the direct motion to each goal state first
     direct = _direct_path(setup, gp) if direct and not info.optimizing else None
@@ -366,6 +392,8 @@ def _solve(problem: SegmentProblem, options: OmplOptions, info, setup: _Setup, t
     if not exact:
         budget = (f"{iterations} iterations" if progress.stopped_by == "iterations"
                   else f"{solve_time:.2f} s")
+        if progress.stopped_by == "first-solution deadline":
+            budget = f"its first-solution deadline ({solve_time:.2f} s)"
         return SegmentResult.failed(
             f"{planner_name} found no exact solution within {budget} ({n_iter} iterations, {tree_states} tree states)",
             f"{planner_name}: no exact solution within {budget} ({tree_states} tree states)",
