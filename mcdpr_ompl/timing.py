@@ -347,7 +347,7 @@ def path_duration(bases: np.ndarray, platform: np.ndarray, robot: Robot) -> floa
     if (kernel is not None and np.ndim(bases) == 3 and np.shape(bases)[1:] == (4, 3)
             and np.shape(platform) == (np.shape(bases)[0], 3) and 2 <= np.shape(bases)[0] <= _kernels.SMALL_BATCH):
         b = np.ascontiguousarray(bases, dtype=np.float64)
-        k = max(b.shape[0] - 1, 1)
+        k = b.shape[0] - 1
         ds, a, bb = np.empty(k), np.empty((k, 20)), np.empty((k, 20))
         lim = np.array([robot.exit_height, robot.base_speed_max, robot.base_yaw_rate_max, robot.winch_speed_max,
                         robot.platform_speed_max, robot.base_accel_max, robot.platform_accel_max, STILL_S])
