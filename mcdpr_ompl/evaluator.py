@@ -14,7 +14,7 @@ import numpy as np
 
 from .geometry import CollisionChecker, describe
 from .motion import BASE_SPACING, HEADING_TOLERANCE_DEG, PLATFORM_SPACING, base_steps, heading_errors
-from .statics import capacity_margin
+from .statics import SMALL_BATCH, capacity_margin
 
 __all__ = ["ValidityEvaluator"]
 
@@ -48,10 +48,27 @@ class ValidityEvaluator:
         return capacity_margin(bases, platform, self.robot)
 
     def valid(self, bases: np.ndarray, platform: np.ndarray) -> np.ndarray:
-        """Collision-free and µ > mu_min: bool (N,)."""
+        """Collision-free and µ > mu_min: bool (N,).
+
+        µ is only computed where it can matter: not at all when every configuration collides
+        (most of OMPL's rejected samples), only for the collision-free ones of a small batch
+        (µ is computed pose by pose there, so the same figures).
+        """
+        free = np.asarray(self.checker.violations(bases, platform) == 0)
+        n = free.size
+        if not free.all():
+            self._last = (None, None, None)
+            if not free.any():
+                return free
+            if (n <= SMALL_BATCH and free.ndim == 1 and np.shape(bases) == (n, 4, 3)
+                    and np.shape(platform) == (n, 3)):
+                idx = np.flatnonzero(free)
+                free[idx] = capacity_margin(np.asarray(bases)[idx], np.asarray(platform)[idx],
+                                            self.robot) > self.mu_min
+                return free
         mu = capacity_margin(bases, platform, self.robot)
         self._last = (bases, platform, mu)
-        return (self.checker.violations(bases, platform) == 0) & (mu > self.mu_min)
+        return free & (mu > self.mu_min)
 
     def violations(self, bases: np.ndarray, platform: np.ndarray) -> np.ndarray:
         """Bit mask of the broken collision rules (N,) (0: none; see :func:`~.geometry.describe`)."""
