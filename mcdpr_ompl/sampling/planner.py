@@ -127,10 +127,11 @@ class OmplSegmentPlanner:
         turn, every stretch of samples with µ <= τ is planned again at µ > τ, from the last sample
         before it that is valid at τ to the first one after it (an exact goal state; where the
         stretch reaches the segment's end, a new end placement nearest the bases), in a box around
-        the stretch; a stretch that fails is widened (``LIFT_WIDENINGS`` times). The first
-        threshold whose stretches do not all succeed, or whose spliced path fails the re-check at
-        τ, is followed by one try half-way between the path's smallest µ and τ (``LIFT_HALF_GAP``),
-        and the next failure ends the lift; the segment keeps the last path that passed. Each threshold gets the
+        the stretch; a stretch that fails is widened (``LIFT_WIDENINGS`` times). Once a threshold
+        fails (its stretches do not all succeed, or its spliced path fails the re-check at τ), the
+        lift bisects: the next threshold lies half-way between the path's smallest µ and the lowest
+        threshold that failed, until ``LIFT_FAILURES`` thresholds have failed or that step is less
+        than ``LIFT_HALF_GAP`` of the failed threshold; the segment keeps the last path that passed. Each threshold gets the
         quick budget of the raised tries (``margin.trial_iterations`` per stretch,
         ``margin.trial_time_limit`` in all), with :data:`LIFT_PLANNER` whatever the segment's planner."""
         opts, clock = task.options, task.clock
@@ -143,7 +144,7 @@ class OmplSegmentPlanner:
         b, plat, mu = out.bases, out.platform, out.mu
         reached, tries = None, []
         levels = sorted(float(t) for t in task.lift_to)
-        halved = False
+        failed, hi = 0, None          # hi: the lowest threshold that failed
         j = 0
         while j < len(levels):
             tau = levels[j]
@@ -160,15 +161,18 @@ class OmplSegmentPlanner:
                 why = ValidityEvaluator(self.evaluator.checker, tau).path_problem(new_b, new_p, new_mu)
             if new_b is None or why:
                 tries.append({"mu_floor": tau, "reason": new_p if new_b is None else f"re-check: {why}"})
-                mid = 0.5 * (float(mu.min()) + tau)
-                if halved or mid - float(mu.min()) < LIFT_HALF_GAP * tau:
-                    break
-                # once per segment: half-way to the threshold that failed
-                halved = True
-                levels[j:] = [mid]
-                continue
-            b, plat, mu, reached = new_b, new_p, new_mu, tau
-            tries.append({"mu_floor": tau, "reason": "lifted"})
+                failed, hi = failed + 1, tau
+            else:
+                b, plat, mu, reached = new_b, new_p, new_mu, tau
+                tries.append({"mu_floor": tau, "reason": "lifted"})
+                if hi is None:
+                    continue
+            # since a threshold failed: bisection between the path's smallest µ and the lowest
+            # threshold that failed, until LIFT_FAILURES thresholds failed or the gap is small
+            mid = 0.5 * (float(mu.min()) + hi)
+            if failed >= LIFT_FAILURES or mid - float(mu.min()) < LIFT_HALF_GAP * hi:
+                break
+            levels[j:] = [mid]
         if reached is None and not tries:
             return out
         out.bases, out.platform, out.mu = b, plat, mu
@@ -306,9 +310,11 @@ FIRST_SOLUTION_SHARE = 0.25
 LIFT_PLANNER = "RRTConnect"
 #: How many times a stretch that the lift fails to plan again is widened (doubled) before it gives up.
 LIFT_WIDENINGS = 2
-#: After a threshold that fails, the lift tries once half-way between the path's smallest µ and it,
-#: if that lies at least this share of the threshold above the smallest µ.
+#: After a threshold that fails, the lift bisects between the path's smallest µ and the lowest
+#: threshold that failed, while the next step is at least this share of that threshold ...
 LIFT_HALF_GAP = 0.1
+#: ... and until this many thresholds have failed.
+LIFT_FAILURES = 2
 #: Samples added on each side of a low stretch before the lift plans it again.
 LIFT_PAD = 5
 
