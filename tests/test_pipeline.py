@@ -344,15 +344,23 @@ def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_thre
                                        bounds=scene.bounds)
     assert floor.max() <= 0.0 and pair.max() <= 1e-5         # on the floor; bases apart by the clearance
     # a threshold above the start's own µ (5.52 N) fails; then bisection: half-way between the path's
-    # smallest µ and it succeeds, the next step, half-way between the lifted path's smallest µ and it,
-    # lies above the start's µ and fails, and with two failures the lift ends
+    # smallest µ and it succeeds; each next step, half-way between the lifted path's smallest µ and the
+    # last failed threshold, lies above the start's µ and fails, until LIFT_FAILURES have failed or
+    # the step is too small
     task = SegmentTask(0, bases[0], p0, p1, scene, opts, time.perf_counter, lift_to=(7.0,))
     half = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()), planner.strict)
     mid = 0.5 * (mu.min() + 7.0)
     tries = half.details["lift"]["tries"]
-    assert [t["reason"] == "lifted" for t in tries] == [False, True, False]
     lifted_mu = capacity_margin(half.bases, half.platform, scene.robot)
-    assert [t["mu_floor"] for t in tries] == [7.0, pytest.approx(mid), pytest.approx(0.5 * (lifted_mu.min() + 7.0))]
+    steps, low = [7.0], lifted_mu.min()         # the documented rule, from the lifted path's smallest µ
+    while len(steps) < planner_module.LIFT_FAILURES:
+        nxt = 0.5 * (low + steps[-1])
+        if nxt - low < planner_module.LIFT_HALF_GAP * steps[-1]:
+            break
+        steps.append(nxt)
+    assert len(steps) >= 2                                      # at least one step after the success
+    assert [t["reason"] == "lifted" for t in tries] == [False, True] + [False] * (len(steps) - 1)
+    assert [t["mu_floor"] for t in tries] == [7.0, pytest.approx(mid)] + [pytest.approx(v) for v in steps[1:]]
     assert half.details["lift"]["reached"] == pytest.approx(mid) and (lifted_mu > mid).all()
     # a threshold the path already keeps: nothing to lift, the path is kept as it was
     task = SegmentTask(0, bases[0], p0, p1, scene, opts, time.perf_counter, lift_to=(2.0,))

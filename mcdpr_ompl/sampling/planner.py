@@ -314,7 +314,7 @@ LIFT_WIDENINGS = 2
 #: threshold that failed, while the next step is at least this share of that threshold ...
 LIFT_HALF_GAP = 0.1
 #: ... and until this many thresholds have failed.
-LIFT_FAILURES = 2
+LIFT_FAILURES = 3
 #: Samples added on each side of a low stretch before the lift plans it again.
 LIFT_PAD = 5
 
