@@ -292,7 +292,9 @@ class MarginOptions:
     the first τ whose segment passes the re-check is kept, and ``mu_min`` itself (the hard floor)
     comes last with the planner's full budget. The raised tries of the sampling planner get a
     quick budget (``trial_iterations`` per sub-problem, one attempt, one split, ``trial_time_limit``
-    per segment). Off (``--first-solution``): the plan only keeps µ > ``mu_min``, as the paper does.
+    per segment; a segment solved below thresholds that failed is then lifted towards them, each
+    threshold with ``trial_iterations`` per stretch and twice ``trial_time_limit``). Off
+    (``--first-solution``): the plan only keeps µ > ``mu_min``, as the paper does.
     """
 
     enabled: bool = True

@@ -323,6 +323,12 @@ def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_thre
         used.append(options.planner)
         return real(problem, options, **kw)
     monkeypatch.setattr(planner_module, "plan_segment", spy)
+    budgets, real_lifted = [], planner_module._lifted
+
+    def lifted_spy(*args, **kw):
+        budgets.append(args[6] - args[7]())          # deadline - clock(): this threshold's time
+        return real_lifted(*args, **kw)
+    monkeypatch.setattr(planner_module, "_lifted", lifted_spy)
     leg = lambda a, b: a + np.linspace(0.0, 1.0, 60)[:, None] * (b - a)        # noqa: E731 (steps < 1 cm)
     plat = np.concatenate([leg(p0, via), leg(via, p1)[1:]])
     bases = np.repeat(np.asarray(SQUARE_START)[None], plat.shape[0], axis=0)
@@ -332,6 +338,9 @@ def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_thre
     out = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()),
                         planner.strict)
     assert out.details["lift"]["reached"] == 4.0
+    # each threshold gets LIFT_TIME_FACTOR times the raised tries' time
+    assert budgets and budgets[0] == pytest.approx(planner_module.LIFT_TIME_FACTOR * opts.margin.trial_time_limit,
+                                                   abs=0.2) and planner_module.LIFT_TIME_FACTOR > 1
     assert used and set(used) == {"RRTConnect"}           # a repair: the first solution, whatever the planner
     b, p = out.bases, out.platform
     assert np.array_equal(b[0], bases[0]) and np.array_equal(p[0], p0) and np.array_equal(p[-1], p1)

@@ -132,8 +132,9 @@ class OmplSegmentPlanner:
         lift bisects: the next threshold lies half-way between the path's smallest µ and the lowest
         threshold that failed, until ``LIFT_FAILURES`` thresholds have failed or that step is less
         than ``LIFT_HALF_GAP`` of the failed threshold; the segment keeps the last path that passed. Each threshold gets the
-        quick budget of the raised tries (``margin.trial_iterations`` per stretch,
-        ``margin.trial_time_limit`` in all), with :data:`LIFT_PLANNER` whatever the segment's planner."""
+        quick budget of the raised tries in iterations (``margin.trial_iterations`` per stretch) and
+        ``LIFT_TIME_FACTOR`` times their time (``margin.trial_time_limit``) in all, with
+        :data:`LIFT_PLANNER` whatever the segment's planner."""
         opts, clock = task.options, task.clock
         t_start = clock()
         m = opts.margin
@@ -152,7 +153,7 @@ class OmplSegmentPlanner:
             if tau <= float(mu.min()):
                 continue
             at_tau = ValidityEvaluator(strict.checker, tau)
-            deadline = clock() + m.trial_time_limit
+            deadline = clock() + LIFT_TIME_FACTOR * m.trial_time_limit
             new_b, new_p = _lifted(b, plat, mu, at_tau, robot, quick, deadline, clock, self.checker.bounds,
                                    seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1))
             why = None
@@ -315,6 +316,10 @@ LIFT_WIDENINGS = 2
 LIFT_HALF_GAP = 0.1
 #: ... and until this many thresholds have failed.
 LIFT_FAILURES = 3
+#: Each threshold of the lift may take this many times the raised tries' time (``margin.trial_time_limit``):
+#: its stretches start from a solved path, so a success is quick, and more time turned failures on
+#: time into lifts (warehouse_posts segment 4: 1.67 -> 2.82 N with 6 s instead of 3 s).
+LIFT_TIME_FACTOR = 2.0
 #: Samples added on each side of a low stretch before the lift plans it again.
 LIFT_PAD = 5
 
