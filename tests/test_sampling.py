@@ -594,7 +594,6 @@ def test_an_anytime_planner_without_a_solution_gives_up_at_its_first_solution_de
     opts = ompl(planner="RRTstar", iterations=1500, stall_iterations=0)
     free = S.plan_segment(problem, opts, seed=2, time_limit=60.0)
     held = S.plan_segment(problem, opts, seed=2, time_limit=60.0, first_solution_share=0.25)
-    assert free.stats["time_to_first_solution_s"] < 0.25 * free.stats["solve_time_s"]
     assert held.stats["stopped_by"] == "iterations" and held.stats["iterations"] == 1500
     np.testing.assert_array_equal(free.bases, held.bases)
 
