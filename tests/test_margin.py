@@ -58,7 +58,9 @@ def test_the_margin_raises_the_smallest_mu_of_the_case_study(fig4, plans):
     lp = oracle_lp_margin(s.bases[k:k + 1], s.platform[k:k + 1], raised.robot)[0]
     assert raised.stats.mu_min > 0.4 * bound      # the margin the raised plan keeps, at its worst sample,
     assert lp > 0.25 * bound                      # and the LP's own margin there (s >= µ/2, see test_statics)
-    assert raised.stats.mu_min > 1.5 * first.stats.mu_min
+    # the raised plan holds every segment above a floor that the first-solution plan dips below
+    floor = min(rec.details["mu_floor"] for rec in raised.segments)
+    assert raised.stats.mu_min > floor > first.stats.mu_min and floor >= 0.4 * bound
     assert check_plan(raised, fig4) == []
     for rec in raised.segments:                   # every segment kept the floor it was planned with
         assert rec.mu_min > rec.details["mu_floor"]
