@@ -195,7 +195,8 @@ def _plan_options(args, scene):
     return PlanOptions.from_scene(scene, planner=args.planner, greedy=greedy, platform=platform, ompl=ompl,
                                   smoothing={"enabled": not args.no_smooth},
                                   margin={"enabled": not args.first_solution},
-                                  optimise={"enabled": not args.no_optimise}, seed=args.seed,
+                                  optimise={"enabled": not args.no_optimise,
+                                            "plan_floor": not args.segment_floors}, seed=args.seed,
                                   timings=not args.no_timings, mu_min=args.mu_min,
                                   **({} if args.clearance is None else {"clearance": args.clearance,
                                                                        "clearance_required": True}))
@@ -602,6 +603,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-optimise", action="store_true",
                    help="keep the planners' raw segments: no shortcutting, turn merging or corner smoothing after "
                         "the planner (with --first-solution and --no-smooth, the paper's Algorithm 2 output)")
+    c.add_argument("--segment-floors", action="store_true",
+                   help="every segment keeps its own smallest µ through the post-optimisation (by default a "
+                        "segment above the plan's smallest µ is optimised again down to it, where that is faster)")
     c.add_argument("--mu-min", type=_nonnegative_float, default=0.0, metavar="N",
                    help="required capacity margin µ along the whole plan [N], >= 0")
     c.add_argument("--clearance", type=_nonnegative_float, metavar="M",

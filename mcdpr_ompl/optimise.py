@@ -6,7 +6,9 @@ and base relays (the platform zigzags, the bases shuffle back and forth), the sa
 Reeds–Shepp paths carry small loops and cusps. Three steps, each re-checked with the run's
 :class:`~mcdpr_ompl.evaluator.ValidityEvaluator` at the segment's own **floor** (the smallest µ
 the planner achieved on the segment, or ``mu_min`` if that is higher), so a segment never loses
-capacity margin or clearance, only length:
+capacity margin or clearance, only length (the pipeline's second pass,
+:attr:`~mcdpr_ompl.options.OptimiseOptions.plan_floor`, lowers the floor to the plan's smallest µ,
+which the plan keeps):
 
 1. **farthest-reach shortcutting** (deterministic): from the start, connect to the farthest
    sample of the path that a direct compound motion reaches validly (tried at the end, then
@@ -359,7 +361,7 @@ def _splice(bases, plat, i, j, nb, npl):
 
 
 def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, evaluator: ValidityEvaluator,
-                     rng: np.random.Generator, opts: OptimiseOptions) -> OptimisedSegment:
+                     rng: np.random.Generator, opts: OptimiseOptions, *, floor: float | None = None) -> OptimisedSegment:
     """Post-optimise one valid segment (module docstring).
 
     Parameters
@@ -368,12 +370,17 @@ def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, ev
     evaluator : ValidityEvaluator — the run's collision rules; its ``mu_min`` is the user's floor.
     rng : numpy Generator — the random shortcuts' (seeded by the run).
     opts : OptimiseOptions
+    floor : float [N], optional — the µ every changed sample must keep: by default the segment's
+        own smallest µ; a lower one (the plan's smallest µ, :attr:`OptimiseOptions.plan_floor`)
+        lets the segment trade margin it has to spare for a shorter path. Never below
+        ``evaluator.mu_min``.
 
     Returns
     -------
     OptimisedSegment — the end points are kept exactly; every sample keeps µ above the floor.
     """
-    floor = max(evaluator.mu_min, float(mu.min()) - 1e-9)
+    own = float(mu.min()) - 1e-9
+    floor = max(evaluator.mu_min, own if floor is None else min(float(floor), own))
     ev = ValidityEvaluator(evaluator.checker, floor)
     robot = evaluator.robot
     cost0 = path_cost(bases, platform, robot)

@@ -325,15 +325,21 @@ class OptimiseOptions:
     min_gap : smallest span, in samples, of a farthest-reach shortcut.
     random_tries : random shortcuts tried per segment after the farthest-reach pass (seeded).
     smooth : round the corners of the result with the B-spline stage (re-checked).
+    plan_floor : once every segment is planned, optimise each segment whose smallest µ lies above the
+        plan's smallest again, from the planner's output, with the floor lowered to the plan's
+        smallest µ, and keep the result where it is faster: the plan's µ min (the objective)
+        stays, segments give margin they have to spare for shorter, quicker paths. False
+        (``--segment-floors``): every segment keeps its own smallest µ.
     """
 
     enabled: bool = True
     min_gap: int = 4
     random_tries: int = 200
     smooth: bool = True
+    plan_floor: bool = True
 
     def __post_init__(self):
-        for name in ("enabled", "smooth"):
+        for name in ("enabled", "smooth", "plan_floor"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"optimise.{name}: must be true or false, got {getattr(self, name)!r}")
         if not is_integer(self.min_gap) or self.min_gap < 2:

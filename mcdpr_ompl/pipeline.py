@@ -19,7 +19,9 @@
    turn; a segment that fails at ``mu_min`` on every rung raises :class:`~mcdpr_ompl.errors.PlanningFailed`
    naming it, the reason and a diagnosis, with the run so far (``partial``, ``success`` False);
 5. the shared post-optimisation of each solved segment (:mod:`.optimise`: shortcuts, corner
-   smoothing, µ kept above the segment's floor), with its own seeded generator per segment;
+   smoothing, µ kept above the segment's floor), with its own seeded generator per segment; once
+   all are solved, each segment above the plan's smallest µ is optimised again down to it
+   (``OptimiseOptions.plan_floor``) and kept where that is faster;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
    and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`, each
    changed sample above its own segment's smallest µ; kept only if no segment's smallest µ drops),
@@ -44,7 +46,7 @@ from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
-from .optimise import optimise_segment, relax_headings
+from .optimise import optimise_segment, path_cost, relax_headings
 from .options import MAX_SEED, PlanOptions
 from .placement import search_placement, waypoint_margins
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
@@ -253,6 +255,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     # the platform mass each segment is planned with: its own, or the next segment's where the bases it
     # left could not hold the next mass (a pick): that segment is planned again, ending where they can
     plan_robot, starts, sizes = list(robots), [], []
+    raws = []                         # per segment: the planner's output before the post-optimisation, c, robot
     i = 0
     while i < n_seg:
         tell("segment", i)
@@ -266,6 +269,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 plan_robot[i - 1] = robots[i]
                 for part in (parts_b, parts_p, parts_seg):
                     part.pop()
+                raws.pop()
                 records.pop()
                 used.pop()
                 n_before -= sizes.pop()
@@ -337,6 +341,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         if opts.margin.enabled or len(levels) > 1 or len(rungs) > 1:
             out.details.update(mu_floor=tau, margin_trials=trials)
             out.times["margin_trials"] = sum(t.get("time_s", 0.0) for t in trials)
+        raw = (out.bases, out.platform, out.mu, c, rob)
         if opts.optimise.enabled:
             t0 = clock()
             opt = optimise_segment(out.bases, out.platform, out.mu, ValidityEvaluator(keeper(c, rob), opts.mu_min),
@@ -356,6 +361,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             out.details["planned_with_mass"] = rob.platform_mass
         k = out.bases.shape[0] - 1
         sizes.append(k)
+        raws.append(raw)
         parts_b.append(out.bases[1:])
         parts_p.append(out.platform[1:])
         parts_seg.append(np.full(k, i))
@@ -370,6 +376,10 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         tell("segment-done", i, record=records[-1])
         i += 1
 
+    if opts.optimise.enabled and opts.optimise.plan_floor and n_seg > 1:
+        t0 = clock()
+        records = _lower_to_plan_floor(records, raws, parts_b, parts_p, parts_seg, robots, keeper, opts)
+        stage["optimise"] = stage.get("optimise", 0.0) + clock() - t0
     bases = _hold_still(np.concatenate(parts_b))
     plat = np.concatenate(parts_p)
     seg = np.concatenate(parts_seg)
@@ -536,6 +546,49 @@ def _failure_message(i: int, failures: list, margins: np.ndarray, wps: np.ndarra
 def _budget_failure(reason: str) -> bool:
     """The sampling planner's reason says its budget (time or iterations) ran out."""
     return reason.startswith(("time limit", "no exact solution")) or ": no exact solution within" in reason
+
+
+def _lower_to_plan_floor(records, raws, parts_b, parts_p, parts_seg, robots, keeper, opts) -> list:
+    """The second pass of the post-optimisation (:attr:`~.options.OptimiseOptions.plan_floor`).
+
+    Each segment whose smallest µ lies above the plan's smallest is optimised again from the
+    planner's output (``raws``: bases, platform, µ, clearance, robot per segment) with the floor
+    lowered to the plan's smallest µ, on its own seeded generator; the result replaces the segment
+    in ``parts_b``, ``parts_p``, ``parts_seg`` (in place) where it costs less
+    (:func:`~.optimise.path_cost`). Segments planned with another segment's platform mass keep
+    theirs. Returns the records with the new sample ranges, smallest µ and what was done
+    (``details["optimise"]["plan_floor"]``).
+    """
+    floor = min(r.mu_min for r in records)
+    out = []
+    for i, (rec, (rb, rp, rmu, c, rob)) in enumerate(zip(records, raws)):
+        if rob != robots[i] or rec.mu_min <= floor + 1e-9 or "optimise" not in rec.details:
+            out.append(rec)
+            continue
+        t0 = time.perf_counter()
+        cur_b = np.concatenate([parts_b[i][-1:], parts_b[i + 1]])
+        cur_p = np.concatenate([parts_p[i][-1:], parts_p[i + 1]])
+        opt = optimise_segment(rb, rp, rmu, ValidityEvaluator(keeper(c, rob), opts.mu_min),
+                               np.random.default_rng([opts.seed, i, 1]), opts.optimise, floor=floor)
+        cost, cost_now = path_cost(opt.bases, opt.platform, rob), path_cost(cur_b, cur_p, rob)
+        used = bool(opt.details["used"]) and cost < cost_now
+        details = {**rec.details, "optimise": {**rec.details["optimise"], "plan_floor": {
+            "floor": float(opt.details["floor"]), "cost_before": cost_now, "cost_after": cost if used else cost_now,
+            "used": used}}}
+        times = rec.time_s
+        if times is not None:
+            times = {**times, "optimise": times.get("optimise", 0.0) + time.perf_counter() - t0}
+        if used:
+            k = opt.bases.shape[0] - 1
+            parts_b[i + 1], parts_p[i + 1], parts_seg[i + 1] = opt.bases[1:], opt.platform[1:], np.full(k, i)
+            rec = replace(rec, mu_min=float(opt.mu.min()))
+        out.append(replace(rec, details=details, time_s=times))
+    n = 1
+    for i, rec in enumerate(out):
+        k = parts_b[i + 1].shape[0]
+        out[i] = replace(rec, sample_start=0 if i == 0 else n, sample_stop=n + k)
+        n += k
+    return out
 
 
 def _partial_plan(scene, opts, wps, parts_b, parts_p, parts_seg, records, robots, bound, i, message, failures,

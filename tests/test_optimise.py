@@ -16,7 +16,7 @@ from mcdpr_ompl.scenes import path as scene_path
 from mcdpr_ompl.statics import capacity_margin
 from mcdpr_ompl.timing import path_duration
 
-from oracle import check_plan, oracle_lp_margin
+from oracle import check_plan, oracle_hull_mu, oracle_lp_margin
 
 HALF = 0.75
 OFFSETS = np.array([[-HALF, -HALF], [HALF, -HALF], [HALF, HALF], [-HALF, HALF]])
@@ -162,7 +162,7 @@ def test_path_cost_counts_reversals_on_top_of_the_duration():
 
 def test_optimise_options_are_checked():
     from mcdpr_ompl import InputError
-    for bad in ({"min_gap": 1}, {"random_tries": -1}, {"enabled": "yes"}, {"smooth": 1}):
+    for bad in ({"min_gap": 1}, {"random_tries": -1}, {"enabled": "yes"}, {"smooth": 1}, {"plan_floor": 0}):
         with pytest.raises(InputError):
             OptimiseOptions(**bad)
 
@@ -172,19 +172,21 @@ def open_floor_pair():
     scene = load_scene(scene_path("open_floor"))
     raw = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False, optimise={"enabled": False}))
     opt = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
-    return scene, raw, opt
+    own = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False, optimise={"plan_floor": False}))
+    return scene, raw, opt, own
 
 
 def test_optimised_plan_passes_the_independent_checker(open_floor_pair):
-    scene, raw, opt = open_floor_pair
+    scene, raw, opt, own = open_floor_pair
     assert check_plan(opt, scene) == []
+    assert check_plan(own, scene) == []
 
 
 def test_each_segment_keeps_its_floor_and_gets_no_worse(open_floor_pair):
     """The planners' raw segments are the same with and without the post-optimisation (it runs
-    after each segment with its own generator); each optimised segment keeps µ above the raw one's
-    minimum and is no longer in duration."""
-    scene, raw, opt = open_floor_pair
+    after each segment with its own generator); with ``plan_floor`` off, each optimised segment
+    keeps µ above the raw one's minimum and is no longer in duration."""
+    scene, raw, _, opt = open_floor_pair
     robot = scene.robot
     assert len(raw.segments) == len(opt.segments)
     for r, o in zip(raw.segments, opt.segments):
@@ -198,8 +200,58 @@ def test_each_segment_keeps_its_floor_and_gets_no_worse(open_floor_pair):
     assert drive_reversals(opt.samples.bases).sum() <= drive_reversals(raw.samples.bases).sum()
 
 
+def _segment(plan, rec):
+    s = slice(max(rec.sample_start - 1, 0), rec.sample_stop)
+    return plan.samples.bases[s], plan.samples.platform[s]
+
+
+def test_the_plan_floor_keeps_the_plans_margin_and_trades_the_rest_for_time(open_floor_pair):
+    """The second pass lowers a segment's floor to the plan's smallest µ, never below it: the plan
+    keeps its µ min (by the hull of the wrench set, not the closed form), at least one segment gives margin it
+    had to spare for a quicker path, and the plan is quicker in all."""
+    scene, _, opt, own = open_floor_pair
+    robot = scene.robot
+    assert opt.stats.mu_min == pytest.approx(own.stats.mu_min, abs=1e-6)
+    lowered = [r for r in opt.segments if r.details["optimise"].get("plan_floor", {}).get("used")]
+    assert lowered
+    for r in lowered:
+        o = own.segments[r.index]
+        ob, op = _segment(opt, r)
+        nb, npl = _segment(own, o)
+        assert np.allclose(ob[-1, :, :2], nb[-1, :, :2]) and np.array_equal(op[-1], npl[-1])
+        mu_new = capacity_margin(ob, op, robot)
+        assert mu_new.min() < capacity_margin(nb, npl, robot).min()          # margin given up...
+        assert path_duration(ob, op, robot) < path_duration(nb, npl, robot)  # ...for time
+        worst = np.argsort(mu_new)[:5]
+        hull = [oracle_hull_mu(ob[k], op[k], robot) for k in worst]
+        assert min(hull) >= own.stats.mu_min - 1e-6
+    assert path_duration(opt.samples.bases, opt.samples.platform, robot) < \
+        path_duration(own.samples.bases, own.samples.platform, robot)
+
+
+def test_a_plan_floor_below_the_segment_minimum_opens_shortcuts_the_own_floor_forbids():
+    """``floor=`` replaces the segment's own minimum: given a recorded margin no shortcut keeps (1 N
+    above the real one), the segment stays as it is, and with ``floor`` at the real minimum it is
+    shortened, every sample above that floor."""
+    bases, plat = _shuffle_path()
+    ev = _evaluator()
+    mu = capacity_margin(bases, plat, ev.robot)
+    high = mu + 1.0
+    kept = optimise_segment(bases, plat, high, ev, np.random.default_rng(0), OptimiseOptions())
+    assert not kept.details["used"] and kept.bases is bases
+    out = optimise_segment(bases, plat, high, ev, np.random.default_rng(0), OptimiseOptions(),
+                           floor=float(mu.min()) - 1e-6)
+    assert out.details["used"] and out.details["floor"] == pytest.approx(float(mu.min()) - 1e-6)
+    assert capacity_margin(out.bases, out.platform, ev.robot).min() > float(mu.min()) - 1e-6
+    assert path_duration(out.bases, out.platform, ev.robot) < path_duration(bases, plat, ev.robot)
+    # never below the user's floor
+    strict = _evaluator(mu_min=float(mu.min()) - 1e-7)
+    out = optimise_segment(bases, plat, high, strict, np.random.default_rng(0), OptimiseOptions(), floor=0.0)
+    assert out.details["floor"] == pytest.approx(float(mu.min()) - 1e-7)
+
+
 def test_the_post_optimisation_is_reproducible(open_floor_pair):
-    scene, _, opt = open_floor_pair
+    scene, _, opt, _ = open_floor_pair
     again = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
     assert np.array_equal(again.samples.bases, opt.samples.bases)
     assert np.array_equal(again.samples.platform, opt.samples.platform)

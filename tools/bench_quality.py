@@ -1,7 +1,7 @@
 """Quality of the plans (a benchmark, not a test): valid is not good.
 
     python tools/bench_quality.py [--scenes paper_fig4,open_floor,...] [--seeds 1,2,3] [--iterations N]
-                                  [--ompl-planner NAME] [--no-optimise] [--clearance M]
+                                  [--ompl-planner NAME] [--no-optimise] [--segment-floors] [--clearance M]
 
 Plans every scene with the greedy planner (deterministic, seed 0) and the sampling planner
 (RRTConnect, default budget unless ``--iterations``), one run per seed, and prints one markdown row
@@ -34,6 +34,8 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=None, help="sampling planner: iterations per sub-problem")
     ap.add_argument("--ompl-planner", default=None, help="sampling planner: the OMPL planner (default RRTConnect)")
     ap.add_argument("--no-optimise", action="store_true", help="the planners' raw segments (no post-optimisation)")
+    ap.add_argument("--segment-floors", action="store_true",
+                    help="every segment keeps its own smallest µ (no second pass down to the plan's)")
     ap.add_argument("--clearance", type=float, default=None, help="required clearance [m] (default: 3 cm where kept)")
     args = ap.parse_args(argv)
     print("| scene | planner | seed | µ min [N] | µ bound [N] | µ min / bound | µ p5 [N] | reversals | detour | "
@@ -54,7 +56,7 @@ def main(argv=None) -> int:
                 ompl["planner"] = args.ompl_planner
             extra = {} if args.clearance is None else {"clearance": args.clearance, "clearance_required": True}
             opts = PlanOptions.from_scene(scene, planner=planner, seed=seed, ompl=ompl,
-                                          optimise={"enabled": not args.no_optimise}, **extra)
+                                          optimise={"enabled": not args.no_optimise, "plan_floor": not args.segment_floors}, **extra)
             t0 = time.perf_counter()
             try:
                 plan = plan_scene(scene, opts)
