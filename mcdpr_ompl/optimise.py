@@ -370,17 +370,18 @@ def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, ev
     evaluator : ValidityEvaluator — the run's collision rules; its ``mu_min`` is the user's floor.
     rng : numpy Generator — the random shortcuts' (seeded by the run).
     opts : OptimiseOptions
-    floor : float [N], optional — the µ every changed sample must keep: by default the segment's
-        own smallest µ; a lower one (the plan's smallest µ, :attr:`OptimiseOptions.plan_floor`)
-        lets the segment trade margin it has to spare for a shorter path. Never below
-        ``evaluator.mu_min``.
+    floor : float [N], optional — the µ every inner sample of the result must keep: by default the
+        segment's own smallest µ (less 1e-9), so that every change only has to keep it; the plan's
+        smallest µ (:attr:`OptimiseOptions.plan_floor`) lets a segment above it trade margin it has
+        to spare for a shorter path. A floor above some of the input's inner samples is kept only
+        where the shortcuts remove all of them; otherwise the input comes back (``used`` False).
+        Never below ``evaluator.mu_min``.
 
     Returns
     -------
     OptimisedSegment — the end points are kept exactly; every sample keeps µ above the floor.
     """
-    own = float(mu.min()) - 1e-9
-    floor = max(evaluator.mu_min, own if floor is None else min(float(floor), own))
+    floor = max(evaluator.mu_min, float(mu.min()) - 1e-9 if floor is None else float(floor))
     ev = ValidityEvaluator(evaluator.checker, floor)
     robot = evaluator.robot
     cost0 = path_cost(bases, platform, robot)

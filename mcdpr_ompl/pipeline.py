@@ -569,9 +569,9 @@ def _lower_to_plan_floor(records, raws, parts_b, parts_p, parts_seg, robots, kee
         cur_b = np.concatenate([parts_b[i][-1:], parts_b[i + 1]])
         cur_p = np.concatenate([parts_p[i][-1:], parts_p[i + 1]])
         opt = optimise_segment(rb, rp, rmu, ValidityEvaluator(keeper(c, rob), opts.mu_min),
-                               np.random.default_rng([opts.seed, i, 1]), opts.optimise, floor=floor)
+                               np.random.default_rng([opts.seed, i, 1]), opts.optimise, floor=floor - 1e-9)
         cost, cost_now = path_cost(opt.bases, opt.platform, rob), path_cost(cur_b, cur_p, rob)
-        used = bool(opt.details["used"]) and cost < cost_now
+        used = bool(opt.details["used"]) and cost < cost_now and float(opt.mu.min()) >= floor - 1e-9
         details = {**rec.details, "optimise": {**rec.details["optimise"], "plan_floor": {
             "floor": float(opt.details["floor"]), "cost_before": cost_now, "cost_after": cost if used else cost_now,
             "used": used}}}

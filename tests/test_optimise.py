@@ -250,6 +250,27 @@ def test_a_plan_floor_below_the_segment_minimum_opens_shortcuts_the_own_floor_fo
     assert out.details["floor"] == pytest.approx(float(mu.min()) - 1e-7)
 
 
+def test_a_floor_above_inner_samples_of_the_input_holds_on_every_inner_sample_or_returns_the_input():
+    """``floor=`` above the smallest µ of the input's inner samples: the result keeps every inner
+    sample above it (the low samples shortcut away), or is the input itself, never a mix."""
+    bases, plat = _shuffle_path()
+    ev = _evaluator()
+    mu = capacity_margin(bases, plat, ev.robot)
+    inner = mu[1:-1]
+    # the zigzag dips in between (the straight path does not), while a floor above the end points' µ
+    # cannot hold next to them
+    seen = []
+    for floor in (float(np.median(inner)), float(max(mu[0], mu[-1])) + 0.05):
+        assert (inner < floor).any()
+        out = optimise_segment(bases, plat, mu, ev, np.random.default_rng(0), OptimiseOptions(), floor=floor)
+        seen.append(bool(out.details["used"]))
+        if out.details["used"]:
+            assert capacity_margin(out.bases, out.platform, ev.robot)[1:-1].min() > floor
+        else:
+            assert out.bases is bases and out.platform is plat
+    assert seen == [True, False]
+
+
 def test_the_post_optimisation_is_reproducible(open_floor_pair):
     scene, _, opt, _ = open_floor_pair
     again = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
