@@ -295,12 +295,15 @@ class MarginOptions:
     per segment; a segment solved below thresholds that failed is then lifted towards them, each
     threshold with ``trial_iterations`` per stretch and twice ``trial_time_limit``). Off
     (``--first-solution``): the plan only keeps µ > ``mu_min``, as the paper does.
+    The greedy planner also tries the fractions of ``greedy_extra`` (merged into ``schedule``): it
+    cannot lift a segment solved below a threshold that failed, so it needs the steps in between.
     """
 
     enabled: bool = True
     schedule: tuple = (0.6, 0.4, 0.2, 0.1, 0.05)
     trial_iterations: int = 3000
     trial_time_limit: float = 3.0
+    greedy_extra: tuple = (0.5, 0.3)
 
     def __post_init__(self):
         if not isinstance(self.enabled, bool):
@@ -309,6 +312,10 @@ class MarginOptions:
         if sched is None or not all(is_number(f) and 0 < f < 1 for f in sched) or list(sched) != sorted(sched, reverse=True):
             raise InputError(f"margin.schedule: must be fractions in (0, 1), largest first, got {self.schedule!r}")
         object.__setattr__(self, "schedule", sched)
+        extra = tuple(self.greedy_extra) if isinstance(self.greedy_extra, (list, tuple)) else None
+        if extra is None or not all(is_number(f) and 0 < f < 1 for f in extra):
+            raise InputError(f"margin.greedy_extra: must be fractions in (0, 1), got {self.greedy_extra!r}")
+        object.__setattr__(self, "greedy_extra", extra)
         if not is_integer(self.trial_iterations) or self.trial_iterations < 1:
             raise InputError(f"margin.trial_iterations: must be an integer >= 1, got {self.trial_iterations!r}")
         if not is_number(self.trial_time_limit) or self.trial_time_limit <= 0:

@@ -302,7 +302,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                                        "reason": "the segment's start or target is within the clearance"})
                     continue
                 missed = []           # the raised thresholds that failed: a solved path may be lifted to them
-                for tau in thresholds(opts, bound, mu_start) if rung.raise_mu else [opts.mu_min]:
+                for tau in thresholds(rung.options, bound, mu_start) if rung.raise_mu else [opts.mu_min]:
                     p, o = planner_for(tau, c, rob, r)
                     t0 = clock()
                     out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report,
@@ -467,12 +467,14 @@ def _grown(o, g: float):
 def thresholds(opts: PlanOptions, bound: float | None, mu_start: float) -> list[float]:
     """The validity thresholds τ [N] a segment is tried with, largest first; ``opts.mu_min`` last.
 
-    The raised ones are the fractions ``opts.margin.schedule`` of the scene's µ bound that lie above
+    The raised ones are the fractions ``opts.margin.schedule`` of the scene's µ bound (for
+    ``opts.planner == "greedy"`` with ``opts.margin.greedy_extra`` merged in) that lie above
     ``mu_min`` and below µ of the segment's start placement (a path cannot keep more than its start).
     """
     if not opts.margin.enabled or bound is None or not math.isfinite(bound):
         return [opts.mu_min]
-    raised = [f * bound for f in opts.margin.schedule]
+    fracs = set(opts.margin.schedule) | (set(opts.margin.greedy_extra) if opts.planner == "greedy" else set())
+    raised = [f * bound for f in sorted(fracs, reverse=True)]
     return [t for t in raised if opts.mu_min < t < mu_start] + [opts.mu_min]
 
 

@@ -9,18 +9,31 @@ import pytest
 
 from mcdpr_ompl import InputError, PlanOptions, load_scene, plan_scene
 from mcdpr_ompl.options import MarginOptions
-from mcdpr_ompl.pipeline import raised_options, thresholds
+from mcdpr_ompl.pipeline import ladder, raised_options, thresholds
 from mcdpr_ompl.scenes import path
 from oracle import check_plan, oracle_lp_margin
 
 
 def test_thresholds_lie_between_the_floor_and_the_start_and_end_on_the_floor():
-    opts = PlanOptions(mu_min=0.5, margin={"schedule": (0.6, 0.4, 0.2, 0.1)})
+    opts = PlanOptions(planner="ompl", mu_min=0.5, margin={"schedule": (0.6, 0.4, 0.2, 0.1)})
     # bound 4 N: 2.4, 1.6, 0.8, 0.4 -> 0.4 is under the floor; a start at 2.0 N drops 2.4
     assert thresholds(opts, 4.0, 2.0) == pytest.approx([1.6, 0.8, 0.5])
     assert thresholds(opts, 4.0, 10.0) == pytest.approx([2.4, 1.6, 0.8, 0.5])
     assert thresholds(opts, None, 10.0) == [0.5]
     assert thresholds(PlanOptions(margin={"enabled": False}), 4.0, 10.0) == [0.0]
+
+
+def test_the_greedy_planner_also_tries_the_steps_in_between():
+    """It cannot lift a solved segment towards the thresholds that failed, as the sampling planner does."""
+    m = {"schedule": (0.6, 0.4, 0.2), "greedy_extra": (0.5, 0.3, 0.4)}
+    assert thresholds(PlanOptions(planner="greedy", margin=m), 10.0, 100.0) == pytest.approx([6, 5, 4, 3, 2, 0])
+    assert thresholds(PlanOptions(planner="ompl", margin=m), 10.0, 100.0) == pytest.approx([6, 4, 2, 0])
+    assert thresholds(PlanOptions(planner="auto", margin=m), 10.0, 100.0) == pytest.approx([6, 4, 2, 0])
+    rungs = ladder(PlanOptions(planner="auto", margin=m))          # the ladder's greedy rung is greedy
+    assert thresholds(rungs[0].options, 10.0, 100.0) == pytest.approx([6, 5, 4, 3, 2, 0])
+    assert thresholds(rungs[1].options, 10.0, 100.0) == pytest.approx([6, 4, 2, 0])
+    default = thresholds(PlanOptions(planner="greedy"), 10.0, 100.0)
+    assert default == pytest.approx([6, 5, 4, 3, 2, 1, 0.5, 0])
 
 
 def test_raised_tries_get_the_quick_sampling_budget_and_the_floor_the_full_one():
@@ -32,7 +45,8 @@ def test_raised_tries_get_the_quick_sampling_budget_and_the_floor_the_full_one()
 
 
 @pytest.mark.parametrize("bad", [{"schedule": (0.2, 0.6)}, {"schedule": (1.5,)}, {"schedule": "high"},
-                                 {"trial_iterations": 0}, {"trial_time_limit": -1.0}, {"enabled": "yes"}])
+                                 {"trial_iterations": 0}, {"trial_time_limit": -1.0}, {"enabled": "yes"},
+                                 {"greedy_extra": (0.5, 1.0)}, {"greedy_extra": 0.5}])
 def test_margin_options_are_checked(bad):
     with pytest.raises(InputError, match="margin"):
         MarginOptions(**bad)
