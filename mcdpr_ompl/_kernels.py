@@ -7,8 +7,9 @@ poses at a time, tens of thousands of times per plan. :func:`mu_small` computes 
 pose in compiled code (about 2 µs + 0.2 µs per pose). It is the plain-Python single-pose formula of
 :func:`~mcdpr_ompl.statics.capacity_margin_one`, so it agrees with the numpy path to rounding.
 
-The same holds for the cable-vs-obstacle test of small batches (:func:`obstacle_hits`, the loop of
-``geometry.CollisionChecker._dense_kernel``) and the widest-path dynamic programme of the platform
+The same holds for the collision rules of small batches (:func:`obstacle_hits`, the loop of
+``geometry.CollisionChecker._dense_kernel``, and :func:`config_mask`, the floor, base-base and platform
+rules of ``CollisionChecker.violations``) and the widest-path dynamic programme of the platform
 coordination (:func:`widest_path`, a plain-Python double loop otherwise), and for the backward and
 forward passes of the time law (:func:`reachability`, one numpy call per row otherwise) and the
 two-point constraints of the fast duration estimate (:func:`duration_constraints`, about 60 array
@@ -30,7 +31,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["mu_small", "obstacle_hits", "widest_path", "reachability", "duration_constraints", "PAIRS", "SMALL_BATCH", "ENABLED"]
+__all__ = ["mu_small", "obstacle_hits", "config_mask", "widest_path", "reachability", "duration_constraints", "PAIRS", "SMALL_BATCH", "ENABLED"]
 
 #: generator pairs (j, k) and the two other cables (l, m) of each pair (as in ``statics``)
 PAIRS = np.array([(0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1)],
@@ -196,6 +197,51 @@ def _obstacle_loop(x, y, p, cx, cy, infl2, chgt, crad2, h, want_base, base_hit, 
                 if q < crad2[m]:
                     cable_hit[i, j] = True
     return cable_hit
+
+
+def _mask_loop(x, y, p, lim, cx, cy, rad2, hgt, codes, out):
+    """The rules of ``geometry.CollisionChecker.violations`` that need no cable test, per pose.
+
+    x, y (N, 4) base centres [m]; p (N, 3) platform [m]; lim = (floor inset x0, y0, x1, y1, squared
+    base-base distance, floor bounds b0, b1, b2, b3, exit height); per obstacle centre (cx, cy),
+    squared radius ``rad2`` and height ``hgt``; codes = the bits of BASE_FLOOR, BASE_BASE,
+    PLATFORM_BOUNDS, PLATFORM_OBSTACLE. Fills out (N,) with their OR, in the comparisons of the
+    numpy path (a NaN fails every rule there as here)."""
+    n = x.shape[0]
+    n_obs = cx.shape[0]
+    x0, y0, x1, y1, pair2 = lim[0], lim[1], lim[2], lim[3], lim[4]
+    b0, b1, b2, b3, h = lim[5], lim[6], lim[7], lim[8], lim[9]
+    for i in range(n):
+        m = 0
+        for j in range(4):
+            if not (x[i, j] >= x0 and x[i, j] <= x1 and y[i, j] >= y0 and y[i, j] <= y1):
+                m |= codes[0]
+                break
+        for a in range(3):
+            for c in range(a + 1, 4):
+                dx = x[i, a] - x[i, c]
+                dy = y[i, a] - y[i, c]
+                if not (dx * dx + dy * dy >= pair2):
+                    m |= codes[1]
+        px = p[i, 0]
+        py = p[i, 1]
+        pz = p[i, 2]
+        if px < b0 or px > b2 or py < b1 or py > b3 or pz <= 0.0 or pz >= h:
+            m |= codes[2]
+        for k in range(n_obs):
+            dx = px - cx[k]
+            dy = py - cy[k]
+            if dx * dx + dy * dy < rad2[k] and pz >= 0.0 and pz <= hgt[k]:
+                m |= codes[3]
+                break
+        out[i] = m
+    return out
+
+
+def config_mask():
+    """The compiled :func:`_mask_loop`, compiled on first use; None without numba."""
+    return _compiled(_mask_loop, "uint8[::1](float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], "
+                     "float64[::1], float64[::1], float64[::1], float64[::1], int64[::1], uint8[::1])")
 
 
 def obstacle_hits():

@@ -358,6 +358,10 @@ class CollisionChecker:
         # the same arrays, writable and contiguous, for the compiled loop of small batches
         self._kc = tuple(np.array(a, dtype=np.float64) for a in (self._cx, self._cy, self._infl2, self._chgt,
                                                                  self._crad2))
+        self._kmask = (np.array([*self._inset, self._pair2, *b, self._h_exit], dtype=np.float64),
+                       np.array(self._rad2, dtype=np.float64), np.array(self._hgt, dtype=np.float64),
+                       np.array([Rule.BASE_FLOOR, Rule.BASE_BASE, Rule.PLATFORM_BOUNDS, Rule.PLATFORM_OBSTACLE],
+                                dtype=np.int64))
         self._use_tree = m > 0 and (prune == "strtree" or (prune == "auto" and m >= STRTREE_MIN_OBSTACLES))
         self.prune = prune
         self._tree = None
@@ -636,6 +640,16 @@ class CollisionChecker:
         p = p.reshape(-1, 3)
         x = b[..., 0]
         y = b[..., 1]
+        if not self._use_tree and b.shape[0] <= SMALL_BATCH and (kernel := _kernels.config_mask()) is not None:
+            # small batches: compiled loops (numpy's per-call overhead dominates there), the same answers
+            x, y, p = (np.require(v, np.float64, ("C", "W")) for v in (x, y, p))   # the signature's layout
+            lim, rad2, hgt, codes = self._kmask
+            mask = kernel(x, y, p, lim, self._kc[0], self._kc[1], rad2, hgt, codes, np.empty(p.shape[0], np.uint8))
+            if self.n_obstacles:
+                base_hit, cable_hit = self._obstacle_hits_flat(x, y, p, True)
+                mask[base_hit] |= np.uint8(Rule.BASE_OBSTACLE)
+                mask[cable_hit.any(axis=1)] |= np.uint8(Rule.CABLE_OBSTACLE)
+            return mask.reshape(batch)
         mask = np.where(self._floor_ok(x, y).all(axis=1), 0, int(Rule.BASE_FLOOR)).astype(np.uint8)
         mask |= np.where(self._pairs_ok(x, y), 0, int(Rule.BASE_BASE)).astype(np.uint8)
         mask |= self._platform_mask_flat(p)

@@ -222,6 +222,36 @@ def test_small_batches_compiled_and_large_batches_numpy_give_the_same_hits(margi
     assert (small_all & int(Rule.BASE_OBSTACLE)).any() and not (small_all & int(Rule.BASE_OBSTACLE)).all()
 
 
+@pytest.mark.parametrize("margin", [0.0, 0.04])
+def test_every_rule_of_a_small_batch_matches_the_large_batch_and_the_one_configuration_paths(margin):
+    """The compiled mask of small batches (floor, base-base, platform rules) against the numpy path of
+    large ones and the plain-Python path of one configuration, with every rule hit somewhere, on
+    read-only input (the compiled loops need writable arrays: they get copies)."""
+    assert _kernels.config_mask() is not None, "numba is a dependency: the compiled loop must be used"
+    rng = np.random.default_rng(31)
+    n = 1500
+    bases = np.concatenate([rng.uniform((-0.3, -0.3), (6.3, 5.3), (n, 4, 2)),
+                            rng.uniform(-np.pi, np.pi, (n, 4, 1))], axis=-1)
+    bases[:300, :, :2] = bases[:300, :1, :2] + rng.normal(0.0, 0.3, (300, 4, 2))   # bases close together
+    platform = np.concatenate([rng.uniform((-0.2, -0.2), (6.2, 5.2), (n, 2)), rng.uniform(-0.1, 1.3, (n, 1))], axis=-1)
+    platform[300:400, :2] = OBSTACLES[rng.integers(0, len(OBSTACLES), 100), :2] + rng.normal(0.0, 0.1, (100, 2))
+    platform[400:450, 2] = rng.choice([0.0, H_EXIT], 50)                             # on the limits
+    bases.setflags(write=False)
+    platform.setflags(write=False)
+    obs = OBSTACLES
+    checker = CollisionChecker(BOUNDS, obs[:, :2], obs[:, 2], obs[:, 3], ROBOT, base_margin=margin,
+                               cable_margin=margin, prune="dense")
+    small = checker.violations(bases, platform)
+    assert platform.shape[0] <= _kernels.SMALL_BATCH < 3 * platform.shape[0]
+    big = checker.violations(np.concatenate([bases] * 3), np.concatenate([platform] * 3))
+    np.testing.assert_array_equal(big, np.concatenate([small] * 3))
+    one = np.array([checker.violations(bases[i], platform[i]) for i in range(n)])
+    np.testing.assert_array_equal(one, small)
+    for rule in Rule:
+        hit = (small & int(rule)) != 0
+        assert hit.any() and not hit.all(), rule
+
+
 def brute_cable_gap(bases, platform, obstacles, n_samples=2000):
     """Smallest distance [m] from 2000 points of each cable to each cylinder's surface (0 inside):
     (N, 4, M), and the sampling resolution (N, 4) (the distance is 1-Lipschitz in the point)."""

@@ -1,6 +1,6 @@
 """Benchmark of mcdpr_ompl.geometry.CollisionChecker (single thread).
 
-Prints configurations/s (median of several repeats) for ``violations`` at batch 1, 100 and
+Prints configurations/s (median of several repeats) for ``violations`` at batch 1, 10, 100 and
 10 000 on a random 20-obstacle scene (target: >= 200 000 /s at batch 10 000), then motions/s of
 the swept checks for short (0.05 m, a plan's sample spacing) and long (2 m) base motions, and
 the dense-versus-STRtree comparison (violations with bases within 2.5 m of the platform,
@@ -87,7 +87,7 @@ def main(argv=None) -> None:
     free = checker.is_free(bases, platform).mean()
     print(f"scene: 20 obstacles on {bounds[2]:.1f} m x {bounds[3]:.1f} m; {free:.1%} of the random configurations are free")
     print("violations (configurations/s, median of", args.repeats, "repeats, 1 thread):")
-    for n in (1, 100, 10_000):
+    for n in (1, 10, 100, 10_000):
         b, p = (bases[0], platform[0]) if n == 1 else (bases[:n], platform[:n])
         print(f"  batch {n:>6}: {rate(lambda: checker.violations(b, p), n, args.repeats):12,.0f} /s")
 
