@@ -640,13 +640,21 @@ class CollisionChecker:
         p = p.reshape(-1, 3)
         x = b[..., 0]
         y = b[..., 1]
-        if not self._use_tree and b.shape[0] <= SMALL_BATCH and (kernel := _kernels.config_mask()) is not None:
-            # small batches: compiled loops (numpy's per-call overhead dominates there), the same answers
-            x, y, p = (np.require(v, np.float64, ("C", "W")) for v in (x, y, p))   # the signature's layout
+        n = b.shape[0]
+        if (not self._use_tree and n <= SMALL_BATCH and (kernel := _kernels.config_mask()) is not None
+                and (hits := _kernels.obstacle_hits()) is not None):
+            # small batches: compiled loops (numpy's per-call overhead dominates there), the same answers;
+            # the loops' signatures want C-ordered writable float64 arrays: fresh copies
+            x = np.array(x, dtype=np.float64, order="C")
+            y = np.array(y, dtype=np.float64, order="C")
+            p = np.array(p, dtype=np.float64, order="C")
             lim, rad2, hgt, codes = self._kmask
-            mask = kernel(x, y, p, lim, self._kc[0], self._kc[1], rad2, hgt, codes, np.empty(p.shape[0], np.uint8))
+            mask = kernel(x, y, p, lim, self._kc[0], self._kc[1], rad2, hgt, codes, np.empty(n, np.uint8))
             if self.n_obstacles:
-                base_hit, cable_hit = self._obstacle_hits_flat(x, y, p, True)
+                base_hit = np.zeros(n, dtype=bool)
+                cable_hit = np.zeros((n, 4), dtype=bool)
+                hits(x, y, p, self._kc[0], self._kc[1], self._kc[2], self._kc[3], self._kc[4], self._h_exit, True,
+                     base_hit, cable_hit)
                 mask[base_hit] |= np.uint8(Rule.BASE_OBSTACLE)
                 mask[cable_hit.any(axis=1)] |= np.uint8(Rule.CABLE_OBSTACLE)
             return mask.reshape(batch)
