@@ -87,6 +87,30 @@ def test_the_mu_floor_stays_a_hard_floor(fig4):
     assert all(rec.details["mu_floor"] >= 1.0 for rec in plan.segments)
 
 
+def test_autos_greedy_rung_tries_the_steps_in_between_and_its_sampling_rung_does_not(intercept_segment_plans):
+    from mcdpr_ompl.task import SegmentPlan
+    seen = []
+
+    def greedy_fails_raised(task):
+        seen.append((task.index, task.options.planner, task.options.mu_min))
+        if task.options.planner == "greedy" and (task.options.mu_min > 0 or task.index == 0):
+            return SegmentPlan.failed("stand-in: greedy fails", "stand-in")     # segment 0 goes on to sampling
+        return None
+
+    intercept_segment_plans(greedy_fails_raised)
+    scene = load_scene(path("open_floor"))
+    plan = plan_scene(scene, PlanOptions(planner="auto", seed=0, timings=False, clearance=0.0,
+                                         margin={"schedule": (0.6, 0.4), "greedy_extra": (0.5,)}))
+    bound = plan.stats.mu_bound
+    first = [(planner, tau) for i, planner, tau in seen if i == 0]
+    assert [tau for planner, tau in first if planner == "greedy"] == pytest.approx([0.6 * bound, 0.5 * bound,
+                                                                                   0.4 * bound, 0.0])
+    sampling = [tau for planner, tau in first if planner == "ompl"]
+    assert sampling and sampling[0] == pytest.approx(0.6 * bound)
+    assert all(tau == pytest.approx(0.6 * bound) or tau == pytest.approx(0.4 * bound) or tau == 0.0
+               for tau in sampling)
+
+
 def test_each_segment_but_the_last_wishes_for_an_end_placement_above_the_next_ones_top_threshold(
         intercept_segment_plans):
     seen = []
