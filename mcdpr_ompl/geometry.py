@@ -471,12 +471,11 @@ class CollisionChecker:
         if not self._use_tree:
             if n <= SMALL_BATCH and (kernel := _kernels.obstacle_hits()) is not None:
                 # small batches: the compiled loop (numpy's per-call overhead dominates there)
-                if base_hit is None:
-                    base_hit = np.zeros(n, dtype=bool)
-                kernel(np.require(x, np.float64, ("C", "W")), np.require(y, np.float64, ("C", "W")),
-                       np.require(p, np.float64, ("C", "W")), self._kc[0], self._kc[1], self._kc[2],
-                       self._kc[3], self._kc[4], self._h_exit, want_base, base_hit, cable_hit)
-                return (base_hit if want_base else None), cable_hit
+                req = ("C", "W")
+                bh, ch = self._compiled_obstacle_hits(kernel, np.require(x, np.float64, req),
+                                                      np.require(y, np.float64, req),
+                                                      np.require(p, np.float64, req), want_base)
+                return (bh if want_base else None), ch
             step = max(1, _CHUNK_ELEMENTS // (4 * self.n_obstacles))
             for i in range(0, n, step):
                 sl = slice(i, i + step)
@@ -505,6 +504,16 @@ class CollisionChecker:
         q = _cable_min_d2(ax, ay, d2, pxf[seg] - xf[seg], pyf[seg] - yf[seg], lo, hi)
         hit = (q < self._crad2[obs]) & (lo <= hi)
         cable_hit.reshape(-1)[seg[hit]] = True
+        return base_hit, cable_hit
+
+    def _compiled_obstacle_hits(self, kernel, x, y, p, want_base: bool):
+        """The compiled obstacle loop on prepared arrays (C-ordered, writable float64: x, y (N, 4),
+        p (N, 3)) -> (base_hit (N,), cable_hit (N, 4)); base_hit stays False unless ``want_base``."""
+        n = x.shape[0]
+        base_hit = np.zeros(n, dtype=bool)
+        cable_hit = np.zeros((n, 4), dtype=bool)
+        kernel(x, y, p, self._kc[0], self._kc[1], self._kc[2], self._kc[3], self._kc[4], self._h_exit, want_base,
+               base_hit, cable_hit)
         return base_hit, cable_hit
 
     def _cable_hits_flat(self, x, y, p):
@@ -651,10 +660,7 @@ class CollisionChecker:
             lim, rad2, hgt, codes = self._kmask
             mask = kernel(x, y, p, lim, self._kc[0], self._kc[1], rad2, hgt, codes, np.empty(n, np.uint8))
             if self.n_obstacles:
-                base_hit = np.zeros(n, dtype=bool)
-                cable_hit = np.zeros((n, 4), dtype=bool)
-                hits(x, y, p, self._kc[0], self._kc[1], self._kc[2], self._kc[3], self._kc[4], self._h_exit, True,
-                     base_hit, cable_hit)
+                base_hit, cable_hit = self._compiled_obstacle_hits(hits, x, y, p, True)
                 mask[base_hit] |= np.uint8(Rule.BASE_OBSTACLE)
                 mask[cable_hit.any(axis=1)] |= np.uint8(Rule.CABLE_OBSTACLE)
             return mask.reshape(batch)

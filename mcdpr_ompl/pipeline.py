@@ -568,11 +568,10 @@ def _lower_to_plan_floor(records, raws, parts_b, parts_p, parts_seg, robots, kee
             out.append(rec)
             continue
         t0 = time.perf_counter()
-        cur_b = np.concatenate([parts_b[i][-1:], parts_b[i + 1]])
-        cur_p = np.concatenate([parts_p[i][-1:], parts_p[i + 1]])
         opt = optimise_segment(rb, rp, rmu, ValidityEvaluator(keeper(c, rob), opts.mu_min),
                                np.random.default_rng([opts.seed, i, 1]), opts.optimise, floor=floor - 1e-9)
-        cost, cost_now = path_cost(opt.bases, opt.platform, rob), path_cost(cur_b, cur_p, rob)
+        # the first pass's result is the segment as it stands: its cost is on the record
+        cost, cost_now = path_cost(opt.bases, opt.platform, rob), float(rec.details["optimise"]["cost_after"])
         used = bool(opt.details["used"]) and cost < cost_now and float(opt.mu.min()) >= floor - 1e-9
         details = {**rec.details, "optimise": {**rec.details["optimise"], "plan_floor": {
             "floor": float(opt.details["floor"]), "cost_before": cost_now, "cost_after": cost if used else cost_now,
