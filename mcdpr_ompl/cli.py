@@ -128,6 +128,7 @@ def _cmd_check(args) -> int:
                         key=lambda r: r.platform_mass):
             sc_r = replace(scene, robot=r)
             _, mu_r, how_r = waypoint_placement(sc_r, CollisionChecker.from_scene(sc_r), i, rng, samples=args.samples)
+            best[-1] = min(best[-1], mu_r)          # the bound: what the way-point holds with every mass
             if mu_r <= 0 and i not in unreachable:
                 unreachable.append(i)
             mu_r_txt = f"{mu_r:7.2f} N" if math.isfinite(mu_r) else "   none  "
@@ -138,7 +139,10 @@ def _cmd_check(args) -> int:
     wps = scene.waypoint_array
     k = int(np.argmin(best))
     if math.isfinite(best[k]) and best[k] > 0:
-        print(f"  µ bound    {best[k]:.2f} N (the smallest best µ, at way-point {k}: what µ as the objective aims at)")
+        load = " with its payload" if scene.has_payload and any(robots[j] != scene.robot for j in (k - 1, k)
+                                                                  if 0 <= j < len(robots)) else ""
+        print(f"  µ bound    {best[k]:.2f} N (the smallest best µ, at way-point {k}{load}: what µ as the objective "
+              f"aims at)")
     sealed = []
     print(f"  segments (straight platform line; obstacles taller than the exits, {scene.robot.exit_height:g} m, "
           f"stop the platform and its cables)")

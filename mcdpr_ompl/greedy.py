@@ -96,7 +96,7 @@ def candidate_steps(pose: np.ndarray, step: float, *, turn_in_place: bool = True
 
 def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker,
                 params: GreedyParams = GreedyParams(), robot: Robot | None = None,
-                cable_targets=(), anchor=None) -> BaseSearchResult:
+                cable_targets=(), anchor=None, floor: float = 0.0) -> BaseSearchResult:
     """Run Algorithm 1 for one segment.
 
     Parameters
@@ -112,6 +112,8 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
         positive, a step is only taken if µ stays positive with the platform at the anchor or at
         the target, so that every placement on the way holds the platform somewhere on its
         path (the paper only looks at the target).
+    floor : float [N] — the µ that "holds" and "positive" above mean (µ > floor): the threshold
+        the caller plans with (0 in the paper).
 
     Returns
     -------
@@ -133,7 +135,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
 
     anchor = None if anchor is None else np.asarray(anchor, dtype=np.float64)
     anchor_ok = anchor is not None and max(float(capacity_margin(cur, anchor + f * (target - anchor), robot))
-                                           for f in (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)) > 0.0
+                                           for f in (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)) > floor
     reductions = refinements = expansions = 0
     for _ in range(params.max_iterations):
         per_base, per_excess = [], []
@@ -169,7 +171,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
         hits = sum(per_hits[j][idx[:, j]] for j in range(4))
         excess = sum(per_excess[j][idx[:, j]] for j in range(4))
         mu = capacity_margin(combos, target, robot)
-        lazy_anchor = anchor is not None and mu_cur <= 0.0 and anchor_ok
+        lazy_anchor = anchor is not None and mu_cur <= floor and anchor_ok
         # fewer cables through obstacles first (the cables at p_{i+1}), then larger µ
         # lexicographic: fewer cables through obstacles, then bases pulled within reach, then µ
         ex_cur = excess_of(cur)
@@ -196,11 +198,14 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                 continue
             ok = checker.swept_violations(np.broadcast_to(cur[:, :2], (sel.size, 4, 2)), combos[sel, :, :2]) == 0
             if lazy_anchor and ok.any():
-                # some platform position on the straight line anchor -> target must stay feasible
-                adm = mu[sel] > 0.0
-                for f in (0.0, 1.0 / 3.0, 2.0 / 3.0):
-                    adm |= capacity_margin(combos[sel], anchor + f * (target - anchor), robot) > 0.0
-                ok &= adm
+                # some platform position on the straight line anchor -> target must stay feasible,
+                # at the placement and on the way there (turned half-way, turned, driven)
+                on_line = [anchor + f * (target - anchor) for f in (0.0, 1.0 / 3.0, 2.0 / 3.0)] + [target]
+                for pose in _move_poses(cur, combos[sel]) if params.hold_moves else [combos[sel]]:
+                    adm = np.zeros(sel.size, dtype=bool)
+                    for q in on_line:
+                        adm |= capacity_margin(pose, q, robot) > floor
+                    ok &= adm
             if ok.any():
                 chosen = sel[int(np.argmax(ok))]
                 break
@@ -210,7 +215,7 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
                 steps = np.maximum(params.min_step, 0.5 * steps)
                 refinements += 1
                 continue
-            if mu_cur <= 0.0 and expansions < params.expansions:
+            if mu_cur <= floor and expansions < params.expansions:
                 # still infeasible at a local maximum: look further (a wider grid) before giving up
                 expansions += 1
                 steps = np.full(4, params.base_step * 2.0 ** expansions)
@@ -309,7 +314,8 @@ def geodesic_fields(checker: CollisionChecker, goals_xy, *, resolution: float = 
 
 
 def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, checker: CollisionChecker,
-                    params: GreedyParams = GreedyParams(), anchor=None, *, hold: bool = False) -> BaseSearchResult:
+                    params: GreedyParams = GreedyParams(), anchor=None, *, hold: bool = False,
+                    floor: float = 0.0) -> BaseSearchResult:
     """Drive the bases towards a known good placement ``goal`` for ``target`` (a fallback of Algorithm 1).
 
     When the µ climb stalls with µ <= 0 at p_{i+1} (a local maximum: a base would have to go
@@ -322,6 +328,7 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
     hold it (µ > 0, every collision rule including the cables), the distances are measured on
     the floor where a base's cable to ``target`` is free, and the bases go all the way to the
     slots of ``goal`` (as close as the grid gets), then turn to its headings if that is free.
+    ``floor`` [N]: the µ that "holds" and "positive" mean here (µ > floor), 0 by default.
 
     Returns
     -------
@@ -338,7 +345,7 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
     perm = min(permutations(range(4)), key=lambda p: sum(cost[j, p[j]] for j in range(4)))
     field_of = [fields[perm[j]] for j in range(4)]
     anchor = None if anchor is None else np.asarray(anchor, dtype=np.float64)
-    anchor_ok = anchor is not None and float(capacity_margin(cur, anchor, robot)) > 0.0
+    anchor_ok = anchor is not None and float(capacity_margin(cur, anchor, robot)) > floor
     mu_cur = float(capacity_margin(cur, target, robot))
     d_cur = sum(float(field_of[j](cur[j, :2])) for j in range(4))
     steps = np.full(4, float(params.base_step))
@@ -348,7 +355,7 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
     def done(b):
         if hold:
             return False
-        return (float(capacity_margin(b, target, robot)) > 0.0
+        return (float(capacity_margin(b, target, robot)) > floor
                 and not any(_cable_hits(checker, b[j], tq)[0] for j in range(4)))
 
     for _ in range(4 * params.max_iterations):
@@ -369,9 +376,9 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
         if hold:
             # the motion between keyframes too: turn in place (half-way and done), then drive (half-way, done)
             for pose in _move_poses(cur, combos):
-                ok &= capacity_margin(pose, target, robot) > 0.0
+                ok &= capacity_margin(pose, target, robot) > floor
         elif anchor is not None and anchor_ok:
-            ok &= (capacity_margin(combos, anchor, robot) > 0.0) | (capacity_margin(combos, target, robot) > 0.0)
+            ok &= (capacity_margin(combos, anchor, robot) > floor) | (capacity_margin(combos, target, robot) > floor)
         order = np.argsort(np.where(ok, dsum, np.inf), kind="stable")
         order = order[ok[order]]
         chosen = None
@@ -401,7 +408,7 @@ def approach_search(start: np.ndarray, goal: np.ndarray, target: np.ndarray, che
         turned = cur.copy()
         turned[:, 2] = slots[:, 2]
         poses = np.concatenate(_move_poses(cur, turned[None]))
-        if ((capacity_margin(poses, target, robot) > 0.0).all()
+        if ((capacity_margin(poses, target, robot) > floor).all()
                 and (checker.violations(poses, np.broadcast_to(target, (poses.shape[0], 3))) == 0).all()):
             keyframes.append(turned)
             mus.append(float(capacity_margin(turned, target, robot)))

@@ -151,12 +151,12 @@ def _greedy_relay(task: SegmentTask, ev: ValidityEvaluator, gp: GreedyParams, pi
     parts, holds = [], []
     cur = start
     for k in range(n):
-        goal, m = segment_placement(checker, pts[k], pts[k + 1], rng, near=cur)
+        goal, m = segment_placement(checker, pts[k], pts[k + 1], rng, near=cur, above=opts.mu_min)
         if goal is None or m <= opts.mu_min:
             return SegmentPlan.failed(f"{task.where()}: no placement holds the platform between "
                                       f"{np.round(pts[k], 3).tolist()} and {np.round(pts[k + 1], 3).tolist()}",
                                       "no placement for a piece of the line")
-        ap = approach_search(cur, goal, pts[k], checker, gp, anchor=pts[k], hold=True)
+        ap = approach_search(cur, goal, pts[k], checker, gp, anchor=pts[k], hold=True, floor=opts.mu_min)
         parts.append(ap)
         holds.append(ap.keyframes)
         cur = ap.keyframes[-1]
@@ -203,14 +203,16 @@ def _climb(task: SegmentTask, ev: ValidityEvaluator, gp: GreedyParams, allow_coo
     q_prev = p0                      # the last target the bases were placed for
     for k in range(1, n_sub + 1):
         q = p1 if k == n_sub else p0 + (p1 - p0) * (k / n_sub)
-        r = base_search(cur, q, checker, gp, cable_targets=(q_prev, 0.5 * (q_prev + q)), anchor=q_prev)
+        r = base_search(cur, q, checker, gp, cable_targets=(q_prev, 0.5 * (q_prev + q)), anchor=q_prev,
+                        floor=mu_min)
         if r.mu[-1] <= mu_min and k < n_sub:
             continue          # an intermediate target is only a guide: head for the next one
         if r.mu[-1] <= mu_min and gp.approach:
             goal, _ = best_placement(checker, q, np.random.default_rng(opts.seed + i), n=3000, refine=False)
             if goal is not None:
-                ap = approach_search(r.keyframes[-1], goal, q, checker, gp, anchor=q_prev)
-                r2 = base_search(ap.keyframes[-1], q, checker, gp, cable_targets=(q_prev,), anchor=q_prev)
+                ap = approach_search(r.keyframes[-1], goal, q, checker, gp, anchor=q_prev, floor=mu_min)
+                r2 = base_search(ap.keyframes[-1], q, checker, gp, cable_targets=(q_prev,), anchor=q_prev,
+                                 floor=mu_min)
                 if r2.mu[-1] > mu_min:
                     parts.extend([r, ap])
                     r = r2

@@ -72,7 +72,12 @@ class GreedyParams:
     sub_length [m] : a segment whose platform travel exceeds this is searched towards
         intermediate targets on the straight line p_i -> p_{i+1}, at most this far apart, one
         after the other (0: the paper's single target). Each intermediate placement must have
-        µ > 0 at its target, which keeps the bases' path feasible for the platform in between.
+        µ above the try's threshold at its target, which keeps the bases' path feasible for the
+        platform in between.
+    hold_moves : while µ at the target is still too small, a step must hold the platform somewhere
+        on its line (at the anchor, a third and two thirds of the way, or at the target) on the
+        way as well as at the new placement: turned half-way, turned, and every 5 cm of the drive
+        (not in the paper; False: only at the new placement).
     """
 
     base_step: float = 0.25
@@ -88,6 +93,7 @@ class GreedyParams:
     approach: bool = True
     max_reach: float = 2.5
     base_clearance: float = 0.0
+    hold_moves: bool = False
 
     def __post_init__(self):
         rules = [(n, lambda v: is_number(v) and v > 0, "a finite number > 0")
@@ -96,7 +102,8 @@ class GreedyParams:
                   for n in ("sub_length", "base_clearance")]
         rules += [("expansions", lambda v: is_integer(v) and v >= 0, "an integer >= 0")]
         rules += [(n, lambda v: is_integer(v) and v >= 1, "an integer >= 1") for n in ("max_iterations", "chunk")]
-        rules += [(n, lambda v: isinstance(v, bool), "true or false") for n in ("turn_in_place", "refine", "approach")]
+        rules += [(n, lambda v: isinstance(v, bool), "true or false") for n in ("turn_in_place", "refine", "approach",
+                                                                                    "hold_moves")]
         check_rules("greedy", lambda name: getattr(self, name), rules)
         if self.min_step > self.base_step:
             raise InputError(f"greedy.min_step ({self.min_step}) must be <= greedy.base_step ({self.base_step})")

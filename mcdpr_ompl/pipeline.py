@@ -48,7 +48,7 @@ from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
 from .optimise import optimise_segment, path_cost, relax_headings
 from .options import MAX_SEED, PlanOptions
-from .placement import search_placement, waypoint_margins
+from .placement import payload_margins, search_placement, waypoint_margins
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .robot import Robot
 from .scene import Scene, load_scene
@@ -158,11 +158,9 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     payload = any(r != scene.robot for r in robots)      # a payload on some segment (maybe every one)
     if payload:
         # a way-point touched by a loaded segment must also hold the platform with that load
-        for r in sorted(set(robots) - {scene.robot}, key=lambda r: r.platform_mass):
-            loaded = waypoint_margins(replace(scene, robot=r), mu_min=opts.mu_min)
+        for r, loaded, touched in payload_margins(scene, mu_min=opts.mu_min):
             for k in range(wps.shape[0]):
-                near = {i for i in (k - 1, k) if 0 <= i < n_seg}
-                if any(robots[i] == r for i in near) and loaded[k] <= opts.mu_min:
+                if touched[k] and loaded[k] <= opts.mu_min:
                     how = ("the scene's [start] placement keeps µ = " + f"{loaded[k]:.2f} N" if k == 0 and
                            scene.start is not None else "the placement search found no base placement with µ > "
                            + f"{opts.mu_min:g} N")
@@ -170,9 +168,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                         f"segment {max(k - 1, 0)}: way-point {k} {wps[k].tolist()} cannot hold the payload: {how} "
                         f"for a platform of {r.platform_mass:g} kg there", segment=max(k - 1, 0),
                         reason="payload too heavy")
-            margins = np.minimum(margins, np.where(
-                [any(robots[i] == r for i in (k - 1, k) if 0 <= i < n_seg) for k in range(wps.shape[0])],
-                loaded, np.inf))
+            margins = np.minimum(margins, np.where(touched, loaded, np.inf))
     stage["reachability"] = clock() - t0
     for k in np.flatnonzero(margins <= opts.mu_min):
         if k == 0 and scene.start is not None:

@@ -18,7 +18,7 @@ from .geometry import CollisionChecker
 from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
-           "mu_bound", "waypoint_margins", "waypoint_placement", "search_placement", "pooled_placement",
+           "mu_bound", "bound_margins", "payload_margins", "waypoint_margins", "waypoint_placement", "search_placement", "pooled_placement",
            "pooled_placements", "refine_placement"]
 
 
@@ -178,7 +178,7 @@ def refine_placement(checker: CollisionChecker, p, best: np.ndarray, best_mu: fl
 
 
 def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random.Generator, *, n: int = 3000,
-                      spacing: float = 0.1, near=None) -> tuple[np.ndarray | None, float]:
+                      spacing: float = 0.1, near=None, above: float = -math.inf) -> tuple[np.ndarray | None, float]:
     """A placement that holds the platform all along the straight line ``p_start -> p_goal``.
 
     Seeded random placements around the middle of the line (the sampling ring widened by half
@@ -186,7 +186,8 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
     the line at most ``spacing`` apart, both ends included, and scored by their smallest µ there.
     The greedy planner parks its bases on such a placement when following the platform fails.
     With ``near`` (4, 3), the placement closest to it (sum of the base displacements, bases matched
-    to slots in the best order) among those whose smallest µ is at least half the best one.
+    to slots in the best order) among those whose smallest µ is at least half the best one and
+    above ``above`` [N] (a threshold the caller needs; the best placement when none is above it).
 
     Returns
     -------
@@ -214,8 +215,8 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
         if alive.size == 0:
             return None, -math.inf
     best = float(worst[alive].max())
-    if near is not None and best > 0.0:
-        alive = alive[worst[alive] >= 0.5 * best]
+    if near is not None and best > 0.0 and best > above:
+        alive = alive[(worst[alive] >= 0.5 * best) & (worst[alive] > above)]
         _, moved = match_slots(cand[alive], near)
         j = alive[int(np.argmin(moved))]
     else:
@@ -328,9 +329,42 @@ def waypoint_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float
                      for i in range(len(scene.waypoints))], dtype=np.float64)
 
 
+def payload_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 0.0) -> list[tuple]:
+    """The way-points' best µ with each payload the scene's segments carry.
+
+    Returns
+    -------
+    list of (robot, mu, touched), lightest platform first, one per platform mass other than the
+    scene's own that some segment carries (empty without a payload): ``robot`` the scene's robot
+    with that platform mass, ``mu`` (W,) [N] the best µ that :func:`waypoint_margins` finds at
+    each way-point with it, ``touched`` (W,) bool the way-points a segment with that mass starts
+    or ends at (the ones that must hold it).
+    """
+    from dataclasses import replace
+    robots = scene.segment_robots()
+    n_seg, n_wp = len(robots), len(scene.waypoints)
+    out = []
+    for r in sorted(set(robots) - {scene.robot}, key=lambda r: r.platform_mass):
+        mu = waypoint_margins(replace(scene, robot=r), seed=seed, samples=samples, mu_min=mu_min)
+        touched = np.array([any(robots[i] == r for i in (k - 1, k) if 0 <= i < n_seg) for k in range(n_wp)])
+        out.append((r, mu, touched))
+    return out
+
+
+def bound_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 0.0) -> np.ndarray:
+    """Per way-point (W,), the best µ [N] the placement search finds there with every platform mass
+    it must hold: the smallest of :func:`waypoint_margins` and, where a loaded segment starts or
+    ends, :func:`payload_margins`."""
+    margins = waypoint_margins(scene, seed=seed, samples=samples, mu_min=mu_min)
+    for _, mu, touched in payload_margins(scene, seed=seed, samples=samples, mu_min=mu_min):
+        margins = np.minimum(margins, np.where(touched, mu, np.inf))
+    return margins
+
+
 def mu_bound(scene, *, seed: int = 0, samples: int = 4000) -> float:
     """The µ bound of a scene [N]: the smallest, over its way-points, of the best µ that the placement
-    search of ``mcdpr check`` finds there (:func:`waypoint_margins`). A lower estimate of the best
-    achievable margin, blind to bottlenecks between way-points; -inf when a way-point has no
+    search of ``mcdpr check`` finds there with every platform mass the way-point must hold (its
+    payload where a loaded segment starts or ends: :func:`bound_margins`). A lower estimate of the
+    best achievable margin, blind to bottlenecks between way-points; -inf when a way-point has no
     collision-free placement."""
-    return float(waypoint_margins(scene, seed=seed, samples=samples).min())
+    return float(bound_margins(scene, seed=seed, samples=samples).min())

@@ -60,7 +60,8 @@ def _same(a, b):
         assert x.keys() == y.keys()
         for k in x:
             if repr(x[k]) != repr(y[k]):
-                raise AssertionError(f"{x['scene']} {x['planner']} run {x['run']}: {k} {x[k]!r} != {y[k]!r}")
+                why = f" (failure: {x.get('failure_reason')!r})" if x.get("failure_reason") else ""
+                raise AssertionError(f"{x['scene']} {x['planner']} run {x['run']}: {k} {x[k]!r} != {y[k]!r}{why}")
 
 
 @pytest.fixture(scope="module")

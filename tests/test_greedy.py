@@ -72,6 +72,65 @@ def test_base_search_increases_mu_and_avoids_obstacles():
     assert (sw == 0).all()
 
 
+def _pick_start():
+    """pick_and_carry, segment 0 with its payload, 3 cm clearance: bases placed for the pick."""
+    from dataclasses import replace
+    from mcdpr_ompl.placement import best_placement
+    scene = load_scene(SCENES / "pick_and_carry.toml")
+    scene = replace(scene, robot=scene.segment_robots()[0])
+    checker = CollisionChecker.from_scene(scene, base_margin=0.03, cable_margin=0.03)
+    start, _ = best_placement(checker, scene.waypoint_array[0], np.random.default_rng(0))
+    return scene, checker, start
+
+
+def _turn_then_drive_poses(a, b, spacing=0.05):
+    """Independent of the planner: half-turned, turned, then the straight drive at points at most
+    ``spacing`` [m] apart (the spacing the planner promises to check)."""
+    n_drive = max(1, math.ceil(float(np.hypot(*(b[:, :2] - a[:, :2]).T).max()) / spacing - 1e-9))
+    dyaw = (b[:, 2] - a[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    out = []
+    for f in (0.5, 1.0):
+        p = a.copy()
+        p[:, 2] = a[:, 2] + f * dyaw
+        out.append(p)
+    for f in np.linspace(0.0, 1.0, n_drive + 1)[1:]:
+        p = b.copy()
+        p[:, :2] = a[:, :2] + f * (b[:, :2] - a[:, :2])
+        out.append(p)
+    return out
+
+
+@pytest.mark.parametrize("frac,tau", [(0.25, 3.0), (0.5, 2.0)])
+def test_base_search_holds_the_platform_above_its_floor_until_the_target_is_above_it(frac, tau):
+    # Algorithm 1 planning for a threshold tau: until µ at the target exceeds tau, every placement
+    # on the way holds the platform with µ > tau somewhere on its line (anchor, thirds, target);
+    # the paper's floor (0) does not (a placement there holds µ > 0 only): the case this is about
+    from oracle import oracle_hull_mu
+    scene, checker, start = _pick_start()
+    p0, p1 = scene.waypoint_array[0], scene.waypoint_array[1]
+    q = p0 + frac * (p1 - p0)
+    on_line = [p0 + f * (q - p0) for f in (0.0, 1.0 / 3.0, 2.0 / 3.0)] + [q]
+
+    def worst_hold(res, moves=False):
+        worst = math.inf
+        for k in range(1, len(res.keyframes)):
+            if res.mu[k - 1] > tau:
+                break                                   # the target holds: µ only grows from here
+            poses = (_turn_then_drive_poses(res.keyframes[k - 1], res.keyframes[k]) if moves
+                     else [res.keyframes[k]])
+            for b in poses:
+                worst = min(worst, max(oracle_hull_mu(b, p, scene.robot) for p in on_line))
+        return worst
+
+    paper = base_search(start, q, checker, GreedyParams(), cable_targets=(p0,), anchor=p0)
+    assert worst_hold(paper) <= tau
+    held = base_search(start, q, checker, GreedyParams(), cable_targets=(p0,), anchor=p0, floor=tau)
+    assert worst_hold(held) > tau
+    assert float(capacity_margin(held.keyframes[-1], q, scene.robot)) > tau      # and it still gets there
+    moves = base_search(start, q, checker, GreedyParams(hold_moves=True), cable_targets=(p0,), anchor=p0, floor=tau)
+    assert worst_hold(moves, moves=True) > tau
+
+
 # ------------------------------------------------------------------ relay fallback (warehouse posts)
 def test_held_approach_threads_the_bases_through_the_gap_holding_the_platform():
     scene = load_scene(SCENES / "warehouse_posts.toml")
@@ -91,6 +150,27 @@ def test_held_approach_threads_the_bases_through_the_gap_holding_the_platform():
     d = np.hypot(end[:, None, 0] - goal[None, :, 0], end[:, None, 1] - goal[None, :, 1]).min(axis=1)
     assert d.max() <= 0.1
     assert (end[:, 1] < 2.4).sum() >= 3
+
+
+def test_held_approach_keeps_the_floor_it_is_given_all_the_way():
+    # the relay of a segment planned for µ > 2 N: the bases drive through the gap holding the platform
+    # above 2 N at every sample of the motion (the paper's floor, 0, lets it dip to a few mN there)
+    from oracle import oracle_hull_mu
+    scene = load_scene(SCENES / "warehouse_posts.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p0 = scene.waypoint_array[5]
+    goal, _ = segment_placement(checker, p0, p0 + np.array([-1.0, -0.1, 0.0]), np.random.default_rng(1),
+                                near=WAREHOUSE_WP5)
+    tau = 2.0
+    assert min(oracle_hull_mu(b, p0, scene.robot) for b in (WAREHOUSE_WP5, goal)) > tau
+    lows = []
+    for floor in (0.0, tau):
+        res = approach_search(WAREHOUSE_WP5, goal, p0, checker, GreedyParams(), anchor=p0, hold=True, floor=floor)
+        raw = turn_then_drive(res.keyframes)
+        lows.append(min(oracle_hull_mu(b, p0, scene.robot) for b in raw.samples))
+        end = res.keyframes[-1]
+        assert np.hypot(end[:, None, 0] - goal[None, :, 0], end[:, None, 1] - goal[None, :, 1]).min(axis=1).max() <= 0.1
+    assert lows[0] < 0.5 < tau < lows[1]
 
 
 def test_greedy_plans_warehouse_posts_with_the_relay():

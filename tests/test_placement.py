@@ -12,7 +12,7 @@ import pytest
 
 from mcdpr_ompl import CollisionChecker, load_scene
 from mcdpr_ompl.placement import aim_headings, match_slots, random_placements, segment_placement, valid_placements
-from oracle import cable_hits, oracle_lp_margin
+from oracle import cable_hits, oracle_hull_mu, oracle_lp_margin
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
@@ -40,6 +40,27 @@ def test_segment_placement_holds_the_whole_line_and_prefers_nearby_bases():
         return min(sum(np.hypot(*(g[p[j], :2] - WAREHOUSE_WP5[j, :2])) for j in range(4))
                    for p in itertools.permutations(range(4)))
     assert moved(near) <= moved(best) + 1e-12
+
+
+def test_segment_placement_near_bases_keeps_above_a_threshold_the_caller_needs():
+    # the nearest placement of the half-best set may lie below the caller's threshold; with above=
+    # it is the nearest of those above it (and the best one when none is)
+    scene = load_scene(SCENES / "warehouse_posts.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p0, p1 = scene.waypoint_array[5], scene.waypoint_array[5] + np.array([-0.5, -0.05, -0.02])
+    _, mu_best = segment_placement(checker, p0, p1, np.random.default_rng(3))
+    _, mu_near = segment_placement(checker, p0, p1, np.random.default_rng(3), near=WAREHOUSE_WP5)
+    assert mu_near < 0.9 * mu_best                       # the case the threshold is for
+    above = 0.5 * (mu_near + mu_best)
+    g, m = segment_placement(checker, p0, p1, np.random.default_rng(3), near=WAREHOUSE_WP5, above=above)
+    k = math.ceil(np.linalg.norm(p1 - p0) / 0.1) + 1                  # the points the search checks
+    line = p0 + np.linspace(0.0, 1.0, k)[:, None] * (p1 - p0)
+    bb = np.broadcast_to(g, (line.shape[0], 4, 3))
+    assert m > above
+    assert min(oracle_hull_mu(b, q, scene.robot) for b, q in zip(bb, line)) == pytest.approx(m, abs=1e-6)
+    # out of reach: the best placement
+    g2, m2 = segment_placement(checker, p0, p1, np.random.default_rng(3), near=WAREHOUSE_WP5, above=mu_best + 1.0)
+    assert m2 == pytest.approx(mu_best, abs=1e-12)
 
 
 def test_match_slots_finds_the_least_displacement_order():

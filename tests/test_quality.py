@@ -56,6 +56,23 @@ def test_clearances_match_distances_worked_out_by_hand():
     assert cable_obs == pytest.approx(best, abs=2e-3)
 
 
+def test_the_bound_of_a_payload_scene_counts_the_payload_where_a_loaded_segment_touches():
+    # pick_and_carry: the pick way-point holds less with the payload than empty, so the bound is set there
+    from dataclasses import replace
+    from mcdpr_ompl.placement import waypoint_margins
+    from mcdpr_ompl.quality import mu_bound
+    scene = load_scene(path("pick_and_carry"))
+    robots = scene.segment_robots()
+    empty = waypoint_margins(scene)
+    need = empty.copy()
+    for k in range(len(scene.waypoints)):
+        for i in (k - 1, k):
+            if 0 <= i < len(robots) and robots[i] != scene.robot:
+                need[k] = min(need[k], waypoint_margins(replace(scene, robot=robots[i]))[k])
+    assert need.min() < empty.min() - 0.1                   # the case this is about
+    assert mu_bound(scene) == pytest.approx(float(need.min()), abs=1e-12)
+
+
 def test_mcdpr_plan_stores_and_prints_the_quality_figures(tmp_path, capsys):
     out = tmp_path / "p.json"
     assert main(["plan", str(path("open_floor")), "--plan-out", str(out), "--no-timings"]) == 0
