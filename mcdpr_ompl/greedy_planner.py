@@ -9,10 +9,15 @@ climbs a ladder of attempts and returns the first that passes the re-check:
 3. the **relay** (not in the paper): the bases re-placed around pieces of the line while the
    platform is held, then the platform moves alone (:func:`_best_relay`);
 4. further climb variants (smaller, larger, wider grids; 90° turns; a single target);
-5. the user's parameters once more, also re-timing the bases against Algorithm 2's own curve.
+5. the user's parameters once more, also re-timing the bases against Algorithm 2's own curve;
+6. the same, with the moves to each new placement held too (``GreedyParams.hold_moves``: the
+   platform must stay above the threshold somewhere on its line on the way, not only at the
+   placement), unless the user's parameters already ask for it.
 
 Measured on the shipped scenes and 100 random ones: the relay right after the first two climbs
-solves the same scenes as after all of them, faster. Every attempt that fails reports why; the
+solves the same scenes as after all of them, faster. The held moves come last because they
+change nothing where an earlier rung succeeds (tried second, they lengthened the case study
+by 15-20 s); last, they solve pick_and_carry's first segment at 40 % of the bound. Every attempt that fails reports why; the
 first failure is the one returned when every attempt fails.
 """
 
@@ -67,6 +72,8 @@ class GreedySegmentPlanner:
         variants = greedy_variants(self.options.greedy)
         ladder = ([(gp, False) for gp in variants[:2]] + [(variants[0], "relay")]
                   + [(gp, False) for gp in variants[2:]] + [(variants[0], True)])
+        if not variants[0].hold_moves:
+            ladder.append((replace(variants[0], hold_moves=True), True))
         for attempt, (gp, mode) in enumerate(ladder):
             task.step(attempt, len(ladder), "attempt")
             t0 = clock()

@@ -77,7 +77,8 @@ class GreedyParams:
     hold_moves : while µ at the target is still too small, a step must hold the platform somewhere
         on its line (at the anchor, a third and two thirds of the way, or at the target) on the
         way as well as at the new placement: turned half-way, turned, and every 5 cm of the drive
-        (not in the paper; False: only at the new placement).
+        (not in the paper; False: only at the new placement). The greedy planner's last rung turns it
+        on when it is off (:mod:`~mcdpr_ompl.greedy_planner`).
     """
 
     base_step: float = 0.25

@@ -131,6 +131,28 @@ def test_base_search_holds_the_platform_above_its_floor_until_the_target_is_abov
     assert worst_hold(moves, moves=True) > tau
 
 
+def test_the_last_rung_holds_the_moves_and_solves_the_pick_at_40_percent():
+    # pick_and_carry's first segment (with the payload, 3 cm) at 2.5 N (40 % of its bound): every rung
+    # fails but the last, whose moves hold the platform too; its path keeps µ > 2.5 N (hull oracle)
+    import time
+    from dataclasses import replace
+    from mcdpr_ompl.pipeline import initial_placement, segment_planner
+    from mcdpr_ompl.task import SegmentTask
+    from oracle import oracle_hull_mu
+    scene = load_scene(SCENES / "pick_and_carry.toml")
+    scene = replace(scene, robot=scene.segment_robots()[0])
+    opts = replace(PlanOptions(), mu_min=2.5, clearance=0.03)
+    planner = segment_planner(scene, opts, CollisionChecker.from_scene(scene))
+    start, _ = initial_placement(scene, planner.checker, np.random.default_rng(0))
+    wps = scene.waypoint_array
+    out = planner.plan(SegmentTask(0, start, wps[0], wps[1], scene, opts, time.perf_counter))
+    assert out.solved
+    assert out.details["attempt"] == 9                      # the tenth rung, the last
+    pick = np.linspace(0, out.bases.shape[0] - 1, 60).astype(int)
+    assert min(oracle_hull_mu(out.bases[k], out.platform[k], scene.robot) for k in pick) > 2.5
+    assert (planner.checker.violations(out.bases, out.platform) == 0).all()
+
+
 # ------------------------------------------------------------------ relay fallback (warehouse posts)
 def test_held_approach_threads_the_bases_through_the_gap_holding_the_platform():
     scene = load_scene(SCENES / "warehouse_posts.toml")
