@@ -109,9 +109,9 @@ def base_search(start: np.ndarray, target: np.ndarray, checker: CollisionChecker
     cable_targets : further platform positions (e.g. p_i) whose cables are counted like those to
         p_{i+1}, so the bases also keep the cables clear where the platform comes from.
     anchor : array-like (3,), optional — where the platform comes from. Until µ at the target is
-        positive, a step is only taken if µ stays positive with the platform at the anchor or at
-        the target, so that every placement on the way holds the platform somewhere on its
-        path (the paper only looks at the target).
+        positive, a step is only taken if µ stays positive with the platform at the anchor, a
+        third or two thirds of the way, or at the target, so that every placement on the way
+        holds the platform somewhere on its path (the paper only looks at the target).
     floor : float [N] — the µ that "holds" and "positive" above mean (µ > floor): the threshold
         the caller plans with (0 in the paper).
 

@@ -15,10 +15,10 @@ climbs a ladder of attempts and returns the first that passes the re-check:
    placement), unless the user's parameters already ask for it.
 
 Measured on the shipped scenes and 100 random ones: the relay right after the first two climbs
-solves the same scenes as after all of them, faster. The held moves come last because they
-change nothing where an earlier rung succeeds (tried second, they lengthened the case study
-by 15-20 s); last, they solve pick_and_carry's first segment at 40 % of the bound. Every attempt that fails reports why; the
-first failure is the one returned when every attempt fails.
+solves the same scenes as after all of them, faster. The held moves come last: there they change
+no plan an earlier rung solves (tried second, they lengthened the case study by 15-20 s), and they
+solve pick_and_carry's first segment at 50 % of the bound (30 % without them). Every attempt that
+fails reports why; the first failure is the one returned when every attempt fails.
 """
 
 from __future__ import annotations
