@@ -18,8 +18,8 @@ from .geometry import CollisionChecker
 from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
-           "mu_bound", "bound_margins", "payload_margins", "waypoint_margins", "waypoint_placement", "search_placement", "pooled_placement",
-           "pooled_placements", "refine_placement"]
+           "mu_bound", "bound_margins", "payload_margins", "waypoint_margins", "waypoint_placement",
+           "search_placement", "pooled_placement", "pooled_placements", "refine_placement"]
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
