@@ -7,8 +7,8 @@ below, so that figures compare across planners and over time:
 - **µ bound**: the smallest, over the way-points of the scene (way-point 0 with the ``[start]``
   placement when the scene gives one), of the best µ the placement search of ``mcdpr check``
   finds there, with the payload too where a loaded segment starts or ends (:func:`mu_bound`,
-  the bound the planners raise their thresholds towards); a lower estimate of the best achievable margin, blind to
-  bottlenecks between way-points. ``mu_min_fraction`` = µ min / bound.
+  the bound the planners raise their thresholds towards); a lower estimate of the best
+  achievable margin, blind to bottlenecks between way-points. ``mu_min_fraction`` = µ min / bound.
 - **clearances** [m]: the smallest gap between surfaces over all samples: base footprint to
   obstacle, base to base, and cable segment to obstacle cylinder (cables checked at
   :data:`CABLE_POINTS` points along each cable).
