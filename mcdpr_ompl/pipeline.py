@@ -48,7 +48,7 @@ from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
 from .optimise import optimise_segment, path_cost, relax_headings
 from .options import MAX_SEED, PlanOptions
-from .placement import payload_margins, search_placement, waypoint_margins
+from .placement import payload_margins, search_placement, waypoint_margins, with_payloads
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .robot import Robot
 from .scene import Scene, load_scene
@@ -158,7 +158,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     payload = any(r != scene.robot for r in robots)      # a payload on some segment (maybe every one)
     if payload:
         # a way-point touched by a loaded segment must also hold the platform with that load
-        for r, loaded, touched in payload_margins(scene, mu_min=opts.mu_min):
+        payloads = payload_margins(scene, mu_min=opts.mu_min)
+        for r, loaded, touched in payloads:
             for k in range(wps.shape[0]):
                 if touched[k] and loaded[k] <= opts.mu_min:
                     how = ("the scene's [start] placement keeps µ = " + f"{loaded[k]:.2f} N" if k == 0 and
@@ -168,7 +169,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                         f"segment {max(k - 1, 0)}: way-point {k} {wps[k].tolist()} cannot hold the payload: {how} "
                         f"for a platform of {r.platform_mass:g} kg there", segment=max(k - 1, 0),
                         reason="payload too heavy")
-            margins = np.minimum(margins, np.where(touched, loaded, np.inf))
+        margins = with_payloads(margins, payloads)
     stage["reachability"] = clock() - t0
     for k in np.flatnonzero(margins <= opts.mu_min):
         if k == 0 and scene.start is not None:

@@ -18,7 +18,7 @@ from .geometry import CollisionChecker
 from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
-           "mu_bound", "bound_margins", "payload_margins", "waypoint_margins", "waypoint_placement",
+           "mu_bound", "bound_margins", "payload_margins", "with_payloads", "waypoint_margins", "waypoint_placement",
            "search_placement", "pooled_placement", "pooled_placements", "refine_placement"]
 
 
@@ -355,8 +355,14 @@ def bound_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 
     """Per way-point (W,), the best µ [N] the placement search finds there with every platform mass
     it must hold: the smallest of :func:`waypoint_margins` and, where a loaded segment starts or
     ends, :func:`payload_margins`."""
-    margins = waypoint_margins(scene, seed=seed, samples=samples, mu_min=mu_min)
-    for _, mu, touched in payload_margins(scene, seed=seed, samples=samples, mu_min=mu_min):
+    return with_payloads(waypoint_margins(scene, seed=seed, samples=samples, mu_min=mu_min),
+                         payload_margins(scene, seed=seed, samples=samples, mu_min=mu_min))
+
+
+def with_payloads(margins: np.ndarray, payloads: list) -> np.ndarray:
+    """The way-point margins ``margins`` (W,) [N] lowered, where a loaded segment starts or ends, to
+    the best µ with that payload (``payloads``: the list of :func:`payload_margins`) -> (W,) [N]."""
+    for _, mu, touched in payloads:
         margins = np.minimum(margins, np.where(touched, mu, np.inf))
     return margins
 
