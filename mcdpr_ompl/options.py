@@ -203,6 +203,7 @@ _OMPL_RULES = (
     ("iterations", lambda v: v is None or (is_integer(v) and v >= 1), "an integer >= 1 (or none)"),
     ("sub_length", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
     ("region_margin", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
+    ("base_box", lambda v: is_number(v) and v >= 0, "a number of metres >= 0"),
     ("goal_tolerance", lambda v: is_number(v) and v > 0, "a number of metres > 0"),
     ("turning_radius", lambda v: is_number(v) and v >= 0.02, "a number of metres >= 0.02"),
     ("improve_rounds", lambda v: v is None or (is_integer(v) and v >= 0), "an integer >= 0"),
@@ -234,6 +235,8 @@ class OmplOptions:
         then closed exactly on the goal).
     region_margin [m] : the sampled region is the box around the sub-problem's platform targets
         and the bases, grown by this much.
+    base_box [m] : each base is sampled in its own box inside that region: around its start and
+        its positions in the goal pool, grown by this much (0: every base in the whole region).
     sub_length [m] : a segment is split into sub-problems about this far apart along a
         clearance-maximising route (0: one problem per segment).
     improve_rounds : improvement rounds after solving (perturbation + vertex reduction); None
@@ -256,6 +259,7 @@ class OmplOptions:
     debug: bool = False
     goal_tolerance: float = 0.02
     region_margin: float = 1.5
+    base_box: float = 1.0
     sub_length: float = 0.4
     improve_rounds: int | None = 0
     attempts: int = 3

@@ -119,7 +119,7 @@ def test_plan_scene_is_reproducible(open_plan):
 
 # ------------------------------------------------------------------------------- options
 @pytest.mark.parametrize("key, value", [("splits", -1), ("attempts", 0), ("time_limit", "soon"),
-                                        ("region_margin", float("nan")), ("simplify", 1), ("improve_rounds", 1.5)])
+                                        ("region_margin", float("nan")), ("base_box", -0.5), ("simplify", 1), ("improve_rounds", 1.5)])
 def test_ompl_option_types_are_checked(key, value):
     scene = load_scene(SCENES / "open_floor.toml")
     with pytest.raises(InputError, match=f"planner.ompl.{key}"):

@@ -706,3 +706,26 @@ position = [3.2, 2.0, 0.8]
     out = P.OmplSegmentPlanner(scene, rrtc, CollisionChecker.from_scene(scene)).plan(
         SegmentTask(0, b, p0, p1, scene, rrtc, time.perf_counter))
     assert not out.solved and set(calls) == {"RRTConnect"}
+
+
+def test_each_base_is_sampled_only_in_its_own_box_around_its_start_and_goal_placements(few_rounds):
+    # three fixed goal placements, no direct motion: with base_margin, every base stays in the box
+    # around its start and its goal positions grown by the margin (computed here by hand)
+    goal_p = np.array([2.5, 2.0, 0.75])
+    valid_batch, _ = make_checks()
+    fixed = np.stack([around(goal_p, s) for s in (0.6, 0.7, 0.8)])
+    fixed = fixed[valid_batch(fixed, np.broadcast_to(goal_p, (3, 3)))]
+    assert len(fixed) >= 2
+    base = dataclasses.replace(make_problem(goal_p=goal_p), goal_bases_sampler=lambda rng, n: fixed)
+    m = 0.25
+    pts = np.concatenate([base.start_bases[None, :, :2], fixed[:, :, :2]])
+    lo, hi = pts.min(axis=0) - m - 1e-9, pts.max(axis=0) + m + 1e-9              # (4, 2) each
+    opts = ompl(planner="RRTConnect", iterations=4000, direct=False)
+    boxed = S.plan_segment(dataclasses.replace(base, base_margin=m), opts, seed=2, time_limit=60.0)
+    check_result(base, boxed)
+    xy = boxed.bases[:, :, :2]
+    assert np.all((xy >= lo) & (xy <= hi))
+    # the whole floor (no box): the same search leaves that box (the box is what kept it in)
+    free = S.plan_segment(base, opts, seed=2, time_limit=60.0)
+    assert free.solved
+    assert not np.all((free.bases[:, :, :2] >= lo) & (free.bases[:, :, :2] <= hi))

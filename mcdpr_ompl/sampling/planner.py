@@ -234,7 +234,8 @@ class OmplSegmentPlanner:
             region = (max(fx0, lo[0]), max(fy0, lo[1]), min(fx1, hi[0]), min(fy1, hi[1]))
             problem = SegmentProblem(robot=robot, bounds=region, start_bases=cur_b, start_platform=cur_p,
                                      goal_platform=q, z_range=(z_lo, z_hi), valid_batch=strict.valid,
-                                     mu_batch=strict.mu, goal_bases_sampler=goal_sampler)
+                                     mu_batch=strict.mu, goal_bases_sampler=goal_sampler,
+                                     base_margin=o.base_box or None)
             remaining = deadline - clock()
             if remaining <= 0.05:
                 return SegmentPlan.failed(f"{task.where()}: time limit used up after {len(stats_list)} "
@@ -364,7 +365,8 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
                 z_range=(max(0.05, float(zs.min()) - 0.2), min(robot.exit_height - 0.05, float(zs.max()) + 0.2)),
                 valid_batch=at_tau.valid, mu_batch=at_tau.mu,
                 goal_bases_sampler=(lambda g, n, goal=goal: goal[None]) if not free_end else
-                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n)))
+                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n)),
+                base_margin=options.base_box or None)
             res = plan_segment(problem, options, seed=(seed + 31 * n_pieces) % (2**32 - 1), mu_min=tau,
                                time_limit=left)
             n_pieces += 1

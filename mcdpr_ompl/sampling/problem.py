@@ -33,6 +33,9 @@ class SegmentProblem:
     mu_batch : callable ``(bases (N, 4, 3), platform (N, 3)) -> µ (N,)`` [N]
     goal_bases_sampler : callable ``(rng, n) -> (k, 4, 3)``, k <= n
         Base placements valid with ``goal_platform``.
+    base_margin : float or None [m]
+        Sample each base only in its own box: around its start and its positions in the goal
+        pool, grown by this much (inside ``bounds``); None: every base anywhere in ``bounds``.
     """
 
     robot: Robot
@@ -44,6 +47,7 @@ class SegmentProblem:
     valid_batch: Callable[[np.ndarray, np.ndarray], np.ndarray]
     mu_batch: Callable[[np.ndarray, np.ndarray], np.ndarray]
     goal_bases_sampler: Callable[[np.random.Generator, int], np.ndarray]
+    base_margin: float | None = None
 
 
 @dataclass

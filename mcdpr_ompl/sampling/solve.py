@@ -292,18 +292,29 @@ class _Setup:
 
     def __init__(self, problem: SegmentProblem, *, base_model: str, turning_radius: float, objective: str,
                  mu_min: float, goal_tolerance: float, rng: np.random.Generator):
+        # the goal pool first (on the floor's bounds): each base's own box may be drawn around it
+        floor = MotionEvaluator(None, None, problem, need_mu=False)
+        if not floor.evaluate(np.asarray(problem.start_bases, float)[None],
+                              np.asarray(problem.start_platform, float)[None])[0][0]:
+            raise InputError("problem.start_bases with start_platform is not a valid state "
+                             "(out of bounds, in collision or µ <= µ_min)")
+        self.pool = goal_pool(problem, rng, floor)
+        if len(self.pool) == 0:
+            raise _NoGoal()
+        boxes = None if problem.base_margin is None else base_boxes(problem, self.pool)
         self.space = build_space(problem.bounds, problem.robot.base_radius, problem.z_range,
-                                 base_model=base_model, turning_radius=turning_radius)
+                                 base_model=base_model, turning_radius=turning_radius, base_boxes=boxes)
         self.ss = og.SimpleSetup(self.space)
         self.si = self.ss.getSpaceInformation()
-        self.ev = MotionEvaluator(self.si, self.space, problem, need_mu=objective in ("mu", "mu+length"))
+        self.ev = MotionEvaluator(self.si, self.space, problem, need_mu=objective in ("mu", "mu+length"),
+                                  base_boxes=boxes)
         self.checker = ValidityChecker(self.si, self.ev)
         self.validator = BatchMotionValidator(self.si, self.ev)
         self.ss.setStateValidityChecker(self.checker)
         self.si.setMotionValidator(self.validator)
         self.si.setup()
         try:
-            self._start_and_goal(problem, rng)
+            self._start(problem)
         except BaseException:
             self.release()          # break the callback <-> OMPL cycle before the error propagates
             raise
@@ -313,16 +324,13 @@ class _Setup:
         self.obj = build_objective(objective, self.si, self.ev, mu_min)
         self.ss.setOptimizationObjective(self.obj)
 
-    def _start_and_goal(self, problem: SegmentProblem, rng: np.random.Generator) -> None:
+    def _start(self, problem: SegmentProblem) -> None:
         self.start = self.si.allocState()
         arrays_to_state(problem.start_bases, problem.start_platform, self.start)
         if not self.ev.state(self.start)[0]:
             raise InputError("problem.start_bases with start_platform is not a valid state "
                              "(out of bounds, in collision or µ <= µ_min)")
         self.ss.setStartState(self.start)
-        self.pool = goal_pool(problem, rng, self.ev)
-        if len(self.pool) == 0:
-            raise _NoGoal()
 
     def release(self) -> None:
         planner = self.ss.getPlanner()
@@ -330,6 +338,17 @@ class _Setup:
             planner.clear()          # BIT* keeps its graph of states (and through it the space) otherwise
         self.ss.clear()
         self.ev.release()
+
+
+def base_boxes(problem: SegmentProblem, pool: np.ndarray) -> np.ndarray:
+    """Each base's own sampling box: around its start and its placements in ``pool`` (k, 4, 3),
+    grown by ``problem.base_margin``, inside the inset floor -> (4, 4) (xmin, ymin, xmax, ymax) [m]."""
+    xmin, ymin, xmax, ymax = (float(v) for v in problem.bounds)
+    r, m = problem.robot.base_radius, float(problem.base_margin)
+    pts = np.concatenate([np.asarray(problem.start_bases, float)[None, :, :2], pool[:, :, :2]])   # (k+1, 4, 2)
+    lo = np.maximum(pts.min(axis=0) - m, [xmin + r, ymin + r])
+    hi = np.minimum(pts.max(axis=0) + m, [xmax - r, ymax - r])
+    return np.concatenate([lo, hi], axis=1)
 
 
 def _direct_path(setup: "_Setup", gp: np.ndarray):

@@ -97,7 +97,7 @@ def motion_step_count(base_lengths, platform_displacement: float) -> int:
 
 
 def build_space(bounds, base_radius: float, z_range, *, base_model: str = "reeds-shepp",
-                turning_radius: float = 0.3):
+                turning_radius: float = 0.3, base_boxes=None):
     """The compound state space (SE(2))^4 x R^3 with bounds and weights.
 
     Parameters
@@ -109,6 +109,9 @@ def build_space(bounds, base_radius: float, z_range, *, base_model: str = "reeds
     z_range : (zmin, zmax) [m]
     base_model : "reeds-shepp" | "dubins"
     turning_radius : float [m]
+    base_boxes : array-like, shape (4, 4), optional
+        Each base centre's own box (xmin, ymin, xmax, ymax) [m], inside the inset floor; default:
+        the inset floor for every base.
 
     Returns
     -------
@@ -122,11 +125,13 @@ def build_space(bounds, base_radius: float, z_range, *, base_model: str = "reeds
             sub = ob.DubinsStateSpace(turning_radius, False)
         else:
             sub = ob.ReedsSheppStateSpace(turning_radius)
+        bx0, by0, bx1, by1 = ((xmin + base_radius, ymin + base_radius, xmax - base_radius, ymax - base_radius)
+                              if base_boxes is None else (float(v) for v in base_boxes[j]))
         b = ob.RealVectorBounds(2)
-        b.setLow(0, xmin + base_radius)
-        b.setHigh(0, xmax - base_radius)
-        b.setLow(1, ymin + base_radius)
-        b.setHigh(1, ymax - base_radius)
+        b.setLow(0, bx0)
+        b.setHigh(0, bx1)
+        b.setLow(1, by0)
+        b.setHigh(1, by1)
         sub.setBounds(b)
         sub.setName(f"base{j}")
         space.addSubspace(sub, BASE_WEIGHT)

@@ -28,16 +28,19 @@ class MotionEvaluator:
 
     _CACHE_MAX = 50_000
 
-    def __init__(self, si, space, problem: SegmentProblem, need_mu: bool):
+    def __init__(self, si, space, problem: SegmentProblem, need_mu: bool, base_boxes=None):
         self.si = si
         self.space = space
-        self.subspaces = [space.getSubspace(j) for j in range(N_BASES)]
+        self.subspaces = [] if space is None else [space.getSubspace(j) for j in range(N_BASES)]
         self.problem = problem
         self.need_mu = need_mu
         xmin, ymin, xmax, ymax = problem.bounds
         r = problem.robot.base_radius
-        self.base_lo = np.array([xmin + r, ymin + r]) - _BOUNDS_TOL
-        self.base_hi = np.array([xmax - r, ymax - r]) + _BOUNDS_TOL
+        if base_boxes is None:
+            base_boxes = np.broadcast_to([xmin + r, ymin + r, xmax - r, ymax - r], (N_BASES, 4))
+        boxes = np.asarray(base_boxes, dtype=np.float64)
+        self.base_lo = boxes[:, :2] - _BOUNDS_TOL          # (4, 2): each base's own box
+        self.base_hi = boxes[:, 2:] + _BOUNDS_TOL
         self.plat_lo = np.array([xmin, ymin, problem.z_range[0]]) - _BOUNDS_TOL
         self.plat_hi = np.array([xmax, ymax, problem.z_range[1]]) + _BOUNDS_TOL
         self.buffer: list = []
