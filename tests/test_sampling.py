@@ -729,3 +729,43 @@ def test_each_base_is_sampled_only_in_its_own_box_around_its_start_and_goal_plac
     free = S.plan_segment(base, opts, seed=2, time_limit=60.0)
     assert free.solved
     assert not np.all((free.bases[:, :, :2] >= lo) & (free.bases[:, :, :2] <= hi))
+
+
+def test_the_boxes_are_for_the_first_attempt_and_the_later_attempts_sample_the_whole_region(monkeypatch):
+    """A segment's first attempt samples each base in its own box (``base_box``); where it fails, the
+    next attempts sample every base anywhere in the region (room for a detour the boxes do not give)."""
+    import time
+    from mcdpr_ompl import CollisionChecker, PlanOptions, parse_scene
+    from mcdpr_ompl.sampling import planner as P
+    from mcdpr_ompl.sampling.solve import SegmentResult
+    from mcdpr_ompl.task import SegmentTask
+
+    scene = parse_scene("""
+name = "open"
+[floor]
+bounds = [0.0, 0.0, 6.0, 6.0]
+[[waypoints]]
+position = [2.0, 2.0, 0.8]
+[[waypoints]]
+position = [2.6, 2.0, 0.8]
+""")
+    seen = []
+
+    def never_solves(problem, o, *, seed, mu_min, time_limit=None, first_solution_share=None):
+        seen.append((seed, problem.base_margin))
+        return SegmentResult.failed("stand-in: no exact solution", "stand-in")
+
+    monkeypatch.setattr(P, "plan_segment", never_solves)
+    b = np.zeros((4, 3))
+    b[:, :2] = np.array([2.0, 2.0]) + 0.7 * SQUARE
+    b[:, 2] = YAWS
+    p0, p1 = np.array([2.0, 2.0, 0.8]), np.array([2.6, 2.0, 0.8])
+    opts = PlanOptions(planner="ompl", seed=1, timings=False, clearance=0.0,
+                       ompl={"iterations": 100, "attempts": 3, "base_box": 0.8})
+    out = P.OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene)).plan(
+        SegmentTask(0, b, p0, p1, scene, opts, time.perf_counter))
+    assert not out.solved
+    # the sub-problem seeds are seed + 100 * attempt + k: attempt 0 boxed, attempts 1 and 2 not
+    attempts = [(s - 1) // 100 for s, _ in seen]
+    assert sorted(set(attempts)) == [0, 1, 2]
+    assert all((m == 0.8) == (a == 0) and (m is None) == (a > 0) for a, (_, m) in zip(attempts, seen))
