@@ -652,26 +652,34 @@ position = [2.5, 2.0, 0.8]
             assert "clearance of 0.03 m" in out.message
 
 
-def test_an_optimising_planner_without_a_first_solution_in_its_share_hands_the_sub_problem_to_rrtconnect(monkeypatch):
-    """Where an anytime planner finds no solution for a sub-problem within its share of the segment's
-    time, RRTConnect plans that sub-problem (stopping at its first solution) and the segment goes on
-    with the anytime planner; the record counts the hand-overs. A first-solution planner that fails
-    is not handed over (its sub-problem is halved, as before)."""
-    import time
-    from mcdpr_ompl import CollisionChecker, PlanOptions, parse_scene
-    from mcdpr_ompl.sampling import planner as P
-    from mcdpr_ompl.sampling.solve import SegmentResult
-    from mcdpr_ompl.task import SegmentTask
-
-    scene = parse_scene("""
+def open_segment(x1: float):
+    """An open 6 m x 6 m scene with one segment from (2, 2, 0.8) to (x1, 2, 0.8) -> (scene, the bases
+    (4, 3) at 0.7 m around the start, p0, p1)."""
+    from mcdpr_ompl import parse_scene
+    scene = parse_scene(f"""
 name = "open"
 [floor]
 bounds = [0.0, 0.0, 6.0, 6.0]
 [[waypoints]]
 position = [2.0, 2.0, 0.8]
 [[waypoints]]
-position = [3.2, 2.0, 0.8]
+position = [{x1}, 2.0, 0.8]
 """)
+    return scene, around(np.array([2.0, 2.0])), np.array([2.0, 2.0, 0.8]), np.array([x1, 2.0, 0.8])
+
+
+def test_an_optimising_planner_without_a_first_solution_in_its_share_hands_the_sub_problem_to_rrtconnect(monkeypatch):
+    """Where an anytime planner finds no solution for a sub-problem within its share of the segment's
+    time, RRTConnect plans that sub-problem (stopping at its first solution) and the segment goes on
+    with the anytime planner; the record counts the hand-overs. A first-solution planner that fails
+    is not handed over (its sub-problem is halved, as before)."""
+    import time
+    from mcdpr_ompl import CollisionChecker, PlanOptions
+    from mcdpr_ompl.sampling import planner as P
+    from mcdpr_ompl.sampling.solve import SegmentResult
+    from mcdpr_ompl.task import SegmentTask
+
+    scene, b, p0, p1 = open_segment(3.2)
     real, calls = P.plan_segment, []
 
     def anytime_never_solves(problem, o, *, seed, mu_min, time_limit=None, first_solution_share=None):
@@ -682,10 +690,6 @@ position = [3.2, 2.0, 0.8]
                     first_solution_share=first_solution_share)
 
     monkeypatch.setattr(P, "plan_segment", anytime_never_solves)
-    b = np.zeros((4, 3))
-    b[:, :2] = np.array([2.0, 2.0]) + 0.7 * SQUARE
-    b[:, 2] = YAWS
-    p0, p1 = np.array([2.0, 2.0, 0.8]), np.array([3.2, 2.0, 0.8])
     opts = PlanOptions(planner="ompl", seed=1, timings=False, clearance=0.0,
                        ompl={"planner": "RRTstar", "iterations": 2000, "time_limit": 20.0, "sub_length": 0.5})
     out = P.OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene)).plan(
@@ -735,20 +739,12 @@ def test_the_boxes_are_for_the_first_attempt_and_the_later_attempts_sample_the_w
     """A segment's first attempt samples each base in its own box (``base_box``); where it fails, the
     next attempts sample every base anywhere in the region (room for a detour the boxes do not give)."""
     import time
-    from mcdpr_ompl import CollisionChecker, PlanOptions, parse_scene
+    from mcdpr_ompl import CollisionChecker, PlanOptions
     from mcdpr_ompl.sampling import planner as P
     from mcdpr_ompl.sampling.solve import SegmentResult
     from mcdpr_ompl.task import SegmentTask
 
-    scene = parse_scene("""
-name = "open"
-[floor]
-bounds = [0.0, 0.0, 6.0, 6.0]
-[[waypoints]]
-position = [2.0, 2.0, 0.8]
-[[waypoints]]
-position = [2.6, 2.0, 0.8]
-""")
+    scene, b, p0, p1 = open_segment(2.6)
     seen = []
 
     def never_solves(problem, o, *, seed, mu_min, time_limit=None, first_solution_share=None):
@@ -756,10 +752,6 @@ position = [2.6, 2.0, 0.8]
         return SegmentResult.failed("stand-in: no exact solution", "stand-in")
 
     monkeypatch.setattr(P, "plan_segment", never_solves)
-    b = np.zeros((4, 3))
-    b[:, :2] = np.array([2.0, 2.0]) + 0.7 * SQUARE
-    b[:, 2] = YAWS
-    p0, p1 = np.array([2.0, 2.0, 0.8]), np.array([2.6, 2.0, 0.8])
     opts = PlanOptions(planner="ompl", seed=1, timings=False, clearance=0.0,
                        ompl={"iterations": 100, "attempts": 3, "base_box": 0.8})
     out = P.OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene)).plan(
