@@ -236,8 +236,8 @@ class OmplOptions:
     region_margin [m] : the sampled region is the box around the sub-problem's platform targets
         and the bases, grown by this much.
     base_box [m] : each base is sampled in its own box inside that region: around its start and
-        its positions in the goal pool, grown by this much, on a segment's first attempt and in the
-        lift (the later attempts, and 0: every base anywhere in the region).
+        its positions in the goal pool, grown by this much, in the lift and on every attempt but the
+        last of two or more (that one, and 0: every base anywhere in the region).
     sub_length [m] : a segment is split into sub-problems about this far apart along a
         clearance-maximising route (0: one problem per segment).
     improve_rounds : improvement rounds after solving (perturbation + vertex reduction); None

@@ -735,9 +735,9 @@ def test_each_base_is_sampled_only_in_its_own_box_around_its_start_and_goal_plac
     assert not np.all((free.bases[:, :, :2] >= lo) & (free.bases[:, :, :2] <= hi))
 
 
-def test_the_boxes_are_for_the_first_attempt_and_the_later_attempts_sample_the_whole_region(monkeypatch):
-    """A segment's first attempt samples each base in its own box (``base_box``); where it fails, the
-    next attempts sample every base anywhere in the region (room for a detour the boxes do not give)."""
+def test_the_boxes_are_for_every_attempt_but_the_last_which_samples_the_whole_region(monkeypatch):
+    """A segment's attempts sample each base in its own box (``base_box``), but the last of them
+    samples every base anywhere in the region (room for a detour the boxes do not give)."""
     import time
     from mcdpr_ompl import CollisionChecker, PlanOptions
     from mcdpr_ompl.sampling import planner as P
@@ -757,7 +757,7 @@ def test_the_boxes_are_for_the_first_attempt_and_the_later_attempts_sample_the_w
     out = P.OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene)).plan(
         SegmentTask(0, b, p0, p1, scene, opts, time.perf_counter))
     assert not out.solved
-    # the sub-problem seeds are seed + 100 * attempt + k: attempt 0 boxed, attempts 1 and 2 not
+    # the sub-problem seeds are seed + 100 * attempt + k: attempts 0 and 1 boxed, the last one (2) not
     attempts = [(s - 1) // 100 for s, _ in seen]
     assert sorted(set(attempts)) == [0, 1, 2]
-    assert all((m == 0.8) == (a == 0) and (m is None) == (a > 0) for a, (_, m) in zip(attempts, seen))
+    assert all((m == 0.8) == (a < 2) and (m is None) == (a == 2) for a, (_, m) in zip(attempts, seen))

@@ -20,8 +20,9 @@
    times in all, within ``time_limit``.
 
 Each base is sampled in a box of its own (``base_box``, see
-:class:`~mcdpr_ompl.options.OmplOptions`) on a segment's first attempt and in the lift; the later
-attempts sample every base anywhere in the sub-problem's region (a detour the boxes leave no room for).
+:class:`~mcdpr_ompl.options.OmplOptions`) in the lift and on every attempt but the last of two or
+more; the last samples every base anywhere in the sub-problem's region (a detour the boxes leave no
+room for).
 
 The validity checker keeps :data:`OMPL_BASE_MARGIN` of extra base clearance (dropped for a
 segment whose start is closer than that: a given ``[start]``, or where greedy or a try at another
@@ -239,7 +240,7 @@ class OmplSegmentPlanner:
             problem = SegmentProblem(robot=robot, bounds=region, start_bases=cur_b, start_platform=cur_p,
                                      goal_platform=q, z_range=(z_lo, z_hi), valid_batch=strict.valid,
                                      mu_batch=strict.mu, goal_bases_sampler=goal_sampler,
-                                     base_margin=(o.base_box or None) if attempt == 0 else None)
+                                     base_margin=(o.base_box or None) if attempt < max(1, o.attempts - 1) else None)
             remaining = deadline - clock()
             if remaining <= 0.05:
                 return SegmentPlan.failed(f"{task.where()}: time limit used up after {len(stats_list)} "
