@@ -429,6 +429,9 @@ def test_invalid_start_or_bad_shapes_raise_input_error():
     bad = dataclasses.replace(problem, start_bases=around((1.5, 2.0), 0.1))   # bases overlap
     with pytest.raises(InputError, match="not a valid state"):
         S.plan_segment(bad, opts, time_limit=5.0)
+    for margin in (-0.1, math.nan, "1 m"):
+        with pytest.raises(InputError, match="base_margin"):
+            S.plan_segment(dataclasses.replace(problem, base_margin=margin), opts, time_limit=5.0)
     bad = dataclasses.replace(problem, start_bases=np.zeros((3, 3)))
     with pytest.raises(InputError, match=r"\(4, 3\)"):
         S.plan_segment(bad, opts, time_limit=5.0)

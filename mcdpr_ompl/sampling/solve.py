@@ -153,6 +153,9 @@ def _check_problem(problem: SegmentProblem) -> tuple[np.ndarray, np.ndarray, np.
     for name in ("valid_batch", "mu_batch", "goal_bases_sampler"):
         if not callable(getattr(problem, name)):
             raise InputError(f"problem.{name} must be callable")
+    m = problem.base_margin
+    if m is not None and (isinstance(m, bool) or not isinstance(m, (int, float)) or not math.isfinite(m) or m < 0):
+        raise InputError(f"problem.base_margin: expected None or a number of metres >= 0, got {m!r}")
     return sb, sp, gp
 
 

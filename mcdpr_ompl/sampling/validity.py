@@ -24,7 +24,11 @@ _BOUNDS_TOL = 1e-9
 
 
 class MotionEvaluator:
-    """Interpolates motions with OMPL and evaluates them in one numpy batch; caches results."""
+    """Interpolates motions with OMPL and evaluates them in one numpy batch; caches results.
+
+    ``base_boxes`` (4, 4): each base centre's own bounds (default: the floor inset by the base radius).
+    Without ``si`` and ``space`` (None) only :meth:`evaluate` works: the goal pool is drawn so, before
+    the space exists."""
 
     _CACHE_MAX = 50_000
 
