@@ -384,12 +384,18 @@ class AutoOptions:
         plain run: µ as the objective, its own placements all the way). The ladder inherits each
         segment's start from the rung that solved the segment before; a plain run does not, and it
         is the run ``auto`` is compared with.
+    lift_greedy : where greedy solves a segment with a smallest µ below the first sampling rung's
+        highest threshold, that rung's lift (:meth:`~mcdpr_ompl.sampling.OmplSegmentPlanner.lift`)
+        plans its low stretches again at the thresholds above it, warm-started from greedy's path,
+        and the segment keeps whatever µ that gains: µ stays the objective where the local search
+        falls short.
     """
 
     greedy: bool = True
     growth: tuple = (1.0, 5.0)
     seed_stride: int = 500_000
     whole_plan: bool = True
+    lift_greedy: bool = True
 
     def __post_init__(self):
         if not isinstance(self.greedy, bool):
@@ -402,6 +408,8 @@ class AutoOptions:
             raise InputError(f"auto.seed_stride: must be an integer in [1, {MAX_SEED}], got {self.seed_stride!r}")
         if not isinstance(self.whole_plan, bool):
             raise InputError(f"auto.whole_plan: must be true or false, got {self.whole_plan!r}")
+        if not isinstance(self.lift_greedy, bool):
+            raise InputError(f"auto.lift_greedy: must be true or false, got {self.lift_greedy!r}")
 
 
 # ----------------------------------------------------------------------------------- the run

@@ -18,6 +18,9 @@
    of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last, by each rung of the ladder in
    turn; a segment that fails at ``mu_min`` on every rung raises :class:`~mcdpr_ompl.errors.PlanningFailed`
    naming it, the reason and a diagnosis, with the run so far (``partial``, ``success`` False);
+   for ``auto``, a segment greedy solved with a smallest µ below the first sampling rung's highest
+   threshold is lifted by that rung (``AutoOptions.lift_greedy``: its low stretches planned again
+   at the thresholds above, warm-started from greedy's path);
 5. the shared post-optimisation of each solved segment (:mod:`.optimise`: shortcuts, corner
    smoothing, µ kept above the segment's floor), with its own seeded generator per segment; once
    all are solved, each segment above the plan's smallest µ is optimised again down to it
@@ -328,6 +331,20 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             partial = _partial_plan(scene, opts, wps, parts_b, parts_p, parts_seg, records, robots, bound, i,
                                     message, failures, trials, cur, margins)
             raise PlanningFailed(message, segment=i, reason=failures[-1][1].reason, partial=partial)
+        if (opts.auto.lift_greedy and rung.options.planner == "greedy" and r + 1 < len(rungs)
+                and rungs[r + 1].raise_mu):
+            # greedy's segment keeps less than the ladder's top: the sampling planner's lift raises its
+            # low stretches, warm-started from greedy's path (µ stays the objective)
+            above = [t for t in thresholds(rungs[r + 1].options, bound, mu_start) if t > float(out.mu.min())]
+            if above:
+                t0 = clock()
+                lifter, lo = planner_for(opts.mu_min, c, rob, r + 1)
+                mu_was = float(out.mu.min())
+                out = lifter.lift(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), lo, clock, report,
+                                              end_mu=end_mu, lift_to=tuple(above)), out)
+                trials.append({"rung": rungs[r + 1].name, "lift_of": rung.name, "clearance": c,
+                               "mu_before": mu_was, "mu_after": float(out.mu.min()),
+                               **({"time_s": clock() - t0} if opts.timings else {})})
         if len(rungs) > 1:
             out.details["rung"] = rung.name
             out.details["fallback"] = r

@@ -25,6 +25,9 @@ def intercept_segment_plans(monkeypatch):
                 def plan(self, task):
                     out = hook(task)
                     return inner.plan(task) if out is None else out
+
+                def __getattr__(self, name):              # the rest of the planner (e.g. its lift)
+                    return getattr(inner, name)
             return Intercepted()
         monkeypatch.setattr(pipeline, "segment_planner", wrapped)
     return install

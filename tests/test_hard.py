@@ -18,7 +18,7 @@ from scipy import ndimage
 
 from oracle import check_plan
 
-from mcdpr_ompl import PlanOptions, PlanningFailed, load_scene, plan_scene, read_plan
+from mcdpr_ompl import InputError, PlanOptions, PlanningFailed, load_scene, plan_scene, read_plan
 from mcdpr_ompl.cli import main
 from mcdpr_ompl.pipeline import ladder
 from mcdpr_ompl.scene import Obstacle, parse_scene
@@ -134,6 +134,9 @@ def test_ladder_rungs():
     assert [r.options.ompl.iterations for r in no_greedy] == [1000, 2000, 8000]
     with pytest.raises(Exception, match="auto.growth"):
         PlanOptions(planner="auto", auto={"greedy": False, "growth": ()})
+    for key in ("greedy", "whole_plan", "lift_greedy"):
+        with pytest.raises(InputError, match=f"auto.{key}: must be true or false"):
+            PlanOptions(planner="auto", auto={key: 1})
 
 
 def _ladder_fails(monkeypatch, whole_fails_at=None, partials=(None, None)):
@@ -235,6 +238,26 @@ def test_when_both_fail_the_run_that_got_further_is_reported_with_the_other(monk
         assert p.planner == "auto" and p.samples is wholes.samples
         assert [r.details["rung"] for r in p.segments] == ["ompl:RRTConnect x5 (whole plan)"] * len(p.segments)
         assert "the ladder's own failure" in p.segments[0].details["ladder_failure"]
+
+
+def test_auto_lifts_a_greedy_segment_that_keeps_less_than_the_top_threshold(monkeypatch):
+    """greedy planned at mu_min only (its raised tries switched off here): the sampling rung's lift
+    raises the segment's smallest µ, warm-started from greedy's path; switched off, greedy's plan stays."""
+    import mcdpr_ompl.pipeline as pipeline
+    real = pipeline.thresholds
+    monkeypatch.setattr(pipeline, "thresholds",
+                        lambda o, bound, mu_start: [o.mu_min] if o.planner == "greedy" else real(o, bound, mu_start))
+    scene = parse_scene(FLOOR)
+    opts = PlanOptions(planner="auto", seed=3, timings=False, ompl={"iterations": 2000})
+    plain = plan_scene(scene, replace(opts, auto={"lift_greedy": False}))
+    lifted = plan_scene(scene, opts)
+    assert not any("lift_of" in t for t in plain.segments[0].details["margin_trials"])
+    lifts = [t for t in lifted.segments[0].details["margin_trials"] if "lift_of" in t]
+    assert len(lifts) == 1 and lifts[0]["lift_of"] == "greedy" and lifts[0]["rung"] == "ompl:RRTConnect"
+    assert lifts[0]["mu_after"] > lifts[0]["mu_before"] + 0.1
+    assert lifted.stats.mu_min > plain.stats.mu_min + 0.1
+    assert lifted.segments[0].details["rung"] == "greedy"
+    assert check_plan(lifted, scene) == []                                # shares no code with the gate
 
 
 # ------------------------------------------------------------------- failure after search, its record

@@ -126,6 +126,15 @@ class OmplSegmentPlanner:
             return out
         return first or SegmentPlan.failed(f"{task.where()}: time limit of {cap:.1f} s used up", "time limit")
 
+    def lift(self, task: SegmentTask, out: SegmentPlan) -> SegmentPlan:
+        """Raise another planner's solved segment ``out`` (from ``task.start_bases``) towards the
+        thresholds ``task.lift_to``, as this planner lifts its own (:meth:`_lift`). Its path is valid
+        with the run's clearance but not necessarily with :data:`OMPL_BASE_MARGIN` more, so the
+        stretches are sampled without that margin (the result is re-checked as always). Returns
+        ``out`` with its samples replaced where a threshold was reached, ``details["lift"]`` saying
+        what was tried."""
+        return self._lift(task, out, ValidityEvaluator(self.evaluator.checker, self.options.mu_min))
+
     def _lift(self, task: SegmentTask, out: SegmentPlan, strict: ValidityEvaluator) -> SegmentPlan:
         """Raise a solved segment's smallest µ towards the thresholds ``task.lift_to`` (ascending:
         the ones its raised tries failed at), warm-started from its path: for each threshold τ in
