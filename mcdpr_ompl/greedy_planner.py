@@ -39,10 +39,14 @@ from .smoothing import densify, smooth_path, turn_then_drive
 from .statics import capacity_margin
 from .task import SegmentPlan, SegmentTask, Status
 
-__all__ = ["GreedySegmentPlanner", "RELAY_PIECES", "greedy_variants"]
+__all__ = ["GreedySegmentPlanner", "RELAY_PIECES", "APPROACH_GOALS", "greedy_variants"]
 
 #: Piece lengths [m] of the relay fallback (:func:`_greedy_relay`); the relay of largest µ min is kept.
 RELAY_PIECES = (1.0, 0.5)
+#: Goal placements the climb's approach fallback tries in turn (:func:`_climb`): where the climb
+#: stalls below the threshold, the bases head for the best of a seeded random draw of placements and
+#: climb again from there; the next goal (another draw) where that fails too.
+APPROACH_GOALS = 3
 
 
 class GreedySegmentPlanner:
@@ -215,14 +219,20 @@ def _climb(task: SegmentTask, ev: ValidityEvaluator, gp: GreedyParams, allow_coo
         if r.mu[-1] <= mu_min and k < n_sub:
             continue          # an intermediate target is only a guide: head for the next one
         if r.mu[-1] <= mu_min and gp.approach:
-            goal, _ = best_placement(checker, q, np.random.default_rng(opts.seed + i), n=3000, refine=False)
-            if goal is not None:
+            # a few goals, each the best of its own seeded draw: one goal left the plan to luck (the case
+            # study's seeds 1 and 2 kept 16 % and 8 % of the bound with one, 64-68 % with three)
+            for g in range(APPROACH_GOALS):
+                goal, _ = best_placement(checker, q, np.random.default_rng([opts.seed + i, g] if g else opts.seed + i),
+                                         n=3000, refine=False)
+                if goal is None:
+                    continue
                 ap = approach_search(r.keyframes[-1], goal, q, checker, gp, anchor=q_prev, floor=mu_min)
                 r2 = base_search(ap.keyframes[-1], q, checker, gp, cable_targets=(q_prev,), anchor=q_prev,
                                  floor=mu_min)
                 if r2.mu[-1] > mu_min:
                     parts.extend([r, ap])
                     r = r2
+                    break
         parts.append(r)
         q_prev = q
         if r.mu[-1] <= mu_min:

@@ -215,3 +215,64 @@ def test_greedy_plans_warehouse_posts_with_the_relay():
     moving_p = np.linalg.norm(np.diff(s.platform[a:b], axis=0), axis=1) > 0
     moving_b = np.abs(np.diff(s.bases[a:b], axis=0)).max(axis=(1, 2)) > 0
     assert moving_p.any() and not (moving_p & moving_b).any()
+
+
+# ------------------------------------------------------------------ the climb's approach fallback
+@pytest.mark.parametrize("goals, reached", [(3, 1), (3, None), (1, None)])
+def test_the_approach_fallback_tries_goals_from_their_own_draws_until_one_climbs(monkeypatch, goals, reached):
+    """Where the climb stalls, the bases head for a goal placement (the best of a seeded draw) and
+    climb again; where that climb stalls too, the next goal comes from another draw, up to
+    APPROACH_GOALS. Stand-ins for the searches record the goals; the climb from goal ``reached``
+    (None: from none) succeeds."""
+    import time
+    from dataclasses import replace
+    import mcdpr_ompl.greedy_planner as gpl
+    from mcdpr_ompl.evaluator import ValidityEvaluator
+    from mcdpr_ompl.greedy import BaseSearchResult
+    from mcdpr_ompl.placement import best_placement
+    from mcdpr_ompl.task import SegmentTask
+
+    class Reached(Exception):
+        pass
+
+    scene = load_scene(SCENES / "open_floor.toml")
+    checker = CollisionChecker.from_scene(scene)
+    wps = scene.waypoint_array
+    drawn, approached = [], []
+
+    def draw(checker, q, rng, **kw):
+        goal, mu = best_placement(checker, q, rng, **kw)
+        drawn.append(goal)
+        return goal, mu
+
+    def approach(start, goal, q, *a, **kw):
+        approached.append(goal)
+        return BaseSearchResult(np.array([start, goal]), np.zeros(2), np.zeros((2, 4)))
+
+    def climb(start, q, *a, **kw):
+        for k, g in enumerate(drawn):
+            if np.array_equal(start, g) and k == reached:
+                raise Reached(k)
+        return BaseSearchResult(np.array([start]), np.array([-1.0]), np.zeros((1, 4)))    # stalled
+
+    monkeypatch.setattr(gpl, "best_placement", draw)
+    monkeypatch.setattr(gpl, "approach_search", approach)
+    monkeypatch.setattr(gpl, "base_search", climb)
+    monkeypatch.setattr(gpl, "APPROACH_GOALS", goals)
+    opts = replace(PlanOptions(seed=4), clearance=0.0)
+    start = np.array([[0.5, 0.5, 0.0], [2.5, 0.5, 0.0], [2.5, 2.5, 0.0], [0.5, 2.5, 0.0]])
+    task = SegmentTask(0, start, wps[0], wps[1], scene, opts, time.perf_counter)
+    gp = GreedyParams(sub_length=0.0)
+    if reached is None:
+        out = gpl._climb(task, ValidityEvaluator(checker, 0.0), gp)
+        assert not out.solved and "µ stayed at" in out.message
+        assert len(drawn) == goals                           # every goal tried, then the failure
+    else:
+        with pytest.raises(Reached):
+            gpl._climb(task, ValidityEvaluator(checker, 0.0), gp)
+        assert len(drawn) == reached + 1                     # no goal drawn after the one that climbs
+    assert [a is g for a, g in zip(approached, drawn)] == [True] * len(drawn)
+    # each draw its own: different goals, and the same ones again from the same seed
+    assert all(not np.array_equal(drawn[a], drawn[b]) for a in range(len(drawn)) for b in range(a))
+    first = best_placement(checker, wps[1], np.random.default_rng(4), n=3000, refine=False)[0]
+    assert np.array_equal(drawn[0], first)
