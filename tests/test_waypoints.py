@@ -61,3 +61,42 @@ def test_insert_via_points_spacing_heights_and_tasks():
 def test_bad_spacing():
     with pytest.raises(InputError, match="spacing"):
         insert_via_points(parse_scene(SCENE), spacing=0.0)
+
+
+OVER_TABLE = """
+name = "post-before-a-table"
+[floor]
+bounds = [0.0, 0.0, 6.0, 4.0]
+[[obstacles]]
+name = "post"
+center = [3.0, 2.0]
+radius = 0.3
+height = 1.8
+[[obstacles]]
+name = "table"
+center = [5.0, 2.0]
+radius = 0.4
+height = 0.8
+[[waypoints]]
+position = [1.0, 2.0, 0.6]
+task = "pick"
+[[waypoints]]
+position = [5.0, 2.05, 1.0]
+task = "place"
+"""
+
+
+def test_route_ends_over_a_table_higher_than_its_start():
+    # the place hangs over a table taller than the pick's height: the route may end over it (it rises
+    # there), but it still goes round the tall post on the straight line
+    scene = parse_scene(OVER_TABLE)
+    a, b = scene.waypoint_array
+    route = clearance_route(scene, a, b)
+    assert np.array_equal(route[0], a[:2]) and np.array_equal(route[-1], b[:2])
+    assert _min_clearance(np.array([a[:2], b[:2]]), np.array([3.0, 2.0]), 0.3) < 0
+    assert _min_clearance(route, np.array([3.0, 2.0]), 0.3) > 0.2
+    # the same table between the two ends, under neither: the route keeps out of it
+    far = parse_scene(OVER_TABLE.replace("center = [5.0, 2.0]", "center = [4.2, 2.0]"))
+    detour = clearance_route(far, a, b)
+    assert _min_clearance(detour, np.array([4.2, 2.0]), 0.4) > 0.0
+    assert _min_clearance(np.array([a[:2], b[:2]]), np.array([4.2, 2.0]), 0.4) < 0
