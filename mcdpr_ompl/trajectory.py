@@ -260,8 +260,11 @@ def row_accelerations(t, platform) -> np.ndarray:
     return np.diff(vz, axis=0) / (0.5 * (dz[:-1] + dz[1:]))[:, None]
 
 
-#: The base acceleration budgets a row may get, as shares of ``base_accel_max`` (largest first).
-BASE_LEVELS = tuple(2.0 ** -k for k in range(12))
+#: The base acceleration budgets a row may get, as shares of ``base_accel_max`` (largest first). They
+#: go down to 2^-47 so that a row whose µ at rest lies barely above the dynamic floor (a plan that
+#: grazes µ = 0, whose default floor is a share of that) still gets a budget: its tipping caps fall
+#: about in proportion to the budget (with 2^-11 as the smallest, 1 mN of slack was too little).
+BASE_LEVELS = tuple(2.0 ** -k for k in range(48))
 
 
 def tipping_scale(robot: Robot, accel) -> np.ndarray:

@@ -65,7 +65,25 @@ def test_exported_trajectories_keep_the_dynamic_margin_above_the_floor(plans, na
     floor = DYNAMIC_FLOOR_SHARE * float(np.min(plan.samples.mu))
     if not load_scene(path(name)).has_payload:       # with a payload, the floor also counts the pick/place rows
         assert traj.mu_dyn_min == pytest.approx(floor, rel=1e-9)   # holding both masses
-    floor = traj.mu_dyn_min
+    _check_rows(plan, out, traj.mu_dyn_min)
+
+
+@pytest.mark.parametrize("name", ["paper_fig4", "open_floor"])
+def test_a_floor_a_millinewton_below_the_margin_still_moves(plans, name, tmp_path):
+    # the default floor is a share of the plan's smallest µ, so a plan that grazes µ = 0 leaves its
+    # bottleneck rows a tiny slack: the bases' acceleration budgets must go low enough to keep it
+    # (a budget of 2^-11 of the limit was the smallest once, and these plans stopped the export)
+    plan = plans[name]
+    mu_min = float(np.min(plan.samples.mu))
+    out = tmp_path / "traj.csv"
+    traj = write_trajectory(plan, out, mu_dyn_min=mu_min - 1e-3)
+    _check_rows(plan, out, mu_min - 1e-3)
+    assert traj.duration > time_parameterise(plan, plan.robot).duration      # holding the slack costs time
+
+
+def _check_rows(plan, out: Path, floor: float) -> None:
+    """The exported trajectory ``out`` of ``plan``, re-read: its dynamic µ, from finite differences of the
+    exported rows, stays above ``floor`` and its accelerations within the limits."""
     c = _read(out)
     t = c["t_s"]
     p = np.column_stack([c["platform_x_m"], c["platform_y_m"], c["platform_z_m"]])

@@ -36,6 +36,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-optimise", action="store_true", help="the planners' raw segments (no post-optimisation)")
     ap.add_argument("--segment-floors", action="store_true",
                     help="every segment keeps its own smallest µ (no second pass down to the plan's)")
+    ap.add_argument("--first-solution", action="store_true",
+                    help="the first valid plan (µ > mu_min only, no raised thresholds): with --no-optimise and "
+                         "--clearance 0, the plans of the first version")
     ap.add_argument("--clearance", type=float, default=None, help="required clearance [m] (default: 3 cm where kept)")
     args = ap.parse_args(argv)
     print("| scene | planner | seed | µ min [N] | µ bound [N] | µ min / bound | µ p5 [N] | reversals | detour | "
@@ -56,7 +59,8 @@ def main(argv=None) -> int:
                 ompl["planner"] = args.ompl_planner
             extra = {} if args.clearance is None else {"clearance": args.clearance, "clearance_required": True}
             opts = PlanOptions.from_scene(scene, planner=planner, seed=seed, ompl=ompl,
-                                          optimise={"enabled": not args.no_optimise, "plan_floor": not args.segment_floors}, **extra)
+                                          optimise={"enabled": not args.no_optimise, "plan_floor": not args.segment_floors},
+                                          margin={"enabled": not args.first_solution}, **extra)
             t0 = time.perf_counter()
             try:
                 plan = plan_scene(scene, opts)
