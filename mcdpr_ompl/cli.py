@@ -334,10 +334,15 @@ def _cmd_plan(args) -> int:
               f"{st.platform_path_length:.2f} m{cl}{tt}; validation gate passed")
     if not args.no_quality:
         from .quality import plan_quality
-        q = plan_quality(plan, scene_file, bound=plan.stats.mu_bound)
-        plan.stats.extra["quality"] = q.to_dict()
-        if not args.quiet:
-            print(_quality_line(q))
+        try:
+            q = plan_quality(plan, scene_file, bound=plan.stats.mu_bound)
+        except McdprError as exc:
+            # a report on a plan that passed the gate: its failure must not keep the plan from being written
+            print(f"mcdpr: warning: the quality figures were left out: {exc}", file=sys.stderr)
+        else:
+            plan.stats.extra["quality"] = q.to_dict()
+            if not args.quiet:
+                print(_quality_line(q))
     _write_outputs(plan, out, rrd)
     if not args.quiet:
         if out is not None:

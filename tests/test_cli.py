@@ -149,6 +149,21 @@ def test_a_failed_output_removes_the_other(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_failure_of_the_quality_report_still_writes_the_plan(tmp_path, monkeypatch, capsys):
+    # the quality figures are a report on a plan that passed the gate: where they fail, the plan is still written
+    import mcdpr_ompl.quality
+    from mcdpr_ompl.errors import InputError
+
+    def broken(*a, **k):
+        raise InputError("the time law found no room")
+    monkeypatch.setattr(mcdpr_ompl.quality, "plan_quality", broken)
+    out = tmp_path / "p.json"
+    assert main(["plan", str(OPEN), "--planner", "greedy", "--first-solution", "--plan-out", str(out), "--quiet"]) == 0
+    assert "quality figures were left out: the time law found no room" in capsys.readouterr().err
+    assert check_plan(read_plan(out), load_scene(OPEN)) == []
+    assert "quality" not in json.loads(out.read_text())["stats"]          # (a normal plan file has it)
+
+
 def test_compare_checks_its_output_folder_before_any_run(capsys):
     assert main(["compare", str(OPEN), "--out", "/proc/mcdpr-test-cmp", "--planners", "greedy"]) == 2
     cap = capsys.readouterr()
