@@ -72,11 +72,6 @@ def _grid(scene: Scene, resolution: float):
 def clearance_route(scene: Scene, a, b, *, resolution: float = 0.1, weight: float = 0.5) -> np.ndarray:
     """Clearance-weighted route between two platform positions, as a 2-D polyline.
 
-    The route keeps out of the footprint of every obstacle at least as tall as the higher end
-    (the platform cannot pass over it), and of every obstacle at least as tall as the lower end
-    unless one end hangs over it (a pick from a table higher than the place: the platform
-    rises over the table on its way there).
-
     Parameters
     ----------
     scene : Scene
@@ -95,16 +90,13 @@ def clearance_route(scene: Scene, a, b, *, resolution: float = 0.1, weight: floa
     b = np.asarray(b, dtype=np.float64)
     xs, ys, gx, gy = _grid(scene, resolution)
     nx, ny = gx.shape
-    lo, hi = min(a[2], b[2]), max(a[2], b[2])
+    z = min(a[2], b[2])
     clear = np.full(gx.shape, np.inf)
     blocked = np.zeros(gx.shape, dtype=bool)
     for o in scene.obstacles:
         d = np.hypot(gx - o.center[0], gy - o.center[1]) - o.radius
         clear = np.minimum(clear, d)
-        # the platform passes over an obstacle lower than both ends; one between the two heights
-        # only where an end hangs over it (the platform is above it there: a pick from a table)
-        over = any(math.hypot(p[0] - o.center[0], p[1] - o.center[1]) < o.radius for p in (a, b))
-        if o.height >= hi or (o.height >= lo and not over):
+        if o.height >= z:
             blocked |= d < 0.0
     # also keep away from the walls
     xmin, ymin, xmax, ymax = scene.bounds
