@@ -335,11 +335,11 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 and rungs[r + 1].raise_mu):
             # greedy's segment keeps less than the ladder's top: the sampling planner's lift raises its
             # low stretches, warm-started from greedy's path (µ stays the objective)
-            above = [t for t in thresholds(rungs[r + 1].options, bound, mu_start) if t > float(out.mu.min())]
+            mu_was = float(out.mu.min())
+            above = [t for t in thresholds(rungs[r + 1].options, bound, mu_start) if t > mu_was]
             if above:
                 t0 = clock()
                 lifter, lo = planner_for(opts.mu_min, c, rob, r + 1)
-                mu_was = float(out.mu.min())
                 out = lifter.lift(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), lo, clock, report,
                                               end_mu=end_mu, lift_to=tuple(above)), out)
                 trials.append({"rung": rungs[r + 1].name, "lift_of": rung.name, "clearance": c,

@@ -1,7 +1,8 @@
 """Quality of the plans (a benchmark, not a test): valid is not good.
 
     python tools/bench_quality.py [--scenes paper_fig4,open_floor,...] [--seeds 1,2,3] [--iterations N]
-                                  [--ompl-planner NAME] [--no-optimise] [--segment-floors] [--clearance M]
+                                  [--ompl-planner NAME] [--objective mu|length|mu+length] [--no-optimise]
+                                  [--segment-floors] [--first-solution] [--clearance M]
 
 Plans every scene with the greedy planner (deterministic, seed 0) and the sampling planner
 (RRTConnect, default budget unless ``--iterations``), one run per seed, and prints one markdown row
@@ -33,6 +34,8 @@ def main(argv=None) -> int:
     ap.add_argument("--planners", default="greedy,ompl")
     ap.add_argument("--iterations", type=int, default=None, help="sampling planner: iterations per sub-problem")
     ap.add_argument("--ompl-planner", default=None, help="sampling planner: the OMPL planner (default RRTConnect)")
+    ap.add_argument("--objective", choices=("mu", "length", "mu+length"), default=None,
+                    help="sampling planner: the optimisation objective (default mu; the planner column names it)")
     ap.add_argument("--no-optimise", action="store_true", help="the planners' raw segments (no post-optimisation)")
     ap.add_argument("--segment-floors", action="store_true",
                     help="every segment keeps its own smallest µ (no second pass down to the plan's)")
@@ -57,19 +60,22 @@ def main(argv=None) -> int:
             ompl = {"iterations": args.iterations} if args.iterations else {}
             if args.ompl_planner:
                 ompl["planner"] = args.ompl_planner
+            if args.objective:
+                ompl["objective"] = args.objective
             extra = {} if args.clearance is None else {"clearance": args.clearance, "clearance_required": True}
             opts = PlanOptions.from_scene(scene, planner=planner, seed=seed, ompl=ompl,
                                           optimise={"enabled": not args.no_optimise, "plan_floor": not args.segment_floors},
                                           margin={"enabled": not args.first_solution}, **extra)
+            label = opts.label + (f" ({args.objective})" if args.objective and planner != "greedy" else "")
             t0 = time.perf_counter()
             try:
                 plan = plan_scene(scene, opts)
             except PlanningFailed as exc:
-                print(f"| {scene.name} | {opts.label} | {seed} | failed: {exc.reason} |" + " |" * 11)
+                print(f"| {scene.name} | {label} | {seed} | failed: segment {exc.segment}, {exc.reason} |" + " |" * 11)
                 continue
             dt = time.perf_counter() - t0
             q = plan_quality(plan, scene, bound=bound)
-            print(f"| {scene.name} | {opts.label} | {seed} | {q.mu_min:.2f} | {bound:.2f} | {q.mu_min_fraction:.0%} | "
+            print(f"| {scene.name} | {label} | {seed} | {q.mu_min:.2f} | {bound:.2f} | {q.mu_min_fraction:.0%} | "
                   f"{q.mu_p5:.2f} | {q.drive_reversals} | {q.platform_detour:.2f} | {q.in_place_turning:.1f} | {q.task_duration:.0f} | "
                   f"{q.clearance_base_obstacle:.3f} | {q.clearance_base_base:.3f} | {q.clearance_cable_obstacle:.3f} | "
                   f"{dt:.1f} |", flush=True)

@@ -133,7 +133,7 @@ class OmplSegmentPlanner:
         stretches are sampled without that margin (the result is re-checked as always). Returns
         ``out`` with its samples replaced where a threshold was reached, ``details["lift"]`` saying
         what was tried."""
-        return self._lift(task, out, ValidityEvaluator(self.evaluator.checker, self.options.mu_min))
+        return self._lift(task, out, self.evaluator)
 
     def _lift(self, task: SegmentTask, out: SegmentPlan, strict: ValidityEvaluator) -> SegmentPlan:
         """Raise a solved segment's smallest µ towards the thresholds ``task.lift_to`` (ascending:
