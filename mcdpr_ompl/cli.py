@@ -558,7 +558,7 @@ def _cmd_compare(args) -> int:
                             iterations=pick("iterations", None), out_dir=out, seed=pick("seed", 0),
                             quiet=args.quiet, workers=pick("workers", 1), dask=args.dask,
                             run_timeout=pick("run_timeout", None), resume=args.resume, restart=args.restart,
-                            random=random)
+                            random=random, objective=pick("objective", None))
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
@@ -682,14 +682,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"ompl: wall-clock cap per segment [s] (default {o.time_limit:g})")
     c.add_argument("--iterations", type=_positive_int, metavar="N",
                    help=f"ompl: iteration budget per sub-problem, reproducible (default {o.iterations})")
+    c.add_argument("--objective", choices=("mu", "length", "mu+length"),
+                   help=f"ompl: optimisation objective of the sampling planners (default {o.objective})")
     c.add_argument("--out", metavar="DIR", default="compare-out",
                    help="folder for runs.jsonl, CSV, JSON, markdown and the OMPL benchmark logs")
     c.add_argument("--seed", type=_seed, help="first seed (runs use seed, seed + 1, ...; default 0)")
     c.add_argument("--quiet", action="store_true", help="no progress bar or line per finished run")
     g = c.add_argument_group("campaigns")
     g.add_argument("--spec", metavar="FILE",
-                   help="campaign file (TOML): scenes, random, planners, runs, seed, budgets, run_timeout, "
-                        "workers; options given here override it")
+                   help="campaign file (TOML): scenes, random, planners, runs, seed, budgets, objective, "
+                        "run_timeout, workers; options given here override it")
     g.add_argument("--random", type=_positive_int, metavar="N", help="add N seeded random scenes")
     g.add_argument("--random-seed", type=_seed, metavar="S",
                    help="seed of the first random scene (scene i uses S + i; default 0)")

@@ -65,7 +65,7 @@ import numpy as np
 from .campaign import Job, Outcome, RunStore, run_jobs
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker
-from .options import OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
+from .options import OBJECTIVES, OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
 from .motion import path_lengths
 from .pipeline import plan_scene
 from .placement import mu_bound
@@ -281,6 +281,8 @@ class ComparisonResult:
             budget.append(f"{res['iterations']} iterations per sub-problem")
         if res.get("time_limit") is not None:
             budget.append(f"{res['time_limit']:g} s per segment")
+        if res.get("objective") is not None:
+            budget.append(f"objective {res['objective']}")
         note = []
         if "greedy" in self.planners:
             note.append("Greedy is deterministic: one run per scene.")
@@ -761,8 +763,8 @@ class CampaignSpec:
     scenes : scene files (relative paths are read from the spec file's folder);
     random : ``{"count", "seed", "obstacles", "waypoints"}`` seeded random scenes
         (:func:`mcdpr_ompl.random_scene.campaign_scenes`), or None;
-    planners, runs, seed, time_limit, iterations, run_timeout, workers : as the ``mcdpr compare``
-        options of the same names (None: the command line's value or its default).
+    planners, runs, seed, time_limit, iterations, objective, run_timeout, workers : as the ``mcdpr
+        compare`` options of the same names (None: the command line's value or its default).
     """
 
     scenes: tuple[Path, ...] = ()
@@ -772,11 +774,13 @@ class CampaignSpec:
     seed: int | None = None
     time_limit: float | None = None
     iterations: int | None = None
+    objective: str | None = None
     run_timeout: float | None = None
     workers: int | None = None
 
 
-_SPEC_KEYS = ("scenes", "random", "planners", "runs", "seed", "time_limit", "iterations", "run_timeout", "workers")
+_SPEC_KEYS = ("scenes", "random", "planners", "runs", "seed", "time_limit", "iterations", "objective", "run_timeout",
+              "workers")
 _RANDOM_KEYS = ("count", "seed", "obstacles", "waypoints")
 
 
@@ -823,6 +827,9 @@ def load_campaign_spec(path: str | PathLike[str]) -> CampaignSpec:
             raise fail("planners", "must be a non-empty list of planner specs like \"greedy\", \"ompl:RRTConnect\"")
         for p in planners:
             parse_planner_spec(p)
+    objective = doc.get("objective")
+    if objective is not None and objective not in OBJECTIVES:
+        raise fail("objective", f"must be one of {', '.join(OBJECTIVES)}")
     rnd = doc.get("random")
     if rnd is not None:
         if not isinstance(rnd, dict):
@@ -841,7 +848,7 @@ def load_campaign_spec(path: str | PathLike[str]) -> CampaignSpec:
     return CampaignSpec(scenes=tuple((base / x) if not Path(x).is_absolute() else Path(x) for x in scenes),
                         random=rnd, planners=None if planners is None else tuple(planners),
                         runs=integer("runs", 1), seed=integer("seed", 0), time_limit=seconds("time_limit"),
-                        iterations=integer("iterations", 1), run_timeout=seconds("run_timeout"),
+                        iterations=integer("iterations", 1), objective=objective, run_timeout=seconds("run_timeout"),
                         workers=integer("workers", 1))
 
 
@@ -888,7 +895,8 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
                  time_limit: float | None = None, iterations: int | None = None,
                  out_dir: str | PathLike[str] | None = None, seed: int = 0, *, quiet: bool = False,
                  workers: int = 1, dask: str | None = None, run_timeout: float | None = None,
-                 resume: bool = False, restart: bool = False, random: dict | None = None) -> int:
+                 resume: bool = False, restart: bool = False, random: dict | None = None,
+                 objective: str | None = None) -> int:
     """The ``mcdpr compare`` command: run, print the table, write the results; returns 0 (130 if interrupted).
 
     Writes into ``out_dir`` (created if missing; default ``compare-out``): ``runs.jsonl`` (each
@@ -897,7 +905,8 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
     all rebuilt from ``runs.jsonl``. ``resume`` finishes the campaign recorded there; ``restart``
     discards it first. ``random`` adds seeded random scenes (``{"count", "seed", ...}``, see
     :class:`CampaignSpec`). Progress: a bar on a terminal, else one line per run, none if
-    ``quiet``. Bad input raises :class:`InputError` (exit 2 in the CLI); a KeyboardInterrupt
+    ``quiet``. ``objective``: the sampling planners' optimisation objective (one of
+    :data:`~mcdpr_ompl.options.OBJECTIVES`; None: the default, ``mu``). Bad input raises :class:`InputError` (exit 2 in the CLI); a KeyboardInterrupt
     (Ctrl-C, or SIGTERM turned into one by the CLI) stops the campaign: the finished runs stay in
     ``runs.jsonl`` and 130 is returned.
     """
@@ -914,7 +923,8 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
     progress = _Progress(quiet)
     try:
         res = run_comparison(scenes, planners, runs, time_limit, iterations, seed, progress, workers=workers,
-                             dask=dask, run_timeout=run_timeout, store=store, resume=resume)
+                             dask=dask, run_timeout=run_timeout, store=store, resume=resume,
+                             ompl=None if objective is None else {"objective": objective})
     except KeyboardInterrupt:
         progress.close()
         n = len(store.load())

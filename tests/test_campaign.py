@@ -344,7 +344,33 @@ def test_a_spec_file_is_the_campaign(tmp_path, capsys):
     _same(_figures([stored["open-floor"], stored["random-5-o2-w2"]]), _figures(ref.rows))
 
 
+def test_the_objective_reaches_every_sampling_run(tmp_path, capsys):
+    """--objective (or a spec's objective key) is the sampling planners' objective in each run's options:
+    the run's identity is that of the options with it, not the default's, and the table's note names it."""
+    spec = tmp_path / "campaign.toml"
+    spec.write_text('objective = "mu+length"\n')
+    assert load_campaign_spec(spec).objective == "mu+length"
+    out = tmp_path / "out"
+    assert main(["compare", str(OPEN), "--planners", "ompl:RRTConnect", "--runs", "1", "--seed", "3",
+                 "--iterations", "400", "--objective", "length", "--spec", str(spec), "--out", str(out),
+                 "--quiet"]) == 0
+    doc = json.loads((out / "comparison.json").read_text())
+    assert doc["config"]["ompl_resolved"]["objective"] == "length"
+    scene = load_scene(OPEN)
+    ident = json.loads((out / "runs.jsonl").read_text().splitlines()[0])["id"]
+
+    def opts(**ompl):
+        o = PlanOptions.from_scene(scene, planner="ompl", seed=3, timings=True,
+                                   ompl={"iterations": 400, "planner": "RRTConnect", **ompl})
+        return dataclasses.replace(o, margin=dataclasses.replace(o.margin, trial_time_limit=o.ompl.time_limit))
+
+    assert ident == run_identity(scene, "ompl:RRTConnect", opts(objective="length"))
+    assert ident != run_identity(scene, "ompl:RRTConnect", opts())
+    assert "objective length" in (out / "comparison.md").read_text()
+
+
 @pytest.mark.parametrize("text, match", [
+    ("objective = \"speed\"\n", "objective must be one of mu, length, mu\\+length"),
     ("scenes = 3\n", "scenes must be a list"),
     ("planners = [\"astar\"]\n", "astar"),
     ("runs = 0\n", "runs must be an integer >= 1"),
