@@ -759,13 +759,54 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+class _PipeSafe:
+    """A text stream whose reader may go away (``mcdpr plan ... | head``): once a write or flush meets
+    a closed pipe, the rest of the output is dropped (the file descriptor is pointed at the null
+    device, so the interpreter's last flush is quiet too) and the command goes on: its files are
+    still written and its exit code is its own."""
+
+    def __init__(self, stream):
+        self._stream = stream
+        self._gone = False
+
+    def _drop(self) -> None:
+        self._gone = True
+        try:
+            fd = self._stream.fileno()
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, fd)
+            os.close(null)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def write(self, text):
+        if not self._gone:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._drop()
+        return len(text)
+
+    def flush(self):
+        if not self._gone:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._drop()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def run() -> None:
     """The ``mcdpr`` console script: :func:`main`, then exit with its code.
 
-    Once OMPL was loaded the process ends without the interpreter's teardown (every output is
+    Standard output and error survive a reader that closes the pipe (:class:`_PipeSafe`). Once
+    OMPL was loaded the process ends without the interpreter's teardown (every output is
     written, closed and renamed by then): nanobind would otherwise print "leaked instance"
     reports for OMPL objects that BIT* keeps alive until exit, harmless but alarming.
     """
+    sys.stdout, sys.stderr = _PipeSafe(sys.stdout), _PipeSafe(sys.stderr)
     code = main()
     if "ompl" in sys.modules:
         sys.stdout.flush()

@@ -262,6 +262,21 @@ def test_an_ascii_terminal_gets_mu_instead_of_a_crash():
     assert r.returncode == 0 and "best mu" in r.stdout
 
 
+def test_a_reader_that_closes_the_pipe_loses_the_printout_not_the_plan(tmp_path):
+    """`mcdpr plan ... | head -1`: the summary meets a closed pipe; the plan is still written, the exit
+    code is success, and nothing about a broken pipe reaches the user."""
+    import subprocess
+    import sys
+    out = tmp_path / "plan.json"
+    p = subprocess.Popen([sys.executable, "-m", "mcdpr_ompl.cli", "plan", str(OPEN), "--plan-out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    p.stdout.close()                      # the reader is gone before the first line
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=300) == 0, err
+    assert "Broken pipe" not in err and "Traceback" not in err
+    assert check_plan(read_plan(out), load_scene(OPEN)) == []
+
+
 def test_every_option_of_every_command_has_a_help_line_with_its_default():
     import argparse
 
