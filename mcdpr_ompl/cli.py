@@ -132,7 +132,7 @@ def _cmd_check(args) -> int:
             if mu_r <= 0 and i not in unreachable:
                 unreachable.append(i)
             mu_r_txt = f"{mu_r:7.2f} N" if math.isfinite(mu_r) else "   none  "
-            print(f"     with its payload ({r.platform_mass:g} kg)   best µ {mu_r_txt} ({how_r})  "
+            print(f"     with its payload (platform and load {r.platform_mass:g} kg)   best µ {mu_r_txt} ({how_r})  "
                   f"{'ok' if mu_r > 0 else 'UNREACHABLE'}")
     from .waypoints import line_blockers, sealed_off
 
@@ -321,12 +321,20 @@ def _cmd_plan(args) -> int:
             progress.close()
     if not args.quiet:
         print(f"{scene.name}: {opts.planner} planner, {len(plan.segments)} segments, {plan.stats.n_samples} samples")
+        lowered = False
         for s in plan.segments:
             tt = f", {sum(s.time_s.values()):.3f} s" if s.time_s else ""
             cl = s.details.get("clearance")
             cl = f", clearance {cl:g} m" if cl is not None else ""
+            # the second pass of the post-optimisation may spend margin above the plan's µ min on speed,
+            # after the segment's progress line was printed
+            low = "*" if (s.details.get("optimise") or {}).get("plan_floor", {}).get("used") else ""
+            lowered = lowered or bool(low)
             print(f"  segment {s.index}->{s.to}: {s.iterations:3d} iterations, "
-                  f"µ {s.mu_before:7.2f} -> {s.mu_after:6.2f} N, min along path {s.mu_min:.2f} N{cl}{tt}")
+                  f"µ {s.mu_before:7.2f} -> {s.mu_after:6.2f} N, min along path {s.mu_min:.2f} N{low}{cl}{tt}")
+        if lowered:
+            print("  * after the second pass of the post-optimisation, which spends margin above the plan's µ min "
+                  "on a quicker path (the progress lines gave µ before it)")
         st = plan.stats
         tt = f", planning {st.plan_time_s:.3f} s" if st.plan_time_s is not None else ""
         cl = f", planned with a clearance of {st.clearance:g} m" if st.clearance else ""

@@ -19,8 +19,13 @@ INFEASIBLE = Path(__file__).parent / "fixtures" / "infeasible"
 
 def test_cli_plan_and_verify(tmp_path, capsys):
     out = tmp_path / "fig4.json"
-    assert main(["plan", str(SCENES / "paper_fig4.toml"), "--plan-out", str(out), "--quiet"]) == 0
+    assert main(["plan", str(SCENES / "paper_fig4.toml"), "--plan-out", str(out)]) == 0
     assert check_plan(read_plan(out), load_scene(SCENES / "paper_fig4.toml")) == []    # the file is a valid plan
+    # the summary marks the segments the second optimisation pass lowered (their µ differs from the progress line)
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("  segment ")]
+    lowered = [bool(s.details.get("optimise", {}).get("plan_floor", {}).get("used")) for s in read_plan(out).segments]
+    assert len(lines) == len(lowered) and any(lowered)
+    assert [f"{s.mu_min:.2f} N*" in ln for s, ln in zip(read_plan(out).segments, lines)] == lowered
     assert main(["verify", str(SCENES / "paper_fig4.toml"), str(out)]) == 0
     # a hand-corrupted plan file is rejected by verify
     plan = json.loads(out.read_text())

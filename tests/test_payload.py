@@ -151,12 +151,12 @@ def test_verify_checks_the_masses_against_the_scene(planned, tmp_path, capsys):
 def test_check_reports_the_loaded_margin_at_the_waypoints_of_loaded_segments(tmp_path, capsys):
     assert main(["check", str(SCENE)]) == 0
     out = capsys.readouterr().out
-    assert out.count("with its payload (1.5 kg)") == 3          # way-points 0, 1, 2 touch a loaded segment
+    assert out.count("with its payload (platform and load 1.5 kg)") == 3          # way-points 0, 1, 2 touch a loaded segment
     heavy = tmp_path / "heavy.toml"
     heavy.write_text(_scene(payload="12.0"))
     assert main(["check", str(heavy)]) == 1
     out = capsys.readouterr().out
-    assert "with its payload (13 kg)" in out and "UNREACHABLE" in out
+    assert "with its payload (platform and load 13 kg)" in out and "UNREACHABLE" in out
 
 
 def test_the_figure_names_the_mass_of_each_segment(planned):
