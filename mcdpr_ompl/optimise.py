@@ -21,7 +21,8 @@ which the plan keeps):
    into arcs, so the bases turn in place less and the platform path is smooth.
 
 A *direct compound motion* from configuration A to B: every base turns in place onto the line of
-its chord (forward or reverse, whichever turns less in all), then all bases drive their chords and
+its chord (forward or reverse, whichever turns less in all; forward only for the segments the sampling
+planner's ``dubins`` model planned), then all bases drive their chords and
 the platform moves along its straight line, simultaneously and linearly, then the bases turn in
 place to B's headings. The platform holds still during the turns. Steps stay within
 :data:`~mcdpr_ompl.smoothing.MAX_STEP`, :data:`~mcdpr_ompl.smoothing.MAX_PLATFORM_STEP` and
@@ -52,8 +53,8 @@ from .options import OptimiseOptions
 from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_STEP_DEG, RawPath, smooth_path, turn_samples
 from .timing import path_duration
 
-__all__ = ["OptimisedSegment", "optimise_segment", "direct_motion", "path_cost", "merge_turns", "flip_legs",
-           "relax_headings", "REVERSAL_PENALTY_S"]
+__all__ = ["OptimisedSegment", "optimise_segment", "direct_motion", "drives_in_reverse", "path_cost", "merge_turns",
+           "flip_legs", "relax_headings", "REVERSAL_PENALTY_S"]
 
 #: Extra cost of one drive reversal [s], beyond the stop the duration already counts.
 REVERSAL_PENALTY_S = 1.0
@@ -75,10 +76,12 @@ class OptimisedSegment:
     details: dict
 
 
-def direct_motion(a_bases: np.ndarray, a_plat: np.ndarray, b_bases: np.ndarray, b_plat: np.ndarray):
+def direct_motion(a_bases: np.ndarray, a_plat: np.ndarray, b_bases: np.ndarray, b_plat: np.ndarray, *,
+                  forward_only: bool = False):
     """The direct compound motion A -> B (module docstring), endpoints included.
 
     a_bases, b_bases : (4, 3); a_plat, b_plat : (3,).
+    forward_only : every base drives its chord forward (the sampling planner's ``dubins`` model).
     Returns bases (n, 4, 3) and platform (n, 3), n >= 2, row 0 = A and row -1 = B.
     """
     d = b_bases[:, :2] - a_bases[:, :2]
@@ -88,7 +91,7 @@ def direct_motion(a_bases: np.ndarray, a_plat: np.ndarray, b_bases: np.ndarray, 
     turn_fwd = np.abs(wrap_angle(chord - a_bases[:, 2])) + np.abs(wrap_angle(b_bases[:, 2] - chord))
     rev = wrap_angle(chord + np.pi)
     turn_rev = np.abs(wrap_angle(rev - a_bases[:, 2])) + np.abs(wrap_angle(b_bases[:, 2] - rev))
-    mid = np.where(moving, np.where(turn_rev < turn_fwd, rev, chord), a_bases[:, 2])
+    mid = np.where(moving, np.where((turn_rev < turn_fwd) & (not forward_only), rev, chord), a_bases[:, 2])
     parts_b, parts_p = [a_bases[None]], [a_plat[None]]
     # 1. turn onto the chords
     if np.abs(wrap_angle(mid - a_bases[:, 2])).max() > 0.0:
@@ -124,6 +127,14 @@ def path_cost(bases: np.ndarray, platform: np.ndarray, robot) -> float:
     if bases.shape[0] < 2:
         return 0.0
     return path_duration(bases, platform, robot) + REVERSAL_PENALTY_S * float(drive_reversals(bases).sum())
+
+
+def drives_in_reverse(bases: np.ndarray) -> bool:
+    """Whether some base translates against its heading between two samples (bases (T, 4, 3))."""
+    d = np.diff(bases[:, :, :2], axis=0)
+    heading = bases[:-1, :, 2] + 0.5 * wrap_angle(np.diff(bases[:, :, 2], axis=0))
+    along = d[..., 0] * np.cos(heading) + d[..., 1] * np.sin(heading)
+    return bool(((np.hypot(d[..., 0], d[..., 1]) > IN_PLACE_TOL) & (along < 0.0)).any())
 
 
 def _valid_at(evaluator: ValidityEvaluator, bases: np.ndarray, platform: np.ndarray, floor) -> np.ndarray:
@@ -318,14 +329,17 @@ def _leg_headings(yaw: np.ndarray, runs, sign, pinned: np.ndarray, kept: np.ndar
 
 
 def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
-                   floor: np.ndarray | None = None):
+                   floor: np.ndarray | None = None, *, forward_only: bool = False):
     """:func:`flip_legs` then :func:`merge_turns`, kept only if the cost (:func:`path_cost`) falls;
     returns bases, platform and the origin of each sample (see :func:`merge_turns`).
 
     ``floor`` (T,) [N]: an optional per-sample µ floor (e.g. each sample's segment minimum), so
-    that no changed sample falls below the margin its own part of the path was planned with."""
-    flipped = flip_legs(bases, platform, evaluator, robot, floor)
+    that no changed sample falls below the margin its own part of the path was planned with.
+    ``forward_only``: no leg is flipped (the ``dubins`` model drives forward), the turns are merged."""
     b0, p0, o0 = merge_turns(bases, platform, evaluator, floor)
+    if forward_only:
+        return b0, p0, o0
+    flipped = flip_legs(bases, platform, evaluator, robot, floor)
     if np.array_equal(flipped, bases):               # no leg flipped: nothing to compare
         return b0, p0, o0
     b1, p1, o1 = merge_turns(flipped, platform, evaluator, floor)
@@ -361,7 +375,8 @@ def _splice(bases, plat, i, j, nb, npl):
 
 
 def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, evaluator: ValidityEvaluator,
-                     rng: np.random.Generator, opts: OptimiseOptions, *, floor: float | None = None) -> OptimisedSegment:
+                     rng: np.random.Generator, opts: OptimiseOptions, *, floor: float | None = None,
+                     forward_only: bool = False) -> OptimisedSegment:
     """Post-optimise one valid segment (module docstring).
 
     Parameters
@@ -376,6 +391,9 @@ def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, ev
         to spare for a shorter path. A floor above some of the input's inner samples is kept only
         where the shortcuts remove all of them; otherwise the input comes back (``used`` False).
         Never below ``evaluator.mu_min``.
+    forward_only : the bases only drive forward (the sampling planner's ``dubins`` model): the
+        shortcuts drive their chords forward and a smoothed result that drives a base in reverse is
+        not kept; an input that already reverses is returned as it is.
 
     Returns
     -------
@@ -388,7 +406,7 @@ def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, ev
     details = {"floor": floor, "cost_before": cost0, "cost_after": cost0, "shortcuts": 0, "tries": 0,
                "smoothed": 0, "used": False}
     T = bases.shape[0]
-    if not opts.enabled or T < 3:
+    if not opts.enabled or T < 3 or (forward_only and drives_in_reverse(bases)):
         return OptimisedSegment(bases, platform, mu, details)
     tries = 0
     # 1. farthest reach
@@ -400,7 +418,7 @@ def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, ev
         took = False
         while gap >= opts.min_gap:
             j = i + gap
-            nb, npl = direct_motion(bases[i], platform[i], bases[j], platform[j])
+            nb, npl = direct_motion(bases[i], platform[i], bases[j], platform[j], forward_only=forward_only)
             tries += 1
             if _motion_ok(ev, nb, npl) and path_cost(nb, npl, robot) < path_cost(bases[i:j + 1], platform[i:j + 1], robot):
                 nodes_b.append(nb[1:])
@@ -427,7 +445,7 @@ def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, ev
         if j - i < 2:
             continue
         tries += 1
-        nb, npl = direct_motion(cb[i], cp[i], cb[j], cp[j])
+        nb, npl = direct_motion(cb[i], cp[i], cb[j], cp[j], forward_only=forward_only)
         if nb.shape[0] >= j - i + 1 and path_cost(nb, npl, robot) >= path_cost(cb[i:j + 1], cp[i:j + 1], robot):
             continue
         if not _motion_ok(ev, nb, npl):
@@ -457,7 +475,8 @@ def optimise_segment(bases: np.ndarray, platform: np.ndarray, mu: np.ndarray, ev
                 sb[0], sp[0], sb[-1], sp[-1] = cb[0], cp[0], cb[-1], cp[-1]
                 smu = ev.mu(sb, sp)
                 c3 = path_cost(sb, sp, robot)
-                if c3 < cost and ev.path_problem(sb, sp, np.concatenate([[np.inf], smu[1:-1], [np.inf]])) is None:
+                if (c3 < cost and not (forward_only and drives_in_reverse(sb))
+                        and ev.path_problem(sb, sp, np.concatenate([[np.inf], smu[1:-1], [np.inf]])) is None):
                     best_b, best_p, cost = sb, sp, c3
                     details["smoothed"] = int(sm.smoothed_spans.sum())
     best_mu = evaluator.mu(best_b, best_p)

@@ -226,7 +226,9 @@ class OmplOptions:
     planner : OMPL planner name, one of :data:`OMPL_PLANNERS`.
     time_limit [s] : wall-clock cap of one segment (None: no cap; not reproducible when it binds).
     iterations : iteration budget of each sub-problem's ``solve()`` (reproducible; None: none).
-    base_model : ``"reeds-shepp"`` (forward and backward) or ``"dubins"`` (forward only).
+    base_model : ``"reeds-shepp"`` (forward and backward) or ``"dubins"`` (forward only, and so is
+        the post-optimisation of the segments it plans; the bases may still turn in place where
+        pieces of path meet, as differential drives can).
     turning_radius [m] : minimum turning radius of the bases (>= 0.02).
     objective : ``"mu"`` (maximise the smallest µ), ``"length"`` or ``"mu+length"``.
     simplify : run OMPL's path simplifier (and the improvement rounds) on each solution.

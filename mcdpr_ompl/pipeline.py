@@ -255,7 +255,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     # the platform mass each segment is planned with: its own, or the next segment's where the bases it
     # left could not hold the next mass (a pick): that segment is planned again, ending where they can
     plan_robot, starts, sizes = list(robots), [], []
-    raws = []                         # per segment: the planner's output before the post-optimisation, c, robot
+    raws = []                         # per segment: the planner's output before the post-optimisation, c, robot,
+    #                                   forward only (a sampling rung with the dubins model)
     i = 0
     while i < n_seg:
         tell("segment", i)
@@ -355,11 +356,12 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         if opts.margin.enabled or len(levels) > 1 or len(rungs) > 1:
             out.details.update(mu_floor=tau, margin_trials=trials)
             out.times["margin_trials"] = sum(t.get("time_s", 0.0) for t in trials)
-        raw = (out.bases, out.platform, out.mu, c, rob)
+        forward = rung.options.planner == "ompl" and rung.options.ompl.base_model == "dubins"
+        raw = (out.bases, out.platform, out.mu, c, rob, forward)
         if opts.optimise.enabled:
             t0 = clock()
             opt = optimise_segment(out.bases, out.platform, out.mu, ValidityEvaluator(keeper(c, rob), opts.mu_min),
-                                   np.random.default_rng([opts.seed, i]), opts.optimise)
+                                   np.random.default_rng([opts.seed, i]), opts.optimise, forward_only=forward)
             out.bases, out.platform, out.mu = opt.bases, opt.platform, opt.mu
             out.details["optimise"] = opt.details
             out.times["optimise"] = clock() - t0
@@ -406,7 +408,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         seg_floor = np.full(int(seg.max()) + 1, np.inf)
         np.minimum.at(seg_floor, seg, mu)
         nb, npl, origin = relax_headings(bases, plat, ValidityEvaluator(keeper(min(used)), opts.mu_min),
-                                         scene.robot, floor=seg_floor[seg] - 1e-9)
+                                         scene.robot, floor=seg_floor[seg] - 1e-9,
+                                         forward_only=any(raw[5] for raw in raws))
         # a flipped leg changes headings only, and µ depends on them (the wheel contacts): recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = capacity_margin(nb, npl, checker.robot)
@@ -568,7 +571,7 @@ def _lower_to_plan_floor(records, raws, parts_b, parts_p, parts_seg, robots, kee
     """The second pass of the post-optimisation (:attr:`~.options.OptimiseOptions.plan_floor`).
 
     Each segment whose smallest µ lies above the plan's smallest is optimised again from the
-    planner's output (``raws``: bases, platform, µ, clearance, robot per segment) with the floor
+    planner's output (``raws``: bases, platform, µ, clearance, robot, forward only per segment) with the floor
     lowered to the plan's smallest µ, on its own seeded generator; the result replaces the segment
     in ``parts_b``, ``parts_p``, ``parts_seg`` (in place) where it costs less
     (:func:`~.optimise.path_cost`). Segments planned with another segment's platform mass keep
@@ -577,13 +580,14 @@ def _lower_to_plan_floor(records, raws, parts_b, parts_p, parts_seg, robots, kee
     """
     floor = min(r.mu_min for r in records)
     out = []
-    for i, (rec, (rb, rp, rmu, c, rob)) in enumerate(zip(records, raws)):
+    for i, (rec, (rb, rp, rmu, c, rob, forward)) in enumerate(zip(records, raws)):
         if rob != robots[i] or rec.mu_min <= floor + 1e-9 or "optimise" not in rec.details:
             out.append(rec)
             continue
         t0 = time.perf_counter()
         opt = optimise_segment(rb, rp, rmu, ValidityEvaluator(keeper(c, rob), opts.mu_min),
-                               np.random.default_rng([opts.seed, i, 1]), opts.optimise, floor=floor - 1e-9)
+                               np.random.default_rng([opts.seed, i, 1]), opts.optimise, floor=floor - 1e-9,
+                               forward_only=forward)
         # the first pass's result is the segment as it stands: its cost is on the record
         cost, cost_now = path_cost(opt.bases, opt.platform, rob), float(rec.details["optimise"]["cost_after"])
         used = bool(opt.details["used"]) and cost < cost_now and float(opt.mu.min()) >= floor - 1e-9

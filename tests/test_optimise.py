@@ -465,3 +465,76 @@ def test_flipped_legs_get_their_margin_recomputed():
     for r in plan.segments:
         assert r.mu_min == pytest.approx(float(s.mu[r.sample_start:r.sample_stop].min()), abs=1e-12)
     assert check_plan(plan, scene) == []
+
+
+def _forward_detour():
+    """A forward-only segment: every base faces east, drives 0.3 m east, turns to face west, drives
+    0.7 m west and turns east again (net 0.4 m west); the platform holds still above the start."""
+    from mcdpr_ompl.smoothing import turn_samples
+    b = _square((0.0, 0.0))
+    parts = [b[None]]
+
+    def drive(cur, dx, n):
+        out = np.repeat(cur[None], n, axis=0)
+        out[:, :, 0] += (np.arange(1, n + 1) / n * dx)[:, None]
+        return out
+
+    for dx, yaw in ((0.3, math.pi), (-0.7, 0.0)):
+        parts.append(drive(parts[-1][-1], dx, int(math.ceil(abs(dx) / 0.02))))
+        parts.append(turn_samples(parts[-1][-1], np.full(4, yaw)))
+    bases = np.concatenate(parts)
+    return bases, np.repeat(np.array([[0.0, 0.0, 0.8]]), bases.shape[0], axis=0)
+
+
+def test_forward_only_shortcuts_drive_forward_where_reversing_would_be_quicker():
+    """The dubins model's segments stay forward-only: the shortcut turns, drives its chord forward and
+    turns back, where the unconstrained one backs straight up (so the test can tell them apart)."""
+    from mcdpr_ompl.optimise import drives_in_reverse
+    bases, plat = _forward_detour()
+    ev = _evaluator()
+    mu = capacity_margin(bases, plat, ev.robot)
+    assert ev.path_problem(bases, plat, mu) is None and not drives_in_reverse(bases)
+    free = optimise_segment(bases, plat, mu, ev, np.random.default_rng(0), OptimiseOptions())
+    assert free.details["used"] and drives_in_reverse(free.bases)
+    fwd = optimise_segment(bases, plat, mu, ev, np.random.default_rng(0), OptimiseOptions(), forward_only=True)
+    assert fwd.details["used"] and not drives_in_reverse(fwd.bases)
+    assert np.array_equal(fwd.bases[-1], bases[-1]) and ev.path_problem(fwd.bases, fwd.platform, fwd.mu) is None
+    # independently of drives_in_reverse: every step's travel projected on the base's heading is >= 0
+    d = np.diff(fwd.bases[:, :, :2], axis=0)
+    yaw = fwd.bases[:-1, :, 2]
+    assert (d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)).min() >= -1e-12
+    lb, _ = path_lengths(fwd.bases, fwd.platform)
+    assert np.allclose(lb, 0.4) and path_cost(fwd.bases, fwd.platform, ev.robot) < path_cost(bases, plat, ev.robot)
+    # an input that already reverses comes back as it is
+    back = optimise_segment(free.bases, free.platform, free.mu, ev, np.random.default_rng(0), OptimiseOptions(),
+                            forward_only=True)
+    assert not back.details["used"] and back.bases is free.bases
+
+
+def test_a_dubins_plan_drives_forward_only_through_the_post_optimisation():
+    """--base-model dubins: the sampling planner's bases drive forward; the shared post-optimisation
+    (shortcuts, smoothing, the plan-wide heading pass) kept 314 steps in reverse before, none now."""
+    scene = parse_scene(OPEN_THREE)
+    opts = PlanOptions.from_scene(scene, planner="ompl", seed=1, ompl={"base_model": "dubins"},
+                                  margin={"enabled": False})
+    plan = plan_scene(scene, opts)
+    b = plan.samples.bases
+    d = np.diff(b[:, :, :2], axis=0)
+    yaw = b[:-1, :, 2] + 0.5 * np.angle(np.exp(1j * np.diff(b[:, :, 2], axis=0)))
+    along = d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)
+    assert (along[np.hypot(d[..., 0], d[..., 1]) > 1e-9] >= 0.0).all()
+    assert any(s.details["optimise"]["used"] for s in plan.segments)       # the post-optimisation did work
+    assert check_plan(plan, scene) == []
+
+
+OPEN_THREE = """
+name = "open-three"
+[floor]
+bounds = [-5.0, -5.0, 5.0, 5.0]
+[[waypoints]]
+position = [0.0, 0.0, 0.8]
+[[waypoints]]
+position = [1.2, 0.6, 0.8]
+[[waypoints]]
+position = [0.2, 1.2, 0.8]
+"""
