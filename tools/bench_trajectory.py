@@ -21,6 +21,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mcdpr_ompl.errors import PlanningFailed  # noqa: E402
 from mcdpr_ompl.pipeline import PlanOptions, plan_scene  # noqa: E402
 from mcdpr_ompl.plan import read_plan  # noqa: E402
 from mcdpr_ompl.scene import load_scene, parse_scene  # noqa: E402
@@ -73,7 +74,12 @@ def main(argv=None) -> int:
         at = text.index('task = "pick"') + len('task = "pick"')
         scene = parse_scene(text[:at] + f"\npayload = {args.payload!r}" + text[at:], "paper_fig4 + payload")
         t0 = time.perf_counter()
-        loaded = plan_scene(scene, PlanOptions.from_scene(scene, seed=0))
+        try:
+            loaded = plan_scene(scene, PlanOptions.from_scene(scene, seed=0))
+        except PlanningFailed as exc:
+            print(f"\ncase study with a {args.payload:g} kg payload from its pick to its place: no plan "
+                  f"({time.perf_counter() - t0:.1f} s): {exc}")
+            return 0
         t_plan = time.perf_counter() - t0
         masses = ", ".join(f"{r.details['platform_mass']:g}" for r in loaded.segments)
         print(f"\ncase study with a {args.payload:g} kg payload from its pick to its place: planned in {t_plan:.1f} s, "
