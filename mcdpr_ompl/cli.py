@@ -386,10 +386,12 @@ def _write_failed_run(partial, out, rrd) -> None:
     """Save what a failed run reached (``stats.success`` false), for debugging the scene: never a plan."""
     _write_outputs(partial, out, rrd)
     n = len(partial.segments)
-    for path, what in ((out, "record"), (rrd, "recording")):
-        if path is not None:
-            print(f"mcdpr: the failed run's {what} written to {path} (\"success\": false, {n} segment(s) solved "
-                  f"before the failure; not a plan: verify, export and plot refuse it)", file=sys.stderr)
+    if out is not None:
+        print(f"mcdpr: the failed run's record written to {out} (\"success\": false, {n} segment(s) solved before "
+              f"the failure; not a plan: verify and export refuse it, plot draws it with --force)", file=sys.stderr)
+    if rrd is not None:
+        print(f"mcdpr: the failed run's recording written to {rrd} ({n} segment(s) solved before the failure; "
+              f"`mcdpr replay {rrd}` shows it)", file=sys.stderr)
 
 
 def _quality_line(q) -> str:

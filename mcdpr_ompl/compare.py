@@ -65,7 +65,7 @@ import numpy as np
 from .campaign import Job, Outcome, RunStore, run_jobs
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker
-from .options import OBJECTIVES, OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
+from .options import OBJECTIVES, OMPL_PLANNERS, REFUSED_OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
 from .motion import path_lengths
 from .pipeline import plan_scene
 from .placement import mu_bound
@@ -106,8 +106,9 @@ def parse_planner_spec(spec: str) -> tuple[str, str | None]:
         if s == kind or s.startswith(kind + ":"):
             name = s[len(kind) + 1:].strip() if ":" in s else OmplOptions.planner
             if name not in OMPL_PLANNERS:
-                raise InputError(f"planner spec {spec!r}: unknown OMPL planner {name!r}; choose one of "
-                                 f"{', '.join(OMPL_PLANNERS)}")
+                why = REFUSED_OMPL_PLANNERS.get(name)
+                what = f"OMPL planner {name!r} is not supported: {why}" if why else f"unknown OMPL planner {name!r}"
+                raise InputError(f"planner spec {spec!r}: {what}; choose one of {', '.join(OMPL_PLANNERS)}")
             return kind, name
     raise InputError(f"planner spec {spec!r}: expected 'greedy', 'ompl:<Name>' (e.g. 'ompl:RRTConnect') or "
                      f"'auto' (the ladder, with the default OMPL planner; 'auto:<Name>' with another)")

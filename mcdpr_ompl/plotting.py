@@ -89,7 +89,7 @@ def _waypoint_groups(pa: Plan, tol: float = 0.05) -> list:
 def _waypoint_text(pa: Plan, group: list) -> str:
     def name(i):
         task = pa.tasks[i]
-        return f"P{i + 1}" + (f" {task}" if task else "")
+        return f"P{i}" + (f" {task}" if task else "")          # numbered from 0, as the CLI and the plan file
     if len(group) == 1:
         i = group[0]
         return f"{name(i)}\nz={pa.waypoints[i, 2]:.2f} m"
@@ -135,7 +135,7 @@ def _top_legend(ax, pa: Plan) -> None:
         labels.append(f"way-point: {task}" if task else "way-point")
     if len(pa.waypoints):
         handles.append(Line2D([], [], ls="none"))
-        labels.append("Pi: i-th way-point,\nz: platform height")
+        labels.append("Pi: way-point i (from 0),\nz: platform height")
     if not handles:
         return
     leg = ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.03, 1.0), borderaxespad=0.0, fontsize=7,
@@ -335,10 +335,11 @@ def _segment_rows(pa: Plan, i: int, seg) -> np.ndarray:
 
 
 def _segment_name(seg) -> str:
-    """"P1→P2", with the platform mass when the segment carried a payload ("P1→P2, 1.5 kg")."""
+    """"P0→P1" (way-points numbered from 0, as the CLI's "segment 0->1"), with the platform mass when the
+    segment carried a payload ("P0→P1, 1.5 kg")."""
     m = seg.details.get("platform_mass") if isinstance(seg.details, dict) else None
     mass = f", {float(m):g} kg" if isinstance(m, (int, float)) and not isinstance(m, bool) else ""
-    return f"P{seg.index + 1}→P{seg.to + 1}{mass}"
+    return f"P{seg.index}→P{seg.to}{mass}"
 
 
 def _planner_names(segs) -> str:

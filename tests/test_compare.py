@@ -260,6 +260,7 @@ def test_planner_specs():
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(planners=["ompl:NoSuchPlanner"]), "unknown OMPL planner"),
+    (dict(planners=["ompl:PRM"]), "'PRM' is not supported: it grows its roadmap"),   # the reason, as `mcdpr plan` gives it
     (dict(planners=["dijkstra"]), "expected 'greedy'"),
     (dict(planners=["greedy", "greedy"]), "duplicate"),
     (dict(planners=["ompl", "ompl:RRTConnect"]), "duplicate"),

@@ -270,6 +270,7 @@ def test_failed_run_record_and_recording_are_never_a_plan(tmp_path, capsys):
     assert rc == 1
     assert "segment 0" in err and "both way-points are reachable" in err and "budget used up" in err
     assert "Traceback" not in err
+    assert "plot draws it with --force" in err and f"mcdpr replay {rrd}" in err
     d = json.loads(out.read_text())
     assert d["stats"]["success"] is False and d["stats"]["validated"] is False
     f = d["stats"]["failure"]
@@ -284,6 +285,8 @@ def test_failed_run_record_and_recording_are_never_a_plan(tmp_path, capsys):
     assert main(["export", str(out), "-o", str(tmp_path / "t.csv")]) == 2
     assert main(["plot", str(out), "-o", str(tmp_path / "f.png")]) == 2
     assert not (tmp_path / "t.csv").exists() and not (tmp_path / "f.png").exists()
+    assert main(["plot", str(out), "-o", str(tmp_path / "f.png"), "--force"]) == 0      # as the message says
+    assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert read_plan(out).stats.success is False
 
 

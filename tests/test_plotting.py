@@ -372,7 +372,7 @@ def test_labels_cover_neither_each_other_nor_markers_nor_leave_the_axes(data, ki
 def test_labels_name_way_points_and_obstacles_with_units(plan):
     fig, r = _drawn(plan)
     texts = [t for t, _ in _label_boxes(_axes(fig, "top-view"), r)]
-    assert "P1 pick\nz=0.80 m" in texts
+    assert "P0 pick\nz=0.80 m" in texts
     assert "table-1\nh=0.75 m" in texts and "pillar\nh=2.00 m" in texts
 
 
@@ -383,8 +383,8 @@ def test_coincident_way_points_share_one_label(data):
     d["waypoints"] = wps.tolist()
     fig, r = _drawn(d)
     texts = [t for t, _ in _label_boxes(_axes(fig, "top-view"), r)]
-    assert f"P1 pick, z={wps[0, 2]:.2f} m\nP3 place, z={wps[2, 2]:.2f} m" in texts
-    assert not any(t.startswith("P3") for t in texts)
+    assert f"P0 pick, z={wps[0, 2]:.2f} m\nP2 place, z={wps[2, 2]:.2f} m" in texts
+    assert not any(t.startswith("P2") for t in texts)
 
 
 def _zero_line(ax):
@@ -404,7 +404,7 @@ def test_the_greedy_mu_panel_says_what_it_shows(plan):
     assert "Greedy base search" in title and "iteration" in title and "intermediate target" in title
     _zero_line(ax)
     (leg,) = [lg for lg in _all_legends(fig) if lg.get_gid() == "mu-greedy-legend"]
-    assert [t.get_text() for t in leg.get_texts()] == ["P1→P2", "P2→P3", "µ = 0 N (wrench-feasibility limit)"]
+    assert [t.get_text() for t in leg.get_texts()] == ["P0→P1", "P1→P2", "µ = 0 N (wrench-feasibility limit)"]
     lo, hi = ax.get_ylim()
     assert lo < 0.0 < hi
 
