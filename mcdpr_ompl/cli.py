@@ -568,7 +568,7 @@ def _cmd_compare(args) -> int:
                             iterations=pick("iterations", None), out_dir=out, seed=pick("seed", 0),
                             quiet=args.quiet, workers=pick("workers", 1), dask=args.dask,
                             run_timeout=pick("run_timeout", None), resume=args.resume, restart=args.restart,
-                            random=random, objective=pick("objective", None))
+                            random=random, objective=pick("objective", None), keep_plans=args.keep_plans)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
@@ -698,6 +698,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="folder for runs.jsonl, CSV, JSON, markdown and the OMPL benchmark logs")
     c.add_argument("--seed", type=_seed, help="first seed (runs use seed, seed + 1, ...; default 0)")
     c.add_argument("--quiet", action="store_true", help="no progress bar or line per finished run")
+    c.add_argument("--keep-plans", action="store_true",
+                   help="also write every verified plan to OUT/plans/<scene>_<planner>_seed<seed>.json (for "
+                        "verify, plot, export)")
     g = c.add_argument_group("campaigns")
     g.add_argument("--spec", metavar="FILE",
                    help="campaign file (TOML): scenes, random, planners, runs, seed, budgets, objective, "

@@ -70,6 +70,7 @@ from .motion import path_lengths
 from .pipeline import plan_scene
 from .placement import mu_bound
 from .quality import plan_quality
+from .plan import write_plan
 from .planfile import atomic_write_text
 from .random_scene import campaign_scenes
 from .scene import Scene, load_scene
@@ -77,7 +78,8 @@ from .statics import capacity_margin
 from .validation import scene_segment_robots, segment_margins, validate_samples
 
 __all__ = ["RunRecord", "ComparisonResult", "CampaignSpec", "parse_planner_spec", "run_comparison", "compare_main",
-           "run_identity", "load_campaign_spec", "execute_run", "OUTCOMES", "DEFAULT_PLANNERS", "RUNS_FILE"]
+           "run_identity", "load_campaign_spec", "execute_run", "plan_file_name", "OUTCOMES", "DEFAULT_PLANNERS",
+           "RUNS_FILE"]
 
 #: Outcomes of a run, in the order of the OMPL log's ``outcome`` enum (0, 1, 2, ...).
 OUTCOMES = ("solved", "failed", "invalid", "error", "timeout", "crashed")
@@ -457,7 +459,8 @@ def _ompl_log(res: ComparisonResult, scene: str) -> str:
 
 # ---------------------------------------------------------------------------------------------
 def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts: PlanOptions,
-             run: int, clock, bound: float = math.nan) -> RunRecord:
+             run: int, clock, bound: float = math.nan):
+    """The run's record and, where it verified, its plan (else None)."""
     n_seg = len(scene.waypoints) - 1
     base = dict(scene=scene.name, scene_path=str(scene.source), planner=spec, run=run, seed=int(opts.seed),
                 deterministic=kind == "greedy", segments=n_seg)
@@ -471,11 +474,11 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
         dt = clock() - t0
         segf = exc.segment if isinstance(exc.segment, int) else -1
         return RunRecord(**base, **empty, outcome="failed", success=False, time_s=dt,
-                         segments_solved=max(segf, 0), failure_segment=segf, failure_reason=str(exc.reason))
+                         segments_solved=max(segf, 0), failure_segment=segf, failure_reason=str(exc.reason)), None
     except Exception as exc:  # noqa: BLE001 — recorded as an "error" outcome (a bug), not hidden
         dt = clock() - t0
         return RunRecord(**base, **empty, outcome="error", success=False, time_s=dt, segments_solved=0,
-                         failure_segment=-1, failure_reason=f"{type(exc).__name__}: {exc}")
+                         failure_segment=-1, failure_reason=f"{type(exc).__name__}: {exc}"), None
     dt = clock() - t0
     try:
         s = plan.samples
@@ -504,17 +507,28 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
     except Exception as exc:  # noqa: BLE001 — an unreadable plan is an invalid plan
         ok, why, vals = False, f"re-check: unreadable plan ({type(exc).__name__}: {exc})", empty
     return RunRecord(**base, **vals, outcome="solved" if ok else "invalid", success=ok, time_s=dt,
-                     segments_solved=n_seg if ok else 0, failure_segment=-1, failure_reason=why)
+                     segments_solved=n_seg if ok else 0, failure_segment=-1, failure_reason=why), plan if ok else None
 
 
 def execute_run(scene: Scene, spec: str, kind: str, opts: PlanOptions, run: int,
-                bound: float = math.nan) -> RunRecord:
+                bound: float = math.nan, keep_plan: bool = False):
     """One run, self-contained (what a campaign worker executes): plan ``scene`` and re-check it.
 
     Builds its own :class:`~mcdpr_ompl.geometry.CollisionChecker`; ``bound`` is the scene's µ
     bound (:func:`mcdpr_ompl.placement.mu_bound`, computed once per scene by the caller).
+    Returns the :class:`RunRecord`; with ``keep_plan``, the pair (record, the
+    :class:`~mcdpr_ompl.plan.Plan` if it verified, else None), so that the client can write it.
     """
-    return _one_run(scene, CollisionChecker.from_scene(scene), spec, kind, opts, run, time.perf_counter, bound)
+    rec, plan = _one_run(scene, CollisionChecker.from_scene(scene), spec, kind, opts, run, time.perf_counter, bound)
+    return (rec, plan) if keep_plan else rec
+
+
+def plan_file_name(rec: RunRecord) -> str:
+    """Where ``--keep-plans`` puts a run's plan, inside ``OUT/plans``: ``<scene>_<planner>_seed<seed>.json``
+    (characters other than letters, digits, ``.``, ``-`` and ``+`` as ``-``)."""
+    def safe(text):
+        return re.sub(r"[^A-Za-z0-9.+-]", "-", text)
+    return f"{safe(rec.scene)}_{safe(rec.planner)}_seed{rec.seed}.json"
 
 
 def _canonical(v):
@@ -632,7 +646,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
                    progress: Progress | None = None, *, ompl: dict | None = None,
                    plan_options: PlanOptions | None = None, workers: int = 1, dask: str | None = None,
                    run_timeout: float | None = None, store: str | PathLike[str] | RunStore | None = None,
-                   resume: bool = False) -> ComparisonResult:
+                   resume: bool = False, plans_dir: str | PathLike[str] | None = None) -> ComparisonResult:
     """Plan every scene with every planner and re-check every plan.
 
     Parameters
@@ -660,6 +674,8 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
         every finished run is appended at once.
     resume : skip the runs whose identity the store already holds. Without it, a store that
         holds runs is an :class:`InputError` (nothing is overwritten).
+    plans_dir : write the plan of every run that verified there (:func:`plan_file_name`,
+        atomically, as it finishes; on a resume, the runs taken from the store are not planned again).
 
     Returns
     -------
@@ -739,11 +755,20 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     config["resumed_runs"] = len(done)
     todo = [j for j in jobs if j[0] not in done]
     bounds = {sc.name: mu_bound(sc) for sc in {j[1].name: j[1] for j in todo}.values()}
-    work = [Job(key, execute_run, (sc, spec, kind, opts, k, bounds[sc.name])) for key, sc, spec, kind, k, opts in todo]
+    keep = plans_dir is not None
+    if keep:
+        plans_dir = Path(plans_dir)
+        plans_dir.mkdir(parents=True, exist_ok=True)
+    work = [Job(key, execute_run, (sc, spec, kind, opts, k, bounds[sc.name], keep))
+            for key, sc, spec, kind, k, opts in todo]
 
     def finished(out: Outcome):
         sc, spec, kind, k, opts = by_key[out.key]
         rec = out.value if out.status == "done" else _lost_record(sc, spec, kind, k, int(opts.seed), out)
+        if keep and out.status == "done":
+            rec, plan = rec
+            if plan is not None:
+                write_plan(plans_dir / plan_file_name(rec), plan)
         if store is not None:
             store.append(_record_entry(out.key, rec, out.attempts))
         done[out.key] = rec
@@ -897,7 +922,7 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
                  out_dir: str | PathLike[str] | None = None, seed: int = 0, *, quiet: bool = False,
                  workers: int = 1, dask: str | None = None, run_timeout: float | None = None,
                  resume: bool = False, restart: bool = False, random: dict | None = None,
-                 objective: str | None = None) -> int:
+                 objective: str | None = None, keep_plans: bool = False) -> int:
     """The ``mcdpr compare`` command: run, print the table, write the results; returns 0 (130 if interrupted).
 
     Writes into ``out_dir`` (created if missing; default ``compare-out``): ``runs.jsonl`` (each
@@ -907,7 +932,8 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
     discards it first. ``random`` adds seeded random scenes (``{"count", "seed", ...}``, see
     :class:`CampaignSpec`). Progress: a bar on a terminal, else one line per run, none if
     ``quiet``. ``objective``: the sampling planners' optimisation objective (one of
-    :data:`~mcdpr_ompl.options.OBJECTIVES`; None: the default, ``mu``). Bad input raises :class:`InputError` (exit 2 in the CLI); a KeyboardInterrupt
+    :data:`~mcdpr_ompl.options.OBJECTIVES`; None: the default, ``mu``). ``keep_plans``: every verified
+    plan is also written to ``OUT/plans/`` (:func:`plan_file_name`). Bad input raises :class:`InputError` (exit 2 in the CLI); a KeyboardInterrupt
     (Ctrl-C, or SIGTERM turned into one by the CLI) stops the campaign: the finished runs stay in
     ``runs.jsonl`` and 130 is returned.
     """
@@ -925,7 +951,8 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
     try:
         res = run_comparison(scenes, planners, runs, time_limit, iterations, seed, progress, workers=workers,
                              dask=dask, run_timeout=run_timeout, store=store, resume=resume,
-                             ompl=None if objective is None else {"objective": objective})
+                             ompl=None if objective is None else {"objective": objective},
+                             plans_dir=out / "plans" if keep_plans else None)
     except KeyboardInterrupt:
         progress.close()
         n = len(store.load())
@@ -940,6 +967,8 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
     print(res.markdown_table(), end="")
     if res.config.get("resumed_runs"):
         print(f"resumed: {res.config['resumed_runs']} of {len(res.rows)} runs were taken from {store.path}")
+    if keep_plans:
+        paths.append(out / "plans")
     print("written: " + ", ".join(str(p) for p in paths + logs))
     print(f"OMPL database: ompl_benchmark_statistics {out / 'ompl'}/*.log -d {out / 'benchmark.db'}")
     return 0

@@ -217,6 +217,32 @@ def test_compare_main_writes_everything_and_one_log_per_scene(tmp_path, capsys):
         con.close()
 
 
+def test_keep_plans_writes_each_verified_plan_and_nothing_for_a_failed_run(tmp_path, capsys):
+    """--keep-plans: one file per verified run, checked by the independent oracle, whose samples give the
+    row's µ min; none for the run that failed; on a resume nothing is planned or written again."""
+    from mcdpr_ompl.cli import main
+    from mcdpr_ompl.plan import read_plan
+    out = tmp_path / "out"
+    args = ["compare", str(OPEN), str(INFEASIBLE / "waypoint_in_pillar.toml"), "--planners", "greedy,ompl:RRTConnect",
+            "--runs", "2", "--iterations", "400", "--keep-plans", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    rows = json.loads((out / "comparison.json").read_text())["rows"]
+    kept = sorted(p.name for p in (out / "plans").iterdir())
+    from types import SimpleNamespace
+    name = {id(r): compare_mod.plan_file_name(SimpleNamespace(**r)) for r in rows}
+    assert kept == sorted(name[id(r)] for r in rows if r["success"])
+    assert kept == ["open-floor_greedy_seed0.json", "open-floor_ompl-RRTConnect_seed0.json",
+                    "open-floor_ompl-RRTConnect_seed1.json"]
+    for r in rows:
+        if r["success"]:
+            plan = read_plan(out / "plans" / name[id(r)])
+            assert check_plan(plan, load_scene(OPEN)) == []
+            assert plan.samples.mu.min() == pytest.approx(r["mu_min"], abs=1e-9)
+    stamp = {p.name: p.stat().st_mtime_ns for p in (out / "plans").iterdir()}
+    assert main(args + ["--resume"]) == 0
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "plans").iterdir()} == stamp
+
+
 # ------------------------------------------------------------------ outcomes that must be recorded faithfully
 def test_a_corrupted_plan_is_recorded_invalid_not_success(monkeypatch):
     real = compare_mod.plan_scene
