@@ -14,6 +14,7 @@ bound is computed once per scene.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -83,4 +84,11 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    if "ompl" in sys.modules:
+        # as the mcdpr command does: no interpreter teardown, so no nanobind "leaked instance" report for
+        # the OMPL objects BIT* keeps alive until exit (every row is printed and flushed by then)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
