@@ -210,9 +210,13 @@ class _PlanProgress:
     """Progress of `mcdpr plan` on stderr, from the pipeline's events.
 
     On a terminal: one live line (segments done, the step inside the current segment, elapsed time
-    and an estimate of the time left). Otherwise: one line per solved segment. After a failure,
-    :meth:`report_solved` lists the segments that were solved before it.
+    and an estimate of the time left). Otherwise: one line per solved segment, and a "still
+    planning" line at the segment's next step once :data:`HEARTBEAT_S` passed without a line. After a
+    failure, :meth:`report_solved` lists the segments that were solved before it.
     """
+
+    #: Seconds without a line after which a log (not a terminal) gets a "still planning" line.
+    HEARTBEAT_S = 30.0
 
     def __init__(self, label: str, n_segments: int, stream=None):
         from .recording import ProgressBar
@@ -221,6 +225,7 @@ class _PlanProgress:
         self.bar = ProgressBar(n_segments, label=label, stream=self.stream, min_interval=0.2)
         self.solved = []
         self.offset = 0.0            # elapsed time [s] at a restart (auto's whole-plan fallback)
+        self.last_line = 0.0         # elapsed time [s] of the last line printed (no terminal)
 
     def __call__(self, ev) -> None:
         if ev.kind == "segment-done":
@@ -230,6 +235,7 @@ class _PlanProgress:
             if not self.bar.active:
                 print(f"segment {r.index}->{r.to} solved by {r.planner}: µ min {r.mu_min:.2f} N, "
                       f"{ev.elapsed:.1f} s elapsed", file=self.stream, flush=True)
+                self.last_line = ev.elapsed
             self.bar.note = f"{ev.elapsed:.1f} s"
             self.bar(ev.segment + 1)
             return
@@ -240,8 +246,16 @@ class _PlanProgress:
                 from .recording import ProgressBar
                 self.bar = ProgressBar(ev.n_segments, label=self.bar.label, stream=self.stream, min_interval=0.2)
             print(f"{ev.message} ({ev.elapsed:.1f} s elapsed)", file=self.stream, flush=True)
+            self.last_line = ev.elapsed
             return
-        if not self.bar.active or ev.kind not in ("segment", "step"):
+        if ev.kind not in ("segment", "step"):
+            return
+        if not self.bar.active:
+            if ev.kind == "step" and ev.elapsed - self.last_line >= self.HEARTBEAT_S:
+                step = f" ({ev.what} {ev.done + 1}/{ev.total})" if ev.total else ""
+                print(f"segment {ev.segment}->{ev.segment + 1}: still planning{step}, {ev.elapsed:.1f} s elapsed",
+                      file=self.stream, flush=True)
+                self.last_line = ev.elapsed
             return
         frac = (ev.segment + (ev.done / ev.total if ev.total else 0.0)) / max(ev.n_segments, 1)
         eta = f", about {(ev.elapsed - self.offset) * (1 - frac) / frac:.0f} s left" if frac > 0.02 else ""

@@ -267,6 +267,23 @@ def test_an_ascii_terminal_gets_mu_instead_of_a_crash():
     assert r.returncode == 0 and "best mu" in r.stdout
 
 
+def test_a_log_hears_from_a_long_segment_every_half_minute():
+    """Without a terminal, a segment whose steps take long gets a "still planning" line once 30 s have
+    passed without a line (and not before), then again 30 s after that one."""
+    import io
+
+    from mcdpr_ompl.cli import _PlanProgress
+    from mcdpr_ompl.task import ProgressEvent
+    out = io.StringIO()
+    prog = _PlanProgress("test", 2, stream=out)
+    prog(ProgressEvent("segment", 0, 2, 0.0))
+    for t, k in ((5.0, 0), (20.0, 1), (31.0, 2), (45.0, 3), (62.0, 4)):
+        prog(ProgressEvent("step", 0, 2, t, done=k, total=9, what="attempt"))
+    lines = out.getvalue().splitlines()
+    assert lines == ["segment 0->1: still planning (attempt 3/9), 31.0 s elapsed",
+                     "segment 0->1: still planning (attempt 5/9), 62.0 s elapsed"]
+
+
 def test_a_reader_that_closes_the_pipe_loses_the_printout_not_the_plan(tmp_path):
     """`mcdpr plan ... | head -1`: the summary meets a closed pipe; the plan is still written, the exit
     code is success, and nothing about a broken pipe reaches the user."""
