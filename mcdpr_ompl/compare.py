@@ -753,6 +753,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     by_key = {key: (sc, spec, kind, k, opts) for key, sc, spec, kind, k, opts in jobs}
     done: dict[str, RunRecord] = {key: _record_from_entry(recorded[key]) for key in by_key if key in recorded}
     config["resumed_runs"] = len(done)
+    config["other_runs"] = sum(1 for key in recorded if key not in by_key)
     todo = [j for j in jobs if j[0] not in done]
     bounds = {sc.name: mu_bound(sc) for sc in {j[1].name: j[1] for j in todo}.values()}
     keep = plans_dir is not None
@@ -967,6 +968,9 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
     print(res.markdown_table(), end="")
     if res.config.get("resumed_runs"):
         print(f"resumed: {res.config['resumed_runs']} of {len(res.rows)} runs were taken from {store.path}")
+    if res.config.get("other_runs"):
+        print(f"note: {store.path} also holds {res.config['other_runs']} run(s) of other scenes, planners or options; "
+              "they stay there but are not in these tables")
     if keep_plans:
         paths.append(out / "plans")
     print("written: " + ", ".join(str(p) for p in paths + logs))

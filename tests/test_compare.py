@@ -239,8 +239,14 @@ def test_keep_plans_writes_each_verified_plan_and_nothing_for_a_failed_run(tmp_p
             assert check_plan(plan, load_scene(OPEN)) == []
             assert plan.samples.mu.min() == pytest.approx(r["mu_min"], abs=1e-9)
     stamp = {p.name: p.stat().st_mtime_ns for p in (out / "plans").iterdir()}
+    capsys.readouterr()
     assert main(args + ["--resume"]) == 0
     assert {p.name: p.stat().st_mtime_ns for p in (out / "plans").iterdir()} == stamp
+    assert "also holds" not in capsys.readouterr().out
+    # a resume with fewer planners: the other runs stay in runs.jsonl, and the command says so
+    assert main([a if a != "greedy,ompl:RRTConnect" else "greedy" for a in args] + ["--resume"]) == 0
+    assert "also holds 4 run(s) of other scenes, planners or options" in capsys.readouterr().out
+    assert len((out / "runs.jsonl").read_text().splitlines()) == 6
 
 
 # ------------------------------------------------------------------ outcomes that must be recorded faithfully
