@@ -293,6 +293,9 @@ def _warn_unused_flags(args) -> None:
         if planner != args.planner and args.planner != "auto" and v not in (None, False):
             print(f"mcdpr: warning: {flag} applies to --planner {planner} only; ignored with --planner {args.planner}",
                   file=sys.stderr)
+    if args.planner == "auto" and getattr(args, "base_model", None) == "dubins":
+        print("mcdpr: warning: --base-model dubins shapes the sampling rungs of --planner auto only; the segments "
+              "its greedy rung solves may drive in reverse", file=sys.stderr)
 
 
 def _cmd_plan(args) -> int:
@@ -756,6 +759,8 @@ def _streams_fall_back_to_ascii() -> None:
     import codecs
     codecs.register_error("mcdpr_mu", _mu_fallback)
     for stream in (sys.stdout, sys.stderr):
+        if stream is None:                  # closed at start-up (`mcdpr ... >&-`): print() writes nothing
+            continue
         try:
             "µ".encode(stream.encoding or "ascii")
         except (UnicodeEncodeError, LookupError):
@@ -833,7 +838,7 @@ def run() -> None:
     written, closed and renamed by then): nanobind would otherwise print "leaked instance"
     reports for OMPL objects that BIT* keeps alive until exit, harmless but alarming.
     """
-    sys.stdout, sys.stderr = _PipeSafe(sys.stdout), _PipeSafe(sys.stderr)
+    sys.stdout, sys.stderr = (None if s is None else _PipeSafe(s) for s in (sys.stdout, sys.stderr))
     code = main()
     if "ompl" in sys.modules:
         sys.stdout.flush()

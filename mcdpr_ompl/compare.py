@@ -284,8 +284,11 @@ class ComparisonResult:
             budget.append(f"{res['iterations']} iterations per sub-problem")
         if res.get("time_limit") is not None:
             budget.append(f"{res['time_limit']:g} s per segment")
-        if res.get("objective") is not None:
-            budget.append(f"objective {res['objective']}")
+        # the objective each scene's runs used (a scene's [planner.ompl] table may set its own)
+        objectives = sorted({str(i["ompl_resolved"].get("objective")) for i in (self.scene_info or {}).values()
+                             if "ompl_resolved" in i} or ({str(res["objective"])} if res.get("objective") else set()))
+        if objectives:
+            budget.append(f"objective {' / '.join(objectives)}")
         note = []
         if "greedy" in self.planners:
             note.append("Greedy is deterministic: one run per scene.")
@@ -523,12 +526,14 @@ def execute_run(scene: Scene, spec: str, kind: str, opts: PlanOptions, run: int,
     return (rec, plan) if keep_plan else rec
 
 
-def plan_file_name(rec: RunRecord) -> str:
-    """Where ``--keep-plans`` puts a run's plan, inside ``OUT/plans``: ``<scene>_<planner>_seed<seed>.json``
-    (characters other than letters, digits, ``.``, ``-`` and ``+`` as ``-``)."""
+def plan_file_name(rec: RunRecord, key: str) -> str:
+    """Where ``--keep-plans`` puts a run's plan, inside ``OUT/plans``:
+    ``<scene>_<planner>_seed<seed>_<id>.json``, ``<id>`` the first 8 hex digits of the run's identity
+    ``key`` (:func:`run_identity`: two runs never share a file, whatever their scene names), characters
+    other than letters, digits, ``.``, ``-`` and ``+`` as ``-``."""
     def safe(text):
         return re.sub(r"[^A-Za-z0-9.+-]", "-", text)
-    return f"{safe(rec.scene)}_{safe(rec.planner)}_seed{rec.seed}.json"
+    return f"{safe(rec.scene)}_{safe(rec.planner)}_seed{rec.seed}_{key[:8]}.json"
 
 
 def _canonical(v):
@@ -769,7 +774,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
         if keep and out.status == "done":
             rec, plan = rec
             if plan is not None:
-                write_plan(plans_dir / plan_file_name(rec), plan)
+                write_plan(plans_dir / plan_file_name(rec, out.key), plan)
         if store is not None:
             store.append(_record_entry(out.key, rec, out.attempts))
         done[out.key] = rec
@@ -948,6 +953,9 @@ def compare_main(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLANNE
     if restart:
         _scenes(scenes)          # bad input is reported before anything is discarded
         store.clear()
+        if (out / "plans").is_dir():       # the plans --keep-plans wrote for the discarded runs
+            for p in (out / "plans").glob("*.json"):
+                p.unlink()
     progress = _Progress(quiet)
     try:
         res = run_comparison(scenes, planners, runs, time_limit, iterations, seed, progress, workers=workers,

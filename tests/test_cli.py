@@ -267,6 +267,23 @@ def test_an_ascii_terminal_gets_mu_instead_of_a_crash():
     assert r.returncode == 0 and "best mu" in r.stdout
 
 
+def test_a_closed_standard_output_is_no_traceback():
+    """`mcdpr check SCENE >&-`: nothing to print to, the command still runs and says nothing of it."""
+    import os
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "mcdpr_ompl.cli", "check", str(OPEN), "--samples", "100"],
+                       stderr=subprocess.PIPE, text=True, cwd=ROOT, preexec_fn=lambda: os.close(1), timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr
+
+
+def test_auto_warns_that_dubins_shapes_its_sampling_rungs_only(capsys):
+    rc = main(["plan", str(INFEASIBLE / "waypoint_in_pillar.toml"), "--planner", "auto", "--base-model", "dubins"])
+    assert rc == 1
+    assert "--base-model dubins shapes the sampling rungs of --planner auto only" in capsys.readouterr().err
+
+
 def test_a_log_hears_from_a_long_segment_every_half_minute():
     """Without a terminal, a segment whose steps take long gets a "still planning" line once 30 s have
     passed without a line (and not before), then again 30 s after that one."""

@@ -218,26 +218,27 @@ def test_compare_main_writes_everything_and_one_log_per_scene(tmp_path, capsys):
 
 
 def test_keep_plans_writes_each_verified_plan_and_nothing_for_a_failed_run(tmp_path, capsys):
-    """--keep-plans: one file per verified run, checked by the independent oracle, whose samples give the
-    row's µ min; none for the run that failed; on a resume nothing is planned or written again."""
+    """--keep-plans: one file per verified run, named after its identity in runs.jsonl, checked by the
+    independent oracle, whose samples give the run's µ min; none for the runs that failed; on a resume
+    nothing is planned or written again; --restart removes the old files."""
     from mcdpr_ompl.cli import main
     from mcdpr_ompl.plan import read_plan
     out = tmp_path / "out"
     args = ["compare", str(OPEN), str(INFEASIBLE / "waypoint_in_pillar.toml"), "--planners", "greedy,ompl:RRTConnect",
             "--runs", "2", "--iterations", "400", "--keep-plans", "--out", str(out), "--quiet"]
     assert main(args) == 0
-    rows = json.loads((out / "comparison.json").read_text())["rows"]
+    entries = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    recs = [(e["id"], compare_mod._record_from_entry(e)) for e in entries]
     kept = sorted(p.name for p in (out / "plans").iterdir())
-    from types import SimpleNamespace
-    name = {id(r): compare_mod.plan_file_name(SimpleNamespace(**r)) for r in rows}
-    assert kept == sorted(name[id(r)] for r in rows if r["success"])
-    assert kept == ["open-floor_greedy_seed0.json", "open-floor_ompl-RRTConnect_seed0.json",
-                    "open-floor_ompl-RRTConnect_seed1.json"]
-    for r in rows:
-        if r["success"]:
-            plan = read_plan(out / "plans" / name[id(r)])
+    assert kept == sorted(compare_mod.plan_file_name(r, key) for key, r in recs if r.success)
+    assert [k.rsplit("_", 1)[0] for k in kept] == ["open-floor_greedy_seed0", "open-floor_ompl-RRTConnect_seed0",
+                                                  "open-floor_ompl-RRTConnect_seed1"]
+    for key, r in recs:
+        if r.success:
+            assert (out / "plans" / f"{r.scene}_{r.planner.replace(':', '-')}_seed{r.seed}_{key[:8]}.json").is_file()
+            plan = read_plan(out / "plans" / compare_mod.plan_file_name(r, key))
             assert check_plan(plan, load_scene(OPEN)) == []
-            assert plan.samples.mu.min() == pytest.approx(r["mu_min"], abs=1e-9)
+            assert plan.samples.mu.min() == pytest.approx(r.mu_min, abs=1e-9)
     stamp = {p.name: p.stat().st_mtime_ns for p in (out / "plans").iterdir()}
     capsys.readouterr()
     assert main(args + ["--resume"]) == 0
@@ -247,6 +248,9 @@ def test_keep_plans_writes_each_verified_plan_and_nothing_for_a_failed_run(tmp_p
     assert main([a if a != "greedy,ompl:RRTConnect" else "greedy" for a in args] + ["--resume"]) == 0
     assert "also holds 4 run(s) of other scenes, planners or options" in capsys.readouterr().out
     assert len((out / "runs.jsonl").read_text().splitlines()) == 6
+    # --restart discards the runs and their plans; only this campaign's are there after it
+    assert main([a if a != "greedy,ompl:RRTConnect" else "greedy" for a in args] + ["--restart"]) == 0
+    assert [p.name for p in (out / "plans").iterdir()] == [kept[0]]
 
 
 # ------------------------------------------------------------------ outcomes that must be recorded faithfully
@@ -417,3 +421,14 @@ def test_quality_columns_agree_with_the_plans(comparison):
     assert rec.drive_reversals >= 0 and rec.clearance_base_base > 0
     md = comparison.markdown_table()
     assert "µ min / bound" in md and "reversals" in md
+
+
+def test_the_table_names_the_objective_a_scene_table_sets(tmp_path):
+    """A scene's [planner.ompl] objective is what its runs use, and what the table's note names."""
+    scene = tmp_path / "open_length.toml"
+    scene.write_text(OPEN.read_text() + '\n[planner.ompl]\nobjective = "length"\n')
+    res = run_comparison([scene], ["ompl:RRTConnect"], runs=1, iterations=300, seed=1)
+    assert res.scene_info["open-floor"]["ompl_resolved"]["objective"] == "length"
+    assert "objective length." in res.markdown_table()
+    res = run_comparison([OPEN], ["ompl:RRTConnect"], runs=1, iterations=300, seed=1)
+    assert "objective mu." in res.markdown_table()
