@@ -108,6 +108,11 @@ def _cmd_check(args) -> int:
     print(f"  floor      [{xmin:g}, {ymin:g}] – [{xmax:g}, {ymax:g}] m ({xmax - xmin:g} m × {ymax - ymin:g} m)")
     tall = sum(o.height >= scene.robot.exit_height for o in scene.obstacles)
     print(f"  obstacles  {len(scene.obstacles)} ({tall} at or above the exit height {scene.robot.exit_height:g} m)")
+    outside = [o.name for o in scene.obstacles
+               if o.center[0] + o.radius <= xmin or o.center[0] - o.radius >= xmax
+               or o.center[1] + o.radius <= ymin or o.center[1] - o.radius >= ymax]
+    if outside:
+        print(f"             entirely outside the floor, so without effect: {', '.join(outside)}")
     print(f"  way-points {len(scene.waypoints)}")
     unreachable = []
     best = []

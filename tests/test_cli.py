@@ -66,6 +66,19 @@ def test_cli_check_exit_codes(capsys):
     assert "UNREACHABLE" in capsys.readouterr().out
 
 
+def test_check_names_obstacles_entirely_outside_the_floor(tmp_path, capsys):
+    """An obstacle wholly beyond the floor bounds is legal but has no effect: `check` says so (and only of it)."""
+    scene = tmp_path / "outside.toml"
+    scene.write_text(OPEN.read_text() + '\n[[obstacles]]\nname = "far-post"\ncenter = [40.0, 1.0]\nradius = 0.3\n'
+                     'height = 2.0\n[[obstacles]]\nname = "edge-post"\ncenter = [0.1, 1.0]\nradius = 0.3\n'
+                     'height = 2.0\n')
+    assert main(["check", str(scene), "--samples", "300"]) in (0, 1)
+    out = capsys.readouterr().out
+    assert "entirely outside the floor, so without effect: far-post\n" in out
+    assert main(["check", str(OPEN), "--samples", "300"]) == 0
+    assert "outside the floor" not in capsys.readouterr().out
+
+
 def test_cli_plan_writes_a_recording_of_the_plan(tmp_path):
     from rerun.chunk import RrdReader
     plan_path, rrd_path = tmp_path / "p.json", tmp_path / "p.rrd"
