@@ -377,6 +377,39 @@ def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_thre
     assert "lift" not in kept.details and np.array_equal(kept.platform, plat)
 
 
+def test_the_lift_tries_a_failed_threshold_again_once_the_path_has_risen_towards_it(tmp_path, monkeypatch):
+    """A threshold that failed from a low path (here: a stretch planner out of time at 4 N) is tried once
+    more after the bisection below it raised the path at least half-way to it: fewer, shorter stretches
+    lie below it then. The dip of the test above, with the first try at 4 N made to fail."""
+    import time
+    from mcdpr_ompl.sampling import planner as planner_module
+    from mcdpr_ompl.sampling.planner import OmplSegmentPlanner
+    from mcdpr_ompl.task import SegmentPlan, SegmentTask, Status
+    p0, via, p1 = np.array([2.8, 3.0, 0.8]), np.array([3.0, 2.6, 0.8]), np.array([3.2, 3.0, 0.8])
+    scene = _two_waypoint_scene(tmp_path, p0, p1, SQUARE_START)
+    opts = PlanOptions(planner="ompl", seed=3, timings=False, clearance=0.03, ompl={"iterations": 3000})
+    planner = OmplSegmentPlanner(scene, opts, CollisionChecker.from_scene(scene))
+    real_lifted, calls = planner_module._lifted, []
+
+    def first_four_fails(bases, plat, mu, at_tau, *args, **kw):
+        calls.append(at_tau.mu_min)
+        if at_tau.mu_min == 4.0 and calls.count(4.0) == 1:
+            return None, "time limit"
+        return real_lifted(bases, plat, mu, at_tau, *args, **kw)
+    monkeypatch.setattr(planner_module, "_lifted", first_four_fails)
+    leg = lambda a, b: a + np.linspace(0.0, 1.0, 60)[:, None] * (b - a)        # noqa: E731
+    plat = np.concatenate([leg(p0, via), leg(via, p1)[1:]])
+    bases = np.repeat(np.asarray(SQUARE_START)[None], plat.shape[0], axis=0)
+    mu = capacity_margin(bases, plat, scene.robot)
+    task = SegmentTask(0, bases[0], p0, p1, scene, opts, time.perf_counter, lift_to=(4.0,))
+    out = planner._lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()), planner.strict)
+    tries = out.details["lift"]["tries"]
+    assert calls[0] == 4.0 and calls[-1] == 4.0 and calls.count(4.0) == 2
+    assert tries[0] == {"mu_floor": 4.0, "reason": "time limit"} and tries[-1] == {"mu_floor": 4.0, "reason": "lifted"}
+    assert tries[1]["mu_floor"] == pytest.approx(0.5 * (mu.min() + 4.0)) and tries[1]["reason"] == "lifted"
+    assert out.details["lift"]["reached"] == 4.0 and (capacity_margin(out.bases, out.platform, scene.robot) > 4.0).all()
+
+
 def _parked_path(a, b, n=60):
     """The square of bases parked while the platform moves straight from a to b in n samples."""
     plat = np.asarray(a) + np.linspace(0.0, 1.0, n)[:, None] * (np.asarray(b) - np.asarray(a))

@@ -145,7 +145,10 @@ class OmplSegmentPlanner:
         fails (its stretches do not all succeed, or its spliced path fails the re-check at τ), the
         lift bisects: the next threshold lies half-way between the path's smallest µ and the lowest
         threshold that failed, until ``LIFT_FAILURES`` thresholds have failed or that step is less
-        than ``LIFT_HALF_GAP`` of the failed threshold; the segment keeps the last path that passed. Each threshold gets the
+        than ``LIFT_HALF_GAP`` of the failed threshold; then the lowest threshold that failed is tried
+        once more if the path has since risen at least half-way to it from where it stood when that
+        threshold failed (fewer, shorter stretches lie below it now). The segment keeps the last
+        path that passed. Each threshold gets the
         quick budget of the raised tries in iterations (``margin.trial_iterations`` per stretch) and
         ``LIFT_TIME_FACTOR`` times their time (``margin.trial_time_limit``) in all, with
         :data:`LIFT_PLANNER` whatever the segment's planner."""
@@ -160,6 +163,7 @@ class OmplSegmentPlanner:
         reached, tries = None, []
         levels = sorted(float(t) for t in task.lift_to)
         failed, hi = 0, None          # hi: the lowest threshold that failed
+        mu_at_hi, retried = None, False
         j = 0
         while j < len(levels):
             tau = levels[j]
@@ -176,7 +180,9 @@ class OmplSegmentPlanner:
                 why = ValidityEvaluator(self.evaluator.checker, tau).path_problem(new_b, new_p, new_mu)
             if new_b is None or why:
                 tries.append({"mu_floor": tau, "reason": new_p if new_b is None else f"re-check: {why}"})
-                failed, hi = failed + 1, tau
+                if hi is None or tau <= hi:
+                    mu_at_hi = float(mu.min())
+                failed, hi = failed + 1, tau if hi is None else min(hi, tau)
             else:
                 b, plat, mu, reached = new_b, new_p, new_mu, tau
                 tries.append({"mu_floor": tau, "reason": "lifted"})
@@ -186,6 +192,12 @@ class OmplSegmentPlanner:
             # threshold that failed, until LIFT_FAILURES thresholds failed or the gap is small
             mid = 0.5 * (float(mu.min()) + hi)
             if failed >= LIFT_FAILURES or mid - float(mu.min()) < LIFT_HALF_GAP * hi:
+                # the lowest failed threshold once more, if the path has since risen at least half-way
+                # to it: fewer and shorter stretches lie below it now
+                if not retried and float(mu.min()) >= 0.5 * (mu_at_hi + hi):
+                    retried = True
+                    levels[j:] = [hi]
+                    continue
                 break
             levels[j:] = [mid]
         if reached is None and not tries:
