@@ -165,7 +165,7 @@ def test_the_figure_names_the_mass_of_each_segment(planned):
     sc, plan = planned
     fig, _ = _drawn(plan, dpi=80)
     texts = {t.get_text() for leg in _all_legends(fig) for t in leg.get_texts()}
-    assert {"P1→P2, 1.5 kg", "P2→P3, 1.5 kg", "P3→P4, 1 kg"} <= texts
+    assert {"P0→P1, 1.5 kg", "P1→P2, 1.5 kg", "P2→P3, 1 kg"} <= texts
 
 
 def test_a_payload_on_every_segment_is_planned_and_checked_with_it():
