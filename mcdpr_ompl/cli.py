@@ -835,21 +835,26 @@ class _PipeSafe:
         return getattr(self._stream, name)
 
 
-def run() -> None:
-    """The ``mcdpr`` console script: :func:`main`, then exit with its code.
-
-    Standard output and error survive a reader that closes the pipe (:class:`_PipeSafe`). Once
-    OMPL was loaded the process ends without the interpreter's teardown (every output is
-    written, closed and renamed by then): nanobind would otherwise print "leaked instance"
-    reports for OMPL objects that BIT* keeps alive until exit, harmless but alarming.
-    """
-    sys.stdout, sys.stderr = (None if s is None else _PipeSafe(s) for s in (sys.stdout, sys.stderr))
-    code = main()
+def exit_process(code: int) -> None:
+    """End the process with ``code``. Once OMPL was loaded, without the interpreter's teardown (the
+    standard streams flushed first; every output must be written, closed and renamed by then):
+    nanobind would otherwise print "leaked instance" reports for OMPL objects that BIT* keeps alive
+    until exit, harmless but alarming. Used by the ``mcdpr`` command and the benchmark tools."""
     if "ompl" in sys.modules:
-        sys.stdout.flush()
-        sys.stderr.flush()
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:          # closed at start-up: nothing to flush
+                stream.flush()
         os._exit(code)
     sys.exit(code)
+
+
+def run() -> None:
+    """The ``mcdpr`` console script: :func:`main`, then :func:`exit_process` with its code.
+
+    Standard output and error survive a reader that closes the pipe (:class:`_PipeSafe`).
+    """
+    sys.stdout, sys.stderr = (None if s is None else _PipeSafe(s) for s in (sys.stdout, sys.stderr))
+    exit_process(main())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -291,6 +291,19 @@ def test_a_closed_standard_output_is_no_traceback():
     assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr
 
 
+def test_a_closed_standard_output_is_no_traceback_once_ompl_ran(tmp_path):
+    """The end without teardown after OMPL flushes only the streams there are (`... --planner ompl >&-`)."""
+    import os
+    import subprocess
+    import sys
+    out = tmp_path / "plan.json"
+    r = subprocess.run([sys.executable, "-m", "mcdpr_ompl.cli", "plan", str(OPEN), "--planner", "ompl",
+                        "--first-solution", "--plan-out", str(out)],
+                       stderr=subprocess.PIPE, text=True, cwd=ROOT, preexec_fn=lambda: os.close(1), timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr and out.is_file()
+
+
 def test_auto_warns_that_dubins_shapes_its_sampling_rungs_only(capsys):
     rc = main(["plan", str(INFEASIBLE / "waypoint_in_pillar.toml"), "--planner", "auto", "--base-model", "dubins"])
     assert rc == 1

@@ -14,7 +14,6 @@ bound is computed once per scene.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -23,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mcdpr_ompl import PlanOptions, PlanningFailed, load_scene, plan_scene  # noqa: E402
+from mcdpr_ompl.cli import exit_process  # noqa: E402
 from mcdpr_ompl.quality import mu_bound, plan_quality  # noqa: E402
 
 SCENES = ("paper_fig4", "open_floor", "narrow_gap", "warehouse_posts", "custom_robot", "pick_and_carry")
@@ -84,11 +84,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    code = main()
-    if "ompl" in sys.modules:
-        # as the mcdpr command does: no interpreter teardown, so no nanobind "leaked instance" report for
-        # the OMPL objects BIT* keeps alive until exit (every row is printed and flushed by then)
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-    sys.exit(code)
+    # as the mcdpr command ends: no nanobind "leaked instance" report after BITstar
+    exit_process(main())
