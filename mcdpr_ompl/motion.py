@@ -17,6 +17,7 @@ import numpy as np
 
 __all__ = [
     "MOVE_TOL",
+    "forward_steps",
     "drive_reversals",
     "true_runs",
     "BASE_SPACING",
@@ -119,12 +120,30 @@ def path_lengths(bases: np.ndarray, platform: np.ndarray) -> tuple[np.ndarray, f
 MOVE_TOL = 1e-6
 
 
-def drive_reversals(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:
-    """Sign changes of each base's forward displacement: bases (T, 4, 3) -> int (4,)."""
+def forward_steps(bases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each base's step between consecutive samples, on its mean heading line.
+
+    Parameters
+    ----------
+    bases : (T, 4, 3) — x [m], y [m], yaw [rad].
+
+    Returns
+    -------
+    forward : (T-1, 4) [m] — the translation projected on the step's mean heading (the start yaw
+        plus half the wrapped yaw change): positive driving forward, negative in reverse.
+    length : (T-1, 4) [m] — the translation's length (the square root of the sum of squares, as the
+        compiled loops of :mod:`mcdpr_ompl._kernels` compute it).
+    """
     d = np.diff(bases[:, :, :2], axis=0)                                  # (T-1, 4, 2)
     yaw = bases[:-1, :, 2] + 0.5 * wrap_angle(np.diff(bases[:, :, 2], axis=0))
-    fwd = d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)               # (T-1, 4)
-    moved = np.hypot(d[..., 0], d[..., 1]) > tol
+    forward = d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)
+    return forward, np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+
+
+def drive_reversals(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:
+    """Sign changes of each base's forward displacement: bases (T, 4, 3) -> int (4,)."""
+    fwd, length = forward_steps(bases)                                    # (T-1, 4) each
+    moved = length > tol
     out = np.zeros(bases.shape[1], dtype=np.int64)
     for j in range(bases.shape[1]):
         s = np.sign(fwd[moved[:, j], j])

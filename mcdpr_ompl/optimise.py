@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .evaluator import ValidityEvaluator
-from .motion import IN_PLACE_TOL, drive_reversals, true_runs, wrap_angle
+from .motion import IN_PLACE_TOL, drive_reversals, forward_steps, true_runs, wrap_angle
 from .options import OptimiseOptions
 from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_STEP_DEG, RawPath, smooth_path, turn_samples
 from .timing import path_duration
@@ -131,10 +131,8 @@ def path_cost(bases: np.ndarray, platform: np.ndarray, robot) -> float:
 
 def drives_in_reverse(bases: np.ndarray) -> bool:
     """Whether some base translates against its heading between two samples (bases (T, 4, 3))."""
-    d = np.diff(bases[:, :, :2], axis=0)
-    heading = bases[:-1, :, 2] + 0.5 * wrap_angle(np.diff(bases[:, :, 2], axis=0))
-    along = d[..., 0] * np.cos(heading) + d[..., 1] * np.sin(heading)
-    return bool(((np.hypot(d[..., 0], d[..., 1]) > IN_PLACE_TOL) & (along < 0.0)).any())
+    forward, length = forward_steps(bases)
+    return bool(((length > IN_PLACE_TOL) & (forward < 0.0)).any())
 
 
 def _valid_at(evaluator: ValidityEvaluator, bases: np.ndarray, platform: np.ndarray, floor) -> np.ndarray:

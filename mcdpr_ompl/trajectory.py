@@ -25,7 +25,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from .errors import InputError
-from .motion import wrap_angle
+from .motion import forward_steps, wrap_angle
 from .plan import Plan, as_plan
 from .robot import GRAVITY, N_BASES, Robot
 from .statics import (
@@ -308,10 +308,7 @@ def base_row_accelerations(t, bases) -> np.ndarray:
     if n < 2:
         return np.zeros((n, N_BASES))
     dt = np.diff(t)
-    d = np.diff(b[:, :, :2], axis=0)
-    dist = np.hypot(d[..., 0], d[..., 1])
-    heading = b[:-1, :, 2] + 0.5 * wrap_angle(np.diff(b[:, :, 2], axis=0))
-    along = d[..., 0] * np.cos(heading) + d[..., 1] * np.sin(heading)
+    along, dist = forward_steps(b)
     v = np.where(along < 0.0, -dist, dist) / dt[:, None]
     vz = np.concatenate([np.zeros((1, N_BASES)), v, np.zeros((1, N_BASES))])
     dz = np.concatenate([[0.0], dt, [0.0]])
@@ -722,8 +719,7 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     b, p, length = traj.bases, traj.platform, traj.cable_length
     msgs = []
     if n > 1:
-        d = np.diff(b[:, :, :2], axis=0)
-        dist = np.hypot(d[..., 0], d[..., 1])
+        along, dist = forward_steps(b)
         dyaw = wrap_angle(np.diff(b[:, :, 2], axis=0))
         dpv = np.diff(p, axis=0)
         msgs += [
@@ -735,8 +731,6 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
                    "platform speed (finite difference)", "m/s", t),
         ]
         if n > 2:
-            heading = b[:-1, :, 2] + 0.5 * dyaw
-            along = d[..., 0] * np.cos(heading) + d[..., 1] * np.sin(heading)
             v = np.where(along < 0.0, -dist, dist) / dt[:, None]
             mid = 0.5 * (dt[:-1] + dt[1:])
             msgs.append(_worst(np.diff(v, axis=0) / mid[:, None], robot.base_accel_max, tol,
