@@ -30,7 +30,10 @@ place to B's headings. The platform holds still during the turns. Steps stay wit
 
 Over the whole plan, after assembly, :func:`relax_headings` lets each base drive each of its legs
 forward or in reverse, whichever turns it less (:func:`flip_legs`), and merges the in-place turns
-that meet at junctions and way-points (:func:`merge_turns`); it changes headings only, re-checked.
+that meet at junctions and way-points (:func:`merge_turns`), and drives through the small turns left
+between two drives (:func:`absorb_turns`: each base turns a little before and after the corner, as
+arcs, instead of every base stopping); it changes headings only (and drops the samples of absorbed
+turns), re-checked.
 
 The **cost** a change must lower is the duration of the time law with the robot's limits
 (:func:`~mcdpr_ompl.timing.path_duration`: speeds, yaw rate, winch speed, accelerations; the
@@ -48,13 +51,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .evaluator import ValidityEvaluator
-from .motion import IN_PLACE_TOL, drive_reversals, forward_steps, true_runs, wrap_angle
+from .motion import (ARC_HEADING_LIMIT_DEG, IN_PLACE_TOL, drive_reversals, forward_steps, heading_errors, true_runs,
+                     wrap_angle)
 from .options import OptimiseOptions
 from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_STEP_DEG, RawPath, smooth_path, turn_samples
 from .timing import path_duration
 
 __all__ = ["OptimisedSegment", "optimise_segment", "direct_motion", "drives_in_reverse", "path_cost", "merge_turns",
-           "flip_legs", "relax_headings", "REVERSAL_PENALTY_S"]
+           "absorb_turns", "ABSORB_RAMP_SAMPLES", "flip_legs", "relax_headings", "REVERSAL_PENALTY_S"]
 
 #: Extra cost of one drive reversal [s], beyond the stop the duration already counts.
 REVERSAL_PENALTY_S = 1.0
@@ -198,6 +202,81 @@ def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEval
     return np.concatenate(out_b), np.concatenate(out_p), np.concatenate(out_o)
 
 
+#: Samples over which :func:`absorb_turns` spreads a small turn, on each side of it.
+ABSORB_RAMP_SAMPLES = 10
+
+
+def absorb_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator,
+                 floor: np.ndarray | None = None):
+    """Drive through small in-place turns: spread each over the samples around it, as arcs.
+
+    A run of in-place turns (no base translates, the platform holds) between two drives stops
+    every base; when its turns are small, each base can instead turn part of the angle over the
+    :data:`ABSORB_RAMP_SAMPLES` samples before the run and the rest over those after it, driving
+    slightly off its chord (an arc) or turning in place while the others drive, and the run's
+    samples go. A run is absorbed only if every translating step of the changed stretch stays
+    within :data:`~mcdpr_ompl.motion.ARC_HEADING_LIMIT_DEG` of its heading line, every in-place
+    turn step within :data:`~mcdpr_ompl.smoothing.MAX_TURN_STEP_DEG`, and every changed sample is
+    valid for ``evaluator`` (µ depends on the headings through the tipping limits) with µ above
+    its own ``floor`` (T,) [N] where given. The first and the last sample keep their headings.
+
+    Parameters
+    ----------
+    bases : (T, 4, 3); platform : (T, 3)
+
+    Returns
+    -------
+    bases : (T', 4, 3); platform : (T', 3), T' <= T (positions unchanged, headings changed)
+    origin : int (T',) — the input sample each output sample is.
+    """
+    T = bases.shape[0]
+    origin = np.arange(T)
+    if T < 4:
+        return bases, platform, origin
+    _, length = forward_steps(bases)
+    still = (length <= IN_PLACE_TOL).all(axis=1) & (np.abs(np.diff(platform, axis=0)).max(axis=1) == 0.0)
+    runs = true_runs(still)                          # steps a .. b-1 still: samples a .. b
+    if not runs:
+        return bases, platform, origin
+    out = bases.copy()
+    drop = np.zeros(T, dtype=bool)
+    cap = math.radians(MAX_TURN_STEP_DEG)
+    limit = ARC_HEADING_LIMIT_DEG
+    for r, (a, b) in enumerate(runs):
+        theta = wrap_angle(out[b, :, 2] - out[a, :, 2])                   # (4,)
+        # room on each side: up to the previous / next run (half of a shared gap), inside the path
+        lo = runs[r - 1][1] if r > 0 else 0
+        hi = runs[r + 1][0] if r + 1 < len(runs) else T - 1
+        m1 = min(ABSORB_RAMP_SAMPLES, (a - lo) // 2 if r > 0 else a - lo)
+        m2 = min(ABSORB_RAMP_SAMPLES, (hi - b) // 2 if r + 1 < len(runs) else hi - b)
+        if m1 + m2 == 0 or np.abs(theta).max() > 2.0 * math.radians(limit):
+            continue
+        share = m1 / (m1 + m2)
+        t1, t2 = theta * share, theta * (1.0 - share)
+        if max(np.abs(t1).max() / max(m1, 1), np.abs(t2).max() / max(m2, 1)) > cap:
+            continue
+        idx = np.concatenate([np.arange(a - m1, a + 1), np.arange(b + 1, b + m2 + 1)])
+        shift = np.zeros((idx.size, bases.shape[1]))
+        if m1:
+            shift[:m1 + 1] = t1[None] * (np.arange(m1 + 1) / m1)[:, None]
+        if m2:
+            shift[m1 + 1:] = -t2[None] * (1.0 - np.arange(1, m2 + 1) / m2)[:, None]
+        trial = out[idx].copy()
+        trial[:, :, 2] = np.where(shift == 0.0, trial[:, :, 2], wrap_angle(trial[:, :, 2] + shift))
+        err, moved = heading_errors(trial)
+        dyaw = np.abs(wrap_angle(np.diff(trial[:, :, 2], axis=0)))
+        if (err[moved] > limit).any() or (dyaw[~moved] > cap + 1e-12).any():
+            continue
+        if not _valid_at(evaluator, trial, platform[idx], None if floor is None else floor[idx]).all():
+            continue
+        out[idx] = trial
+        drop[a + 1:b + 1] = True
+    if not drop.any():
+        return bases, platform, origin
+    keep = ~drop
+    return out[keep], platform[keep], origin[keep]
+
+
 def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
               floor: np.ndarray | None = None) -> np.ndarray:
     """Drive each leg forward or in reverse, whichever turns the base least in place overall.
@@ -328,22 +407,33 @@ def _leg_headings(yaw: np.ndarray, runs, sign, pinned: np.ndarray, kept: np.ndar
 
 def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
                    floor: np.ndarray | None = None, *, forward_only: bool = False):
-    """:func:`flip_legs` then :func:`merge_turns`, kept only if the cost (:func:`path_cost`) falls;
-    returns bases, platform and the origin of each sample (see :func:`merge_turns`).
+    """:func:`flip_legs` then :func:`merge_turns` and :func:`absorb_turns`, each kept only if the
+    cost (:func:`path_cost`) falls; returns bases, platform and the origin of each sample (see
+    :func:`merge_turns`).
 
     ``floor`` (T,) [N]: an optional per-sample µ floor (e.g. each sample's segment minimum), so
     that no changed sample falls below the margin its own part of the path was planned with.
     ``forward_only``: no leg is flipped (the ``dubins`` model drives forward), the turns are merged."""
-    b0, p0, o0 = merge_turns(bases, platform, evaluator, floor)
+    b0, p0, o0 = _settle_turns(bases, platform, evaluator, robot, floor)
     if forward_only:
         return b0, p0, o0
     flipped = flip_legs(bases, platform, evaluator, robot, floor)
     if np.array_equal(flipped, bases):               # no leg flipped: nothing to compare
         return b0, p0, o0
-    b1, p1, o1 = merge_turns(flipped, platform, evaluator, floor)
+    b1, p1, o1 = _settle_turns(flipped, platform, evaluator, robot, floor)
     if path_cost(b1, p1, robot) < path_cost(b0, p0, robot):
         return b1, p1, o1
     return b0, p0, o0
+
+
+def _settle_turns(bases, platform, evaluator, robot, floor):
+    """:func:`merge_turns`, then :func:`absorb_turns` where that lowers the cost; bases, platform and
+    the origin of each sample."""
+    mb, mp, mo = merge_turns(bases, platform, evaluator, floor)
+    ab, ap, ao = absorb_turns(mb, mp, evaluator, None if floor is None else floor[mo])
+    if ab.shape[0] < mb.shape[0] and path_cost(ab, ap, robot) < path_cost(mb, mp, robot):
+        return ab, ap, mo[ao]
+    return mb, mp, mo
 
 
 def _motion_ok(evaluator: ValidityEvaluator, bases: np.ndarray, plat: np.ndarray) -> bool:

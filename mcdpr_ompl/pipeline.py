@@ -26,7 +26,8 @@
    all are solved, each segment above the plan's smallest µ is optimised again down to it
    (``OptimiseOptions.plan_floor``) and kept where that is faster;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
-   and adjacent in-place turns merged across segment ends (:func:`~.optimise.relax_headings`, each
+   adjacent in-place turns merged across segment ends, small turns between drives spread into
+   arcs (:func:`~.optimise.relax_headings`, each
    changed sample above its own segment's smallest µ; kept only if no segment's smallest µ drops),
    µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.

@@ -10,7 +10,7 @@ import pytest
 
 from mcdpr_ompl import CollisionChecker, PlanOptions, ValidityEvaluator, load_scene, parse_scene, plan_scene
 from mcdpr_ompl.motion import drive_reversals, heading_errors, path_lengths
-from mcdpr_ompl.optimise import direct_motion, merge_turns, optimise_segment, path_cost
+from mcdpr_ompl.optimise import absorb_turns, direct_motion, merge_turns, optimise_segment, path_cost
 from mcdpr_ompl.options import OptimiseOptions
 from mcdpr_ompl.scenes import path as scene_path
 from mcdpr_ompl.statics import capacity_margin
@@ -111,6 +111,68 @@ def test_merge_turns_replaces_a_turn_and_its_undoing_by_nothing():
     assert np.array_equal(out_b[-1], bases[-1]) and np.array_equal(out_p[-1], plat[-1])
     assert np.array_equal(out_b, bases[origin]) or np.allclose(out_b[:, :, :2], bases[origin][:, :, :2])
     assert (np.diff(origin) > 0).all()
+
+
+def _corner_path(turn_deg):
+    """Every base drives 0.4 m along x, stops, turns ``turn_deg`` in place (two samples, the platform
+    holding), then drives 0.4 m along the new heading; the platform follows the bases' centre."""
+    a = _square((0.0, 0.0))
+    th = math.radians(turn_deg)
+    out = [a.copy()]
+    for k in range(1, 11):
+        b = a.copy()
+        b[:, 0] += 0.04 * k
+        out.append(b)
+    for f in (0.5, 1.0):
+        b = out[-1].copy()
+        b[:, 2] = f * th
+        out.append(b)
+    corner = out[-1].copy()
+    for k in range(1, 11):
+        b = corner.copy()
+        b[:, 0] += 0.04 * k * math.cos(th)
+        b[:, 1] += 0.04 * k * math.sin(th)
+        out.append(b)
+    bases = np.array(out)
+    plat = np.zeros((bases.shape[0], 3))
+    plat[:, :2] = bases[:, :, :2].mean(axis=1)
+    plat[:, 2] = 0.8
+    return bases, plat
+
+
+def _heading_error_deg(bases):
+    """Angle between each translating step and the line of its mean heading, by hand [deg]."""
+    d = bases[1:, :, :2] - bases[:-1, :, :2]
+    y0, y1 = bases[:-1, :, 2], bases[1:, :, 2]
+    mean = y0 + 0.5 * np.arctan2(np.sin(y1 - y0), np.cos(y1 - y0))
+    ang = np.arctan2(d[..., 1], d[..., 0]) - mean
+    err = np.degrees(np.abs(np.arcsin(np.sin(ang))))            # a line: forward or backward alike
+    return err[np.hypot(d[..., 0], d[..., 1]) > 1e-9]
+
+
+def test_a_small_turn_between_two_drives_becomes_two_arcs_and_the_stop_goes():
+    bases, plat = _corner_path(10.0)
+    ev = _evaluator()
+    out_b, out_p, origin = absorb_turns(bases, plat, ev)
+    assert out_b.shape[0] == bases.shape[0] - 2                 # the two turn samples went
+    assert np.array_equal(out_b[:, :, :2], bases[origin][:, :, :2]) and np.array_equal(out_p, plat[origin])
+    assert np.array_equal(out_b[0], bases[0]) and np.array_equal(out_b[-1], bases[-1])
+    # no step is an in-place turn of every base any more, and every drive stays near its heading line
+    d = np.hypot(*np.moveaxis(np.diff(out_b[:, :, :2], axis=0), -1, 0))
+    assert (d > 1e-9).any(axis=1).all()
+    assert _heading_error_deg(out_b).max() <= 8.0 + 1e-9
+    # the tension LP (not the closed-form µ) still balances every changed pose, and the cost falls
+    assert oracle_lp_margin(out_b, out_p, ev.robot).min() > 0.0
+    assert path_cost(out_b, out_p, ev.robot) < path_cost(bases, plat, ev.robot)
+
+
+def test_a_large_turn_or_a_floor_no_sample_can_meet_keeps_the_turn_in_place():
+    bases, plat = _corner_path(30.0)
+    out_b, _, origin = absorb_turns(bases, plat, _evaluator())
+    assert np.array_equal(out_b, bases) and np.array_equal(origin, np.arange(bases.shape[0]))
+    bases, plat = _corner_path(10.0)
+    out_b, _, _ = absorb_turns(bases, plat, _evaluator(), floor=np.full(bases.shape[0], np.inf))
+    assert np.array_equal(out_b, bases)
 
 
 def test_a_shuffling_segment_gets_shorter_and_keeps_its_margin_by_an_lp_oracle():
