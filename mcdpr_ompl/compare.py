@@ -279,16 +279,18 @@ class ComparisonResult:
                          f"{num(s['drive_reversals_median'], '{:g}')} | {num(s['platform_detour_median'])} | {seg} |")
         c = self.config
         res = c.get("ompl_resolved", {})
+        # the budgets and objective each scene's runs used (a scene's [planner.ompl] table may set its own)
+        used = [i["ompl_resolved"] for i in (self.scene_info or {}).values() if "ompl_resolved" in i] or [res]
+
+        def values(key):
+            return sorted({i.get(key) for i in used if i.get(key) is not None}, key=str)
         budget = []
-        if res.get("iterations") is not None:
-            budget.append(f"{res['iterations']} iterations per sub-problem")
-        if res.get("time_limit") is not None:
-            budget.append(f"{res['time_limit']:g} s per segment")
-        # the objective each scene's runs used (a scene's [planner.ompl] table may set its own)
-        objectives = sorted({str(i["ompl_resolved"].get("objective")) for i in (self.scene_info or {}).values()
-                             if "ompl_resolved" in i} or ({str(res["objective"])} if res.get("objective") else set()))
-        if objectives:
-            budget.append(f"objective {' / '.join(objectives)}")
+        if values("iterations"):
+            budget.append(f"{' / '.join(str(v) for v in values('iterations'))} iterations per sub-problem")
+        if values("time_limit"):
+            budget.append(f"{' / '.join(f'{v:g}' for v in values('time_limit'))} s per segment")
+        if values("objective"):
+            budget.append(f"objective {' / '.join(str(v) for v in values('objective'))}")
         note = []
         if "greedy" in self.planners:
             note.append("Greedy is deterministic: one run per scene.")

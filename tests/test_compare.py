@@ -432,3 +432,13 @@ def test_the_table_names_the_objective_a_scene_table_sets(tmp_path):
     assert "objective length." in res.markdown_table()
     res = run_comparison([OPEN], ["ompl:RRTConnect"], runs=1, iterations=300, seed=1)
     assert "objective mu." in res.markdown_table()
+
+
+def test_the_table_names_the_time_limit_a_scene_table_sets(tmp_path):
+    """Its budget too: a scene's [planner.ompl] time limit, not the default, is the one the note names."""
+    scene = tmp_path / "open_limit.toml"
+    scene.write_text(OPEN.read_text() + '\n[planner.ompl]\ntime_limit = 7.5\n')
+    res = run_comparison([scene], ["ompl:RRTConnect"], runs=1, iterations=300, seed=1)
+    assert res.scene_info["open-floor"]["ompl_resolved"]["time_limit"] == 7.5
+    md = res.markdown_table()
+    assert "300 iterations per sub-problem" in md and "7.5 s per segment" in md, md[-600:]
