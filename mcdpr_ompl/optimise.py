@@ -278,7 +278,7 @@ def absorb_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEva
 
 
 def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
-              floor: np.ndarray | None = None) -> np.ndarray:
+              floor: np.ndarray | None = None, fixed: np.ndarray | None = None) -> np.ndarray:
     """Drive each leg forward or in reverse, whichever turns the base least in place overall.
 
     For every base, a *leg* is a maximal run of samples in which it translates. Driving a leg in
@@ -293,7 +293,9 @@ def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvalua
     ``evaluator`` (µ depends on the heading through the tipping limits) and, where ``floor`` (T,)
     [N] is given, has µ above its own floor; where some are not, the legs at those samples (or next to
     a failing turn) are pinned to their own direction, a failing turn between two legs driven as
-    before keeps its own samples, and the programme runs again.
+    before keeps its own samples, and the programme runs again. ``fixed`` (T,) bool: samples whose
+    legs keep their direction from the start (e.g. the segments the ``dubins`` model planned, which
+    drive forward).
 
     bases (T, 4, 3), platform (T, 3) -> bases (T, 4, 3) (headings changed only).
     """
@@ -314,6 +316,8 @@ def flip_legs(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvalua
         sign = [1.0 if fwd[a:b].sum() >= 0.0 else -1.0 for a, b in runs]
         R = len(runs)
         pinned = np.zeros(R, dtype=bool)             # legs kept in their own direction
+        if fixed is not None:
+            pinned[:] = [bool(fixed[a:b + 1].any()) for a, b in runs]
         kept = np.zeros(R, dtype=bool)               # turns before leg r kept as they were
         starts = np.array([r[0] for r in runs])
         ends = np.array([r[1] for r in runs])
@@ -406,18 +410,25 @@ def _leg_headings(yaw: np.ndarray, runs, sign, pinned: np.ndarray, kept: np.ndar
 
 
 def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
-                   floor: np.ndarray | None = None, *, forward_only: bool = False):
+                   floor: np.ndarray | None = None, *, forward_only: bool | np.ndarray = False):
     """:func:`flip_legs` then :func:`merge_turns` and :func:`absorb_turns`, each kept only if the
     cost (:func:`path_cost`) falls; returns bases, platform and the origin of each sample (see
     :func:`merge_turns`).
 
     ``floor`` (T,) [N]: an optional per-sample µ floor (e.g. each sample's segment minimum), so
     that no changed sample falls below the margin its own part of the path was planned with.
-    ``forward_only``: no leg is flipped (the ``dubins`` model drives forward), the turns are merged."""
+    ``forward_only``: True, no leg is flipped (the ``dubins`` model drives forward), the turns are
+    merged; a (T,) bool array: the legs through its True samples keep their direction (the segments
+    that model planned), the others may flip."""
     b0, p0, o0 = _settle_turns(bases, platform, evaluator, robot, floor)
-    if forward_only:
+    fixed = None
+    if isinstance(forward_only, np.ndarray):
+        if forward_only.all():
+            return b0, p0, o0
+        fixed = forward_only if forward_only.any() else None
+    elif forward_only:
         return b0, p0, o0
-    flipped = flip_legs(bases, platform, evaluator, robot, floor)
+    flipped = flip_legs(bases, platform, evaluator, robot, floor, fixed)
     if np.array_equal(flipped, bases):               # no leg flipped: nothing to compare
         return b0, p0, o0
     b1, p1, o1 = _settle_turns(flipped, platform, evaluator, robot, floor)

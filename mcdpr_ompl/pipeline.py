@@ -410,7 +410,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         np.minimum.at(seg_floor, seg, mu)
         nb, npl, origin = relax_headings(bases, plat, ValidityEvaluator(keeper(min(used)), opts.mu_min),
                                          scene.robot, floor=seg_floor[seg] - 1e-9,
-                                         forward_only=any(raw[5] for raw in raws))
+                                         forward_only=np.array([bool(raw[5]) for raw in raws])[seg])
         # a flipped leg changes headings only, and µ depends on them (the wheel contacts): recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = capacity_margin(nb, npl, checker.robot)

@@ -449,6 +449,31 @@ def test_flip_legs_pins_a_leg_below_its_floor_and_still_flips_the_others():
     assert drive_reversals(out).sum() == 4
     err, moved = heading_errors(out)
     assert err[moved].max() < 1e-6
+    # samples marked fixed (a dubins segment's, which drive forward) pin their legs the same way
+    fixed = np.zeros(bases.shape[0], dtype=bool)
+    fixed[30:35] = True
+    assert np.array_equal(flip_legs(bases, plat, ev, ev.robot, fixed=fixed), out)
+
+
+def test_relax_headings_flips_legs_outside_the_forward_only_samples():
+    """A plan mixing a dubins segment (forward only) with others: the heading pass keeps the dubins
+    legs driving forward and still flips the others (it flipped none of the plan's legs before)."""
+    from mcdpr_ompl.optimise import relax_headings
+    bases, plat = _out_turn_back()
+    bases[29:, :, 0] = bases[28, :, 0][None] + 0.019 * np.arange(1, 11)[:, None]    # the last leg goes east
+    plat[29:, 0] = 0.019 * np.arange(1, 11)
+    ev = _evaluator()
+    mask = np.zeros(bases.shape[0], dtype=bool)
+    mask[:11] = True                                                      # the first leg: forward only
+    out_b, _, origin = relax_headings(bases, plat, ev, ev.robot, forward_only=mask)
+    d = np.diff(out_b[:, :, :2], axis=0)
+    yaw = out_b[:-1, :, 2]
+    along = d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)
+    first = origin[1:] <= 10                                              # the steps of the first leg
+    assert (along[first] >= -1e-12).all() and (along[first] > 1e-6).any()
+    assert drive_reversals(out_b).sum() < drive_reversals(bases).sum()    # the last leg was flipped
+    nothing, _, _ = relax_headings(bases, plat, ev, ev.robot, forward_only=True)
+    assert drive_reversals(nothing).sum() == drive_reversals(bases).sum()
 
 
 class _HeadingFloorEvaluator:
