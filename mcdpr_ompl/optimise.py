@@ -263,6 +263,8 @@ def absorb_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEva
             shift[m1 + 1:] = -t2[None] * (1.0 - np.arange(1, m2 + 1) / m2)[:, None]
         trial = out[idx].copy()
         trial[:, :, 2] = np.where(shift == 0.0, trial[:, :, 2], wrap_angle(trial[:, :, 2] + shift))
+        if b == T - 1:                               # the run ends the path: its last headings, exactly
+            trial[-1, :, 2] = out[b, :, 2]
         err, moved = heading_errors(trial)
         dyaw = np.abs(wrap_angle(np.diff(trial[:, :, 2], axis=0)))
         if (err[moved] > limit).any() or (dyaw[~moved] > cap + 1e-12).any():

@@ -113,26 +113,27 @@ def test_merge_turns_replaces_a_turn_and_its_undoing_by_nothing():
     assert (np.diff(origin) > 0).all()
 
 
-def _corner_path(turn_deg):
-    """Every base drives 0.4 m along x, stops, turns ``turn_deg`` in place (two samples, the platform
-    holding), then drives 0.4 m along the new heading; the platform follows the bases' centre."""
-    a = _square((0.0, 0.0))
-    th = math.radians(turn_deg)
-    out = [a.copy()]
-    for k in range(1, 11):
-        b = a.copy()
-        b[:, 0] += 0.04 * k
-        out.append(b)
-    for f in (0.5, 1.0):
-        b = out[-1].copy()
-        b[:, 2] = f * th
-        out.append(b)
-    corner = out[-1].copy()
-    for k in range(1, 11):
-        b = corner.copy()
-        b[:, 0] += 0.04 * k * math.cos(th)
-        b[:, 1] += 0.04 * k * math.sin(th)
-        out.append(b)
+def _corner_path(turn_deg, legs=(10, 10), yaw0=0.0):
+    """Every base drives ``legs[0]`` steps of 4 cm along ``yaw0``, stops, turns by each of ``turn_deg``
+    (one angle or several) in place (two samples each, the platform holding), driving ``legs[k]``
+    steps along the new heading after the k-th turn; the platform follows the bases' centre."""
+    turns = np.atleast_1d(np.asarray(turn_deg, dtype=float))
+    a = _square((0.0, 0.0), yaw0)
+    out, heading = [a.copy()], yaw0
+    for k in range(len(turns) + 1):
+        base = out[-1].copy()
+        for n in range(1, legs[k] + 1):
+            b = base.copy()
+            b[:, 0] += 0.04 * n * math.cos(heading)
+            b[:, 1] += 0.04 * n * math.sin(heading)
+            out.append(b)
+        if k < len(turns):
+            th = math.radians(turns[k])
+            for f in (0.5, 1.0):
+                b = out[-1].copy()
+                b[:, 2] = np.angle(np.exp(1j * (heading + f * th)))
+                out.append(b)
+            heading += th
     bases = np.array(out)
     plat = np.zeros((bases.shape[0], 3))
     plat[:, :2] = bases[:, :, :2].mean(axis=1)
@@ -164,6 +165,47 @@ def test_a_small_turn_between_two_drives_becomes_two_arcs_and_the_stop_goes():
     # the tension LP (not the closed-form µ) still balances every changed pose, and the cost falls
     assert oracle_lp_margin(out_b, out_p, ev.robot).min() > 0.0
     assert path_cost(out_b, out_p, ev.robot) < path_cost(bases, plat, ev.robot)
+
+
+@pytest.mark.parametrize("turns, legs, yaw0", [
+    (10.0, (10, 10), 0.0), (-12.0, (10, 10), 3.1),          # a turn through ±π
+    (15.0, (2, 10), 0.0), (15.0, (10, 2), 0.0),               # uneven room: the corner step is what limits
+    (15.0, (10, 0), 0.0), (15.0, (0, 10), 0.0),               # a run at the last / the first sample
+    ([6.0, -9.0], (10, 3, 10), 0.5),                          # two runs close together
+])
+def test_every_absorbed_path_keeps_the_heading_rule_and_turns_each_base_once(turns, legs, yaw0):
+    bases, plat = _corner_path(turns, legs, yaw0)
+    ev = _evaluator()
+    out_b, out_p, origin = absorb_turns(bases, plat, ev)
+    assert (np.diff(origin) > 0).all() and origin[0] == 0
+    assert np.array_equal(out_b[:, :, :2], bases[origin][:, :, :2]) and np.array_equal(out_p, plat[origin])
+    assert np.array_equal(out_b[0], bases[0]) and np.array_equal(out_b[-1], bases[-1])
+    # only samples of in-place turns go: every dropped sample repeats its predecessor's position
+    gone = np.setdiff1d(np.arange(bases.shape[0]), origin)
+    assert np.array_equal(bases[gone, :, :2], bases[gone - 1, :, :2]) and np.array_equal(plat[gone], plat[gone - 1])
+    # the rule, computed by hand: every translating step within 8° of its heading line
+    assert _heading_error_deg(out_b).size == 0 or _heading_error_deg(out_b).max() <= 8.0 + 1e-9
+    # each base turns as before, once: its unwrapped yaw never goes back (one turn)
+    total = math.radians(float(np.sum(turns)))
+    for y in (np.unwrap(out_b[:, j, 2]) for j in range(4)):
+        assert y[-1] - y[0] == pytest.approx(total, abs=1e-9)
+        assert np.size(turns) > 1 or (np.sign(total) * np.diff(y) >= -1e-12).all()
+    if legs in ((10, 10), (10, 3, 10)):                       # room on both sides: every turn goes
+        assert out_b.shape[0] == bases.shape[0] - 2 * np.atleast_1d(turns).size
+
+
+def test_relax_headings_maps_its_samples_through_both_merges():
+    """A turn and its near-undoing (merged to one small turn), then a small turn (absorbed): the
+    returned origin maps every sample of the result to the input sample it is."""
+    from mcdpr_ompl.optimise import relax_headings
+    bases, plat = _corner_path([40.0, -35.0, 5.0], (10, 0, 10, 10))
+    ev = _evaluator()
+    out_b, out_p, origin = relax_headings(bases, plat, ev, ev.robot)
+    assert out_b.shape[0] < bases.shape[0] - 4
+    assert np.array_equal(out_b[:, :, :2], bases[origin][:, :, :2]) and np.array_equal(out_p, plat[origin])
+    d = np.hypot(*np.moveaxis(np.diff(out_b[:, :, :2], axis=0), -1, 0))
+    assert (d > 1e-9).any(axis=1).all()                       # no stop of every base is left
+    assert _heading_error_deg(out_b).max() <= 8.0 + 1e-9
 
 
 def test_a_large_turn_or_a_floor_no_sample_can_meet_keeps_the_turn_in_place():
@@ -455,25 +497,45 @@ def test_flip_legs_pins_a_leg_below_its_floor_and_still_flips_the_others():
     assert np.array_equal(flip_legs(bases, plat, ev, ev.robot, fixed=fixed), out)
 
 
-def test_relax_headings_flips_legs_outside_the_forward_only_samples():
-    """A plan mixing a dubins segment (forward only) with others: the heading pass keeps the dubins
-    legs driving forward and still flips the others (it flipped none of the plan's legs before)."""
-    from mcdpr_ompl.optimise import relax_headings
+def _east_reverse_east():
+    """East forward, turn around, east in reverse, turn around, east forward (the platform still)."""
     bases, plat = _out_turn_back()
-    bases[29:, :, 0] = bases[28, :, 0][None] + 0.019 * np.arange(1, 11)[:, None]    # the last leg goes east
-    plat[29:, 0] = 0.019 * np.arange(1, 11)
+    bases[29:, :, 0] = bases[28, :, 0][None] + 0.019 * np.arange(1, 11)[:, None]    # the second leg: reversing
+    plat[29:, 0] = 0.019 * np.arange(1, 11)                                           # with the platform
+    tail, tail_p = [bases[-1]], [plat[-1]]
+    for k in range(1, 19):
+        b = tail[-1].copy()
+        b[:, 2] = math.radians(180 + 10 * k)
+        tail.append(b)
+        tail_p.append(tail_p[-1])
+    for _ in range(10):
+        b = tail[-1].copy()
+        b[:, 0] += 0.019
+        tail.append(b)
+        tail_p.append(tail_p[-1] + np.array([0.019, 0.0, 0.0]))
+    return np.concatenate([bases, np.array(tail[1:])]), np.concatenate([plat, np.array(tail_p[1:])])
+
+
+def test_relax_headings_flips_legs_outside_the_forward_only_samples():
+    """A plan mixing a segment whose legs must keep their direction (the dubins model's) with others:
+    the heading pass keeps that leg as it is and still flips another (it flipped none before)."""
+    from mcdpr_ompl.optimise import relax_headings
+    from mcdpr_ompl.quality import _in_place_turning
+    bases, plat = _east_reverse_east()
     ev = _evaluator()
+    assert ev.valid(bases, plat).all() and drive_reversals(bases).sum() == 8
+    second = lambda o: (o >= 29) & (o <= 38)                    # noqa: E731 (samples of the reversing leg)
+    free, _, o_free = relax_headings(bases, plat, ev, ev.robot)
+    assert np.abs(np.sin(free[second(o_free), 0, 2] - bases[o_free[second(o_free)], 0, 2])).max() < 1e-9
+    assert np.cos(free[second(o_free), 0, 2] - bases[o_free[second(o_free)], 0, 2]).max() < -0.99   # flipped
     mask = np.zeros(bases.shape[0], dtype=bool)
-    mask[:11] = True                                                      # the first leg: forward only
+    mask[31:36] = True
     out_b, _, origin = relax_headings(bases, plat, ev, ev.robot, forward_only=mask)
-    d = np.diff(out_b[:, :, :2], axis=0)
-    yaw = out_b[:-1, :, 2]
-    along = d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)
-    first = origin[1:] <= 10                                              # the steps of the first leg
-    assert (along[first] >= -1e-12).all() and (along[first] > 1e-6).any()
-    assert drive_reversals(out_b).sum() < drive_reversals(bases).sum()    # the last leg was flipped
+    np.testing.assert_allclose(out_b[second(origin)], bases[origin[second(origin)]], atol=1e-12)   # as it was
+    assert _in_place_turning(out_b) < _in_place_turning(bases) - 1.0    # the last leg flipped: one turn less
+    assert drive_reversals(out_b).sum() == 4
     nothing, _, _ = relax_headings(bases, plat, ev, ev.robot, forward_only=True)
-    assert drive_reversals(nothing).sum() == drive_reversals(bases).sum()
+    assert _in_place_turning(nothing) == pytest.approx(_in_place_turning(bases))
 
 
 class _HeadingFloorEvaluator:
