@@ -33,7 +33,9 @@ forward or in reverse, whichever turns it less (:func:`flip_legs`), and merges t
 that meet at junctions and way-points (:func:`merge_turns`), and drives through the small turns left
 between two drives (:func:`absorb_turns`: each base turns a little before and after the corner, as
 arcs, instead of every base stopping); it changes headings only (and drops the samples of absorbed
-turns), re-checked.
+turns), re-checked. Then :func:`base_shortcuts` gives one base at a time its own direct motion
+between two samples of the plan, the platform and the other bases keeping theirs (partial
+shortcuts: a single base's zigzag or back-and-forth that compound shortcuts had to keep).
 
 The **cost** a change must lower is the duration of the time law with the robot's limits
 (:func:`~mcdpr_ompl.timing.path_duration`: speeds, yaw rate, winch speed, accelerations; the
@@ -58,7 +60,8 @@ from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_STEP_DEG, RawPath, 
 from .timing import path_duration
 
 __all__ = ["OptimisedSegment", "optimise_segment", "direct_motion", "drives_in_reverse", "path_cost", "merge_turns",
-           "absorb_turns", "ABSORB_RAMP_SAMPLES", "flip_legs", "relax_headings", "REVERSAL_PENALTY_S"]
+           "absorb_turns", "ABSORB_RAMP_SAMPLES", "base_shortcut", "base_shortcuts", "BASE_SHORTCUT_SPAN",
+           "BASE_SHORTCUT_WINDOW", "flip_legs", "relax_headings", "REVERSAL_PENALTY_S"]
 
 #: Extra cost of one drive reversal [s], beyond the stop the duration already counts.
 REVERSAL_PENALTY_S = 1.0
@@ -447,6 +450,103 @@ def _settle_turns(bases, platform, evaluator, robot, floor):
     if ab.shape[0] < mb.shape[0] and path_cost(ab, ap, robot) < path_cost(mb, mp, robot):
         return ab, ap, mo[ao]
     return mb, mp, mo
+
+
+#: Longest stretch, in samples, that :func:`base_shortcuts` replaces for one base.
+BASE_SHORTCUT_SPAN = 300
+#: Samples on each side of a changed stretch over which :func:`base_shortcuts` compares costs.
+BASE_SHORTCUT_WINDOW = 60
+
+
+def base_shortcut(bases: np.ndarray, j: int, i: int, k: int, *, forward_only: bool = False):
+    """Base ``j``'s direct motion from sample ``i`` to sample ``k`` over the same samples, or None.
+
+    The base turns in place onto the line of its chord (forward or reverse, whichever turns less in
+    all; forward only with ``forward_only``), drives the chord spread evenly over the samples the
+    turns leave, and turns to its heading at ``k``; None when the ``k - i`` steps cannot hold that
+    within :data:`~mcdpr_ompl.smoothing.MAX_STEP` and :data:`~mcdpr_ompl.smoothing.MAX_TURN_STEP_DEG`
+    per step. bases (T, 4, 3) -> base j's poses (k - i + 1, 3), row 0 = sample i, row -1 = sample k.
+    """
+    a, b = bases[i, j], bases[k, j]
+    steps = k - i
+    cap = math.radians(MAX_TURN_STEP_DEG)
+    d = b[:2] - a[:2]
+    dist = float(np.hypot(d[0], d[1]))
+    out = np.repeat(a[None], steps + 1, axis=0)
+    out[-1] = b
+    if dist <= IN_PLACE_TOL:                         # a turn in place (or nothing)
+        turn = float(wrap_angle(b[2] - a[2]))
+        if abs(turn) > steps * cap + 1e-12:
+            return None
+        out[1:-1, 2] = wrap_angle(a[2] + turn * np.arange(1, steps) / steps)
+        return out
+    chord = math.atan2(d[1], d[0])
+    mids = [chord] if forward_only else [chord, float(wrap_angle(chord + math.pi))]
+    mid = min(mids, key=lambda m: abs(float(wrap_angle(m - a[2]))) + abs(float(wrap_angle(b[2] - m))))
+    t1, t2 = float(wrap_angle(mid - a[2])), float(wrap_angle(b[2] - mid))
+    n1 = int(math.ceil(abs(t1) / cap - 1e-12))
+    n2 = int(math.ceil(abs(t2) / cap - 1e-12))
+    nd = steps - n1 - n2
+    if nd < max(1, int(math.ceil(dist / MAX_STEP - 1e-12))):
+        return None
+    if n1:
+        out[1:n1 + 1, 2] = wrap_angle(a[2] + t1 * np.arange(1, n1 + 1) / n1)
+    f = np.arange(1, nd + 1) / nd
+    out[n1 + 1:n1 + nd + 1, :2] = a[:2] + f[:, None] * d
+    out[n1 + 1:n1 + nd + 1, 2] = mid
+    if n2:
+        out[n1 + nd + 1:, :2] = b[:2]
+        out[n1 + nd + 1:, 2] = wrap_angle(mid + t2 * np.arange(1, n2 + 1) / n2)
+    out[-1] = b
+    return out
+
+
+def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
+                   rng: np.random.Generator, tries: int, *, floor: np.ndarray | None = None,
+                   fixed: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Partial shortcuts: one base at a time takes its direct motion (:func:`base_shortcut`) between
+    two samples, the platform and the other bases keep theirs.
+
+    ``tries`` seeded picks from ``rng`` of a base and a stretch of at most
+    :data:`BASE_SHORTCUT_SPAN` samples; a pick is kept when every changed sample is valid for
+    ``evaluator`` (collisions and clearances) with µ above its own ``floor`` (T,) [N] where given,
+    every swept base move is free, and the cost (:func:`path_cost`) of the stretch with
+    :data:`BASE_SHORTCUT_WINDOW` samples on each side falls. Stretches through ``fixed`` (T,) bool
+    samples (the ``dubins`` model's segments) are left alone. This straightens the zigzags, loops and
+    back-and-forth of a single base that compound shortcuts keep because the platform or another base
+    needs its own way there.
+
+    bases (T, 4, 3), platform (T, 3) -> bases (T, 4, 3) (positions and headings; the first and the
+    last sample kept), the number of picks kept.
+    """
+    out = bases.copy()
+    T = out.shape[0]
+    kept = 0
+    if T < 4 or tries <= 0:
+        return out, kept
+    w = BASE_SHORTCUT_WINDOW
+    for _ in range(tries):
+        j = int(rng.integers(out.shape[1]))
+        i = int(rng.integers(0, T - 3))
+        k = int(min(T - 1, i + rng.integers(3, BASE_SHORTCUT_SPAN + 1)))
+        if fixed is not None and fixed[i:k + 1].any():
+            continue
+        new = base_shortcut(out, j, i, k)
+        if new is None or np.array_equal(new, out[i:k + 1, j]):
+            continue
+        trial = out[i:k + 1].copy()
+        trial[:, j] = new
+        if not _motion_ok(evaluator, trial, platform[i:k + 1]):
+            continue
+        if floor is not None and not (evaluator.mu(trial[1:-1], platform[i + 1:k]) > floor[i + 1:k]).all():
+            continue
+        lo, hi = max(0, i - w), min(T, k + w + 1)
+        win = out[lo:hi].copy()
+        win[i - lo:k - lo + 1] = trial
+        if path_cost(win, platform[lo:hi], robot) < path_cost(out[lo:hi], platform[lo:hi], robot):
+            out[i:k + 1] = trial
+            kept += 1
+    return out, kept
 
 
 def _motion_ok(evaluator: ValidityEvaluator, bases: np.ndarray, plat: np.ndarray) -> bool:

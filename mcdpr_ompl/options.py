@@ -347,6 +347,9 @@ class OptimiseOptions:
     min_gap : smallest span, in samples, of a farthest-reach shortcut.
     random_tries : random shortcuts tried per segment after the farthest-reach pass (seeded).
     smooth : round the corners of the result with the B-spline stage (re-checked).
+    base_tries : partial shortcuts per sample of the assembled plan (seeded): one base takes its
+        direct motion between two samples, the platform and the other bases keep theirs
+        (:func:`~mcdpr_ompl.optimise.base_shortcuts`); 0 turns them off.
     plan_floor : once every segment is planned, optimise each segment whose smallest µ lies above the
         plan's smallest again, from the planner's output, with the floor lowered to the plan's
         smallest µ, and keep the result where it is faster: the plan's µ min (the objective)
@@ -359,6 +362,7 @@ class OptimiseOptions:
     random_tries: int = 200
     smooth: bool = True
     plan_floor: bool = True
+    base_tries: float = 2.0
 
     def __post_init__(self):
         for name in ("enabled", "smooth", "plan_floor"):
@@ -368,6 +372,9 @@ class OptimiseOptions:
             raise InputError(f"optimise.min_gap: must be an integer >= 2, got {self.min_gap!r}")
         if not is_integer(self.random_tries) or self.random_tries < 0:
             raise InputError(f"optimise.random_tries: must be an integer >= 0, got {self.random_tries!r}")
+        if (isinstance(self.base_tries, bool) or not isinstance(self.base_tries, (int, float))
+                or not math.isfinite(self.base_tries) or self.base_tries < 0):
+            raise InputError(f"optimise.base_tries: must be a number >= 0, got {self.base_tries!r}")
 
 
 # ------------------------------------------------------------------------------------- auto

@@ -25,9 +25,10 @@
    smoothing, µ kept above the segment's floor), with its own seeded generator per segment; once
    all are solved, each segment above the plan's smallest µ is optimised again down to it
    (``OptimiseOptions.plan_floor``) and kept where that is faster;
-6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse
+6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse,
    adjacent in-place turns merged across segment ends, small turns between drives spread into
-   arcs (:func:`~.optimise.relax_headings`, each
+   arcs (:func:`~.optimise.relax_headings`), one base at a time shortcut
+   (:func:`~.optimise.base_shortcuts`; each
    changed sample above its own segment's smallest µ; kept only if no segment's smallest µ drops),
    µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
@@ -50,7 +51,7 @@ from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
-from .optimise import optimise_segment, path_cost, relax_headings
+from .optimise import base_shortcuts, optimise_segment, path_cost, relax_headings
 from .options import MAX_SEED, PlanOptions
 from .placement import payload_margins, search_placement, waypoint_margins, with_payloads
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
@@ -408,9 +409,14 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         t0 = clock()
         seg_floor = np.full(int(seg.max()) + 1, np.inf)
         np.minimum.at(seg_floor, seg, mu)
-        nb, npl, origin = relax_headings(bases, plat, ValidityEvaluator(keeper(min(used)), opts.mu_min),
-                                         scene.robot, floor=seg_floor[seg] - 1e-9,
-                                         forward_only=np.array([bool(raw[5]) for raw in raws])[seg])
+        forward = np.array([bool(raw[5]) for raw in raws])[seg]
+        relax_ev = ValidityEvaluator(keeper(min(used)), opts.mu_min)
+        nb, npl, origin = relax_headings(bases, plat, relax_ev, scene.robot, floor=seg_floor[seg] - 1e-9,
+                                         forward_only=forward)
+        # then one base at a time straightens what the compound shortcuts had to keep
+        nb, _ = base_shortcuts(nb, npl, relax_ev, scene.robot, np.random.default_rng([opts.seed, 1 << 20]),
+                               int(round(opts.optimise.base_tries * nb.shape[0])),
+                               floor=seg_floor[seg[origin]] - 1e-9, fixed=forward[origin])
         # a flipped leg changes headings only, and µ depends on them (the wheel contacts): recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = capacity_margin(nb, npl, checker.robot)

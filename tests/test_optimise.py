@@ -10,7 +10,7 @@ import pytest
 
 from mcdpr_ompl import CollisionChecker, PlanOptions, ValidityEvaluator, load_scene, parse_scene, plan_scene
 from mcdpr_ompl.motion import drive_reversals, heading_errors, path_lengths
-from mcdpr_ompl.optimise import absorb_turns, direct_motion, merge_turns, optimise_segment, path_cost
+from mcdpr_ompl.optimise import absorb_turns, base_shortcut, base_shortcuts, direct_motion, merge_turns, optimise_segment, path_cost
 from mcdpr_ompl.options import OptimiseOptions
 from mcdpr_ompl.scenes import path as scene_path
 from mcdpr_ompl.statics import capacity_margin
@@ -217,6 +217,55 @@ def test_a_large_turn_or_a_floor_no_sample_can_meet_keeps_the_turn_in_place():
     assert np.array_equal(out_b, bases)
 
 
+def _one_base_shuffles():
+    """Base 0 drives 0.4 m east, 0.2 m back west (in reverse) while the platform moves 0.25 m north;
+    the other bases stay parked."""
+    a = _square((0.0, 0.0))
+    xs = np.concatenate([np.linspace(0.0, 0.4, 11), np.linspace(0.4, 0.2, 6)[1:]])
+    bases = np.repeat(a[None], xs.size, axis=0)
+    bases[:, 0, 0] += xs
+    plat = np.zeros((xs.size, 3))
+    plat[:, 1] = np.linspace(0.0, 0.25, xs.size)
+    plat[:, 2] = 0.8
+    return bases, plat
+
+
+def test_one_base_drops_its_back_and_forth_while_the_others_and_the_platform_keep_theirs():
+    bases, plat = _one_base_shuffles()
+    ev = _evaluator()
+    assert ev.path_problem(bases, plat, capacity_margin(bases, plat, ev.robot)) is None
+    assert drive_reversals(bases).sum() == 1
+    out, kept = base_shortcuts(bases, plat, ev, ev.robot, np.random.default_rng(0), 200)
+    assert kept >= 1
+    assert np.array_equal(out[:, 1:], bases[:, 1:])              # the other bases as they were
+    assert np.array_equal(out[0], bases[0]) and np.array_equal(out[-1], bases[-1])
+    lb, _ = path_lengths(out, plat)
+    assert lb[0] == pytest.approx(0.2, abs=1e-9) and drive_reversals(out).sum() == 0   # 0.2 m, straight east
+    assert (np.diff(out[:, 0, 0]) >= -1e-12).all() and _heading_error_deg(out).max() <= 1e-6
+    assert (np.hypot(*np.diff(out[:, 0, :2], axis=0).T) <= 0.04 + 1e-12).all()
+    assert oracle_lp_margin(out, plat, ev.robot).min() > 0.0      # by the tension LP, not the closed form
+    assert path_cost(out, plat, ev.robot) < path_cost(bases, plat, ev.robot)
+    # samples marked fixed (a dubins segment's) and a floor no sample meets keep the path as it is
+    same, n = base_shortcuts(bases, plat, ev, ev.robot, np.random.default_rng(0), 200,
+                             fixed=np.ones(bases.shape[0], dtype=bool))
+    assert n == 0 and np.array_equal(same, bases)
+    same, n = base_shortcuts(bases, plat, ev, ev.robot, np.random.default_rng(0), 200,
+                             floor=np.full(bases.shape[0], np.inf))
+    assert n == 0 and np.array_equal(same, bases)
+
+
+def test_a_base_shortcut_needs_samples_for_its_turns_and_its_drive():
+    bases = np.repeat(_square((0.0, 0.0))[None], 10, axis=0)
+    bases[4:, 1, 2] = math.radians(45.0)                          # base 1 ends turned by 45°
+    assert base_shortcut(bases, 1, 0, 4) is None                  # 45° in four steps of 10° at most
+    turn = base_shortcut(bases, 1, 0, 5)
+    assert np.allclose(np.diff(turn[:, 2]), math.radians(9.0)) and np.array_equal(turn[:, :2], bases[:6, 1, :2])
+    bases[7:, 2, 0] += 0.3                                        # base 2 ends 0.3 m further east
+    assert base_shortcut(bases, 2, 0, 7) is None                  # 0.3 m needs 8 steps of 4 cm at most
+    drive = base_shortcut(bases, 2, 0, 8)
+    assert np.allclose(np.diff(drive[:, 0]), 0.3 / 8) and np.allclose(drive[:, 1:], bases[:9, 2, 1:])
+
+
 def test_a_shuffling_segment_gets_shorter_and_keeps_its_margin_by_an_lp_oracle():
     bases, plat = _shuffle_path()
     ev = _evaluator()
@@ -266,7 +315,8 @@ def test_path_cost_counts_reversals_on_top_of_the_duration():
 
 def test_optimise_options_are_checked():
     from mcdpr_ompl import InputError
-    for bad in ({"min_gap": 1}, {"random_tries": -1}, {"enabled": "yes"}, {"smooth": 1}, {"plan_floor": 0}):
+    for bad in ({"min_gap": 1}, {"random_tries": -1}, {"enabled": "yes"}, {"smooth": 1}, {"plan_floor": 0},
+                {"base_tries": -0.5}, {"base_tries": True}, {"base_tries": float("nan")}, {"base_tries": "2"}):
         with pytest.raises(InputError):
             OptimiseOptions(**bad)
 
@@ -317,13 +367,16 @@ def test_the_plan_floor_keeps_the_plans_margin_and_trades_the_rest_for_time():
     machine and not on a later one, whose CPU has other SIMD extensions; one of the first three seeds must.)"""
     scene = load_scene(scene_path("open_floor"))
     robot = scene.robot
+    # the partial shortcuts over the assembled plan may raise µ min (never lower it): off here, so that
+    # the two plans differ by the second pass alone
     for seed in range(3):
-        opt = plan_scene(scene, PlanOptions.from_scene(scene, seed=seed, timings=False))
+        opt = plan_scene(scene, PlanOptions.from_scene(scene, seed=seed, timings=False, optimise={"base_tries": 0}))
         lowered = [r for r in opt.segments if r.details["optimise"].get("plan_floor", {}).get("used")]
         if lowered:
             break
     assert lowered
-    own = plan_scene(scene, PlanOptions.from_scene(scene, seed=seed, timings=False, optimise={"plan_floor": False}))
+    own = plan_scene(scene, PlanOptions.from_scene(scene, seed=seed, timings=False,
+                                                   optimise={"plan_floor": False, "base_tries": 0}))
     assert opt.stats.mu_min == pytest.approx(own.stats.mu_min, abs=1e-6)
     for r in lowered:
         o = own.segments[r.index]
