@@ -536,9 +536,12 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
             continue
         trial = out[i:k + 1].copy()
         trial[:, j] = new
-        if not _motion_ok(evaluator, trial, platform[i:k + 1]):
+        inner, p_inner = trial[1:-1], platform[i + 1:k]
+        if not evaluator.valid(inner, p_inner).all():
             continue
-        if floor is not None and not (evaluator.mu(trial[1:-1], platform[i + 1:k]) > floor[i + 1:k]).all():
+        if floor is not None and not (evaluator.mu(inner, p_inner) > floor[i + 1:k]).all():   # µ remembered
+            continue
+        if evaluator.checker.swept_violations(trial[:-1, :, :2], trial[1:, :, :2]).any():
             continue
         lo, hi = max(0, i - w), min(T, k + w + 1)
         win = out[lo:hi].copy()

@@ -2,7 +2,7 @@
 
     python tools/bench_quality.py [--scenes paper_fig4,open_floor,...] [--seeds 1,2,3] [--iterations N]
                                   [--ompl-planner NAME] [--objective mu|length|mu+length] [--no-optimise]
-                                  [--segment-floors] [--first-solution] [--clearance M]
+                                  [--segment-floors] [--first-solution] [--clearance M] [--base-tries N]
 
 Plans every scene with the greedy planner (deterministic, seed 0) and the sampling planner
 (RRTConnect, default budget unless ``--iterations``), one run per seed, and prints one markdown row
@@ -34,6 +34,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1,2,3", help="seeds of the sampling planner")
     ap.add_argument("--planners", default="greedy,ompl")
     ap.add_argument("--iterations", type=int, default=None, help="sampling planner: iterations per sub-problem")
+    ap.add_argument("--base-tries", type=float, default=None,
+                    help="partial shortcuts per sample of the assembled plan (default 2; 0: none)")
     ap.add_argument("--ompl-planner", default=None, help="sampling planner: the OMPL planner (default RRTConnect)")
     ap.add_argument("--objective", choices=("mu", "length", "mu+length"), default=None,
                     help="sampling planner: the optimisation objective (default mu; the planner column names it)")
@@ -65,7 +67,8 @@ def main(argv=None) -> int:
                 ompl["objective"] = args.objective
             extra = {} if args.clearance is None else {"clearance": args.clearance, "clearance_required": True}
             opts = PlanOptions.from_scene(scene, planner=planner, seed=seed, ompl=ompl,
-                                          optimise={"enabled": not args.no_optimise, "plan_floor": not args.segment_floors},
+                                          optimise={"enabled": not args.no_optimise, "plan_floor": not args.segment_floors,
+                                                    **({} if args.base_tries is None else {"base_tries": args.base_tries})},
                                           margin={"enabled": not args.first_solution}, **extra)
             label = opts.label + (f" ({args.objective})" if args.objective and planner != "greedy" else "")
             t0 = time.perf_counter()
