@@ -83,13 +83,12 @@ class OptimisedSegment:
     details: dict
 
 
-def direct_motion(a_bases: np.ndarray, a_plat: np.ndarray, b_bases: np.ndarray, b_plat: np.ndarray, *,
-                  forward_only: bool = False):
-    """The direct compound motion A -> B (module docstring), endpoints included.
+def _chord_headings(a_bases: np.ndarray, b_bases: np.ndarray, forward_only: bool = False):
+    """The heading each base drives its chord from A to B with: along the chord or against it
+    (in reverse), whichever turns it less in all (from A's heading and on to B's), along it with
+    ``forward_only``; A's own heading where the base does not translate.
 
-    a_bases, b_bases : (4, 3); a_plat, b_plat : (3,).
-    forward_only : every base drives its chord forward (the sampling planner's ``dubins`` model).
-    Returns bases (n, 4, 3) and platform (n, 3), n >= 2, row 0 = A and row -1 = B.
+    a_bases, b_bases : (N, 3). Returns heading (N,) [rad], chord vector d (N, 2) [m], length (N,) [m].
     """
     d = b_bases[:, :2] - a_bases[:, :2]
     dist = np.hypot(d[:, 0], d[:, 1])
@@ -99,6 +98,18 @@ def direct_motion(a_bases: np.ndarray, a_plat: np.ndarray, b_bases: np.ndarray, 
     rev = wrap_angle(chord + np.pi)
     turn_rev = np.abs(wrap_angle(rev - a_bases[:, 2])) + np.abs(wrap_angle(b_bases[:, 2] - rev))
     mid = np.where(moving, np.where((turn_rev < turn_fwd) & (not forward_only), rev, chord), a_bases[:, 2])
+    return mid, d, dist
+
+
+def direct_motion(a_bases: np.ndarray, a_plat: np.ndarray, b_bases: np.ndarray, b_plat: np.ndarray, *,
+                  forward_only: bool = False):
+    """The direct compound motion A -> B (module docstring), endpoints included.
+
+    a_bases, b_bases : (4, 3); a_plat, b_plat : (3,).
+    forward_only : every base drives its chord forward (the sampling planner's ``dubins`` model).
+    Returns bases (n, 4, 3) and platform (n, 3), n >= 2, row 0 = A and row -1 = B.
+    """
+    mid, d, dist = _chord_headings(a_bases, b_bases, forward_only)
     parts_b, parts_p = [a_bases[None]], [a_plat[None]]
     # 1. turn onto the chords
     if np.abs(wrap_angle(mid - a_bases[:, 2])).max() > 0.0:
@@ -470,8 +481,8 @@ def base_shortcut(bases: np.ndarray, j: int, i: int, k: int, *, forward_only: bo
     a, b = bases[i, j], bases[k, j]
     steps = k - i
     cap = math.radians(MAX_TURN_STEP_DEG)
-    d = b[:2] - a[:2]
-    dist = float(np.hypot(d[0], d[1]))
+    heading, chord, length = _chord_headings(a[None], b[None], forward_only)
+    mid, d, dist = float(heading[0]), chord[0], float(length[0])
     out = np.repeat(a[None], steps + 1, axis=0)
     out[-1] = b
     if dist <= IN_PLACE_TOL:                         # a turn in place (or nothing)
@@ -480,9 +491,6 @@ def base_shortcut(bases: np.ndarray, j: int, i: int, k: int, *, forward_only: bo
             return None
         out[1:-1, 2] = wrap_angle(a[2] + turn * np.arange(1, steps) / steps)
         return out
-    chord = math.atan2(d[1], d[0])
-    mids = [chord] if forward_only else [chord, float(wrap_angle(chord + math.pi))]
-    mid = min(mids, key=lambda m: abs(float(wrap_angle(m - a[2]))) + abs(float(wrap_angle(b[2] - m))))
     t1, t2 = float(wrap_angle(mid - a[2])), float(wrap_angle(b[2] - mid))
     n1 = int(math.ceil(abs(t1) / cap - 1e-12))
     n2 = int(math.ceil(abs(t2) / cap - 1e-12))
