@@ -161,6 +161,13 @@ def _valid_at(evaluator: ValidityEvaluator, bases: np.ndarray, platform: np.ndar
     return ok & (evaluator.mu(bases, platform) > floor)
 
 
+def _turn_steps(bases: np.ndarray, platform: np.ndarray) -> np.ndarray:
+    """Steps in which no base translates and the platform holds (the bases at most turn in place):
+    bool (T-1,) of bases (T, 4, 3), platform (T, 3)."""
+    _, length = forward_steps(bases)
+    return (length <= IN_PLACE_TOL).all(axis=1) & (np.abs(np.diff(platform, axis=0)).max(axis=1) == 0.0)
+
+
 def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator,
                 floor: np.ndarray | None = None):
     """Replace every run of in-place turns (no base translates, the platform holds) by the shortest
@@ -187,9 +194,7 @@ def merge_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEval
     origin_all = np.arange(T)
     if T < 3:
         return bases, platform, origin_all
-    d = np.diff(bases[:, :, :2], axis=0)
-    still = (np.hypot(d[..., 0], d[..., 1]) <= IN_PLACE_TOL).all(axis=1) & \
-        (np.abs(np.diff(platform, axis=0)).max(axis=1) == 0.0)                 # (T-1,)
+    still = _turn_steps(bases, platform)
     out_b, out_p, out_o, prev = [], [], [], 0
     step = math.radians(MAX_TURN_STEP_DEG)
     for a, b in true_runs(still):                    # steps a .. b-1 are still: samples a .. b
@@ -247,9 +252,7 @@ def absorb_turns(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEva
     origin = np.arange(T)
     if T < 4:
         return bases, platform, origin
-    _, length = forward_steps(bases)
-    still = (length <= IN_PLACE_TOL).all(axis=1) & (np.abs(np.diff(platform, axis=0)).max(axis=1) == 0.0)
-    runs = true_runs(still)                          # steps a .. b-1 still: samples a .. b
+    runs = true_runs(_turn_steps(bases, platform))   # steps a .. b-1 still: samples a .. b
     if not runs:
         return bases, platform, origin
     out = bases.copy()
