@@ -18,6 +18,7 @@ import numpy as np
 __all__ = [
     "MOVE_TOL",
     "forward_steps",
+    "signed_steps",
     "drive_reversals",
     "true_runs",
     "BASE_SPACING",
@@ -138,6 +139,13 @@ def forward_steps(bases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     yaw = bases[:-1, :, 2] + 0.5 * wrap_angle(np.diff(bases[:, :, 2], axis=0))
     forward = d[..., 0] * np.cos(yaw) + d[..., 1] * np.sin(yaw)
     return forward, np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+
+
+def signed_steps(bases: np.ndarray) -> np.ndarray:
+    """Each base's travel between consecutive samples [m], (T, 4, 3) -> (T-1, 4): the step's length,
+    negative where it drives in reverse (its forward displacement, :func:`forward_steps`, < 0)."""
+    forward, length = forward_steps(bases)
+    return np.where(forward < 0.0, -length, length)
 
 
 def drive_reversals(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:

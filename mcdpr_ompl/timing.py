@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
-from .motion import forward_steps, wrap_angle
+from .motion import signed_steps, wrap_angle
 from .robot import N_BASES, Robot
 from .statics import cable_vectors
 
@@ -24,9 +24,8 @@ STILL_S = 1e-9
 
 def _interval_motion(bases, platform, lengths):
     """Per-interval increments: signed base travel (K,4), yaw (K,4), length (K,4), platform (K,3)."""
-    along, dist = forward_steps(bases)
+    lin = signed_steps(bases)
     dyaw = wrap_angle(np.diff(bases[:, :, 2], axis=0))
-    lin = np.where(along < 0.0, -dist, dist)
     return lin, dyaw, np.diff(lengths, axis=0), np.diff(platform, axis=0)
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from .errors import InputError
-from .motion import forward_steps, wrap_angle
+from .motion import signed_steps, wrap_angle
 from .plan import Plan, as_plan
 from .robot import GRAVITY, N_BASES, Robot
 from .statics import (
@@ -308,8 +308,7 @@ def base_row_accelerations(t, bases) -> np.ndarray:
     if n < 2:
         return np.zeros((n, N_BASES))
     dt = np.diff(t)
-    along, dist = forward_steps(b)
-    v = np.where(along < 0.0, -dist, dist) / dt[:, None]
+    v = signed_steps(b) / dt[:, None]
     vz = np.concatenate([np.zeros((1, N_BASES)), v, np.zeros((1, N_BASES))])
     dz = np.concatenate([[0.0], dt, [0.0]])
     return np.diff(vz, axis=0) / (0.5 * (dz[:-1] + dz[1:]))[:, None]
@@ -719,7 +718,8 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
     b, p, length = traj.bases, traj.platform, traj.cable_length
     msgs = []
     if n > 1:
-        along, dist = forward_steps(b)
+        lin = signed_steps(b)
+        dist = np.abs(lin)
         dyaw = wrap_angle(np.diff(b[:, :, 2], axis=0))
         dpv = np.diff(p, axis=0)
         msgs += [
@@ -731,7 +731,7 @@ def check_trajectory(traj: Trajectory, robot: Robot, *, tol: float = 1e-6) -> li
                    "platform speed (finite difference)", "m/s", t),
         ]
         if n > 2:
-            v = np.where(along < 0.0, -dist, dist) / dt[:, None]
+            v = lin / dt[:, None]
             mid = 0.5 * (dt[:-1] + dt[1:])
             msgs.append(_worst(np.diff(v, axis=0) / mid[:, None], robot.base_accel_max, tol,
                                "base linear acceleration (finite difference)", "m/s²", t, offset=1))
