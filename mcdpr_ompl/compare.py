@@ -282,15 +282,15 @@ class ComparisonResult:
         # the budgets and objective each scene's runs used (a scene's [planner.ompl] table may set its own)
         used = [i["ompl_resolved"] for i in (self.scene_info or {}).values() if "ompl_resolved" in i] or [res]
 
-        def values(key):
-            return sorted({i.get(key) for i in used if i.get(key) is not None}, key=str)
+        values = {key: sorted({i.get(key) for i in used if i.get(key) is not None}, key=str)
+                  for key in ("iterations", "time_limit", "objective")}
         budget = []
-        if values("iterations"):
-            budget.append(f"{' / '.join(str(v) for v in values('iterations'))} iterations per sub-problem")
-        if values("time_limit"):
-            budget.append(f"{' / '.join(f'{v:g}' for v in values('time_limit'))} s per segment")
-        if values("objective"):
-            budget.append(f"objective {' / '.join(str(v) for v in values('objective'))}")
+        if values["iterations"]:
+            budget.append(f"{' / '.join(str(v) for v in values['iterations'])} iterations per sub-problem")
+        if values["time_limit"]:
+            budget.append(f"{' / '.join(f'{v:g}' for v in values['time_limit'])} s per segment")
+        if values["objective"]:
+            budget.append(f"objective {' / '.join(str(v) for v in values['objective'])}")
         note = []
         if "greedy" in self.planners:
             note.append("Greedy is deterministic: one run per scene.")

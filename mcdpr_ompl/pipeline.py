@@ -417,7 +417,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         nb, _ = base_shortcuts(nb, npl, relax_ev, scene.robot, np.random.default_rng([opts.seed, 1 << 20]),
                                int(round(opts.optimise.base_tries * nb.shape[0])),
                                floor=seg_floor[seg[origin]] - 1e-9, fixed=forward[origin])
-        # a flipped leg changes headings only, and µ depends on them (the wheel contacts): recompute,
+        # µ depends on the headings (the wheel contacts) and on the shortcut bases' positions: recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = capacity_margin(nb, npl, checker.robot)
         nseg = seg[origin]
