@@ -56,6 +56,7 @@ __all__ = [
     "tipping_scale",
     "level_up",
     "BASE_LEVELS",
+    "PLATFORM_SLACK_SHARE",
 ]
 
 #: Format tag of the JSON export.
@@ -266,6 +267,14 @@ def row_accelerations(t, platform) -> np.ndarray:
 #: about in proportion to the budget (with 2^-11 as the smallest, 1 mN of slack was too little).
 BASE_LEVELS = tuple(2.0 ** -k for k in range(48))
 
+#: Share of a row's slack µ - floor that the bases' acceleration budget leaves to the platform, where
+#: both move beside the row. The bases' tipping caps are what slows the plans (their linear
+#: accelerations bind, the platform's 1 kg at 1 m/s² asks for at most 1 N): with half of the slack
+#: kept for the platform, the default sampling plans of the case study took 90-99 s instead of
+#: 79-85 s without a floor; with 0.15, 82-87 s (measured on the shipped scenes, 2026-12-24: 0.1 to
+#: 0.25 are about as fast; below, the platform's own budget starts to bind).
+PLATFORM_SLACK_SHARE = 0.15
+
 
 def tipping_scale(robot: Robot, accel) -> np.ndarray:
     """Factor k <= 1 on the tipping caps of a base whose linear acceleration is at most ``accel``.
@@ -326,18 +335,36 @@ def _dyn_margins(bases, platform, masses, levels, accel, robot: Robot) -> np.nda
     return out
 
 
-def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot):
+def _beside(moves: np.ndarray) -> np.ndarray:
+    """Rows (K + 1,) with a True interval (K,) on either side."""
+    return np.concatenate([[False], moves]) | np.concatenate([moves, [False]])
+
+
+def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot, base_still=None, platform_still=None):
     """Per-row acceleration budgets keeping the dynamic µ above ``floor``: (base (R,), platform (R,)) [m/s²].
 
     Each row gets the largest base budget of :data:`BASE_LEVELS` whose worst-case caps
-    (:func:`tipping_scale`) leave at least half of its slack µ - floor, and the platform the rest:
-    (µ_caps - floor) / m, m the larger mass the row holds (µ is 1-Lipschitz in the required force).
+    (:func:`tipping_scale`) leave at least :data:`PLATFORM_SLACK_SHARE` of its slack µ - floor, and
+    the platform the rest: (µ_caps - floor) / m, m the larger mass the row holds (µ is 1-Lipschitz
+    in the required force). A row whose platform holds on both intervals beside it
+    (``platform_still`` (R,) bool: its acceleration there is zero) gives the bases all of its slack
+    (the largest budget whose caps keep µ above the floor); a row where no base translates on either
+    interval (``base_still``: their linear accelerations there are zero) gives it all to the
+    platform. What does not accelerate at a row gets its largest limit there, which binds nothing:
+    each interval's limit is the smaller of its two rows', so the row beside it where the motion
+    starts or stops sets it.
     """
     slack = mu_rows - floor
-    base = np.zeros(rb.shape[0])
-    plat = np.zeros(rb.shape[0])
-    done = np.zeros(rb.shape[0], dtype=bool)
+    R = rb.shape[0]
+    base_still = np.zeros(R, dtype=bool) if base_still is None else np.asarray(base_still, dtype=bool)
+    platform_still = np.zeros(R, dtype=bool) if platform_still is None else np.asarray(platform_still, dtype=bool)
+    need = np.where(platform_still, 0.0, PLATFORM_SLACK_SHARE)    # share of the slack the caps must leave
+    base = np.zeros(R)
+    plat = np.zeros(R)
+    done = base_still.copy()
     m = rm.max(axis=1)
+    base[done] = robot.base_accel_max
+    plat[done] = slack[done] / m[done]
     for share in BASE_LEVELS:
         if done.all():
             break
@@ -345,9 +372,9 @@ def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot):
         r = _inertia_robot(robot, a)
         todo = np.flatnonzero(~done)
         mu_a = np.minimum(_margins(rb[todo], rp[todo], rm[todo, 0], r), _margins(rb[todo], rp[todo], rm[todo, 1], r))
-        ok = mu_a - floor >= 0.5 * slack[todo]
+        ok = (mu_a - floor >= need[todo] * slack[todo]) & (mu_a > floor)
         base[todo[ok]] = a
-        plat[todo[ok]] = (mu_a[ok] - floor) / m[todo[ok]]
+        plat[todo[ok]] = np.where(platform_still[todo[ok]], robot.platform_accel_max, (mu_a[ok] - floor) / m[todo[ok]])
         done[todo[ok]] = True
     if not done.all():
         i = int(np.flatnonzero(~done)[0])
@@ -403,7 +430,9 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
     base's own acceleration lowers its tipping caps (:func:`tipping_scale`); the platform and base
     acceleration limits of every interval are lowered so that the dynamic capacity margin
     (:func:`~mcdpr_ompl.statics.capacity_margin_dynamic` with those caps) stays above
-    ``mu_dyn_min`` at every row (see :func:`_budgets`): a plan with a larger µ may move faster.
+    ``mu_dyn_min`` at every row (see :func:`_budgets`; the bases get most of a row's slack, the
+    platform :data:`PLATFORM_SLACK_SHARE` of it, all of it where the other does not move): a plan
+    with a larger µ may move faster.
 
     Tensions at every row: :func:`mcdpr_ompl.statics.tension_distribution` for the dynamic wrench
     of the row (its finite-difference acceleration, :func:`row_accelerations`); µ (at rest) is
@@ -486,7 +515,11 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
         inv = 1.0 / np.where(ds > 0.0, ds, 1.0)
         ql, qy, qw, qp = lin * inv[:, None], dyaw * inv[:, None], dl * inv[:, None], dp * inv[:, None]
         if floor > -math.inf:
-            b_rows, p_rows = _budgets(rb, rp, rm, mu_rows, floor, robot)
+            # the platform (a base) accelerates at a row only if it moves (translates) beside it
+            p_beside = _beside((dp != 0.0).any(axis=1))
+            b_beside = _beside((lin != 0.0).any(axis=1))
+            b_rows, p_rows = _budgets(rb, rp, rm, mu_rows, floor, robot, base_still=~b_beside,
+                                      platform_still=~p_beside)
             amax = np.minimum(robot.platform_accel_max, np.minimum(p_rows[:-1], p_rows[1:]))
             bmax = np.minimum(b_rows[:-1], b_rows[1:])
         else:

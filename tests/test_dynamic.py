@@ -20,6 +20,7 @@ import pytest
 from mcdpr_ompl import PlanOptions, load_scene, plan_scene
 from mcdpr_ompl.cli import main
 from mcdpr_ompl.errors import InputError
+from mcdpr_ompl import trajectory
 from mcdpr_ompl.scenes import names, path
 from mcdpr_ompl.statics import capacity_margin, capacity_margin_dynamic
 from mcdpr_ompl.trajectory import DYNAMIC_FLOOR_SHARE, check_trajectory, time_parameterise, write_trajectory
@@ -133,6 +134,28 @@ def test_a_higher_floor_costs_time_and_none_is_fastest(plans):
     assert high.mu_dyn.min() >= 0.97 * mu_min - 1e-6
     assert off.mu_dyn.min() < 0.97 * mu_min                     # without the floor the margin drops below it
     assert check_trajectory(high, plan.robot) == []
+
+
+@pytest.fixture(scope="module")
+def default_case_study():
+    sc = load_scene(path("paper_fig4"))
+    return plan_scene(sc, PlanOptions.from_scene(sc, planner="greedy"))
+
+
+def test_the_bases_get_most_of_the_slack_and_the_floor_holds(default_case_study, tmp_path, monkeypatch):
+    # the default plan (µ raised, optimised) leaves its rows room above the floor; the bases' tipping
+    # caps are what binds, so leaving the platform half of each row's slack (the first split) is slower
+    plan = default_case_study
+    out = tmp_path / "traj.csv"
+    traj = write_trajectory(plan, out)
+    _check_rows(plan, out, traj.mu_dyn_min)
+    assert trajectory.PLATFORM_SLACK_SHARE < 0.5
+    monkeypatch.setattr(trajectory, "PLATFORM_SLACK_SHARE", 0.5)
+    half = time_parameterise(plan, plan.robot)
+    assert half.mu_dyn.min() >= half.mu_dyn_min - 1e-6
+    assert traj.duration < 0.99 * half.duration
+    off = time_parameterise(plan, plan.robot, mu_dyn_min=-math.inf)
+    assert off.duration <= traj.duration
 
 
 def test_a_larger_margin_may_accelerate_harder(plans):
