@@ -56,7 +56,7 @@ __all__ = [
     "tipping_scale",
     "level_up",
     "BASE_LEVELS",
-    "PLATFORM_SLACK_SHARE",
+    "PLATFORM_SLACK_SHARES",
 ]
 
 #: Format tag of the JSON export.
@@ -267,13 +267,15 @@ def row_accelerations(t, platform) -> np.ndarray:
 #: about in proportion to the budget (with 2^-11 as the smallest, 1 mN of slack was too little).
 BASE_LEVELS = tuple(2.0 ** -k for k in range(48))
 
-#: Share of a row's slack µ - floor that the bases' acceleration budget leaves to the platform, where
-#: both move beside the row. The bases' tipping caps are what slows the plans (their linear
-#: accelerations bind, the platform's 1 kg at 1 m/s² asks for at most 1 N): with half of the slack
-#: kept for the platform, the default sampling plans of the case study took 90-99 s instead of
-#: 79-85 s without a floor; with 0.15, 82-87 s (measured on the shipped scenes, 2026-12-24: 0.1 to
-#: 0.25 are about as fast; below, the platform's own budget starts to bind).
-PLATFORM_SLACK_SHARE = 0.15
+#: Shares of a row's slack µ - floor that the bases' acceleration budget leaves to the platform, where
+#: both move beside the row; the time law is solved with each and the faster profile kept (both keep
+#: the floor). The bases' tipping caps are what slows most plans (their linear accelerations bind; the
+#: platform's 1 kg at 1 m/s² asks for at most 1 N): with half of the slack kept for the platform, the
+#: default sampling plans of the case study took 90-99 s against 79-85 s without a floor, with 0.15
+#: 82-87 s (measured on the shipped scenes, 2026-12-24). Plans with little margin (first solutions,
+#: a floor close to µ) are the other way round: the platform's budget binds, and 0.15 alone made some
+#: up to 4 % slower than 0.5.
+PLATFORM_SLACK_SHARES = (0.15, 0.5)
 
 
 def tipping_scale(robot: Robot, accel) -> np.ndarray:
@@ -340,12 +342,12 @@ def _beside(moves: np.ndarray) -> np.ndarray:
     return np.concatenate([[False], moves]) | np.concatenate([moves, [False]])
 
 
-def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot, base_still=None, platform_still=None):
+def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot, base_still=None, platform_still=None,
+             share: float = PLATFORM_SLACK_SHARES[0]):
     """Per-row acceleration budgets keeping the dynamic µ above ``floor``: (base (R,), platform (R,)) [m/s²].
 
     Each row gets the largest base budget of :data:`BASE_LEVELS` whose worst-case caps
-    (:func:`tipping_scale`) leave at least :data:`PLATFORM_SLACK_SHARE` of its slack µ - floor, and
-    the platform the rest: (µ_caps - floor) / m, m the larger mass the row holds (µ is 1-Lipschitz
+    (:func:`tipping_scale`) leave at least ``share`` of its slack µ - floor, and the platform the rest: (µ_caps - floor) / m, m the larger mass the row holds (µ is 1-Lipschitz
     in the required force). A row whose platform holds on both intervals beside it
     (``platform_still`` (R,) bool: its acceleration there is zero) gives the bases all of its slack
     (the largest budget whose caps keep µ above the floor); a row where no base translates on either
@@ -358,7 +360,7 @@ def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot, base_still=None, p
     R = rb.shape[0]
     base_still = np.zeros(R, dtype=bool) if base_still is None else np.asarray(base_still, dtype=bool)
     platform_still = np.zeros(R, dtype=bool) if platform_still is None else np.asarray(platform_still, dtype=bool)
-    need = np.where(platform_still, 0.0, PLATFORM_SLACK_SHARE)    # share of the slack the caps must leave
+    need = np.where(platform_still, 0.0, share)        # share of the slack the caps must leave
     base = np.zeros(R)
     plat = np.zeros(R)
     done = base_still.copy()
@@ -430,9 +432,9 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
     base's own acceleration lowers its tipping caps (:func:`tipping_scale`); the platform and base
     acceleration limits of every interval are lowered so that the dynamic capacity margin
     (:func:`~mcdpr_ompl.statics.capacity_margin_dynamic` with those caps) stays above
-    ``mu_dyn_min`` at every row (see :func:`_budgets`; the bases get most of a row's slack, the
-    platform :data:`PLATFORM_SLACK_SHARE` of it, all of it where the other does not move): a plan
-    with a larger µ may move faster.
+    ``mu_dyn_min`` at every row (see :func:`_budgets`; the slack of a row is split between the bases
+    and the platform in each of the ways of :data:`PLATFORM_SLACK_SHARES`, the faster profile kept,
+    and all of it goes to one where the other does not move): a plan with a larger µ may move faster.
 
     Tensions at every row: :func:`mcdpr_ompl.statics.tension_distribution` for the dynamic wrench
     of the row (its finite-difference acceleration, :func:`row_accelerations`); µ (at rest) is
@@ -514,22 +516,32 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
         ds = _full_speed_time(lin, dyaw, dl, dp, robot)
         inv = 1.0 / np.where(ds > 0.0, ds, 1.0)
         ql, qy, qw, qp = lin * inv[:, None], dyaw * inv[:, None], dl * inv[:, None], dp * inv[:, None]
+
+        def law(amax, bmax):
+            """ṡ at the rows and the interval durations of the time law with these acceleration limits."""
+            x = _time_law(ds, ql, qp, rest, robot, platform_accel=amax, base_accel=bmax)
+            sig = np.sqrt(np.clip(x, 0.0, 1.0))
+            ssum = sig[:-1] + sig[1:]
+            with np.errstate(divide="ignore"):
+                return sig, np.where(ssum > 0.0, 2.0 * ds / np.where(ssum > 0.0, ssum, 1.0),
+                                     _rest_to_rest_time(ds, ql, qp, robot, platform_accel=amax, base_accel=bmax))
+
         if floor > -math.inf:
             # the platform (a base) accelerates at a row only if it moves (translates) beside it
             p_beside = _beside((dp != 0.0).any(axis=1))
             b_beside = _beside((lin != 0.0).any(axis=1))
-            b_rows, p_rows = _budgets(rb, rp, rm, mu_rows, floor, robot, base_still=~b_beside,
-                                      platform_still=~p_beside)
-            amax = np.minimum(robot.platform_accel_max, np.minimum(p_rows[:-1], p_rows[1:]))
-            bmax = np.minimum(b_rows[:-1], b_rows[1:])
+            best = None
+            for share in PLATFORM_SLACK_SHARES:          # each split keeps the floor: the faster one
+                b_rows, p_rows = _budgets(rb, rp, rm, mu_rows, floor, robot, base_still=~b_beside,
+                                          platform_still=~p_beside, share=share)
+                amax = np.minimum(robot.platform_accel_max, np.minimum(p_rows[:-1], p_rows[1:]))
+                bmax = np.minimum(b_rows[:-1], b_rows[1:])
+                sig, d = law(amax, bmax)
+                if best is None or d.sum() < best[1].sum():
+                    best = (sig, d)
+            sigma, dt = best
         else:
-            amax = bmax = None
-        x = _time_law(ds, ql, qp, rest, robot, platform_accel=amax, base_accel=bmax)
-        sigma = np.sqrt(np.clip(x, 0.0, 1.0))
-        ssum = sigma[:-1] + sigma[1:]
-        with np.errstate(divide="ignore"):
-            dt = np.where(ssum > 0.0, 2.0 * ds / np.where(ssum > 0.0, ssum, 1.0),
-                          _rest_to_rest_time(ds, ql, qp, robot, platform_accel=amax, base_accel=bmax))
+            sigma, dt = law(None, None)
 
     def at_rows(q):
         """Row velocities: ṡ_i times the mean tangent of the intervals beside row i."""

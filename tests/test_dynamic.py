@@ -119,6 +119,7 @@ def _check_rows(plan, out: Path, floor: float) -> None:
     # the exported value is a lower bound (base accelerations rounded up, at a pick or place both masses)
     assert (c["mu_dyn_N"] <= mu_dyn + 1e-6).all()
     assert a_base.max() > 0.05                       # the bases do accelerate: their inertia was tested
+    assert a_base.max() <= plan.robot.base_accel_max * (1 + 1e-6)
     # the acceleration limit holds as well, and the margin at rest is the plan's
     assert np.linalg.norm(acc, axis=1).max() <= plan.robot.platform_accel_max * (1 + 1e-6)
     np.testing.assert_allclose(c["mu_N"], mu_rest, atol=1e-6)
@@ -149,13 +150,30 @@ def test_the_bases_get_most_of_the_slack_and_the_floor_holds(default_case_study,
     out = tmp_path / "traj.csv"
     traj = write_trajectory(plan, out)
     _check_rows(plan, out, traj.mu_dyn_min)
-    assert trajectory.PLATFORM_SLACK_SHARE < 0.5
-    monkeypatch.setattr(trajectory, "PLATFORM_SLACK_SHARE", 0.5)
-    half = time_parameterise(plan, plan.robot)
-    assert half.mu_dyn.min() >= half.mu_dyn_min - 1e-6
-    assert traj.duration < 0.99 * half.duration
+    single = {}
+    for share in (0.15, 0.5):
+        monkeypatch.setattr(trajectory, "PLATFORM_SLACK_SHARES", (share,))
+        single[share] = time_parameterise(plan, plan.robot)
+        assert single[share].mu_dyn.min() >= single[share].mu_dyn_min - 1e-6
+        assert check_trajectory(single[share], plan.robot) == []
+    assert traj.duration < 0.99 * single[0.5].duration
+    assert traj.duration <= min(t.duration for t in single.values()) + 1e-9      # the faster split is kept
     off = time_parameterise(plan, plan.robot, mu_dyn_min=-math.inf)
     assert off.duration <= traj.duration
+
+
+def test_a_plan_with_little_margin_keeps_the_faster_split(plans, monkeypatch):
+    # first-solution plans graze their floor: there the platform's own budget binds and the even split
+    # is the faster one; the exporter keeps whichever is faster, so neither split is ever beaten
+    plan = plans["narrow_gap"]
+    floor = 0.9 * float(np.min(plan.samples.mu))
+    both = time_parameterise(plan, plan.robot, mu_dyn_min=floor)
+    for share in (0.15, 0.5):
+        monkeypatch.setattr(trajectory, "PLATFORM_SLACK_SHARES", (share,))
+        one = time_parameterise(plan, plan.robot, mu_dyn_min=floor)
+        assert one.mu_dyn.min() >= floor - 1e-6
+        assert both.duration <= one.duration + 1e-9
+    assert check_trajectory(both, plan.robot) == []
 
 
 def test_a_larger_margin_may_accelerate_harder(plans):
