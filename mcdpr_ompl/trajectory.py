@@ -347,8 +347,9 @@ def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot, base_still=None, p
     """Per-row acceleration budgets keeping the dynamic µ above ``floor``: (base (R,), platform (R,)) [m/s²].
 
     Each row gets the largest base budget of :data:`BASE_LEVELS` whose worst-case caps
-    (:func:`tipping_scale`) leave at least ``share`` of its slack µ - floor, and the platform the rest: (µ_caps - floor) / m, m the larger mass the row holds (µ is 1-Lipschitz
-    in the required force). A row whose platform holds on both intervals beside it
+    (:func:`tipping_scale`) leave at least ``share`` of its slack µ - floor, and the platform the
+    rest: (µ_caps - floor) / m, m the larger mass the row holds (µ is 1-Lipschitz in the required
+    force). A row whose platform holds on both intervals beside it
     (``platform_still`` (R,) bool: its acceleration there is zero) gives the bases all of its slack
     (the largest budget whose caps keep µ above the floor); a row where no base translates on either
     interval (``base_still``: their linear accelerations there are zero) gives it all to the
@@ -367,10 +368,10 @@ def _budgets(rb, rp, rm, mu_rows, floor: float, robot: Robot, base_still=None, p
     m = rm.max(axis=1)
     base[done] = robot.base_accel_max
     plat[done] = slack[done] / m[done]
-    for share in BASE_LEVELS:
+    for level in BASE_LEVELS:
         if done.all():
             break
-        a = share * robot.base_accel_max
+        a = level * robot.base_accel_max
         r = _inertia_robot(robot, a)
         todo = np.flatnonzero(~done)
         mu_a = np.minimum(_margins(rb[todo], rp[todo], rm[todo, 0], r), _margins(rb[todo], rp[todo], rm[todo, 1], r))
