@@ -312,6 +312,10 @@ class MarginOptions:
     (``--first-solution``): the plan only keeps µ > ``mu_min``, as the paper does.
     The greedy planner also tries the fractions of ``greedy_extra`` (merged into ``schedule``): it
     cannot lift a segment solved below a threshold that failed, so it needs the steps in between.
+    Where the start placement's µ lies below a level of the schedule and ``start_share`` of it more
+    than 5 % of the bound above the next level down, a threshold at ``start_share`` of the start's
+    µ is tried first (the previous segment ended at a placement with little margin: without it the
+    segment would drop to the next level; 0 turns it off).
     """
 
     enabled: bool = True
@@ -319,10 +323,13 @@ class MarginOptions:
     trial_iterations: int = 3000
     trial_time_limit: float = 3.0
     greedy_extra: tuple = (0.5, 0.3)
+    start_share: float = 0.85
 
     def __post_init__(self):
         if not isinstance(self.enabled, bool):
             raise InputError(f"margin.enabled: must be true or false, got {self.enabled!r}")
+        if not is_number(self.start_share) or not 0 <= self.start_share < 1:
+            raise InputError(f"margin.start_share: must be a fraction in [0, 1), got {self.start_share!r}")
         sched = tuple(self.schedule) if isinstance(self.schedule, (list, tuple)) else None
         if sched is None or not all(is_number(f) and 0 < f < 1 for f in sched) or list(sched) != sorted(sched, reverse=True):
             raise InputError(f"margin.schedule: must be fractions in (0, 1), largest first, got {self.schedule!r}")

@@ -488,18 +488,33 @@ def _grown(o, g: float):
                    time_limit=None if o.time_limit is None else o.time_limit * g)
 
 
+#: The threshold at ``margin.start_share`` of the start's µ is tried where it lies more than this
+#: share of the µ bound above the highest level of the schedule below the start's µ.
+START_LEVEL_GAP = 0.05
+
+
 def thresholds(opts: PlanOptions, bound: float | None, mu_start: float) -> list[float]:
     """The validity thresholds τ [N] a segment is tried with, largest first; ``opts.mu_min`` last.
 
     The raised ones are the fractions ``opts.margin.schedule`` of the scene's µ bound (for
     ``opts.planner == "greedy"`` with ``opts.margin.greedy_extra`` merged in) that lie above
-    ``mu_min`` and below µ of the segment's start placement (a path cannot keep more than its start).
+    ``mu_min`` and below µ of the segment's start placement (a path cannot keep more than its start);
+    where the start's µ lies below a level, ``opts.margin.start_share`` of it comes first if it lies
+    more than :data:`START_LEVEL_GAP` of the bound above the highest level kept.
     """
     if not opts.margin.enabled or bound is None or not math.isfinite(bound):
         return [opts.mu_min]
     fracs = set(opts.margin.schedule) | (set(opts.margin.greedy_extra) if opts.planner == "greedy" else set())
     raised = [f * bound for f in sorted(fracs, reverse=True)]
-    return [t for t in raised if opts.mu_min < t < mu_start] + [opts.mu_min]
+    out = [t for t in raised if opts.mu_min < t < mu_start]
+    share = opts.margin.start_share
+    if share > 0 and math.isfinite(mu_start) and raised and raised[0] >= mu_start:
+        # the start caps the schedule: a threshold just below its µ first, where the next level
+        # down lies far below it
+        t = share * mu_start
+        if t > (out[0] if out else opts.mu_min) + START_LEVEL_GAP * bound:
+            out.insert(0, t)
+    return out + [opts.mu_min]
 
 
 def raised_options(opts: PlanOptions, tau: float) -> PlanOptions:

@@ -110,11 +110,18 @@ def _check_rows(plan, out: Path, floor: float) -> None:
     d_min = float(np.min(np.abs(e[:, 0] * pts[:, 1] - e[:, 1] * pts[:, 0]) / np.linalg.norm(e, axis=1)))
     mu_dyn = np.empty(len(t))
     mu_rest = np.empty(len(t))
+    stop = c["stop"] > 0.5
+    held = 0
     for k in range(len(t)):                         # each row: its platform mass, its bases' inertia on the caps
         scale = 1.0 - plan.robot.base_com_height * a_base[k] / (9.81 * d_min)
-        robot = dataclasses.replace(plan.robot, platform_mass=float(mass[k]), base_mass=plan.robot.base_mass * scale)
-        mu_dyn[k] = capacity_margin_dynamic(b[k], p[k], acc[k], robot)
+        # a row where the robot rests between rows of two masses (a pick or a place) holds both
+        masses = set(mass[max(k - 1, 0):k + 2].tolist()) if stop[k] else {float(mass[k])}
+        held += len(masses) > 1
+        mu_dyn[k] = min(capacity_margin_dynamic(b[k], p[k], acc[k], dataclasses.replace(
+            plan.robot, platform_mass=float(m), base_mass=plan.robot.base_mass * scale)) for m in masses)
         mu_rest[k] = capacity_margin(b[k], p[k], dataclasses.replace(plan.robot, platform_mass=float(mass[k])))
+    # each change of mass (a pick or a place on the way) beside a row at rest that held both
+    assert held >= np.count_nonzero(np.diff(mass))
     assert mu_dyn.min() >= floor - 1e-6, f"row {int(np.argmin(mu_dyn))}: {mu_dyn.min():.6g} N < {floor:.6g} N"
     # the exported value is a lower bound (base accelerations rounded up, at a pick or place both masses)
     assert (c["mu_dyn_N"] <= mu_dyn + 1e-6).all()

@@ -23,6 +23,23 @@ def test_thresholds_lie_between_the_floor_and_the_start_and_end_on_the_floor():
     assert thresholds(PlanOptions(margin={"enabled": False}), 4.0, 10.0) == [0.0]
 
 
+def test_a_start_below_a_level_adds_a_threshold_just_below_its_margin():
+    # a segment that starts where the previous one left little margin would drop to the next level
+    m = {"schedule": (0.6, 0.4, 0.2)}                        # bound 10 N: 6, 4, 2
+    opts = PlanOptions(planner="ompl", margin=m)
+    assert thresholds(opts, 10.0, 3.5) == pytest.approx([0.85 * 3.5, 2.0, 0.0])
+    assert thresholds(opts, 10.0, 4.4) == pytest.approx([4.0, 2.0, 0.0])        # 3.74 is not above 4 + 0.5
+    assert thresholds(opts, 10.0, 5.5) == pytest.approx([0.85 * 5.5, 4.0, 2.0, 0.0])
+    assert thresholds(opts, 10.0, 2.1) == pytest.approx([2.0, 0.0])
+    assert thresholds(opts, 10.0, 1.0) == pytest.approx([0.85, 0.0])            # above the floor by 0.85
+    assert thresholds(opts, 10.0, 100.0) == pytest.approx([6.0, 4.0, 2.0, 0.0])  # the start caps nothing
+    off = PlanOptions(planner="ompl", margin={**m, "start_share": 0.0})
+    assert thresholds(off, 10.0, 3.5) == pytest.approx([2.0, 0.0])
+    greedy = PlanOptions(planner="greedy", margin={**m, "greedy_extra": (0.3,)})  # 6, 4, 3, 2
+    assert thresholds(greedy, 10.0, 5.9) == pytest.approx([0.85 * 5.9, 4.0, 3.0, 2.0, 0.0])
+    assert thresholds(greedy, 10.0, 3.9) == pytest.approx([3.0, 2.0, 0.0])     # 3.3 is close to 3
+
+
 def test_the_greedy_planner_also_tries_the_steps_in_between():
     """It cannot lift a solved segment towards the thresholds that failed, as the sampling planner does."""
     m = {"schedule": (0.6, 0.4, 0.2), "greedy_extra": (0.5, 0.3, 0.4)}
@@ -46,7 +63,8 @@ def test_raised_tries_get_the_quick_sampling_budget_and_the_floor_the_full_one()
 
 @pytest.mark.parametrize("bad", [{"schedule": (0.2, 0.6)}, {"schedule": (1.5,)}, {"schedule": "high"},
                                  {"trial_iterations": 0}, {"trial_time_limit": -1.0}, {"enabled": "yes"},
-                                 {"greedy_extra": (0.5, 1.0)}, {"greedy_extra": 0.5}])
+                                 {"greedy_extra": (0.5, 1.0)}, {"greedy_extra": 0.5}, {"start_share": 1.0},
+                                 {"start_share": -0.1}, {"start_share": "high"}])
 def test_margin_options_are_checked(bad):
     with pytest.raises(InputError, match="margin"):
         MarginOptions(**bad)
