@@ -764,3 +764,27 @@ def test_the_boxes_are_for_every_attempt_but_the_last_which_samples_the_whole_re
     attempts = [(s - 1) // 100 for s, _ in seen]
     assert sorted(set(attempts)) == [0, 1, 2]
     assert all((m == 0.8) == (a < 2) and (m is None) == (a == 2) for a, (_, m) in zip(attempts, seen))
+
+
+def test_an_intermediate_target_that_no_placement_holds_is_skipped():
+    """The route from a pick on a table near a wall (fixtures/table_by_the_wall.toml) flees the
+    table along the wall: its first intermediate targets have no valid base placement at all (the bases
+    cannot stand around the platform there). The sampling planner used to fail the segment ("no valid
+    goal base placement"); it now aims at the next target, and the plan passes the oracle."""
+    from pathlib import Path
+    from mcdpr_ompl import PlanOptions, load_scene, plan_scene
+    from mcdpr_ompl.geometry import CollisionChecker
+    from mcdpr_ompl.placement import valid_placements
+    from mcdpr_ompl.sampling.planner import _targets
+    from oracle import check_plan
+
+    scene = load_scene(Path(__file__).parent / "fixtures" / "table_by_the_wall.toml")
+    opts = PlanOptions.from_scene(scene, planner="ompl", seed=1)
+    wps = scene.waypoint_array
+    checker = CollisionChecker.from_scene(scene, base_margin=opts.clearance, cable_margin=opts.clearance)
+    held = [valid_placements(checker, q, np.random.default_rng(0), n=4000)[0].shape[0] > 0
+            for q in _targets(scene, wps[0], wps[1], opts.ompl.sub_length)[:-1]]
+    assert not held[0]                                   # the first target cannot be held at all
+    plan = plan_scene(scene, opts)
+    assert plan.segments[0].details["targets_skipped"] >= 1
+    assert check_plan(plan, scene) == []

@@ -15,6 +15,8 @@
    sub-problem (stopping at its first solution) within what the segment has left
    (:data:`FIRST_SOLUTION_FALLBACK`; the record counts these hand-overs);
    a sub-problem that still fails is halved (a target half-way first), at most ``splits`` times;
+   an intermediate target that no base placement holds (found by the goal sampler) is skipped:
+   the next target is aimed at from where the bases are;
 4. the segment's path goes through the shared smoothing stage (µ kept above ``mu_min``) and
    the re-check; a segment that still fails is planned again with the next seeds, ``attempts``
    times in all, within ``time_limit``.
@@ -48,7 +50,7 @@ from ..smoothing import RawPath, repair_headings, smooth_path
 from ..statics import capacity_margin
 from ..task import SegmentPlan, SegmentTask, Status
 from .problem import SegmentProblem
-from .solve import plan_segment
+from .solve import NO_GOAL, plan_segment
 
 __all__ = ["OmplSegmentPlanner", "OMPL_BASE_MARGIN", "GOAL_MU_WORTH"]
 
@@ -224,7 +226,7 @@ class OmplSegmentPlanner:
         last = queue[-1][0]
         wish = GOAL_END_MARGIN * task.end_mu
         k = -1
-        fallbacks = 0
+        fallbacks = skipped = 0
         while queue:
             q, depth = queue[0]
             k += 1
@@ -275,6 +277,12 @@ class OmplSegmentPlanner:
             res = plan_segment(problem, o, seed=sub_seed, mu_min=mu_min,
                                time_limit=budget if math.isfinite(budget) else None,
                                first_solution_share=None if o.first_solution else FIRST_SOLUTION_SHARE)
+            if res.reason == NO_GOAL and q is not last:
+                # no placement holds this intermediate target (the route passes where bases cannot
+                # stand around the platform, e.g. near a wall): the next target is aimed at instead
+                queue.pop(0)
+                skipped += 1
+                continue
             if not res.solved and not o.first_solution:
                 # no first solution within FIRST_SOLUTION_SHARE of its share (or none at all):
                 # RRTConnect finds one (it stops there), within what the segment has left
@@ -322,6 +330,7 @@ class OmplSegmentPlanner:
             Status.SOLVED, b, plat, mu, iterations=int(history.iterations),
             mu_before=float(capacity_margin(start, p1, robot)), mu_after=float(mu[-1]), history=history,
             details={"sub_problems": len(targets), **({"first_solution_fallbacks": fallbacks} if fallbacks else {}),
+                     **({"targets_skipped": skipped} if skipped else {}),
                      "smoothed_spans": int(sp.smoothed_spans.sum()),
                      "spans": int(sp.smoothed_spans.size), "smoothing_repairs": sp.repairs},
             times={"base_search": t1 - t0, "smoothing": t2 - t1, "platform_path": 0.0})

@@ -280,6 +280,10 @@ def plan_segment(problem: SegmentProblem, options: OmplOptions = OmplOptions(), 
         ou.setLogLevel(previous_level)
 
 
+#: The ``reason`` of a result that failed because no goal placement was found for its platform goal.
+NO_GOAL = "goal_bases_sampler gave no valid placement for the goal platform"
+
+
 class _NoGoal(Exception):
     """No valid goal placement: raised while a _Setup is built, turned into a failed result."""
 
@@ -375,8 +379,7 @@ def _plan(problem, sb, sp, gp, options: OmplOptions, info, time_limit, seed, mu_
                        objective=options.objective, mu_min=mu_min, goal_tolerance=float(options.goal_tolerance),
                        rng=rng)
     except _NoGoal:
-        return SegmentResult.failed("no valid goal base placement found for the goal platform",
-                                    "goal_bases_sampler gave no valid placement for the goal platform")
+        return SegmentResult.failed("no valid goal base placement found for the goal platform", NO_GOAL)
     try:
         result = _solve(problem, options, info, setup, time_limit, t_begin, sb, sp, gp, first_share)
         result.stats.update(base_model=options.base_model, turning_radius=float(options.turning_radius),
