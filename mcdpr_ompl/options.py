@@ -312,9 +312,9 @@ class MarginOptions:
     (``--first-solution``): the plan only keeps µ > ``mu_min``, as the paper does.
     The greedy planner also tries the fractions of ``greedy_extra`` (merged into ``schedule``): it
     cannot lift a segment solved below a threshold that failed, so it needs the steps in between.
-    Where the start placement's µ lies below a level of the schedule and ``start_share`` of it more
-    than 5 % of the bound above the next level down, a threshold at ``start_share`` of the start's
-    µ is tried first (the previous segment ended at a placement with little margin: without it the
+    Where the start placement's µ lies at or below a level of the schedule and ``start_share`` of it
+    more than 5 % of the bound above the next threshold down (the highest level kept, else
+    ``mu_min``), a threshold at ``start_share`` of the start's µ is tried first (the previous segment ended at a placement with little margin: without it the
     segment would drop to the next level; 0 turns it off).
     """
 

@@ -499,8 +499,9 @@ def thresholds(opts: PlanOptions, bound: float | None, mu_start: float) -> list[
     The raised ones are the fractions ``opts.margin.schedule`` of the scene's µ bound (for
     ``opts.planner == "greedy"`` with ``opts.margin.greedy_extra`` merged in) that lie above
     ``mu_min`` and below µ of the segment's start placement (a path cannot keep more than its start);
-    where the start's µ lies below a level, ``opts.margin.start_share`` of it comes first if it lies
-    more than :data:`START_LEVEL_GAP` of the bound above the highest level kept.
+    where the start's µ (> 0) lies at or below a level, ``opts.margin.start_share`` of it comes first
+    if it lies more than :data:`START_LEVEL_GAP` of the bound above the next threshold (the highest
+    level kept, else ``mu_min``).
     """
     if not opts.margin.enabled or bound is None or not math.isfinite(bound):
         return [opts.mu_min]
@@ -508,7 +509,7 @@ def thresholds(opts: PlanOptions, bound: float | None, mu_start: float) -> list[
     raised = [f * bound for f in sorted(fracs, reverse=True)]
     out = [t for t in raised if opts.mu_min < t < mu_start]
     share = opts.margin.start_share
-    if share > 0 and math.isfinite(mu_start) and raised and raised[0] >= mu_start:
+    if share > 0 and 0 < mu_start < math.inf and bound > 0 and raised[0] >= mu_start:
         # the start caps the schedule: a threshold just below its µ first, where the next level
         # down lies far below it
         t = share * mu_start

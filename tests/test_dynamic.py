@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcdpr_ompl import PlanOptions, load_scene, plan_scene
+from mcdpr_ompl import PlanOptions, load_scene, parse_scene, plan_scene
 from mcdpr_ompl.cli import main
 from mcdpr_ompl.errors import InputError
 from mcdpr_ompl import trajectory
@@ -66,6 +66,22 @@ def test_exported_trajectories_keep_the_dynamic_margin_above_the_floor(plans, na
     floor = DYNAMIC_FLOOR_SHARE * float(np.min(plan.samples.mu))
     if not load_scene(path(name)).has_payload:       # with a payload, the floor also counts the pick/place rows
         assert traj.mu_dyn_min == pytest.approx(floor, rel=1e-9)   # holding both masses
+    _check_rows(plan, out, traj.mu_dyn_min)
+
+
+def test_a_pick_on_the_way_is_held_with_both_masses(tmp_path):
+    # pick_and_carry picks at its first way-point, so its one change of mass on the way is the place,
+    # where the heavier mass is the segment's own: a pick after a first leg makes the row at rest
+    # arrive light and leave loaded (an exporter that kept only the arriving mass there fails this)
+    text = path("pick_and_carry").read_text()
+    first = text.index("[[waypoints]]")
+    sc = parse_scene(text[:first] + '[[waypoints]]\nposition = [3.0, 1.5, 0.9]\ntask = "via"\n\n' + text[first:])
+    plan = plan_scene(sc, PlanOptions.from_scene(sc, planner="greedy", margin={"enabled": False},
+                                                 optimise={"enabled": False}, clearance=0.0))
+    out = tmp_path / "traj.csv"
+    traj = write_trajectory(plan, out)
+    mass = _read(out)["platform_mass_kg"]
+    assert mass[0] < mass.max()                             # it sets off empty and picks on the way
     _check_rows(plan, out, traj.mu_dyn_min)
 
 
@@ -120,8 +136,10 @@ def _check_rows(plan, out: Path, floor: float) -> None:
         mu_dyn[k] = min(capacity_margin_dynamic(b[k], p[k], acc[k], dataclasses.replace(
             plan.robot, platform_mass=float(m), base_mass=plan.robot.base_mass * scale)) for m in masses)
         mu_rest[k] = capacity_margin(b[k], p[k], dataclasses.replace(plan.robot, platform_mass=float(mass[k])))
-    # each change of mass (a pick or a place on the way) beside a row at rest that held both
-    assert held >= np.count_nonzero(np.diff(mass))
+    # each change of mass (a pick or a place on the way) beside a row at rest, which held both
+    changes = np.flatnonzero(np.diff(mass))
+    assert all(stop[j] or stop[j + 1] for j in changes)
+    assert held >= changes.size
     assert mu_dyn.min() >= floor - 1e-6, f"row {int(np.argmin(mu_dyn))}: {mu_dyn.min():.6g} N < {floor:.6g} N"
     # the exported value is a lower bound (base accelerations rounded up, at a pick or place both masses)
     assert (c["mu_dyn_N"] <= mu_dyn + 1e-6).all()

@@ -33,6 +33,10 @@ def test_a_start_below_a_level_adds_a_threshold_just_below_its_margin():
     assert thresholds(opts, 10.0, 2.1) == pytest.approx([2.0, 0.0])
     assert thresholds(opts, 10.0, 1.0) == pytest.approx([0.85, 0.0])            # above the floor by 0.85
     assert thresholds(opts, 10.0, 100.0) == pytest.approx([6.0, 4.0, 2.0, 0.0])  # the start caps nothing
+    # a start without margin, or a negative floor: nothing above the start's µ
+    neg = PlanOptions(planner="ompl", mu_min=-5.0, margin=m)
+    assert thresholds(neg, 10.0, -1.0) == pytest.approx([-5.0])
+    assert thresholds(neg, 10.0, 2.1) == pytest.approx([2.0, -5.0])
     off = PlanOptions(planner="ompl", margin={**m, "start_share": 0.0})
     assert thresholds(off, 10.0, 3.5) == pytest.approx([2.0, 0.0])
     greedy = PlanOptions(planner="greedy", margin={**m, "greedy_extra": (0.3,)})  # 6, 4, 3, 2

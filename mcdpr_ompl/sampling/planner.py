@@ -15,8 +15,9 @@
    sub-problem (stopping at its first solution) within what the segment has left
    (:data:`FIRST_SOLUTION_FALLBACK`; the record counts these hand-overs);
    a sub-problem that still fails is halved (a target half-way first), at most ``splits`` times;
-   an intermediate target that no base placement holds (found by the goal sampler) is skipped:
-   the next target is aimed at from where the bases are;
+   an intermediate target that no base placement holds (none found by the goal sampler, valid at
+   the try's threshold) is skipped: the next target is aimed at from where the bases are (a
+   skipped half-way target makes the halving a new try of the sub-problem it halved);
 4. the segment's path goes through the shared smoothing stage (µ kept above ``mu_min``) and
    the re-check; a segment that still fails is planned again with the next seeds, ``attempts``
    times in all, within ``time_limit``.
