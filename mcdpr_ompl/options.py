@@ -314,8 +314,9 @@ class MarginOptions:
     cannot lift a segment solved below a threshold that failed, so it needs the steps in between.
     Where the start placement's µ lies at or below a level of the schedule and ``start_share`` of it
     more than 5 % of the bound above the next threshold down (the highest level kept, else
-    ``mu_min``), a threshold at ``start_share`` of the start's µ is tried first (the previous segment ended at a placement with little margin: without it the
-    segment would drop to the next level; 0 turns it off).
+    ``mu_min``), a threshold at ``start_share`` of the start's µ is tried first (the previous
+    segment ended at a placement with little margin: without it the segment would drop to the next
+    level; 0 turns it off).
     """
 
     enabled: bool = True

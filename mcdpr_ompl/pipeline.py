@@ -489,7 +489,7 @@ def _grown(o, g: float):
 
 
 #: The threshold at ``margin.start_share`` of the start's µ is tried where it lies more than this
-#: share of the µ bound above the highest level of the schedule below the start's µ.
+#: share of the µ bound above the next threshold down (the highest level kept, else ``mu_min``).
 START_LEVEL_GAP = 0.05
 
 
