@@ -19,15 +19,28 @@ solves the same scenes as after all of them, faster. The held moves come last: t
 no plan an earlier rung solves (tried second, they lengthened the case study by 15-20 s), and they
 solve pick_and_carry's first segment at 50 % of the bound (30 % without them). Every attempt that
 fails reports why; the first failure is the one returned when every attempt fails.
+
+All of these follow the straight line p_i -> p_{i+1}. Where they all fail on the try at the run's own
+floor (:attr:`~mcdpr_ompl.task.SegmentTask.last_resort`), the **routed attempt** (not in the paper;
+``GreedyParams.route``) plans the segment again through via points about :data:`ROUTE_SPACING` apart
+along the clearance route of :func:`~mcdpr_ompl.waypoints.clearance_route` (the paper's section 4),
+each leg with the ladder above, from where the bases stopped; it is tried at the raised thresholds the
+segment failed first (``SegmentTask.lift_to``), highest first, so that µ stays the objective. Where
+the straight line crosses an obstacle taller than the cable exits, no attempt along it can pass, and
+every try is routed. Only there and on the last resort: the shipped scenes' plans, which never need
+it, do not change (routing every raised try that failed instead made pick_and_carry's plan 18 s
+longer for the same µ min).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
 
+from .errors import PlanningFailed
 from .evaluator import ValidityEvaluator
 from .geometry import CollisionChecker
 from .greedy import BaseSearchResult, approach_search, base_search
@@ -38,8 +51,10 @@ from .platform_path import coordinate, platform_path, samples_needed, straight_c
 from .smoothing import densify, smooth_path, turn_then_drive
 from .statics import capacity_margin
 from .task import SegmentPlan, SegmentTask, Status
+from .waypoints import clearance_route, line_blockers
 
-__all__ = ["GreedySegmentPlanner", "RELAY_PIECES", "APPROACH_GOALS", "greedy_variants"]
+__all__ = ["GreedySegmentPlanner", "RELAY_PIECES", "APPROACH_GOALS", "ROUTE_SPACING", "ROUTE_DEVIATION", "greedy_variants",
+           "route_vias"]
 
 #: Piece lengths [m] of the relay fallback (:func:`_greedy_relay`); the relay of largest µ min is kept.
 RELAY_PIECES = (1.0, 0.5)
@@ -47,6 +62,11 @@ RELAY_PIECES = (1.0, 0.5)
 #: stalls below the threshold, the bases head for the best of a seeded random draw of placements and
 #: climb again from there; the next goal (another draw) where that fails too.
 APPROACH_GOALS = 3
+#: Spacing [m] along the clearance route of the routed attempt's via points (:func:`route_vias`).
+ROUTE_SPACING = 1.0
+#: The routed attempt is made only where the clearance route leaves the straight line by more than this [m].
+ROUTE_DEVIATION = 0.1
+_LEG_PREFIX = re.compile(r"^segment \d+( \(way-point \d+ -> \d+\))?: ")
 
 
 class GreedySegmentPlanner:
@@ -70,6 +90,28 @@ class GreedySegmentPlanner:
         self.options = options
 
     def plan(self, task: SegmentTask) -> SegmentPlan:
+        route = self.options.greedy.route
+        if route and line_blockers(task.scene, task.p_from, task.p_to):
+            # the platform's straight line crosses an obstacle taller than the cable exits: no
+            # attempt along it can pass
+            routed = self._routed(task, (self.options.mu_min,), always=True)
+            if routed is not None:
+                return routed
+        t0 = task.clock()
+        out = self._straight(task, self.evaluator)
+        if out.solved or not route or not task.last_resort:
+            return out
+        t_straight = task.clock() - t0
+        # the last resort: the routed attempt, at the raised thresholds the segment failed first
+        routed = self._routed(task, tuple(sorted({t for t in task.lift_to if t > self.options.mu_min}, reverse=True))
+                              + (self.options.mu_min,))
+        if routed is None or not routed.solved:
+            return out
+        routed.times["failed_attempts"] = routed.times.get("failed_attempts", 0.0) + t_straight
+        return routed
+
+    def _straight(self, task: SegmentTask, ev: ValidityEvaluator) -> SegmentPlan:
+        """The ladder of attempts along the straight line (module docstring, 1-6), valid for ``ev``."""
         clock = task.clock
         first = None
         t_failed = 0.0
@@ -82,9 +124,9 @@ class GreedySegmentPlanner:
             task.step(attempt, len(ladder), "attempt")
             t0 = clock()
             if mode == "relay":
-                out = _best_relay(task, self.evaluator, gp)
+                out = _best_relay(task, ev, gp)
             else:
-                out = _climb(task, self.evaluator, gp, allow_coordination=mode)
+                out = _climb(task, ev, gp, allow_coordination=mode)
             if not out.solved:
                 first = first or out
                 t_failed += clock() - t0
@@ -95,6 +137,106 @@ class GreedySegmentPlanner:
             out.times["failed_attempts"] = t_failed
             return out
         return first
+
+    def _routed(self, task: SegmentTask, taus: tuple, always: bool = False) -> SegmentPlan | None:
+        """The routed attempt: the segment through via points along the clearance route
+        (:func:`route_vias`), one leg after the other, each by the ladder of :meth:`_straight` from
+        where the bases stopped, re-checked as one path; at each threshold of ``taus`` [N] in turn
+        (the legs and the via points valid above it), the first that passes. None where there are
+        no via points; else the first threshold's failure when none passes."""
+        clock = task.clock
+        t0 = clock()
+        vias, vmu = route_vias(task.scene, task.p_from, task.p_to, self.checker,
+                               np.random.default_rng([self.options.seed, task.index, 31]), always=always)
+        if vias is None:
+            return None
+        first = None
+        for tau in taus:
+            keep = vmu > tau
+            if not keep.any():
+                continue
+            out = self._legs(task, vias[keep], float(tau), t0)
+            if out.solved:
+                return out
+            first = first or out
+        return first or SegmentPlan.failed(f"{task.where()}: routed attempt: no via point along the clearance "
+                                           f"route holds the platform", "no via point holds the platform")
+
+    def _legs(self, task: SegmentTask, vias: np.ndarray, tau: float, t0: float) -> SegmentPlan:
+        clock = task.clock
+        ev = self.evaluator if tau == self.options.mu_min else ValidityEvaluator(self.checker, tau)
+        opts = task.options if tau == task.options.mu_min else replace(task.options, mu_min=tau)
+        pts = [np.asarray(task.p_from, float), *vias, np.asarray(task.p_to, float)]
+        cur = task.start_bases
+        legs = []
+        for k in range(len(pts) - 1):
+            last = k == len(pts) - 2
+            leg = self._straight(replace(task, start_bases=cur, p_from=pts[k], p_to=pts[k + 1], options=opts,
+                                         end_mu=task.end_mu if last else 0.0), ev)
+            if not leg.solved:
+                return SegmentPlan.failed(
+                    f"{task.where()}: routed through {len(vias)} via point(s) along the clearance route, "
+                    f"leg {k + 1} of {len(pts) - 1} ({np.round(pts[k], 3).tolist()} -> "
+                    f"{np.round(pts[k + 1], 3).tolist()}) failed: {_LEG_PREFIX.sub('', leg.message)}", leg.reason,
+                    details=leg.details)
+            legs.append(leg)
+            cur = leg.bases[-1]
+        bases = np.concatenate([legs[0].bases] + [g.bases[1:] for g in legs[1:]])
+        plat = np.concatenate([legs[0].platform] + [g.platform[1:] for g in legs[1:]])
+        plat[-1] = task.p_to
+        mu = capacity_margin(bases, plat, self.checker.robot)
+        why = ev.path_problem(bases, plat, mu)
+        if why:
+            return SegmentPlan.failed(f"{task.where()}: routed through {len(vias)} via point(s): {why}", why)
+        times: dict = {}
+        for g in legs:
+            for key, v in (g.times or {}).items():
+                times[key] = times.get(key, 0.0) + v
+        times["route"] = max(0.0, clock() - t0 - sum(times.values()))
+        hist = _merge_histories([g.history for g in legs])
+        return SegmentPlan(
+            Status.SOLVED, bases, plat, mu, iterations=sum(g.iterations for g in legs),
+            mu_before=float(capacity_margin(task.start_bases, task.p_to, self.checker.robot)),
+            mu_after=float(mu[-1]), history=hist,
+            details={"routed": {"via_points": np.round(vias, 4).tolist(), "mu_floor": tau,
+                                "leg_attempts": [g.details.get("attempt") for g in legs]},
+                     "step_reductions": hist.step_reductions, "refinements": hist.refinements},
+            times=times)
+
+
+def route_vias(scene, p0, p1, checker: CollisionChecker, rng: np.random.Generator, *,
+               always: bool = False) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Via points for the greedy planner's routed attempt, and the best µ found at each.
+
+    Along the clearance route between the platform positions ``p0`` and ``p1`` (3,) [m]
+    (:func:`~.waypoints.clearance_route`), ``ceil(length / ROUTE_SPACING) - 1`` points (at least
+    one), spread evenly, their height interpolated along the route; for each, the best µ of a
+    draw of :func:`~.placement.best_placement` (-inf where no placement is free).
+
+    Returns
+    -------
+    vias : ndarray (n, 3) [m]; mu : ndarray (n,) [N] — (None, None) where the route stays within
+        :data:`ROUTE_DEVIATION` of the straight line (unless ``always``) or there is no route.
+    """
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    try:
+        route = clearance_route(scene, p0, p1)
+    except PlanningFailed:
+        return None, None
+    d = p1[:2] - p0[:2]
+    rel = route - p0[:2]
+    t = np.clip(rel @ d / max(float(d @ d), 1e-300), 0.0, 1.0)
+    if not always and float(np.linalg.norm(rel - t[:, None] * d, axis=1).max()) < ROUTE_DEVIATION:
+        return None, None
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route, axis=0), axis=1))])
+    if s[-1] <= 0.0:
+        return None, None
+    n = max(1, int(math.ceil(s[-1] / ROUTE_SPACING - 1e-9)) - 1)
+    marks = np.linspace(0.0, s[-1], n + 2)[1:-1]
+    vias = np.column_stack([np.interp(marks, s, route[:, 0]), np.interp(marks, s, route[:, 1]),
+                            p0[2] + (p1[2] - p0[2]) * marks / s[-1]])
+    mu = np.array([best_placement(checker, q, rng, n=2000, refine=False)[1] for q in vias])
+    return vias, mu
 
 
 def greedy_variants(gp: GreedyParams) -> list[GreedyParams]:
@@ -114,6 +256,24 @@ def _history(res: BaseSearchResult) -> GreedyHistory:
     return GreedyHistory(mu=res.mu, bases=res.keyframes, step_sizes=res.step_sizes,
                          step_reductions=res.step_reductions, refinements=res.refinements,
                          candidates=[[c[:, :2] for c in it] for it in res.candidates])
+
+
+def _merge_histories(hist: list[GreedyHistory]) -> GreedyHistory:
+    """One history from the legs' consecutive histories (each leg's iteration 0 is where the one before
+    ended: kept once); the candidates only where their count still matches the iterations."""
+    def cat(name):
+        parts = [getattr(h, name) for h in hist]
+        if any(p is None for p in parts):
+            return None
+        return np.concatenate([parts[0]] + [p[1:] for p in parts[1:]])
+
+    mu = cat("mu")
+    cands = None if any(h.candidates is None for h in hist) else [c for h in hist for c in h.candidates]
+    if cands is not None and len(cands) not in (mu.shape[0] - 1, mu.shape[0]):
+        cands = None
+    return GreedyHistory(mu=mu, bases=cat("bases"), step_sizes=cat("step_sizes"),
+                         step_reductions=sum(h.step_reductions for h in hist),
+                         refinements=sum(h.refinements for h in hist), candidates=cands)
 
 
 def _merge_searches(parts: list[BaseSearchResult]) -> BaseSearchResult:

@@ -79,6 +79,11 @@ class GreedyParams:
         way as well as at the new placement: turned half-way, turned, and every 5 cm of the drive
         (not in the paper; False: only at the new placement). The greedy planner's last rung turns it
         on when it is off (:mod:`~mcdpr_ompl.greedy_planner`).
+    route : where every attempt along the straight line fails and the clearance route between the
+        way-points leaves that line, plan the segment again through via points along the route,
+        each leg with the same attempts (not in the paper; the via points of its section 4, only
+        where the straight line fails). Where the straight line crosses an obstacle taller than the
+        cable exits, the routed attempt is the only one.
     """
 
     base_step: float = 0.25
@@ -95,6 +100,7 @@ class GreedyParams:
     max_reach: float = 2.5
     base_clearance: float = 0.0
     hold_moves: bool = False
+    route: bool = True
 
     def __post_init__(self):
         rules = [(n, lambda v: is_number(v) and v > 0, "a finite number > 0")
@@ -104,7 +110,7 @@ class GreedyParams:
         rules += [("expansions", lambda v: is_integer(v) and v >= 0, "an integer >= 0")]
         rules += [(n, lambda v: is_integer(v) and v >= 1, "an integer >= 1") for n in ("max_iterations", "chunk")]
         rules += [(n, lambda v: isinstance(v, bool), "true or false") for n in ("turn_in_place", "refine", "approach",
-                                                                                    "hold_moves")]
+                                                                                    "hold_moves", "route")]
         check_rules("greedy", lambda name: getattr(self, name), rules)
         if self.min_step > self.base_step:
             raise InputError(f"greedy.min_step ({self.min_step}) must be <= greedy.base_step ({self.base_step})")

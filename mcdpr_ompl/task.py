@@ -60,6 +60,8 @@ class SegmentTask:
         0 for none.
     lift_to : tuple of float [N] — thresholds worth raising a solved segment's smallest µ to,
         warm-started from its path (the ones its raised tries failed at); a planner may ignore it.
+    last_resort : the try at the run's own floor (``mu_min``), after every raised threshold: a
+        planner may spend more there to find a path at all (the greedy planner's routed attempt).
     """
 
     index: int
@@ -72,6 +74,7 @@ class SegmentTask:
     report: Callable[[int, int, str], None] | None = None
     end_mu: float = 0.0
     lift_to: tuple = ()
+    last_resort: bool = True
 
     def step(self, done: int, total: int, what: str) -> None:
         """Report progress inside the segment (nothing without a ``report`` callback)."""

@@ -276,3 +276,90 @@ def test_the_approach_fallback_tries_goals_from_their_own_draws_until_one_climbs
     assert all(not np.array_equal(drawn[a], drawn[b]) for a in range(len(drawn)) for b in range(a))
     first = best_placement(checker, wps[1], np.random.default_rng(4), n=3000, refine=False)[0]
     assert np.array_equal(drawn[0], first)
+
+
+# ------------------------------------------------------------------ the routed attempt
+FIXTURES = Path(__file__).parent / "fixtures"
+
+
+def _post_scene_task(last_resort=True, lift_to=()):
+    import time
+    from dataclasses import replace
+    from mcdpr_ompl.pipeline import initial_placement, segment_planner
+    from mcdpr_ompl.task import SegmentTask
+    scene = load_scene(FIXTURES / "post_on_the_line.toml")
+    opts = replace(PlanOptions(), clearance=0.03)
+    planner = segment_planner(scene, opts, CollisionChecker.from_scene(scene))
+    start, _ = initial_placement(scene, planner.checker, np.random.default_rng(0))
+    wps = scene.waypoint_array
+    return scene, planner, SegmentTask(0, start, wps[0], wps[1], scene, opts, time.perf_counter,
+                                       last_resort=last_resort, lift_to=lift_to)
+
+
+def test_route_vias_lie_on_the_clearance_route_round_the_post(monkeypatch):
+    from mcdpr_ompl.greedy_planner import ROUTE_SPACING, route_vias
+    from mcdpr_ompl.waypoints import clearance_route
+    scene = load_scene(FIXTURES / "post_on_the_line.toml")
+    checker = CollisionChecker.from_scene(scene)
+    wps = scene.waypoint_array
+    vias, mu = route_vias(scene, wps[0], wps[1], checker, np.random.default_rng(0))
+    route = clearance_route(scene, wps[0], wps[1])
+    length = float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum())
+    assert vias.shape == (math.ceil(length / ROUTE_SPACING) - 1, 3)
+    # on the route (within half a grid cell), at the way-points' height, clear of the post, and held
+    gaps = np.linalg.norm(vias[:, None, :2] - route[None], axis=2).min(axis=1)
+    assert (gaps < 0.05 + 1e-9).all()
+    assert np.allclose(vias[:, 2], 0.8)
+    post = scene.obstacles[0]
+    assert (np.hypot(vias[:, 0] - post.center[0], vias[:, 1] - post.center[1]) > post.radius + 0.3).all()
+    assert (mu > 0).all()
+    # no via points where the route keeps within ROUTE_DEVIATION of the straight line (unless asked)
+    from mcdpr_ompl import greedy_planner
+    bent = np.array([wps[0, :2], [2.5, 2.0 + 0.9 * greedy_planner.ROUTE_DEVIATION], wps[1, :2]])
+    monkeypatch.setattr(greedy_planner, "clearance_route", lambda *a, **k: bent)
+    assert route_vias(scene, wps[0], wps[1], checker, np.random.default_rng(0)) == (None, None)
+    vias, _ = route_vias(scene, wps[0], wps[1], checker, np.random.default_rng(0), always=True)
+    assert vias.shape == (2, 3)                                  # 2.4 m of route: two via points
+    bent[1, 1] = 2.0 + 1.1 * greedy_planner.ROUTE_DEVIATION
+    assert route_vias(scene, wps[0], wps[1], checker, np.random.default_rng(0))[0].shape == (2, 3)
+
+
+def test_a_post_on_the_line_is_passed_by_the_routed_attempt():
+    """The straight line between the two way-points crosses a post taller than the cable exits: no
+    greedy attempt along it can pass (with ``route`` off the plan fails); the routed attempt goes
+    round it, and the plan passes the oracle (which also checks the cables against the post)."""
+    from mcdpr_ompl import PlanningFailed
+    scene = load_scene(FIXTURES / "post_on_the_line.toml")
+    plan = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
+    assert check_plan(plan, scene) == []
+    routed = plan.segments[0].details["routed"]
+    assert len(routed["via_points"]) >= 1 and len(routed["leg_attempts"]) == len(routed["via_points"]) + 1
+    s = plan.samples
+    assert not cable_hits(s.bases, s.platform, _obstacles(scene), scene.robot.exit_height, 400).any()
+    post = scene.obstacles[0]
+    assert np.hypot(s.platform[:, 0] - post.center[0], s.platform[:, 1] - post.center[1]).min() > post.radius
+    # the margin is the objective there too: the routed tries were made at raised thresholds
+    assert plan.stats.mu_min > 0.4 * plan.stats.mu_bound
+    with pytest.raises(PlanningFailed):
+        plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False, greedy={"route": False},
+                                                 margin={"enabled": False}))
+
+
+def test_the_routed_attempt_is_the_last_resort_and_aims_at_the_failed_thresholds(monkeypatch):
+    """Where the straight line is not blocked by a tall obstacle, the routed attempt comes only on
+    the try at the run's floor (``last_resort``), after the straight attempts failed; it is tried at
+    the raised thresholds of ``lift_to`` first: its path keeps µ above the highest one it reaches
+    (hull oracle). Here the line's blocking is hidden from the planner, so the straight attempts run
+    (and fail: the platform would pass through the post)."""
+    from mcdpr_ompl import greedy_planner
+    from oracle import oracle_hull_mu
+    monkeypatch.setattr(greedy_planner, "line_blockers", lambda *a: ())
+    scene, planner, task = _post_scene_task(last_resort=False)
+    assert not planner.plan(task).solved
+    from dataclasses import replace
+    out = planner.plan(replace(task, last_resort=True, lift_to=(4.0, 2.7)))
+    assert out.solved and out.details["routed"]["mu_floor"] == 4.0
+    pick = np.linspace(0, out.bases.shape[0] - 1, 60).astype(int)
+    assert min(oracle_hull_mu(out.bases[k], out.platform[k], scene.robot) for k in pick) > 4.0
+    assert (planner.checker.violations(out.bases, out.platform) == 0).all()
+    assert np.allclose(out.platform[-1], task.p_to) and np.allclose(out.bases[0], task.start_bases)
