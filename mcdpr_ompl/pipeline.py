@@ -292,7 +292,9 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         for r, rung in enumerate(rungs):
             if wall and len(rungs) > 1 and rung.options.planner == "greedy":
                 # the greedy climb and its platform path follow the straight line, which a tall obstacle
-                # stops (minutes of local search that cannot succeed): the ladder goes on without it
+                # stops (minutes of local search that cannot succeed): the ladder goes on without it (greedy's
+                # routed attempt could pass, but on the hard scenes' such segments the sampling rungs kept
+                # as much µ or more, mostly sooner: docs/quality_history.md)
                 why = f"skipped: the straight line passes {_names(wall)}, taller than the cable exits"
                 trials.append({"rung": rung.name, "reason": why})
                 failures.append((rung, SegmentPlan.failed(f"segment {i}: greedy {why}", why)))
