@@ -105,8 +105,12 @@ class GreedySegmentPlanner:
         # the last resort: the routed attempt, at the raised thresholds the segment failed first
         routed = self._routed(task, tuple(sorted({t for t in task.lift_to if t > self.options.mu_min}, reverse=True))
                               + (self.options.mu_min,))
-        if routed is None or not routed.solved:
+        if routed is None:
             return out
+        if not routed.solved:
+            # the straight line's failure, and why the detour failed too
+            return replace(out, message=f"{out.message}; the routed attempt failed too: "
+                                        f"{_LEG_PREFIX.sub('', routed.message)}")
         routed.times["failed_attempts"] = routed.times.get("failed_attempts", 0.0) + t_straight
         return routed
 
@@ -171,14 +175,22 @@ class GreedySegmentPlanner:
         legs = []
         for k in range(len(pts) - 1):
             last = k == len(pts) - 2
+            head = (f"{task.where()}: routed through {len(vias)} via point(s) along the clearance route, "
+                    f"leg {k + 1} of {len(pts) - 1} ({np.round(pts[k], 3).tolist()} -> "
+                    f"{np.round(pts[k + 1], 3).tolist()})")
+            wall = line_blockers(task.scene, pts[k], pts[k + 1])
+            if wall:
+                # a via point left out (no placement above tau) can join two others across a tall obstacle
+                return SegmentPlan.failed(f"{head} crosses {', '.join(wall)}, taller than the cable exits",
+                                          "a leg of the route crosses a tall obstacle")
             leg = self._straight(replace(task, start_bases=cur, p_from=pts[k], p_to=pts[k + 1], options=opts,
                                          end_mu=task.end_mu if last else 0.0), ev)
             if not leg.solved:
-                return SegmentPlan.failed(
-                    f"{task.where()}: routed through {len(vias)} via point(s) along the clearance route, "
-                    f"leg {k + 1} of {len(pts) - 1} ({np.round(pts[k], 3).tolist()} -> "
-                    f"{np.round(pts[k + 1], 3).tolist()}) failed: {_LEG_PREFIX.sub('', leg.message)}", leg.reason,
-                    details=leg.details)
+                why = _LEG_PREFIX.sub("", leg.message)
+                if not last:
+                    # the leg's planner names its target as the segment's way-point: it is a via point
+                    why = why.replace(f"way-point {task.index + 1}", f"via point {k + 1}")
+                return SegmentPlan.failed(f"{head} failed: {why}", leg.reason, details=leg.details)
             legs.append(leg)
             cur = leg.bases[-1]
         bases = np.concatenate([legs[0].bases] + [g.bases[1:] for g in legs[1:]])
@@ -260,7 +272,8 @@ def _history(res: BaseSearchResult) -> GreedyHistory:
 
 def _merge_histories(hist: list[GreedyHistory]) -> GreedyHistory:
     """One history from the legs' consecutive histories (each leg's iteration 0 is where the one before
-    ended: kept once); the candidates only where their count still matches the iterations."""
+    ended: kept once); the candidates only where their count still matches the iterations. Each
+    leg's µ is taken with the platform at that leg's target (a via point, the way-point last)."""
     def cat(name):
         parts = [getattr(h, name) for h in hist]
         if any(p is None for p in parts):

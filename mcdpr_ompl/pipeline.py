@@ -311,7 +311,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                     p, o = planner_for(tau, c, rob, r)
                     t0 = clock()
                     out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report,
-                                             end_mu=end_mu, lift_to=tuple(missed), last_resort=tau == opts.mu_min))
+                                             end_mu=end_mu, lift_to=tuple(missed), last_resort=tau == opts.mu_min
+                                             and not (len(rungs) > 1 and rung.options.planner == "greedy")))
                     if out.solved:
                         break
                     missed.append(tau)
@@ -358,7 +359,9 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             out.details["platform_mass"] = robots[i].platform_mass
         used.append(c)
         if opts.margin.enabled or len(levels) > 1 or len(rungs) > 1:
-            out.details.update(mu_floor=tau, margin_trials=trials)
+            # a routed greedy segment was planned above the threshold its legs were given
+            out.details.update(mu_floor=max(tau, out.details.get("routed", {}).get("mu_floor", tau)),
+                               margin_trials=trials)
             out.times["margin_trials"] = sum(t.get("time_s", 0.0) for t in trials)
         forward = rung.options.planner == "ompl" and rung.options.ompl.base_model == "dubins"
         raw = (out.bases, out.platform, out.mu, c, rob, forward)

@@ -144,7 +144,8 @@ class GreedyHistory:
     """The greedy base search of one segment (Algorithm 1), iteration by iteration.
 
     mu : ndarray, shape (K,) [N]
-        µ at each iteration, the platform at the segment's target.
+        µ at each iteration, the platform at the segment's target (in a segment the greedy planner
+        routed through via points, at the target of the leg: a via point, then the next).
     bases : ndarray, shape (K, 4, 3), or None
         The bases at each iteration.
     step_sizes : ndarray, shape (K, 4) [m], or None

@@ -8,7 +8,8 @@ Between consecutive way-points a route is found on an 8-connected grid over the 
 clearance-weighted shortest path (``scipy.sparse.csgraph.dijkstra``): a step of length ds costs
 ``ds * (1 + weight / max(c, c_min))`` with c the distance from the grid node to the nearest obstacle
 footprint, so the route trades length against clearance. Nodes inside an obstacle that is at least
-as tall as the platform is there are forbidden; nodes above a low table are allowed but expensive.
+as tall as the lower of the two way-points are forbidden, but for an obstacle one of them stands
+over (a pick on a table); nodes above a low table are allowed but expensive.
 Via points are then placed along the route every ``spacing`` metres, their height interpolated
 linearly between the two way-points.
 """
@@ -96,7 +97,10 @@ def clearance_route(scene: Scene, a, b, *, resolution: float = 0.1, weight: floa
     for o in scene.obstacles:
         d = np.hypot(gx - o.center[0], gy - o.center[1]) - o.radius
         clear = np.minimum(clear, d)
-        if o.height >= z:
+        # an obstacle an end point stands over (a pick on a table: the platform is above it there) is
+        # passable, if expensive, however low the other end is
+        over = any(math.hypot(p[0] - o.center[0], p[1] - o.center[1]) < o.radius for p in (a, b))
+        if o.height >= z and not over:
             blocked |= d < 0.0
     # also keep away from the walls
     xmin, ymin, xmax, ymax = scene.bounds

@@ -340,6 +340,16 @@ def test_a_post_on_the_line_is_passed_by_the_routed_attempt():
     assert np.hypot(s.platform[:, 0] - post.center[0], s.platform[:, 1] - post.center[1]).min() > post.radius
     # the margin is the objective there too: the routed tries were made at raised thresholds
     assert plan.stats.mu_min > 0.4 * plan.stats.mu_bound
+    # the legs joined without repeating a row, and the merged search history keeps the format's counts
+    # (K + 1 values of µ and K steps of candidates for K iterations) through the plan file
+    from mcdpr_ompl.plan import Plan
+    a, b = plan.segments[0].sample_start, plan.segments[0].sample_stop
+    same = (np.abs(np.diff(s.bases[a:b], axis=0)).max(axis=(1, 2)) == 0) & \
+           (np.abs(np.diff(s.platform[a:b], axis=0)).max(axis=1) == 0)
+    assert not same.any()
+    back = Plan.from_dict(plan.to_dict()).segments[0]
+    assert back.history.mu.shape[0] == back.iterations + 1 == plan.segments[0].iterations + 1
+    assert len(back.history.candidates) == back.iterations
     with pytest.raises(PlanningFailed):
         plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False, greedy={"route": False},
                                                  margin={"enabled": False}))
@@ -363,3 +373,34 @@ def test_the_routed_attempt_is_the_last_resort_and_aims_at_the_failed_thresholds
     assert min(oracle_hull_mu(out.bases[k], out.platform[k], scene.robot) for k in pick) > 4.0
     assert (planner.checker.violations(out.bases, out.platform) == 0).all()
     assert np.allclose(out.platform[-1], task.p_to) and np.allclose(out.bases[0], task.start_bases)
+
+
+def test_the_pipeline_asks_for_the_last_resort_only_at_its_floor_and_records_the_routed_threshold(
+        monkeypatch, intercept_segment_plans):
+    """``last_resort`` is true only on the try at the run's floor, and never on greedy's rung of
+    ``auto`` (the sampling rungs come after it). On the post scene with the line's blocking hidden
+    (so the straight attempts run first), stand-ins fail the raised tries: the floor's try routes
+    the segment at the highest raised threshold it can keep, and the record says so (``mu_floor``)."""
+    from mcdpr_ompl import greedy_planner
+    from mcdpr_ompl.task import SegmentPlan
+    monkeypatch.setattr(greedy_planner, "line_blockers", lambda *a: ())
+    seen = []
+
+    def hook(task):
+        seen.append((task.options.planner, task.options.mu_min, task.last_resort))
+        if task.options.planner == "greedy" and task.options.mu_min > 0:
+            return SegmentPlan.failed("stand-in", "stand-in")
+        return None
+
+    intercept_segment_plans(hook)
+    scene = load_scene(FIXTURES / "post_on_the_line.toml")
+    plan = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
+    assert [lr for _, tau, lr in seen] == [tau == 0.0 for _, tau, _ in seen] and seen[-1] == ("greedy", 0.0, True)
+    rec = plan.segments[0].details
+    assert rec["routed"]["mu_floor"] > 0 and rec["mu_floor"] == rec["routed"]["mu_floor"]
+    assert plan.stats.mu_min > rec["mu_floor"]
+    seen.clear()
+    free = load_scene(SCENES / "open_floor.toml")
+    plan_scene(free, PlanOptions.from_scene(free, planner="auto", seed=1, timings=False))
+    assert any(p == "greedy" and tau == 0.0 for p, tau, _ in seen)
+    assert not any(lr for p, _, lr in seen if p == "greedy")

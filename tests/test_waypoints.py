@@ -61,3 +61,42 @@ def test_insert_via_points_spacing_heights_and_tasks():
 def test_bad_spacing():
     with pytest.raises(InputError, match="spacing"):
         insert_via_points(parse_scene(SCENE), spacing=0.0)
+
+
+TABLE_PICK = """
+name = "pick-on-a-table"
+[floor]
+bounds = [0.0, 0.0, 6.0, 4.0]
+[[obstacles]]
+name = "table"
+center = [2.0, 2.0]
+radius = 0.4
+height = 0.85
+[[obstacles]]
+name = "cabinet"
+center = [3.5, 2.0]
+radius = 0.3
+height = 0.9
+[[waypoints]]
+position = [2.0, 2.0, 1.0]
+task = "pick"
+[[waypoints]]
+position = [5.0, 2.0, 0.7]
+task = "place"
+"""
+
+
+def test_a_route_leaves_the_table_a_pick_stands_over():
+    # the pick is above a table taller than the place's height: the route starts over the table (the
+    # platform is there) and leaves it; the cabinet, as tall but under neither end, stays forbidden
+    scene = parse_scene(TABLE_PICK)
+    a, b = scene.waypoint_array
+    route = clearance_route(scene, a, b)
+    assert np.array_equal(route[0], a[:2]) and np.array_equal(route[-1], b[:2])
+    pts = np.concatenate([np.linspace(p, q, 20) for p, q in zip(route[:-1], route[1:])])
+    inside = np.hypot(pts[:, 0] - 2.0, pts[:, 1] - 2.0) < 0.4
+    assert inside[0] and not inside[-1]
+    assert not inside[np.argmin(inside):].any()             # once off the table, the route stays off
+    assert _min_clearance(route, np.array([3.5, 2.0]), 0.3) > 0.0
+    out = insert_via_points(scene, spacing=0.6)
+    assert len(out.waypoints) > 2
