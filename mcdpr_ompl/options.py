@@ -79,11 +79,12 @@ class GreedyParams:
         way as well as at the new placement: turned half-way, turned, and every 5 cm of the drive
         (not in the paper; False: only at the new placement). The greedy planner's last rung turns it
         on when it is off (:mod:`~mcdpr_ompl.greedy_planner`).
-    route : where every attempt along the straight line fails and the clearance route between the
-        way-points leaves that line, plan the segment again through via points along the route,
-        each leg with the same attempts (not in the paper; the via points of its section 4, only
-        where the straight line fails). Where the straight line crosses an obstacle taller than the
-        cable exits, the routed attempt is the only one.
+    route : where every attempt along the straight line fails on the run's last try (its own floor;
+        not on the greedy rung of ``auto``) and the clearance route between the way-points leaves that
+        line, plan the segment again through via points along the route, each leg with the same
+        attempts, at the raised thresholds that failed first (not in the paper; the via points of its
+        section 4, only where the straight line fails). Where the straight line crosses an obstacle
+        taller than the cable exits, the routed attempt is the only one.
     """
 
     base_step: float = 0.25
