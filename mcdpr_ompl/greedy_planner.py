@@ -52,7 +52,7 @@ from .platform_path import coordinate, platform_path, samples_needed, straight_c
 from .smoothing import densify, smooth_path, turn_then_drive
 from .statics import capacity_margin
 from .task import SegmentPlan, SegmentTask, Status
-from .waypoints import clearance_route, line_blockers
+from .waypoints import clearance_route, line_blockers, points_along, route_length
 
 __all__ = ["GreedySegmentPlanner", "RELAY_PIECES", "APPROACH_GOALS", "ROUTE_SPACING", "ROUTE_DEVIATION", "greedy_variants",
            "route_vias"]
@@ -241,13 +241,10 @@ def route_vias(scene, p0, p1, checker: CollisionChecker, rng: np.random.Generato
     t = np.clip(rel @ d / max(float(d @ d), 1e-300), 0.0, 1.0)
     if not always and float(np.linalg.norm(rel - t[:, None] * d, axis=1).max()) < ROUTE_DEVIATION:
         return None, None
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route, axis=0), axis=1))])
-    if s[-1] <= 0.0:
+    length = route_length(route)
+    if length <= 0.0:
         return None, None
-    n = max(1, int(math.ceil(s[-1] / ROUTE_SPACING - 1e-9)) - 1)
-    marks = np.linspace(0.0, s[-1], n + 2)[1:-1]
-    vias = np.column_stack([np.interp(marks, s, route[:, 0]), np.interp(marks, s, route[:, 1]),
-                            p0[2] + (p1[2] - p0[2]) * marks / s[-1]])
+    vias = points_along(route, max(1, int(math.ceil(length / ROUTE_SPACING - 1e-9)) - 1), p0[2], p1[2])
     mu = np.array([best_placement(checker, q, rng, n=2000, refine=False)[1] for q in vias])
     return vias, mu
 

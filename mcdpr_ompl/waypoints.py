@@ -26,7 +26,8 @@ from scipy.sparse.csgraph import dijkstra
 from .errors import InputError, PlanningFailed
 from .scene import Scene, Waypoint
 
-__all__ = ["clearance_route", "insert_via_points", "grid_graph", "sealed_off", "line_blockers"]
+__all__ = ["clearance_route", "insert_via_points", "grid_graph", "sealed_off", "line_blockers", "points_along",
+           "route_length"]
 
 _C_MIN = 0.05
 
@@ -126,6 +127,21 @@ def clearance_route(scene: Scene, a, b, *, resolution: float = 0.1, weight: floa
     return np.vstack([a[:2], pts[1:-1], b[:2]]) if len(pts) > 2 else np.vstack([a[:2], b[:2]])
 
 
+def route_length(route: np.ndarray) -> float:
+    """Length [m] of a 2-D polyline ``route`` (m, 2)."""
+    return float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum())
+
+
+def points_along(route: np.ndarray, n: int, z0: float, z1: float) -> np.ndarray:
+    """``n`` points spread evenly along the 2-D polyline ``route`` (m, 2) of length > 0, its ends
+    left out, their height interpolated along the route from ``z0`` at its start to ``z1`` at its end
+    -> (n, 3) [m]."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route, axis=0), axis=1))])
+    marks = np.linspace(0.0, s[-1], n + 2)[1:-1]
+    return np.column_stack([np.interp(marks, s, route[:, 0]), np.interp(marks, s, route[:, 1]),
+                            z0 + (z1 - z0) * marks / s[-1]])
+
+
 def insert_via_points(scene: Scene, spacing: float = 0.6, *, resolution: float = 0.1, weight: float = 0.5) -> Scene:
     """A copy of the scene with via points inserted between consecutive way-points.
 
@@ -142,17 +158,11 @@ def insert_via_points(scene: Scene, spacing: float = 0.6, *, resolution: float =
     for w0, w1 in zip(scene.waypoints[:-1], scene.waypoints[1:]):
         a, b = np.asarray(w0.position), np.asarray(w1.position)
         route = clearance_route(scene, a, b, resolution=resolution, weight=weight)
-        seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
-        total = s[-1]
+        total = route_length(route)
         n = int(math.floor(total / spacing - 1e-9))
         if n >= 1 and total > spacing:
             # evenly spread n via points, none closer than spacing/2 to the ends
-            marks = np.linspace(0.0, total, n + 2)[1:-1]
-            x = np.interp(marks, s, route[:, 0])
-            y = np.interp(marks, s, route[:, 1])
-            zz = a[2] + (b[2] - a[2]) * marks / total
-            out.extend(Waypoint((float(xi), float(yi), float(zi)), "via") for xi, yi, zi in zip(x, y, zz))
+            out.extend(Waypoint((float(x), float(y), float(z)), "via") for x, y, z in points_along(route, n, a[2], b[2]))
         out.append(w1)
     return replace(scene, waypoints=tuple(out))
 
