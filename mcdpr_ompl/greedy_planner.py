@@ -21,8 +21,8 @@ solve pick_and_carry's first segment at 50 % of the bound (30 % without them). E
 fails reports why; the first failure is the one returned when every attempt fails.
 
 All of these follow the straight line p_i -> p_{i+1}. Where they all fail on the try at the run's own
-floor with no planner after it (:attr:`~mcdpr_ompl.task.SegmentTask.last_resort`; never on the greedy
-rung of ``auto``, whose sampling rungs come next), the **routed attempt** (not in the paper;
+floor (:attr:`~mcdpr_ompl.task.SegmentTask.last_resort`; on the greedy rung of ``auto`` too, before
+its sampling rungs), the **routed attempt** (not in the paper;
 ``GreedyParams.route``) plans the segment again through via points about :data:`ROUTE_SPACING` apart
 along the clearance route of :func:`~mcdpr_ompl.waypoints.clearance_route` (the paper's section 4),
 each leg with the ladder above, from where the bases stopped; it is tried at the raised thresholds the

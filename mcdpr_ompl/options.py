@@ -80,7 +80,7 @@ class GreedyParams:
         (not in the paper; False: only at the new placement). The greedy planner's last rung turns it
         on when it is off (:mod:`~mcdpr_ompl.greedy_planner`).
     route : where every attempt along the straight line fails on the run's last try (its own floor;
-        not on the greedy rung of ``auto``) and the clearance route between the way-points leaves that
+        on the greedy rung of ``auto`` too) and the clearance route between the way-points leaves that
         line, plan the segment again through via points along the route, each leg with the same
         attempts, at the raised thresholds that failed first (not in the paper; the via points of its
         section 4, only where the straight line fails). Where the straight line crosses an obstacle

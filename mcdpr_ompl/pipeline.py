@@ -311,8 +311,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                     p, o = planner_for(tau, c, rob, r)
                     t0 = clock()
                     out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report,
-                                             end_mu=end_mu, lift_to=tuple(missed), last_resort=tau == opts.mu_min
-                                             and not (len(rungs) > 1 and rung.options.planner == "greedy")))
+                                             end_mu=end_mu, lift_to=tuple(missed), last_resort=tau == opts.mu_min))
                     if out.solved:
                         break
                     missed.append(tau)

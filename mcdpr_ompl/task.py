@@ -60,9 +60,8 @@ class SegmentTask:
         0 for none.
     lift_to : tuple of float [N] — thresholds worth raising a solved segment's smallest µ to,
         warm-started from its path (the ones its raised tries failed at); a planner may ignore it.
-    last_resort : the try at the run's own floor (``mu_min``), after every raised threshold, with no
-        other planner after it (for ``auto``, the sampling rungs come after greedy's): a planner may
-        spend more there to find a path at all (the greedy planner's routed attempt).
+    last_resort : the try at the run's own floor (``mu_min``), after every raised threshold: a
+        planner may spend more there to find a path at all (the greedy planner's routed attempt).
     """
 
     index: int

@@ -377,8 +377,8 @@ def test_the_routed_attempt_is_the_last_resort_and_aims_at_the_failed_thresholds
 
 def test_the_pipeline_asks_for_the_last_resort_only_at_its_floor_and_records_the_routed_threshold(
         monkeypatch, intercept_segment_plans):
-    """``last_resort`` is true only on the try at the run's floor, and never on greedy's rung of
-    ``auto`` (the sampling rungs come after it). On the post scene with the line's blocking hidden
+    """``last_resort`` is true only on the try at the run's floor (on greedy's rung of ``auto``
+    too: its routed attempt comes before the sampling rungs). On the post scene with the line's blocking hidden
     (so the straight attempts run first), stand-ins fail the raised tries: the floor's try routes
     the segment at the highest raised threshold it can keep, and the record says so (``mu_floor``)."""
     from mcdpr_ompl import greedy_planner
@@ -403,4 +403,4 @@ def test_the_pipeline_asks_for_the_last_resort_only_at_its_floor_and_records_the
     free = load_scene(SCENES / "open_floor.toml")
     plan_scene(free, PlanOptions.from_scene(free, planner="auto", seed=1, timings=False))
     assert any(p == "greedy" and tau == 0.0 for p, tau, _ in seen)
-    assert not any(lr for p, _, lr in seen if p == "greedy")
+    assert all(lr == (tau == 0.0) for p, tau, lr in seen if p == "greedy")
