@@ -185,13 +185,11 @@ class GreedySegmentPlanner:
                 return SegmentPlan.failed(f"{head} crosses {', '.join(wall)}, taller than the cable exits",
                                           "a leg of the route crosses a tall obstacle")
             leg = self._straight(replace(task, start_bases=cur, p_from=pts[k], p_to=pts[k + 1], options=opts,
-                                         end_mu=task.end_mu if last else 0.0), ev)
+                                         end_mu=task.end_mu if last else 0.0,
+                                         goal_label=task.goal_label if last else f"via point {k + 1}"), ev)
             if not leg.solved:
-                why = _LEG_PREFIX.sub("", leg.message)
-                if not last:
-                    # the leg's planner names its target as the segment's way-point: it is a via point
-                    why = why.replace(f"way-point {task.index + 1}", f"via point {k + 1}")
-                return SegmentPlan.failed(f"{head} failed: {why}", leg.reason, details=leg.details)
+                return SegmentPlan.failed(f"{head} failed: {_LEG_PREFIX.sub('', leg.message)}", leg.reason,
+                                          details=leg.details)
             legs.append(leg)
             cur = leg.bases[-1]
         bases = np.concatenate([legs[0].bases] + [g.bases[1:] for g in legs[1:]])
@@ -407,7 +405,7 @@ def _climb(task: SegmentTask, ev: ValidityEvaluator, gp: GreedyParams, allow_coo
         parts.append(r)
         q_prev = q
         if r.mu[-1] <= mu_min:
-            where = f"way-point {i + 1}" if k == n_sub else f"intermediate target {k}/{n_sub} towards way-point {i + 1}"
+            where = task.goal_name() if k == n_sub else f"intermediate target {k}/{n_sub} towards {task.goal_name()}"
             return SegmentPlan.failed(
                 f"segment {i}: µ stayed at {r.mu[-1]:.2f} N after {sum(x.iterations for x in parts)} iterations "
                 f"at {where} (the greedy base search found no wrench-feasible, collision-free placement; it is a "

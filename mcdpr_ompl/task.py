@@ -62,6 +62,8 @@ class SegmentTask:
         warm-started from its path (the ones its raised tries failed at); a planner may ignore it.
     last_resort : the try at the run's own floor (``mu_min``), after every raised threshold: a
         planner may spend more there to find a path at all (the greedy planner's routed attempt).
+    goal_label : what messages call ``p_to`` ("" : ``"way-point i+1"``; the legs of the greedy
+        planner's routed attempt end at via points).
     """
 
     index: int
@@ -75,6 +77,7 @@ class SegmentTask:
     end_mu: float = 0.0
     lift_to: tuple = ()
     last_resort: bool = True
+    goal_label: str = ""
 
     def step(self, done: int, total: int, what: str) -> None:
         """Report progress inside the segment (nothing without a ``report`` callback)."""
@@ -84,6 +87,10 @@ class SegmentTask:
     def where(self) -> str:
         """``"segment i (way-point i -> i+1)"``, for messages."""
         return f"segment {self.index} (way-point {self.index} -> {self.index + 1})"
+
+    def goal_name(self) -> str:
+        """What messages call ``p_to``: ``goal_label``, or ``"way-point i+1"``."""
+        return self.goal_label or f"way-point {self.index + 1}"
 
 
 @dataclass

@@ -375,6 +375,16 @@ def test_the_routed_attempt_is_the_last_resort_and_aims_at_the_failed_thresholds
     assert np.allclose(out.platform[-1], task.p_to) and np.allclose(out.bases[0], task.start_bases)
 
 
+def test_a_failed_leg_of_the_routed_attempt_names_its_via_point():
+    """A leg that ends at a via point reports it as the via point (the segment's way-point is the
+    end of the last leg only). The via point here, in a corner of the floor, holds no platform."""
+    scene, planner, task = _post_scene_task()
+    out = planner._legs(task, np.array([[0.1, 0.1, 0.8], [2.5, 3.0, 0.8]]), 0.0, task.clock())
+    assert not out.solved
+    leg = out.message.split(" failed: ", 1)
+    assert "leg 1 of 3" in leg[0] and "at via point 1 " in leg[1] and "way-point" not in leg[1]
+
+
 def test_the_pipeline_asks_for_the_last_resort_only_at_its_floor_and_records_the_routed_threshold(
         monkeypatch, intercept_segment_plans):
     """``last_resort`` is true only on the try at the run's floor (on greedy's rung of ``auto``
