@@ -273,10 +273,13 @@ def geodesic_fields(checker: CollisionChecker, goals_xy, *, resolution: float = 
     ``checker.base_free_xy`` (and, with ``cable_to`` (3,), whose cable to that platform position
     clears every obstacle); distances by one ``scipy.sparse.csgraph.dijkstra`` call.
 
+    A goal whose nearest node is blocked (a slot squeezed between obstacles) is measured from the
+    free node nearest to it.
+
     Returns
     -------
-    list of k callables ``f(xy (..., 2)) -> (...)`` — the distance at the nearest grid node, ``inf``
-    where blocked or unreachable.
+    list of k callables ``f(xy (..., 2)) -> (...)`` — the distance at the nearest grid node plus the
+    offset to it, ``inf`` where blocked or unreachable.
     """
     from scipy.sparse.csgraph import dijkstra
 
@@ -297,9 +300,15 @@ def geodesic_fields(checker: CollisionChecker, goals_xy, *, resolution: float = 
     ids = np.arange(nx * ny).reshape(nx, ny)
     graph = grid_graph(free, resolution)
     goals = np.atleast_2d(np.asarray(goals_xy, dtype=np.float64))
-    gi = np.clip(np.round((goals[:, 0] - xmin) / resolution).astype(int), 0, nx - 1)
-    gj = np.clip(np.round((goals[:, 1] - ymin) / resolution).astype(int), 0, ny - 1)
-    dists = dijkstra(graph, indices=ids[gi, gj]).reshape(-1, nx, ny)
+    # each goal from the free node nearest to it (the one it rounds to can be blocked: a goal in a
+    # narrow gap, which would leave the whole field at inf)
+    fi, fj = np.nonzero(free)
+    sources = np.zeros(goals.shape[0], dtype=int)          # no free node at all: every distance is inf below
+    if fi.size:
+        for n, g in enumerate(goals):
+            k = int(np.argmin(np.hypot(gx[fi, fj] - g[0], gy[fi, fj] - g[1])))
+            sources[n] = ids[fi[k], fj[k]]
+    dists = dijkstra(graph, indices=sources).reshape(-1, nx, ny)
     dists[:, ~free] = np.inf
 
     def make(dist):

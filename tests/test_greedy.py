@@ -153,6 +153,43 @@ def test_the_last_rung_holds_the_moves_and_solves_the_pick_at_40_percent():
     assert (planner.checker.violations(out.bases, out.platform) == 0).all()
 
 
+# --------------------------------------------------------------------------- geodesic fields
+def test_geodesic_field_reaches_a_goal_whose_nearest_grid_node_is_blocked():
+    # a goal slot hard against an obstacle (a placement squeezed into a gap): the 5 cm node it rounds
+    # to lies inside the inflated obstacle; the field must still measure the way to it, not inf
+    from mcdpr_ompl.greedy import geodesic_fields
+    from mcdpr_ompl.scene import parse_scene
+    scene = parse_scene("""
+name = "gap"
+[floor]
+bounds = [0.0, 0.0, 4.0, 4.0]
+[[obstacles]]
+name = "post"
+center = [2.0, 2.0]
+radius = 0.31
+height = 0.5
+[[waypoints]]
+position = [1.0, 1.0, 0.8]
+[[waypoints]]
+position = [3.0, 3.0, 0.8]
+""")
+    checker = CollisionChecker.from_scene(scene)
+    r_min = 0.31 + scene.robot.base_radius
+    goal = np.array([2.0 + r_min + 0.004, 2.0])              # free; the 5 cm node nearest to it is not
+    assert checker.base_free_xy(goal) and not checker.base_free_xy(np.round(goal / 0.05) * 0.05)
+    field = geodesic_fields(checker, goal[None])[0]
+    # brute force: along the free straight line from the east the distance is the line's length
+    east = np.array([3.5, 2.0])
+    line = goal + np.linspace(0.0, 1.0, 200)[:, None] * (east - goal)
+    assert checker.base_free_xy(line).all()
+    d = float(field(east))
+    assert np.isfinite(d) and abs(d - np.linalg.norm(east - goal)) <= 0.06
+    # round the obstacle: at least the straight distance, at most half a lap round its inflated disc longer
+    west = np.array([2.0 - r_min - 0.2, 2.0])
+    dw = float(field(west))
+    assert np.linalg.norm(west - goal) <= dw <= np.linalg.norm(west - goal) + math.pi * (r_min + 0.2)
+
+
 # ------------------------------------------------------------------ relay fallback (warehouse posts)
 def test_held_approach_threads_the_bases_through_the_gap_holding_the_platform():
     scene = load_scene(SCENES / "warehouse_posts.toml")
