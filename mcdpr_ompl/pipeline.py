@@ -12,6 +12,9 @@
    (imported only then: it loads ``ompl``), or for ``planner="auto"`` greedy, then the sampling
    planner with growing budgets, segment by segment; each runs the shared smoothing stage on its segments;
 3. the initial placement: the scene's ``[start]``, or the best placement found for way-point 0;
+   where obstacles and walls close off parts of the floor from it (:func:`~.waypoints.base_reach`,
+   a proof), the placement search runs again at every way-point with every base where the bases can
+   drive, and a way-point it finds no placement for fails at once;
 4. one :class:`~mcdpr_ompl.task.SegmentTask` per way-point pair, from where the bases stopped,
    with the clearance (``opts.clearance``; a preferred one dropped where the segment cannot keep
    it) and µ as the objective: the segment is tried with the validity threshold raised to fractions
@@ -60,7 +63,7 @@ from .scene import Scene, load_scene
 from .statics import capacity_margin
 from .task import ProgressEvent, SegmentPlan, SegmentPlanner, SegmentTask
 from .validation import segment_margins, validate_samples
-from .waypoints import line_blockers, sealed_off
+from .waypoints import base_reach, line_blockers, sealed_off
 
 __all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options", "ladder", "Rung",
            "whole_plan_options"]
@@ -133,6 +136,11 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                              f"{again.segment}: {again.reason})", segment=ladder_failure.segment,
                              reason=ladder_failure.reason, partial=ladder_failure.partial) from None
     return relabel(plan)
+
+
+#: Seeded draws of the placement search, restricted to where the bases can drive, before a way-point is
+#: declared unreachable from the start placement (:func:`~mcdpr_ompl.waypoints.base_reach`).
+REACH_DRAWS = 3
 
 
 def whole_plan_options(opts: PlanOptions) -> PlanOptions:
@@ -244,6 +252,31 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         raise PlanningFailed(f"segment 0: the start placement is not valid at way-point 0 (µ {mu0:.2f} N, "
                              f"{', '.join(describe(int(checker.violations(start, wps[0])))) or 'no collision'})",
                              segment=0, reason="invalid start")
+    # the reachability check searched the whole floor; where obstacles and walls close off parts of it
+    # from the start placement, a way-point whose every placement found needs a base there is unreachable
+    reach = base_reach(scene, start)
+    if reach is not None:
+        t0 = clock()
+        allowed, closed = reach
+        for k in range(1, wps.shape[0]):
+            mu_k = -math.inf
+            for draw in range(REACH_DRAWS):          # a thin set of placements: more than one draw
+                mu_k = max(mu_k, search_placement(checker, wps[k], np.random.default_rng([opts.seed, k, 211, draw]),
+                                                  mu_min=opts.mu_min, allowed=allowed)[1])
+                if mu_k > opts.mu_min:
+                    break
+            if mu_k <= opts.mu_min:
+                best = f"best µ {mu_k:.2f} N" if math.isfinite(mu_k) else "none is collision-free"
+                chosen = "" if scene.start is not None else (" (the scene gives no [start]: the one found at "
+                                                             "way-point 0; a [start] with a base there may do)")
+                raise PlanningFailed(
+                    f"segment {k - 1}: way-point {k} {wps[k].tolist()} is unreachable from the start placement: every "
+                    f"base placement with µ > {opts.mu_min:g} N that the search found there puts a base in a part of "
+                    f"the floor that obstacles and walls close off from the start placement{chosen} "
+                    f"({len(closed)} such part(s), the largest {closed[0]:.3g} m² of room for a base centre); with "
+                    f"every base where the bases can drive: {best}", segment=k - 1,
+                    reason="way-point unreachable from the start")
+        stage["reachability"] += clock() - t0
 
     def tell(kind, i, **kw):
         if progress:

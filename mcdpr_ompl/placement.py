@@ -145,8 +145,11 @@ def valid_placements(checker: CollisionChecker, platform, rng: np.random.Generat
 
 
 def best_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n: int = 4000,
-                   refine: bool = True) -> tuple[np.ndarray | None, float]:
+                   refine: bool = True, allowed=None) -> tuple[np.ndarray | None, float]:
     """The collision-free placement of largest µ found for ``platform``.
+
+    ``allowed``: a callable ``xy (..., 2) -> bool`` (:func:`~.waypoints.base_reach`); only
+    placements with every base where it is True.
 
     Returns
     -------
@@ -157,6 +160,8 @@ def best_placement(checker: CollisionChecker, platform, rng: np.random.Generator
     p = np.asarray(platform, dtype=np.float64)
     cand = _candidates(checker, p, rng, n)
     free = checker.violations(cand, np.broadcast_to(p, (n, 3))) == 0
+    if allowed is not None:
+        free &= allowed(cand[..., :2]).all(axis=-1)
     if not free.any():
         return None, -math.inf
     cand = cand[free]
@@ -226,7 +231,7 @@ def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random
 
 def pooled_placements(checker: CollisionChecker, platform, rng: np.random.Generator, *, n_positions: int = 4000,
                       n_combinations: int = 20000, rotations: int = 8,
-                      mu_min: float = -math.inf) -> tuple[np.ndarray, np.ndarray]:
+                      mu_min: float = -math.inf, allowed=None) -> tuple[np.ndarray, np.ndarray]:
     """Placements combined from pools of positions that are free on their own (a stronger search
     where random placements find nothing: a random placement needs all four bases free at once,
     which is rare in clutter; this one needs each base free on its own).
@@ -234,7 +239,8 @@ def pooled_placements(checker: CollisionChecker, platform, rng: np.random.Genera
     ``n_positions`` random positions in the ring around the platform (0.45 m to 2.2 m, uniform in
     area) are kept where a base fits (floor, obstacles); for each of ``rotations`` rotations of
     four 90° sectors, random combinations of one pooled position per sector (headings aimed at the
-    platform half of the time) are checked against every rule.
+    platform half of the time) are checked against every rule. ``allowed``: as for
+    :func:`best_placement` (positions where it is False are not pooled).
 
     Returns
     -------
@@ -248,6 +254,8 @@ def pooled_placements(checker: CollisionChecker, platform, rng: np.random.Genera
     ang = rng.uniform(-math.pi, math.pi, n_positions)
     xy = p[None, :2] + r[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
     keep = checker.base_free_xy(xy)
+    if allowed is not None:
+        keep &= allowed(xy)
     xy, ang = xy[keep], ang[keep]
     found, found_mu = [np.empty((0, 4, 3))], [np.empty(0)]
     per = max(1, n_combinations // rotations)
@@ -277,28 +285,28 @@ def pooled_placements(checker: CollisionChecker, platform, rng: np.random.Genera
 
 
 def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n_positions: int = 4000,
-                     n_combinations: int = 20000, rotations: int = 8) -> tuple[np.ndarray | None, float]:
+                     n_combinations: int = 20000, rotations: int = 8, allowed=None) -> tuple[np.ndarray | None, float]:
     """The best of :func:`pooled_placements` (where :func:`best_placement` finds nothing), refined
     by a greedy base search; its µ [N]. (None, -inf) when no combination is collision-free."""
     p = np.asarray(platform, dtype=np.float64)
     cand, mu = pooled_placements(checker, p, rng, n_positions=n_positions, n_combinations=n_combinations,
-                                 rotations=rotations)
+                                 rotations=rotations, allowed=allowed)
     if cand.shape[0] == 0:
         return None, -math.inf
     return refine_placement(checker, p, cand[0], float(mu[0]))
 
 
 def search_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n: int = 4000,
-                     mu_min: float = 0.0) -> tuple[np.ndarray | None, float, str]:
+                     mu_min: float = 0.0, allowed=None) -> tuple[np.ndarray | None, float, str]:
     """:func:`best_placement` (``n`` random placements, refined), then :func:`pooled_placement` where
-    that finds no µ above ``mu_min`` (only then: it is the slower one).
+    that finds no µ above ``mu_min`` (only then: it is the slower one); ``allowed`` as there.
 
     Returns bases (4, 3) or None, their µ [N] (-inf when none is collision-free), and which search
     found them (``"search"`` or ``"pooled search"``).
     """
-    bases, mu = best_placement(checker, platform, rng, n=n, refine=True)
+    bases, mu = best_placement(checker, platform, rng, n=n, refine=True, allowed=allowed)
     if mu <= mu_min:
-        pooled, mu2 = pooled_placement(checker, platform, rng)
+        pooled, mu2 = pooled_placement(checker, platform, rng, allowed=allowed)
         if mu2 > mu:
             return pooled, mu2, "pooled search"
     return bases, mu, "search"

@@ -27,7 +27,7 @@ from .errors import InputError, PlanningFailed
 from .scene import Scene, Waypoint
 
 __all__ = ["clearance_route", "insert_via_points", "grid_graph", "sealed_off", "line_blockers", "points_along",
-           "route_length"]
+           "route_length", "base_reach"]
 
 _C_MIN = 0.05
 
@@ -218,3 +218,43 @@ def line_blockers(scene: Scene, a, b) -> tuple[str, ...]:
         if math.hypot(*(c - t * d)) < o.radius:
             out.append(o.name)
     return tuple(out)
+
+
+def base_reach(scene: Scene, bases) -> tuple | None:
+    """Where the bases can drive from the placement ``bases`` (4, 2 or 3) [m], when obstacles and
+    walls close off parts of the floor; None when they close off nothing.
+
+    A proof, not a search: a base centre must stay in the floor inset by the base radius and
+    outside every obstacle's footprint widened by it (every obstacle, low tables included: a base
+    does not pass under one). The floor minus those discs falls into connected parts; a base never
+    leaves its own. The discs are inscribed polygons (slightly smaller), so a passage they leave is
+    never taken for a wall.
+
+    Returns
+    -------
+    None when every part holds a base of ``bases``; else (allowed, closed): ``allowed`` a callable
+    ``xy (..., 2) -> bool (...)``, True inside the parts that hold a base; ``closed`` the areas
+    [m²] of base-centre room of the other parts, largest first.
+    """
+    import shapely
+
+    r = scene.robot.base_radius
+    xmin, ymin, xmax, ymax = scene.bounds
+    if xmax - xmin <= 2 * r or ymax - ymin <= 2 * r:
+        return None
+    room = shapely.box(xmin + r, ymin + r, xmax - r, ymax - r)
+    discs = [shapely.Point(o.center[0], o.center[1]).buffer(o.radius + r, quad_segs=16) for o in scene.obstacles]
+    free = room.difference(shapely.unary_union(discs)) if discs else room
+    parts = list(getattr(free, "geoms", [free]))
+    b = np.asarray(bases, dtype=np.float64).reshape(-1, np.shape(bases)[-1])
+    held = [g for g in parts if shapely.intersects_xy(g, b[:, 0], b[:, 1]).any()]
+    if not held or len(held) == len(parts):
+        return None
+    reach = shapely.unary_union(held)
+    shapely.prepare(reach)
+
+    def allowed(xy) -> np.ndarray:
+        xy = np.asarray(xy, dtype=np.float64)
+        return shapely.intersects_xy(reach, xy[..., 0], xy[..., 1])
+
+    return allowed, sorted((g.area for g in parts if g not in held), reverse=True)

@@ -100,3 +100,95 @@ def test_a_route_leaves_the_table_a_pick_stands_over():
     assert _min_clearance(route, np.array([3.5, 2.0]), 0.3) > 0.0
     out = insert_via_points(scene, spacing=0.6)
     assert len(out.waypoints) > 2
+
+
+# ------------------------------------------------------------------ parts of the floor closed off
+def _grid_parts(scene, resolution=0.01):
+    """Brute force, independent of the code under test: base-centre room on a grid (inside the floor
+    inset by the base radius, at least radius + base radius from every obstacle centre), labelled
+    8-connected -> (xs, ys, labels)."""
+    from scipy.ndimage import label
+    r = scene.robot.base_radius
+    xmin, ymin, xmax, ymax = scene.bounds
+    xs = np.arange(xmin + r, xmax - r + 1e-9, resolution)
+    ys = np.arange(ymin + r, ymax - r + 1e-9, resolution)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    free = np.ones(gx.shape, dtype=bool)
+    for o in scene.obstacles:
+        free &= np.hypot(gx - o.center[0], gy - o.center[1]) >= o.radius + r
+    labels, _ = label(free, structure=np.ones((3, 3)))
+    return xs, ys, labels
+
+
+def _label_at(grid, xy):
+    xs, ys, labels = grid
+    i = np.clip(np.round((xy[..., 0] - xs[0]) / (xs[1] - xs[0])).astype(int), 0, xs.size - 1)
+    j = np.clip(np.round((xy[..., 1] - ys[0]) / (ys[1] - ys[0])).astype(int), 0, ys.size - 1)
+    return labels[i, j]
+
+
+# the start placement the planner finds for the fixture with seed 1
+POCKET_START = np.array([[1.367, 1.189, -2.601], [1.719, 2.189, -0.796], [0.74, 2.48, -1.262], [0.527, 1.68, 1.764]])
+
+
+def test_base_reach_matches_a_brute_force_labelling_of_the_floor():
+    from pathlib import Path
+
+    from mcdpr_ompl.scene import load_scene
+    from mcdpr_ompl.waypoints import base_reach
+    scene = load_scene(Path(__file__).parent / "fixtures" / "pocket_waypoint.toml")
+    start = POCKET_START
+    grid = _grid_parts(scene)
+    held = set(_label_at(grid, start[:, :2]).tolist())
+    assert 0 not in held and len(held) == 1
+    pockets = set(np.unique(grid[2]).tolist()) - held - {0}
+    assert pockets                                        # the corner behind table-1
+    allowed, closed = base_reach(scene, start)
+    assert len(closed) == len(pockets)
+    # every grid node well inside the room (1.5 cm from every boundary), checked both ways
+    xs, ys, _ = grid
+    pts = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    r = scene.robot.base_radius
+    xmin, ymin, xmax, ymax = scene.bounds
+    gap = np.min([pts[:, 0] - xmin - r, xmax - r - pts[:, 0], pts[:, 1] - ymin - r, ymax - r - pts[:, 1]], axis=0)
+    for o in scene.obstacles:
+        gap = np.minimum(gap, np.hypot(pts[:, 0] - o.center[0], pts[:, 1] - o.center[1]) - o.radius - r)
+    pts = pts[gap > 0.015]
+    lab = _label_at(grid, pts)
+    assert np.array_equal(allowed(pts), np.isin(lab, list(held)))
+    assert (~allowed(pts)).sum() > 0                      # some of them lie in the pocket
+    # nothing closed off: None (every part holds a base, or there is one part)
+    pocket_pt = pts[np.isin(lab, list(pockets))][0]
+    assert base_reach(scene, np.vstack([start[:3, :2], pocket_pt])) is None
+    whole = parse_scene(SCENE)
+    assert base_reach(whole, np.array([[0.5, 0.5], [5.5, 0.5], [5.5, 3.5], [0.5, 3.5]])) is None
+
+
+def test_a_waypoint_held_only_from_a_closed_off_pocket_fails_before_any_planning(intercept_segment_plans):
+    """The placement search at way-point 1 finds placements with µ > 0, every one with a base in the
+    corner pocket behind table-1 (brute-force labelling); the bases start in the rest of the floor,
+    so no plan can reach them: the run fails at once, naming the way-point, and no planner runs."""
+    from pathlib import Path
+
+    from mcdpr_ompl import CollisionChecker, PlanningFailed, PlanOptions, plan_scene
+    from mcdpr_ompl.placement import pooled_placements
+    from mcdpr_ompl.scene import load_scene
+    scene = load_scene(Path(__file__).parent / "fixtures" / "pocket_waypoint.toml")
+    checker = CollisionChecker.from_scene(scene)
+    grid = _grid_parts(scene)
+    held = set(_label_at(grid, POCKET_START[:, :2]).tolist())
+    found, mu = pooled_placements(checker, scene.waypoint_array[1], np.random.default_rng(0), mu_min=0.0)
+    assert found.shape[0] > 100 and mu[0] > 1.0
+    outside = ~np.isin(_label_at(grid, found[..., :2]), list(held))
+    assert outside.any(axis=1).all()                      # each needs a base in the pocket
+    seen = []
+    intercept_segment_plans(lambda task: seen.append(task.index))
+    with pytest.raises(PlanningFailed) as err:
+        plan_scene(scene, PlanOptions.from_scene(scene, seed=1, timings=False))
+    assert err.value.reason == "way-point unreachable from the start" and err.value.segment == 0
+    assert "way-point 1 [2.652, 0.835, 0.638] is unreachable from the start placement" in str(err.value)
+    assert seen == []
+    from mcdpr_ompl.pipeline import initial_placement
+    start, _ = initial_placement(scene, CollisionChecker.from_scene(scene, base_margin=0.03, cable_margin=0.03),
+                                 np.random.default_rng(1))
+    assert np.allclose(start, POCKET_START, atol=1e-3)    # the start the brute force above labelled
