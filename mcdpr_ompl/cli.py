@@ -96,7 +96,7 @@ def _cmd_check(args) -> int:
 
     from .geometry import CollisionChecker
     from .options import PlanOptions
-    from .placement import waypoint_placement
+    from .placement import reach_margins, waypoint_placement
     from .scene import load_scene
 
     scene = load_scene(args.scene)
@@ -117,9 +117,11 @@ def _cmd_check(args) -> int:
     unreachable = []
     best = []
     robots = scene.segment_robots()
+    start = None
     for i, w in enumerate(scene.waypoints):
         p = np.asarray(w.position)
-        _, mu, how = waypoint_placement(scene, checker, i, rng, samples=args.samples)
+        bases, mu, how = waypoint_placement(scene, checker, i, rng, samples=args.samples)
+        start = bases if i == 0 else start
         best.append(mu)
         pv = int(checker.platform_violations(p))
         flag = "ok" if mu > 0 else "UNREACHABLE"
@@ -141,6 +143,17 @@ def _cmd_check(args) -> int:
                   f"{'ok' if mu_r > 0 else 'UNREACHABLE'}")
     from .waypoints import line_blockers, sealed_off
 
+    cut_off = []
+    reach = reach_margins(scene, checker, start, seed=args.seed) if start is not None and best[0] > 0 else None
+    if reach is not None:
+        print(f"  floor      {len(reach[1])} part(s) closed off by obstacles and walls from the way-point 0 placement "
+              f"(the largest {reach[1][0]:.3g} m² of room for a base centre): no base drives in or out")
+        for i in range(1, len(scene.waypoints)):
+            if reach[0][i] <= 0 and i not in unreachable:
+                cut_off.append(i)
+                mu_txt = f"{reach[0][i]:.2f} N" if math.isfinite(reach[0][i]) else "none"
+                print(f"  {i:2d} UNREACHABLE from the start: every placement found needs a base in such a part "
+                      f"(best µ with every base outside them: {mu_txt})")
     wps = scene.waypoint_array
     k = int(np.argmin(best))
     if math.isfinite(best[k]) and best[k] > 0:
@@ -162,10 +175,13 @@ def _cmd_check(args) -> int:
         else:
             flag = "straight line clear of tall obstacles"
         print(f"  {i:2d}->{i + 1:<2d} {float(np.linalg.norm(wps[i + 1] - wps[i])):5.2f} m  {flag}")
-    if unreachable or sealed:
+    if unreachable or sealed or cut_off:
         if unreachable:
             print(f"not plannable: no wrench-feasible, collision-free base placement found for way-point(s) "
                   f"{', '.join(map(str, unreachable))}")
+        if cut_off:
+            print(f"not plannable: way-point(s) {', '.join(map(str, cut_off))} cannot be held with the bases where "
+                  f"they can drive from the start")
         if sealed:
             print(f"not plannable: segment(s) {', '.join(map(str, sealed))} cannot be crossed")
         return EXIT_INFEASIBLE

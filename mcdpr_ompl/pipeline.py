@@ -56,14 +56,14 @@ from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
 from .optimise import base_shortcuts, optimise_segment, path_cost, relax_headings
 from .options import MAX_SEED, PlanOptions
-from .placement import payload_margins, search_placement, waypoint_margins, with_payloads
+from .placement import payload_margins, reach_margins, search_placement, waypoint_margins, with_payloads
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .robot import Robot
 from .scene import Scene, load_scene
 from .statics import capacity_margin
 from .task import ProgressEvent, SegmentPlan, SegmentPlanner, SegmentTask
 from .validation import segment_margins, validate_samples
-from .waypoints import base_reach, line_blockers, sealed_off
+from .waypoints import line_blockers, sealed_off
 
 __all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options", "ladder", "Rung",
            "whole_plan_options"]
@@ -136,11 +136,6 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
                              f"{again.segment}: {again.reason})", segment=ladder_failure.segment,
                              reason=ladder_failure.reason, partial=ladder_failure.partial) from None
     return relabel(plan)
-
-
-#: Seeded draws of the placement search, restricted to where the bases can drive, before a way-point is
-#: declared unreachable from the start placement (:func:`~mcdpr_ompl.waypoints.base_reach`).
-REACH_DRAWS = 3
 
 
 def whole_plan_options(opts: PlanOptions) -> PlanOptions:
@@ -254,29 +249,22 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                              segment=0, reason="invalid start")
     # the reachability check searched the whole floor; where obstacles and walls close off parts of it
     # from the start placement, a way-point whose every placement found needs a base there is unreachable
-    reach = base_reach(scene, start)
-    if reach is not None:
-        t0 = clock()
-        allowed, closed = reach
-        for k in range(1, wps.shape[0]):
-            mu_k = -math.inf
-            for draw in range(REACH_DRAWS):          # a thin set of placements: more than one draw
-                mu_k = max(mu_k, search_placement(checker, wps[k], np.random.default_rng([opts.seed, k, 211, draw]),
-                                                  mu_min=opts.mu_min, allowed=allowed)[1])
-                if mu_k > opts.mu_min:
-                    break
-            if mu_k <= opts.mu_min:
-                best = f"best µ {mu_k:.2f} N" if math.isfinite(mu_k) else "none is collision-free"
-                chosen = "" if scene.start is not None else (" (the scene gives no [start]: the one found at "
-                                                             "way-point 0; a [start] with a base there may do)")
-                raise PlanningFailed(
-                    f"segment {k - 1}: way-point {k} {wps[k].tolist()} is unreachable from the start placement: every "
-                    f"base placement with µ > {opts.mu_min:g} N that the search found there puts a base in a part of "
-                    f"the floor that obstacles and walls close off from the start placement{chosen} "
-                    f"({len(closed)} such part(s), the largest {closed[0]:.3g} m² of room for a base centre); with "
-                    f"every base where the bases can drive: {best}", segment=k - 1,
-                    reason="way-point unreachable from the start")
-        stage["reachability"] += clock() - t0
+    t0 = clock()
+    reach = reach_margins(scene, checker, start, seed=opts.seed, mu_min=opts.mu_min)
+    for k in [] if reach is None else range(1, wps.shape[0]):
+        mu_k, closed = reach[0][k], reach[1]
+        if mu_k <= opts.mu_min:
+            best = f"best µ {mu_k:.2f} N" if math.isfinite(mu_k) else "none is collision-free"
+            chosen = "" if scene.start is not None else (" (the scene gives no [start]: the one found at "
+                                                         "way-point 0; a [start] with a base there may do)")
+            raise PlanningFailed(
+                f"segment {k - 1}: way-point {k} {wps[k].tolist()} is unreachable from the start placement: every "
+                f"base placement with µ > {opts.mu_min:g} N that the search found there puts a base in a part of "
+                f"the floor that obstacles and walls close off from the start placement{chosen} "
+                f"({len(closed)} such part(s), the largest {closed[0]:.3g} m² of room for a base centre); with "
+                f"every base where the bases can drive: {best}", segment=k - 1,
+                reason="way-point unreachable from the start")
+    stage["reachability"] += clock() - t0
 
     def tell(kind, i, **kw):
         if progress:

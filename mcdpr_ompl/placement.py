@@ -19,7 +19,12 @@ from .motion import wrap_angle
 
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
            "mu_bound", "bound_margins", "payload_margins", "with_payloads", "waypoint_margins", "waypoint_placement",
-           "search_placement", "pooled_placement", "pooled_placements", "refine_placement"]
+           "search_placement", "pooled_placement", "pooled_placements", "refine_placement", "reach_margins",
+           "REACH_DRAWS"]
+
+#: Seeded draws of the placement search, restricted to where the bases can drive, before
+#: :func:`reach_margins` reports nothing at a way-point.
+REACH_DRAWS = 3
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -335,6 +340,35 @@ def waypoint_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float
     rng = np.random.default_rng(seed)
     return np.array([waypoint_placement(scene, checker, i, rng, samples=samples, mu_min=mu_min)[1]
                      for i in range(len(scene.waypoints))], dtype=np.float64)
+
+
+def reach_margins(scene, checker: CollisionChecker, start, *, seed: int = 0,
+                  mu_min: float = 0.0) -> tuple[np.ndarray, list] | None:
+    """The best µ [N] at each way-point with every base where the bases can drive from the
+    placement ``start`` (4, 3), when obstacles and walls close off parts of the floor from it
+    (:func:`~.waypoints.base_reach`); None when they close off nothing.
+
+    :func:`search_placement` with ``allowed``, up to :data:`REACH_DRAWS` seeded draws per way-point
+    (a thin set of placements) until one finds µ > ``mu_min``.
+
+    Returns
+    -------
+    mu : ndarray (W,) [N] (-inf where no allowed placement is collision-free); closed : the areas
+        [m²] of base-centre room of the closed-off parts, largest first.
+    """
+    from .waypoints import base_reach
+    reach = base_reach(scene, start)
+    if reach is None:
+        return None
+    allowed, closed = reach
+    out = np.full(len(scene.waypoints), -math.inf)
+    for k, w in enumerate(scene.waypoint_array):
+        for draw in range(REACH_DRAWS):
+            rng = np.random.default_rng([seed, k, 211, draw])
+            out[k] = max(out[k], search_placement(checker, w, rng, mu_min=mu_min, allowed=allowed)[1])
+            if out[k] > mu_min:
+                break
+    return out, closed
 
 
 def payload_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 0.0) -> list[tuple]:

@@ -66,6 +66,17 @@ def test_cli_check_exit_codes(capsys):
     assert "UNREACHABLE" in capsys.readouterr().out
 
 
+def test_check_and_plan_agree_on_a_waypoint_held_only_from_a_closed_off_pocket(tmp_path, capsys):
+    scene = Path(__file__).parent / "fixtures" / "pocket_waypoint.toml"
+    assert main(["check", str(scene)]) == 1
+    out = capsys.readouterr().out
+    assert "   1 via " in out and "1 UNREACHABLE from the start" in out and "not plannable: way-point(s) 1 " in out
+    assert main(["plan", str(scene), "--seed", "1", "--quiet", "--plan-out", str(tmp_path / "p.json")]) == 1
+    err = capsys.readouterr().err
+    assert "segment 0: way-point 1 [2.652, 0.835, 0.638] is unreachable from the start placement" in err
+    assert not (tmp_path / "p.json").exists()
+
+
 def test_check_names_obstacles_entirely_outside_the_floor(tmp_path, capsys):
     """An obstacle wholly beyond the floor bounds is legal but has no effect: `check` says so (and only of it)."""
     scene = tmp_path / "outside.toml"
