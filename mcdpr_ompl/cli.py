@@ -117,11 +117,11 @@ def _cmd_check(args) -> int:
     unreachable = []
     best = []
     robots = scene.segment_robots()
-    start = None
+    found = []
     for i, w in enumerate(scene.waypoints):
         p = np.asarray(w.position)
         bases, mu, how = waypoint_placement(scene, checker, i, rng, samples=args.samples)
-        start = bases if i == 0 else start
+        found.append((bases, mu))
         best.append(mu)
         pv = int(checker.platform_violations(p))
         flag = "ok" if mu > 0 else "UNREACHABLE"
@@ -143,17 +143,26 @@ def _cmd_check(args) -> int:
                   f"{'ok' if mu_r > 0 else 'UNREACHABLE'}")
     from .waypoints import line_blockers, sealed_off
 
+    # parts of the floor closed off from the start: a verdict with the scene's [start]; without one, the
+    # placement found here at way-point 0 stands in for the one `plan` chooses (it may differ)
     cut_off = []
-    reach = reach_margins(scene, checker, start, seed=args.seed) if start is not None and best[0] > 0 else None
+    start = found[0][0]
+    reach = reach_margins(scene, checker, start, seed=args.seed, found=found) if best[0] > 0 else None
     if reach is not None:
-        print(f"  floor      {len(reach[1])} part(s) closed off by obstacles and walls from the way-point 0 placement "
-              f"(the largest {reach[1][0]:.3g} m² of room for a base centre): no base drives in or out")
+        which = "the [start] placement" if scene.start is not None else "the way-point 0 placement found here"
+        print(f"  floor      {len(reach[1])} part(s) closed off by obstacles and walls from {which} (the largest "
+              f"{reach[1][0]:.3g} m² of room for a base centre): no base drives in or out")
         for i in range(1, len(scene.waypoints)):
             if reach[0][i] <= 0 and i not in unreachable:
-                cut_off.append(i)
                 mu_txt = f"{reach[0][i]:.2f} N" if math.isfinite(reach[0][i]) else "none"
-                print(f"  {i:2d} UNREACHABLE from the start: every placement found needs a base in such a part "
-                      f"(best µ with every base outside them: {mu_txt})")
+                if scene.start is not None:
+                    cut_off.append(i)
+                    print(f"  {i:2d} UNREACHABLE from the start: every placement found needs a base in such a part "
+                          f"(best µ with every base outside them: {mu_txt})")
+                else:
+                    print(f"  {i:2d} warning: every placement found needs a base in such a part (best µ with every "
+                          f"base outside them: {mu_txt}); `mcdpr plan` fails here unless the start placement it "
+                          f"chooses puts a base in one (a [start] with a base there may)")
     wps = scene.waypoint_array
     k = int(np.argmin(best))
     if math.isfinite(best[k]) and best[k] > 0:

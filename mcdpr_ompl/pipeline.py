@@ -56,7 +56,7 @@ from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
 from .optimise import base_shortcuts, optimise_segment, path_cost, relax_headings
 from .options import MAX_SEED, PlanOptions
-from .placement import payload_margins, reach_margins, search_placement, waypoint_margins, with_payloads
+from .placement import payload_margins, reach_margins, search_placement, waypoint_placements, with_payloads
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .robot import Robot
 from .scene import Scene, load_scene
@@ -161,7 +161,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
              "failed_attempts": 0.0, "validation": 0.0}
     # reachability, before any planning: the placement search of `mcdpr check` at every way-point
     t0 = clock()
-    margins = waypoint_margins(scene, mu_min=opts.mu_min)
+    found = waypoint_placements(scene, mu_min=opts.mu_min)
+    margins = np.array([mu for _, mu in found], dtype=np.float64)
     robots = scene.segment_robots()
     payload = any(r != scene.robot for r in robots)      # a payload on some segment (maybe every one)
     if payload:
@@ -250,7 +251,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     # the reachability check searched the whole floor; where obstacles and walls close off parts of it
     # from the start placement, a way-point whose every placement found needs a base there is unreachable
     t0 = clock()
-    reach = reach_margins(scene, checker, start, seed=opts.seed, mu_min=opts.mu_min)
+    reach = reach_margins(scene, checker, start, seed=opts.seed, mu_min=opts.mu_min, found=found)
     for k in [] if reach is None else range(1, wps.shape[0]):
         mu_k, closed = reach[0][k], reach[1]
         if mu_k <= opts.mu_min:

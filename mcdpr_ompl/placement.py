@@ -20,7 +20,7 @@ from .motion import wrap_angle
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
            "mu_bound", "bound_margins", "payload_margins", "with_payloads", "waypoint_margins", "waypoint_placement",
            "search_placement", "pooled_placement", "pooled_placements", "refine_placement", "reach_margins",
-           "REACH_DRAWS"]
+           "REACH_DRAWS", "waypoint_placements"]
 
 #: Seeded draws of the placement search, restricted to where the bases can drive, before
 #: :func:`reach_margins` reports nothing at a way-point.
@@ -173,16 +173,18 @@ def best_placement(checker: CollisionChecker, platform, rng: np.random.Generator
     mu = capacity_margin(cand, np.broadcast_to(p, (cand.shape[0], 3)), checker.robot)
     k = int(np.argmax(mu))
     best, best_mu = cand[k], float(mu[k])
-    return refine_placement(checker, p, best, best_mu) if refine else (best, best_mu)
+    return refine_placement(checker, p, best, best_mu, allowed) if refine else (best, best_mu)
 
 
-def refine_placement(checker: CollisionChecker, p, best: np.ndarray, best_mu: float) -> tuple[np.ndarray, float]:
+def refine_placement(checker: CollisionChecker, p, best: np.ndarray, best_mu: float,
+                     allowed=None) -> tuple[np.ndarray, float]:
     """A short greedy base search from ``best`` (4, 3) for platform ``p`` (3,); the better of the two
-    (4, 3) and its µ [N] (``best_mu`` is µ of ``best``)."""
+    (4, 3) and its µ [N] (``best_mu`` is µ of ``best``; with ``allowed``, as for
+    :func:`best_placement`, the search's result only where every base is allowed)."""
     p = np.asarray(p, dtype=np.float64)
     from .greedy import GreedyParams, base_search
     res = base_search(best, p, checker, GreedyParams(base_step=0.2, min_step=0.025, max_iterations=80))
-    if res.mu[-1] > best_mu:
+    if res.mu[-1] > best_mu and (allowed is None or allowed(res.keyframes[-1][:, :2]).all()):
         return res.keyframes[-1], float(res.mu[-1])
     return best, best_mu
 
@@ -298,7 +300,7 @@ def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generat
                                  rotations=rotations, allowed=allowed)
     if cand.shape[0] == 0:
         return None, -math.inf
-    return refine_placement(checker, p, cand[0], float(mu[0]))
+    return refine_placement(checker, p, cand[0], float(mu[0]), allowed)
 
 
 def search_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n: int = 4000,
@@ -330,42 +332,57 @@ def waypoint_placement(scene, checker: CollisionChecker, i: int, rng: np.random.
     return search_placement(checker, p, rng, n=samples, mu_min=mu_min)
 
 
-def waypoint_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 0.0) -> np.ndarray:
-    """The best µ [N] that the placement search of ``mcdpr check`` finds at each way-point, (W,).
-
-    :func:`waypoint_placement` at every way-point, seeded (``seed``), ``samples`` random placements
-    per way-point; -inf where no collision-free placement is found.
-    """
+def waypoint_placements(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 0.0) -> list[tuple]:
+    """What the placement search of ``mcdpr check`` finds at each way-point: per way-point (bases
+    (4, 3) or None, µ [N]), :func:`waypoint_placement` seeded (``seed``), ``samples`` random
+    placements per way-point; µ -inf where no collision-free placement is found."""
     checker = CollisionChecker.from_scene(scene)
     rng = np.random.default_rng(seed)
-    return np.array([waypoint_placement(scene, checker, i, rng, samples=samples, mu_min=mu_min)[1]
-                     for i in range(len(scene.waypoints))], dtype=np.float64)
+    return [waypoint_placement(scene, checker, i, rng, samples=samples, mu_min=mu_min)[:2]
+            for i in range(len(scene.waypoints))]
 
 
-def reach_margins(scene, checker: CollisionChecker, start, *, seed: int = 0,
-                  mu_min: float = 0.0) -> tuple[np.ndarray, list] | None:
+def waypoint_margins(scene, *, seed: int = 0, samples: int = 4000, mu_min: float = 0.0) -> np.ndarray:
+    """The best µ [N] that the placement search of ``mcdpr check`` finds at each way-point, (W,)
+    (those of :func:`waypoint_placements`)."""
+    return np.array([mu for _, mu in waypoint_placements(scene, seed=seed, samples=samples, mu_min=mu_min)],
+                    dtype=np.float64)
+
+
+def reach_margins(scene, checker: CollisionChecker, start, *, seed: int = 0, mu_min: float = 0.0,
+                  found=None) -> tuple[np.ndarray, list] | None:
     """The best µ [N] at each way-point with every base where the bases can drive from the
     placement ``start`` (4, 3), when obstacles and walls close off parts of the floor from it
     (:func:`~.waypoints.base_reach`); None when they close off nothing.
 
-    :func:`search_placement` with ``allowed``, up to :data:`REACH_DRAWS` seeded draws per way-point
-    (a thin set of placements) until one finds µ > ``mu_min``.
+    ``found`` (optional): per way-point, a placement (4, 3) already found there and its µ, or None
+    (those of :func:`waypoint_placements`). Where that placement has every base in reach and µ >
+    ``mu_min``, it answers; elsewhere :func:`search_placement` with ``allowed`` runs, up to
+    :data:`REACH_DRAWS` seeded draws (a thin set of placements) until one finds µ > ``mu_min``.
 
     Returns
     -------
-    mu : ndarray (W,) [N] (-inf where no allowed placement is collision-free); closed : the areas
-        [m²] of base-centre room of the closed-off parts, largest first.
+    mu : ndarray (W,) [N] (-inf where no allowed placement is collision-free; at way-point 0, µ of
+        ``start`` itself); closed : the areas [m²] of base-centre room of the closed-off parts,
+        largest first.
     """
+    from .statics import capacity_margin
     from .waypoints import base_reach
     reach = base_reach(scene, start)
     if reach is None:
         return None
     allowed, closed = reach
-    out = np.full(len(scene.waypoints), -math.inf)
-    for k, w in enumerate(scene.waypoint_array):
+    wps = scene.waypoint_array
+    out = np.full(len(wps), -math.inf)
+    out[0] = float(capacity_margin(np.asarray(start, dtype=np.float64), wps[0], checker.robot))
+    for k in range(1, len(wps)):
+        known = None if found is None else found[k]
+        if known is not None and known[0] is not None and known[1] > mu_min and allowed(known[0][:, :2]).all():
+            out[k] = known[1]
+            continue
         for draw in range(REACH_DRAWS):
             rng = np.random.default_rng([seed, k, 211, draw])
-            out[k] = max(out[k], search_placement(checker, w, rng, mu_min=mu_min, allowed=allowed)[1])
+            out[k] = max(out[k], search_placement(checker, wps[k], rng, mu_min=mu_min, allowed=allowed)[1])
             if out[k] > mu_min:
                 break
     return out, closed

@@ -220,6 +220,11 @@ def line_blockers(scene: Scene, a, b) -> tuple[str, ...]:
     return tuple(out)
 
 
+#: Easing [m] of the boundaries of :func:`base_reach`'s parts of the floor (far above the collision
+#: rules' contact tolerance, far below any passage a base could use).
+REACH_TOL = 1e-6
+
+
 def base_reach(scene: Scene, bases) -> tuple | None:
     """Where the bases can drive from the placement ``bases`` (4, 2 or 3) [m], when obstacles and
     walls close off parts of the floor; None when they close off nothing.
@@ -227,8 +232,9 @@ def base_reach(scene: Scene, bases) -> tuple | None:
     A proof, not a search: a base centre must stay in the floor inset by the base radius and
     outside every obstacle's footprint widened by it (every obstacle, low tables included: a base
     does not pass under one). The floor minus those discs falls into connected parts; a base never
-    leaves its own. The discs are inscribed polygons (slightly smaller), so a passage they leave is
-    never taken for a wall.
+    leaves its own. The discs are inscribed polygons (slightly smaller) and every boundary is eased by
+    :data:`REACH_TOL` (the collision rules' contact tolerance is finer), so a passage they leave is never
+    taken for a wall, nor a base touching a wall or an obstacle for one outside the floor.
 
     Returns
     -------
@@ -242,8 +248,9 @@ def base_reach(scene: Scene, bases) -> tuple | None:
     xmin, ymin, xmax, ymax = scene.bounds
     if xmax - xmin <= 2 * r or ymax - ymin <= 2 * r:
         return None
-    room = shapely.box(xmin + r, ymin + r, xmax - r, ymax - r)
-    discs = [shapely.Point(o.center[0], o.center[1]).buffer(o.radius + r, quad_segs=16) for o in scene.obstacles]
+    e = REACH_TOL
+    room = shapely.box(xmin + r - e, ymin + r - e, xmax - r + e, ymax - r + e)
+    discs = [shapely.Point(o.center[0], o.center[1]).buffer(o.radius + r - e, quad_segs=16) for o in scene.obstacles]
     free = room.difference(shapely.unary_union(discs)) if discs else room
     parts = list(getattr(free, "geoms", [free]))
     b = np.asarray(bases, dtype=np.float64).reshape(-1, np.shape(bases)[-1])

@@ -66,15 +66,23 @@ def test_cli_check_exit_codes(capsys):
     assert "UNREACHABLE" in capsys.readouterr().out
 
 
-def test_check_and_plan_agree_on_a_waypoint_held_only_from_a_closed_off_pocket(tmp_path, capsys):
-    scene = Path(__file__).parent / "fixtures" / "pocket_waypoint.toml"
-    assert main(["check", str(scene)]) == 1
+def test_check_and_plan_on_a_waypoint_held_only_from_a_closed_off_pocket(tmp_path, capsys):
+    """With the scene's [start], `check` judges from it (as `plan` would): not plannable. Without one,
+    `check` only warns (`plan` chooses its own start), and `plan`, from the start it chose, fails."""
+    fixture = Path(__file__).parent / "fixtures" / "pocket_waypoint.toml"
+    with_start = tmp_path / "with_start.toml"
+    with_start.write_text(fixture.read_text() + "\n[start]\nbases = [[1.367, 1.189, -2.601], [1.719, 2.189, -0.796], "
+                          "[0.74, 2.48, -1.262], [0.527, 1.68, 1.764]]\n")
+    assert main(["check", str(with_start), "--seed", "1"]) == 1
     out = capsys.readouterr().out
-    assert "   1 via " in out and "1 UNREACHABLE from the start" in out and "not plannable: way-point(s) 1 " in out
-    assert main(["plan", str(scene), "--seed", "1", "--quiet", "--plan-out", str(tmp_path / "p.json")]) == 1
+    assert "   1 UNREACHABLE from the start" in out and "not plannable: way-point(s) 1 " in out
+    assert main(["check", str(fixture)]) == 0
+    out = capsys.readouterr().out
+    assert "   1 warning: every placement found needs a base in such a part" in out and "UNREACHABLE" not in out
+    assert main(["plan", str(fixture), "--seed", "1", "--quiet", "--plan-out", str(tmp_path / "p.json")]) == 1
     err = capsys.readouterr().err
     assert "segment 0: way-point 1 [2.652, 0.835, 0.638] is unreachable from the start placement" in err
-    assert not (tmp_path / "p.json").exists()
+    assert "the scene gives no [start]" in err and not (tmp_path / "p.json").exists()
 
 
 def test_check_names_obstacles_entirely_outside_the_floor(tmp_path, capsys):

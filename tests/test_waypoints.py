@@ -192,3 +192,50 @@ def test_a_waypoint_held_only_from_a_closed_off_pocket_fails_before_any_planning
     start, _ = initial_placement(scene, CollisionChecker.from_scene(scene, base_margin=0.03, cable_margin=0.03),
                                  np.random.default_rng(1))
     assert np.allclose(start, POCKET_START, atol=1e-3)    # the start the brute force above labelled
+
+
+def test_a_scene_with_a_pocket_but_reachable_waypoints_goes_on_to_plan(intercept_segment_plans):
+    """No false rejection: without way-point 1 the fixture still has its pocket (the check runs), and
+    its other way-points hold with every base outside it, so the run reaches the segment planner."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from mcdpr_ompl import PlanningFailed, PlanOptions, plan_scene
+    from mcdpr_ompl.scene import load_scene
+    from mcdpr_ompl.task import SegmentPlan
+    from mcdpr_ompl.waypoints import base_reach
+    scene = load_scene(Path(__file__).parent / "fixtures" / "pocket_waypoint.toml")
+    scene = replace(scene, waypoints=(scene.waypoints[0], scene.waypoints[2]))
+    assert base_reach(scene, POCKET_START) is not None
+    seen = []
+
+    def hook(task):
+        seen.append(task.index)
+        return SegmentPlan.failed("stand-in", "stand-in")
+
+    intercept_segment_plans(hook)
+    with pytest.raises(PlanningFailed) as err:
+        plan_scene(scene, PlanOptions.from_scene(scene, seed=1, timings=False))
+    assert err.value.reason == "stand-in" and seen and set(seen) == {0}
+
+
+def test_placement_searches_keep_every_base_where_allowed():
+    from pathlib import Path
+
+    from mcdpr_ompl import CollisionChecker
+    from mcdpr_ompl.placement import best_placement, pooled_placements, search_placement
+    from mcdpr_ompl.scene import load_scene
+    scene = load_scene(Path(__file__).parent / "fixtures" / "pocket_waypoint.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p = scene.waypoint_array[2]
+    half = p[0]                                          # only bases west of the platform's x + 0.3 m
+
+    def allowed(xy):
+        return np.asarray(xy)[..., 0] < half + 0.3
+    free, _ = best_placement(checker, p, np.random.default_rng(2))
+    assert free is not None and not allowed(free[:, :2]).all()      # the search alone goes east too
+    for bases in (best_placement(checker, p, np.random.default_rng(2), allowed=allowed)[0],
+                  search_placement(checker, p, np.random.default_rng(2), allowed=allowed)[0]):
+        assert bases is not None and allowed(bases[:, :2]).all() and checker.violations(bases, p) == 0
+    pool, mu = pooled_placements(checker, p, np.random.default_rng(2), allowed=allowed)
+    assert pool.shape[0] > 0 and allowed(pool[..., :2]).all()
