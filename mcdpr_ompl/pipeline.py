@@ -13,8 +13,9 @@
    planner with growing budgets, segment by segment; each runs the shared smoothing stage on its segments;
 3. the initial placement: the scene's ``[start]``, or the best placement found for way-point 0;
    where obstacles and walls close off parts of the floor from it (:func:`~.waypoints.base_reach`,
-   a proof), the placement search runs again at every way-point with every base where the bases can
-   drive, and a way-point it finds no placement for fails at once;
+   a proof), every way-point must hold the platform with every base where the bases can drive (the
+   reachability check's placement where it is so, else the placement search again, restricted), and
+   one that finds no such placement fails at once;
 4. one :class:`~mcdpr_ompl.task.SegmentTask` per way-point pair, from where the bases stopped,
    with the clearance (``opts.clearance``; a preferred one dropped where the segment cannot keep
    it) and µ as the objective: the segment is tried with the validity threshold raised to fractions
@@ -252,7 +253,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     # from the start placement, a way-point whose every placement found needs a base there is unreachable
     t0 = clock()
     reach = reach_margins(scene, checker, start, seed=opts.seed, mu_min=opts.mu_min, found=found)
-    for k in [] if reach is None else range(1, wps.shape[0]):
+    for k in range(1, wps.shape[0]) if reach is not None else ():
         mu_k, closed = reach[0][k], reach[1]
         if mu_k <= opts.mu_min:
             best = f"best µ {mu_k:.2f} N" if math.isfinite(mu_k) else "none is collision-free"
