@@ -20,11 +20,13 @@ from .motion import wrap_angle
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
            "mu_bound", "bound_margins", "payload_margins", "with_payloads", "waypoint_margins", "waypoint_placement",
            "search_placement", "pooled_placement", "pooled_placements", "refine_placement", "reach_margins",
-           "REACH_DRAWS", "waypoint_placements"]
+           "REACH_DRAWS", "ESCALATION_DRAWS", "waypoint_placements"]
 
 #: Seeded draws of the placement search, restricted to where the bases can drive, before
 #: :func:`reach_margins` reports nothing at a way-point.
 REACH_DRAWS = 3
+#: Wider pooled draws of :func:`search_placement` after its first searches find no µ above the floor.
+ESCALATION_DRAWS = 3
 
 
 def random_placements(rng: np.random.Generator, platform, n: int, *, r_min: float = 0.45,
@@ -306,17 +308,24 @@ def pooled_placement(checker: CollisionChecker, platform, rng: np.random.Generat
 def search_placement(checker: CollisionChecker, platform, rng: np.random.Generator, *, n: int = 4000,
                      mu_min: float = 0.0, allowed=None) -> tuple[np.ndarray | None, float, str]:
     """:func:`best_placement` (``n`` random placements, refined), then :func:`pooled_placement` where
-    that finds no µ above ``mu_min`` (only then: it is the slower one); ``allowed`` as there.
+    that finds no µ above ``mu_min`` (only then: it is the slower one), then up to
+    :data:`ESCALATION_DRAWS` wider pooled draws (three times the combinations, 16 rotations) while
+    none is above ``mu_min``: a way-point whose placements are a thin set is not declared
+    unreachable on one unlucky draw; ``allowed`` as there.
 
     Returns bases (4, 3) or None, their µ [N] (-inf when none is collision-free), and which search
     found them (``"search"`` or ``"pooled search"``).
     """
     bases, mu = best_placement(checker, platform, rng, n=n, refine=True, allowed=allowed)
-    if mu <= mu_min:
-        pooled, mu2 = pooled_placement(checker, platform, rng, allowed=allowed)
+    how = "search"
+    for draw in range(1 + ESCALATION_DRAWS):
+        if mu > mu_min:
+            break
+        wide = {} if draw == 0 else {"n_combinations": 60000, "rotations": 16}
+        pooled, mu2 = pooled_placement(checker, platform, rng, allowed=allowed, **wide)
         if mu2 > mu:
-            return pooled, mu2, "pooled search"
-    return bases, mu, "search"
+            bases, mu, how = pooled, mu2, "pooled search"
+    return bases, mu, how
 
 
 def waypoint_placement(scene, checker: CollisionChecker, i: int, rng: np.random.Generator, *, samples: int = 4000,

@@ -154,3 +154,32 @@ def test_pooled_placements_are_all_valid_best_first_and_give_the_pooled_placemen
     best, best_mu = pooled_placement(checker, p, np.random.default_rng(0))
     assert best_mu >= mu[0] - 1e-12
     assert best_placement(checker, p, np.random.default_rng(0), n=4000)[0] is None   # why the fallback exists
+
+
+def test_a_thin_set_of_placements_is_not_declared_unreachable_on_one_unlucky_draw():
+    """thin_placements (random scene 130): the pick beside a table by the wall has few valid base
+    placements. The plain search and one pooled draw (the search before the wider draws) missed them
+    on 4 of the seeds 0-9, and the pre-check failed the scene as unreachable; with the wider draws
+    that follow a miss the search finds them on every seed, each one valid by the LP oracle and the
+    brute-force cable check, and the plan runs."""
+    from mcdpr_ompl import PlanOptions, plan_scene
+    from mcdpr_ompl.placement import best_placement, pooled_placement, waypoint_placements
+    from oracle import check_plan
+    scene = load_scene(Path(__file__).parent / "fixtures" / "thin_placements.toml")
+    checker = CollisionChecker.from_scene(scene)
+    p = np.asarray(scene.waypoints[0].position)
+    rows = [(*o.center, o.radius, o.height) for o in scene.obstacles]
+    missed = 0
+    for seed in range(10):
+        rng = np.random.default_rng(seed)              # the search without the wider draws
+        mu_one = max(best_placement(checker, p, rng, refine=True)[1], pooled_placement(checker, p, rng)[1])
+        missed += mu_one <= 0
+        bases, mu = waypoint_placements(scene, seed=seed)[0]
+        assert mu > 0, f"seed {seed}: way-point 0 declared unreachable"
+        assert mu >= mu_one
+        assert checker.violations(bases, p) == 0
+        assert not cable_hits(bases[None], p[None], rows, scene.robot.exit_height, 400).any()
+        assert oracle_lp_margin(bases[None], p[None], scene.robot)[0] > 0
+    assert missed >= 2                  # why the wider draws exist
+    plan = plan_scene(scene, PlanOptions(seed=1))
+    assert check_plan(plan, scene) == []
