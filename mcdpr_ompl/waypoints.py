@@ -173,6 +173,16 @@ def _tall(scene: Scene):
     return [o for o in scene.obstacles if o.height >= scene.robot.exit_height]
 
 
+def _free_parts(box, circles) -> tuple[list, list]:
+    """The connected parts of the shapely polygon ``box`` minus the discs ``circles`` ((centre
+    (x, y), radius) [m] each, as inscribed 64-gons): (parts, discs)."""
+    import shapely
+
+    discs = [shapely.Point(c[0], c[1]).buffer(radius, quad_segs=16) for c, radius in circles]
+    free = box.difference(shapely.unary_union(discs)) if discs else box
+    return list(getattr(free, "geoms", [free])), discs
+
+
 def sealed_off(scene: Scene, a, b) -> tuple[str, ...] | None:
     """Obstacles that close every route of the platform between way-points ``a`` and ``b``, or None.
 
@@ -190,10 +200,7 @@ def sealed_off(scene: Scene, a, b) -> tuple[str, ...] | None:
     tall = _tall(scene)
     if not tall:
         return None
-    xmin, ymin, xmax, ymax = scene.bounds
-    discs = [shapely.Point(o.center[0], o.center[1]).buffer(o.radius, quad_segs=16) for o in tall]
-    free = shapely.box(xmin, ymin, xmax, ymax).difference(shapely.unary_union(discs))
-    parts = list(getattr(free, "geoms", [free]))
+    parts, discs = _free_parts(shapely.box(*scene.bounds), [(o.center, o.radius) for o in tall])
     pa, pb = shapely.Point(a[0], a[1]), shapely.Point(b[0], b[1])
     ka = [k for k, g in enumerate(parts) if g.covers(pa)]
     kb = [k for k, g in enumerate(parts) if g.covers(pb)]
@@ -250,9 +257,7 @@ def base_reach(scene: Scene, bases) -> tuple | None:
         return None
     e = REACH_TOL
     room = shapely.box(xmin + r - e, ymin + r - e, xmax - r + e, ymax - r + e)
-    discs = [shapely.Point(o.center[0], o.center[1]).buffer(o.radius + r - e, quad_segs=16) for o in scene.obstacles]
-    free = room.difference(shapely.unary_union(discs)) if discs else room
-    parts = list(getattr(free, "geoms", [free]))
+    parts, _ = _free_parts(room, [(o.center, o.radius + r - e) for o in scene.obstacles])
     b = np.asarray(bases, dtype=np.float64).reshape(-1, np.shape(bases)[-1])
     held = [g for g in parts if shapely.intersects_xy(g, b[:, 0], b[:, 1]).any()]
     if not held or len(held) == len(parts):
