@@ -788,3 +788,32 @@ def test_an_intermediate_target_that_no_placement_holds_is_skipped():
     plan = plan_scene(scene, opts)
     assert plan.segments[0].details["targets_skipped"] >= 1
     assert check_plan(plan, scene) == []
+
+
+@pytest.mark.parametrize("zs, H", [((0.03, 0.8), 1.2), ((0.9, 1.19), 1.2), ((0.5, 0.5), 1.2), ((0.02, 0.02), 1.2),
+                                   ((1.195, 1.195), 1.2), ((0.4, 1.0), 1.8), ((0.03, 0.05), 0.08)])
+def test_platform_height_range_always_holds_the_end_points(zs, H):
+    """The sub-problems' height range: never beyond the floor or the exits, never excluding an end
+    point (a scene's way-point may lie anywhere in 0 < z < H), a margin around them where there is
+    room."""
+    from mcdpr_ompl.sampling.planner import Z_MARGIN, platform_z_range
+    lo, hi = platform_z_range(zs, H, below=0.3, above=0.2)
+    assert 0.0 < lo < hi < H
+    assert lo <= min(zs) and hi >= max(zs)
+    if min(zs) - 0.3 >= Z_MARGIN:
+        assert lo == pytest.approx(min(zs) - 0.3)
+    if max(zs) + 0.2 <= H - Z_MARGIN:
+        assert hi == pytest.approx(max(zs) + 0.2)
+
+
+def test_a_pick_near_the_floor_is_planned_by_the_sampling_planner():
+    """floor_pick: a pick at z = 0.03 m, valid input; the sampling planner refused it as invalid
+    input (its height range started 5 cm above the floor). The plan passes the oracle."""
+    from pathlib import Path
+
+    from mcdpr_ompl import PlanOptions, load_scene, plan_scene
+    from oracle import check_plan
+    scene = load_scene(Path(__file__).parent / "fixtures" / "floor_pick.toml")
+    plan = plan_scene(scene, PlanOptions(planner="ompl", seed=1))
+    assert check_plan(plan, scene) == []
+    assert plan.samples.platform[:, 2].min() == pytest.approx(0.03)

@@ -252,8 +252,7 @@ class OmplSegmentPlanner:
                 misses, worst = _straight_misses(found, near, from_p, q, strict)
                 return found[np.lexsort((moved - GOAL_MU_WORTH * np.minimum(worst, 10.0), misses))[:n]]
 
-            z_lo = max(0.05, min(cur_p[2], q[2]) - 0.3)
-            z_hi = min(H - 0.05, max(cur_p[2], q[2]) + 0.2)
+            z_lo, z_hi = platform_z_range((cur_p[2], q[2]), H, below=0.3, above=0.2)
             # sample where the robot can be useful: a box around the sub-problem and the bases
             pts = np.vstack([cur_p[:2], q[:2], cur_b[:, :2]])
             margin = o.region_margin
@@ -361,6 +360,24 @@ LIFT_TIME_FACTOR = 2.0
 LIFT_PAD = 5
 
 
+#: Height [m] the platform's sampled states keep from the floor and from the cable exits (beyond the
+#: sub-problem's own end points, which may lie closer).
+Z_MARGIN = 0.05
+
+
+def platform_z_range(zs, exit_height: float, *, below: float, above: float) -> tuple[float, float]:
+    """Heights (zmin, zmax) [m] the platform may take in a sub-problem whose platform passes through
+    the heights ``zs`` [m]: ``below`` under the lowest and ``above`` over the highest, kept
+    :data:`Z_MARGIN` from the floor and the exits, but never excluding ``zs`` themselves (a scene's
+    way-point may lie anywhere in 0 < z < exit_height)."""
+    z0, z1 = float(np.min(zs)), float(np.max(zs))
+    lo = min(z0, max(Z_MARGIN, z0 - below))
+    hi = max(z1, min(exit_height - Z_MARGIN, z1 + above))
+    if hi <= lo:                               # only for exits within 2 Z_MARGIN of the floor
+        lo, hi = 0.5 * z0, 0.5 * (z1 + exit_height)
+    return lo, hi
+
+
 def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline, clock, floor_bounds, *, seed):
     """``bases`` (K, 4, 3), ``plat`` (K, 3) with every stretch of µ <= τ (``at_tau.mu_min``) planned
     again at µ > τ (see :meth:`OmplSegmentPlanner._lift`) -> (bases, platform), or (None, reason)."""
@@ -398,7 +415,7 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
             problem = SegmentProblem(
                 robot=robot, bounds=(max(fx0, lo[0]), max(fy0, lo[1]), min(fx1, hi[0]), min(fy1, hi[1])),
                 start_bases=bases[a], start_platform=plat[a], goal_platform=plat[z],
-                z_range=(max(0.05, float(zs.min()) - 0.2), min(robot.exit_height - 0.05, float(zs.max()) + 0.2)),
+                z_range=platform_z_range(zs, robot.exit_height, below=0.2, above=0.2),
                 valid_batch=at_tau.valid, mu_batch=at_tau.mu,
                 goal_bases_sampler=(lambda g, n, goal=goal: goal[None]) if not free_end else
                 (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n)),
