@@ -108,21 +108,26 @@ def match_slots(placements: np.ndarray, bases) -> tuple[np.ndarray, np.ndarray]:
     return c[np.arange(c.shape[0])[:, None], perms[k]], cost[np.arange(c.shape[0]), k]
 
 
-def _radii(checker: CollisionChecker, platform) -> tuple[float, float]:
-    """Range of base distances from the platform worth sampling: close bases for a high platform."""
+def _radii(checker: CollisionChecker, platform) -> tuple[float, float, float]:
+    """Base distances from the platform worth sampling [m]: (inner, outer of the height-adapted
+    ring, outer of the wide ring). Close bases for a high platform; for the default robot the rings
+    span 0.45-2.2 m, and large bases (radius r over 0.4 m) get an inner radius r + 0.2 m (their
+    footprints clear of the platform) and a wide ring reaching 2 r beyond it."""
     robot = checker.robot
+    r = robot.base_radius
     drop = max(robot.exit_height - float(platform[2]), 0.05)
-    r_min = max(0.45, 1.5 * robot.base_radius)
-    return r_min, float(np.clip(5.0 * drop, r_min + 0.3, 2.2))
+    r_min = max(0.45, min(1.5 * r, r + 0.2))
+    r_out = max(2.2, r_min + 2.0 * r)
+    return r_min, float(np.clip(5.0 * drop, r_min + 0.3, r_out)), r_out
 
 
 def _candidates(checker: CollisionChecker, p: np.ndarray, rng: np.random.Generator, n: int,
                 widen: float = 0.0) -> np.ndarray:
     """Half the placements in the height-adapted ring, half in the wide default ring; both rings'
     outer radius ``widen`` [m] larger (room for a platform that moves)."""
-    lo, hi = _radii(checker, p)
+    lo, hi, out = _radii(checker, p)
     return np.concatenate([random_placements(rng, p, n - n // 2, r_min=lo, r_max=hi + widen),
-                           random_placements(rng, p, n // 2, r_max=2.2 + widen)])
+                           random_placements(rng, p, n // 2, r_min=lo, r_max=out + widen)])
 
 
 def valid_placements(checker: CollisionChecker, platform, rng: np.random.Generator, n: int = 4000,
@@ -245,8 +250,8 @@ def pooled_placements(checker: CollisionChecker, platform, rng: np.random.Genera
     where random placements find nothing: a random placement needs all four bases free at once,
     which is rare in clutter; this one needs each base free on its own).
 
-    ``n_positions`` random positions in the ring around the platform (0.45 m to 2.2 m, uniform in
-    area) are kept where a base fits (floor, obstacles); for each of ``rotations`` rotations of
+    ``n_positions`` random positions in the wide ring around the platform (0.45 m to 2.2 m for the
+    default robot, :func:`_radii`; uniform in area) are kept where a base fits (floor, obstacles); for each of ``rotations`` rotations of
     four 90° sectors, random combinations of one pooled position per sector (headings aimed at the
     platform half of the time) are checked against every rule. ``allowed``: as for
     :func:`best_placement` (positions where it is False are not pooled).
@@ -258,8 +263,8 @@ def pooled_placements(checker: CollisionChecker, platform, rng: np.random.Genera
     """
     from .statics import capacity_margin
     p = np.asarray(platform, dtype=np.float64)
-    lo, _ = _radii(checker, p)
-    r = np.sqrt(rng.uniform(lo ** 2, 2.2 ** 2, n_positions))
+    lo, _, out = _radii(checker, p)
+    r = np.sqrt(rng.uniform(lo ** 2, out ** 2, n_positions))
     ang = rng.uniform(-math.pi, math.pi, n_positions)
     xy = p[None, :2] + r[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
     keep = checker.base_free_xy(xy)

@@ -183,3 +183,29 @@ def test_a_thin_set_of_placements_is_not_declared_unreachable_on_one_unlucky_dra
     assert missed >= 2                  # why the wider draws exist
     plan = plan_scene(scene, PlanOptions(seed=1))
     assert check_plan(plan, scene) == []
+
+
+def test_large_bases_get_a_search_ring_that_fits_them():
+    """big_bases (1 m bases): the ring of 0.45-2.2 m with an inner radius of 1.5 base radii found no
+    placement at either way-point; scaled to the bases, the search finds valid ones (LP oracle, brute
+    force cables), and the scene plans. Bases too large for the floor (3 m on 5 m) give no placement,
+    not an error."""
+    from dataclasses import replace
+
+    from mcdpr_ompl import PlanOptions, plan_scene
+    from mcdpr_ompl.placement import search_placement, waypoint_placements
+    from oracle import check_plan
+    scene = load_scene(Path(__file__).parent / "fixtures" / "big_bases.toml")
+    checker = CollisionChecker.from_scene(scene)
+    for k, (bases, mu) in enumerate(waypoint_placements(scene)):
+        p = scene.waypoint_array[k]
+        assert mu > 0 and checker.violations(bases, p) == 0
+        assert oracle_lp_margin(bases[None], p[None], scene.robot)[0] > 0
+        # every footprint clear of the platform's vertical
+        assert (np.hypot(*(bases[:, :2] - p[:2]).T) > scene.robot.base_radius).all()
+    plan = plan_scene(scene, PlanOptions(seed=1))
+    assert check_plan(plan, scene) == []
+    huge = replace(scene, robot=replace(scene.robot, base_radius=3.0))
+    hc = CollisionChecker.from_scene(huge)
+    bases, mu, _ = search_placement(hc, huge.waypoint_array[0], np.random.default_rng(0))
+    assert bases is None and mu == -math.inf
