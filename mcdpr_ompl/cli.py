@@ -100,7 +100,7 @@ def _cmd_check(args) -> int:
     from .scene import load_scene
 
     scene = load_scene(args.scene)
-    PlanOptions.from_scene(scene)          # the [planner.*] tables, checked as `mcdpr plan` checks them
+    opts = PlanOptions.from_scene(scene)   # the [planner.*] tables, checked as `mcdpr plan` checks them
     checker = CollisionChecker.from_scene(scene)
     rng = np.random.default_rng(args.seed)
     xmin, ymin, xmax, ymax = scene.bounds
@@ -141,7 +141,7 @@ def _cmd_check(args) -> int:
             mu_r_txt = f"{mu_r:7.2f} N" if math.isfinite(mu_r) else "   none  "
             print(f"     with its payload (platform and load {r.platform_mass:g} kg)   best µ {mu_r_txt} ({how_r})  "
                   f"{'ok' if mu_r > 0 else 'UNREACHABLE'}")
-    from .waypoints import line_blockers, sealed_off
+    from .waypoints import line_blockers, sealed_off, within_clearance
 
     # parts of the floor closed off from the start: a verdict with the scene's [start]; without one, the
     # placement found here at way-point 0 stands in for the one `plan` chooses (it may differ)
@@ -184,10 +184,27 @@ def _cmd_check(args) -> int:
         else:
             flag = "straight line clear of tall obstacles"
         print(f"  {i:2d}->{i + 1:<2d} {float(np.linalg.norm(wps[i + 1] - wps[i])):5.2f} m  {flag}")
-    if unreachable or sealed or cut_off:
-        if unreachable:
+    # a clearance the scene requires: no cable can keep it from a way-point inside an obstacle's grown cylinder
+    near = []
+    if opts.clearance_required and opts.clearance > 0:
+        for i in range(len(wps)):
+            name = within_clearance(scene, wps[i], opts.clearance)
+            if name:
+                near.append(i)
+                print(f"  {i:2d} within the required clearance {opts.clearance:g} m of obstacle {name!r}: no cable "
+                      f"can keep it there")
+    if unreachable or sealed or cut_off or near:
+        given = [i for i in unreachable if i == 0 and scene.start is not None]
+        if given:
+            print("not plannable: the scene's [start] placement does not hold the platform at way-point 0 "
+                  "(collision or µ <= 0)")
+        searched = [i for i in unreachable if i not in given]
+        if searched:
             print(f"not plannable: no wrench-feasible, collision-free base placement found for way-point(s) "
-                  f"{', '.join(map(str, unreachable))}")
+                  f"{', '.join(map(str, searched))}")
+        if near:
+            print(f"not plannable: way-point(s) {', '.join(map(str, near))} within the scene's required clearance "
+                  f"{opts.clearance:g} m of an obstacle (plan with a smaller clearance)")
         if cut_off:
             print(f"not plannable: way-point(s) {', '.join(map(str, cut_off))} cannot be held with the bases where "
                   f"they can drive from the start")

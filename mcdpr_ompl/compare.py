@@ -2,8 +2,9 @@
 
 :func:`run_comparison` plans every scene with every planner spec — ``"greedy"`` or
 ``"ompl:<Name>"`` (an OMPL planner of :data:`mcdpr_ompl.options.OMPL_PLANNERS`, e.g.
-``"ompl:RRTstar"``). The greedy planner is deterministic, so it runs **once** per scene (with
-``seed``); a sampling planner runs ``runs`` times with seeds ``seed, seed + 1, ...``.
+``"ompl:RRTstar"``). The greedy planner's search is deterministic, so it runs **once** per scene
+(with ``seed``, which sets only its start placement search and the post-optimisation's random
+shortcuts: another seed may give another plan); a sampling planner runs ``runs`` times with seeds ``seed, seed + 1, ...``.
 
 Each run is timed (wall clock around :func:`mcdpr_ompl.pipeline.plan_scene`) and every returned
 plan is **re-verified independently**: :func:`mcdpr_ompl.validation.validate_samples` against the
@@ -293,7 +294,8 @@ class ComparisonResult:
             budget.append(f"objective {' / '.join(str(v) for v in values['objective'])}")
         note = []
         if "greedy" in self.planners:
-            note.append("Greedy is deterministic: one run per scene.")
+            note.append("Greedy runs once per scene, with the first seed: its search is deterministic, the seed "
+                        "sets only its start placement search and the post-optimisation's shortcuts.")
         if any(p != "greedy" for p in self.planners):
             runs = c.get("runs")
             note.append(f"Sampling planners: {runs} seeded run{'' if runs == 1 else 's'} (seeds {c.get('seed')}…), budget "
@@ -431,7 +433,7 @@ def _ompl_log(res: ComparisonResult, scene: str) -> str:
            f"Starting at {c.get('date', '')}",
            "<<<|",
            f"mcdpr_ompl comparison of scene {scene} ({info.get('path', '')})",
-           f"planners: {', '.join(planners)}; greedy runs once (deterministic), sampling planners "
+           f"planners: {', '.join(planners)}; greedy runs once (a deterministic search), sampling planners "
            f"{c.get('runs')} seeded runs; iterations per sub-problem, time limit per segment; 0 = none.",
            f"ompl options: {json.dumps(_json_clean(c.get('ompl', {})), sort_keys=True)}",
            "|>>>",

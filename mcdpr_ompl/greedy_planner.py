@@ -115,8 +115,9 @@ class GreedySegmentPlanner:
         routed.times["failed_attempts"] = routed.times.get("failed_attempts", 0.0) + t_straight
         return routed
 
-    def _straight(self, task: SegmentTask, ev: ValidityEvaluator) -> SegmentPlan:
-        """The ladder of attempts along the straight line (module docstring, 1-6), valid for ``ev``."""
+    def _straight(self, task: SegmentTask, ev: ValidityEvaluator, what: str = "attempt") -> SegmentPlan:
+        """The ladder of attempts along the straight line (module docstring, 1-6), valid for ``ev``;
+        progress reports count them as ``what``."""
         clock = task.clock
         first = None
         t_failed = 0.0
@@ -126,7 +127,7 @@ class GreedySegmentPlanner:
         if not variants[0].hold_moves:
             ladder.append((replace(variants[0], hold_moves=True), True))
         for attempt, (gp, mode) in enumerate(ladder):
-            task.step(attempt, len(ladder), "attempt")
+            task.step(attempt, len(ladder), what)
             t0 = clock()
             if mode == "relay":
                 out = _best_relay(task, ev, gp)
@@ -186,7 +187,8 @@ class GreedySegmentPlanner:
                                           "a leg of the route crosses a tall obstacle")
             leg = self._straight(replace(task, start_bases=cur, p_from=pts[k], p_to=pts[k + 1], options=opts,
                                          end_mu=task.end_mu if last else 0.0,
-                                         goal_label=task.goal_label if last else f"via point {k + 1}"), ev)
+                                         goal_label=task.goal_label if last else f"via point {k + 1}"), ev,
+                                 what=f"routed leg {k + 1} of {len(pts) - 1} (µ > {tau:.2f} N), attempt")
             if not leg.solved:
                 return SegmentPlan.failed(f"{head} failed: {_LEG_PREFIX.sub('', leg.message)}", leg.reason,
                                           details=leg.details)

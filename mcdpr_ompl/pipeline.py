@@ -64,7 +64,7 @@ from .scene import Scene, load_scene
 from .statics import capacity_margin
 from .task import ProgressEvent, SegmentPlan, SegmentPlanner, SegmentTask
 from .validation import segment_margins, validate_samples
-from .waypoints import line_blockers, sealed_off
+from .waypoints import line_blockers, sealed_off, within_clearance
 
 __all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options", "ladder", "Rung",
            "whole_plan_options"]
@@ -164,6 +164,15 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     t0 = clock()
     found = waypoint_placements(scene, mu_min=opts.mu_min)
     margins = np.array([mu for _, mu in found], dtype=np.float64)
+    # unreachable without a payload first: a payload cannot help
+    for k in np.flatnonzero(margins <= opts.mu_min):
+        if k == 0 and scene.start is not None:
+            continue                                  # the start placement's check below names what fails
+        best = f"best µ found {margins[k]:.2f} N" if math.isfinite(margins[k]) else "none is collision-free"
+        raise PlanningFailed(
+            f"segment {max(int(k) - 1, 0)}: way-point {int(k)} {wps[k].tolist()} is unreachable: the placement search "
+            f"found no base placement with µ > {opts.mu_min:g} N there ({best}; `mcdpr check` lists every way-point)",
+            segment=max(int(k) - 1, 0), reason="way-point unreachable")
     robots = scene.segment_robots()
     payload = any(r != scene.robot for r in robots)      # a payload on some segment (maybe every one)
     if payload:
@@ -181,14 +190,6 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                         reason="payload too heavy")
         margins = with_payloads(margins, payloads)
     stage["reachability"] = clock() - t0
-    for k in np.flatnonzero(margins <= opts.mu_min):
-        if k == 0 and scene.start is not None:
-            continue                                  # the start placement's check below names what fails
-        best = f"best µ found {margins[k]:.2f} N" if math.isfinite(margins[k]) else "none is collision-free"
-        raise PlanningFailed(
-            f"segment {max(int(k) - 1, 0)}: way-point {int(k)} {wps[k].tolist()} is unreachable: the placement search "
-            f"found no base placement with µ > {opts.mu_min:g} N there ({best}; `mcdpr check` lists every way-point)",
-            segment=max(int(k) - 1, 0), reason="way-point unreachable")
     for i in range(n_seg):
         wall = sealed_off(scene, wps[i], wps[i + 1])
         if wall:
@@ -226,7 +227,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
 
     if opts.clearance_required and opts.clearance > 0:
         for k in range(wps.shape[0]):
-            near = _within(scene, wps[k], opts.clearance)
+            near = within_clearance(scene, wps[k], opts.clearance)
             if near:
                 raise PlanningFailed(
                     f"segment {max(k - 1, 0)}: way-point {k} {wps[k].tolist()} is within the clearance "
@@ -324,7 +325,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 continue
             for c in levels:
                 # a preferred clearance that the segment's start or target cannot have is skipped
-                if c != levels[-1] and (keeper(c).violations(cur, wps[i]) or _within(scene, wps[i + 1], c)):
+                if c != levels[-1] and (keeper(c).violations(cur, wps[i]) or within_clearance(scene, wps[i + 1], c)):
                     if r == 0:
                         trials.append({"clearance": c,
                                        "reason": "the segment's start or target is within the clearance"})
@@ -333,7 +334,11 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 for tau in thresholds(rung.options, bound, mu_start) if rung.raise_mu else [opts.mu_min]:
                     p, o = planner_for(tau, c, rob, r)
                     t0 = clock()
-                    out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, report,
+                    # progress names the try: the planners count their attempts afresh at each threshold
+                    step = (None if report is None else
+                            lambda done, total, what, tau=tau, c=c: report(
+                                done, total, f"µ > {tau:.2f} N" + (f", clearance {c:g} m" if c else "") + f": {what}"))
+                    out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, step,
                                              end_mu=end_mu, lift_to=tuple(missed), last_resort=tau == opts.mu_min))
                     if out.solved:
                         break
@@ -688,15 +693,6 @@ def _partial_plan(scene, opts, wps, parts_b, parts_p, parts_seg, records, robots
                 tasks=tuple(w.task for w in scene.waypoints), bounds=np.asarray(scene.bounds, dtype=np.float64),
                 obstacles=tuple(Obstacle(o.name, tuple(o.center), o.radius, o.height) for o in scene.obstacles),
                 samples=samples, segments=tuple(records), stats=stats)
-
-
-def _within(scene: Scene, p: np.ndarray, c: float) -> str | None:
-    """The name of an obstacle whose cylinder grown by ``c`` [m] holds the platform point ``p`` (3,)
-    (the cables, which start there, cannot keep the clearance), or None."""
-    for o in scene.obstacles:
-        if math.hypot(p[0] - o.center[0], p[1] - o.center[1]) < o.radius + c and p[2] < o.height + c:
-            return o.name
-    return None
 
 
 def _hold_still(bases: np.ndarray, tol: float = 1e-9) -> np.ndarray:

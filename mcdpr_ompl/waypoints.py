@@ -27,7 +27,7 @@ from .errors import InputError, PlanningFailed
 from .scene import Scene, Waypoint
 
 __all__ = ["clearance_route", "insert_via_points", "grid_graph", "sealed_off", "line_blockers", "points_along",
-           "route_length", "base_reach"]
+           "route_length", "base_reach", "within_clearance"]
 
 _C_MIN = 0.05
 
@@ -211,6 +211,15 @@ def sealed_off(scene: Scene, a, b) -> tuple[str, ...] | None:
     wall = sorted((line.distance(shapely.Point(o.center)), k) for k, (o, d) in enumerate(zip(tall, discs))
                   if d.intersects(edge))
     return tuple(tall[k].name for _, k in wall)
+
+
+def within_clearance(scene: Scene, p, c: float) -> str | None:
+    """The name of an obstacle whose cylinder grown by ``c`` [m] holds the platform point ``p`` (3,)
+    [m] (the cables, which start there, cannot keep the clearance), or None."""
+    for o in scene.obstacles:
+        if math.hypot(p[0] - o.center[0], p[1] - o.center[1]) < o.radius + c and p[2] < o.height + c:
+            return o.name
+    return None
 
 
 def line_blockers(scene: Scene, a, b) -> tuple[str, ...]:

@@ -459,3 +459,52 @@ def test_bit_star_leaves_no_nanobind_leak_report_and_the_plan_is_written(tmp_pat
     assert r.returncode == 0, r.stderr
     assert "leaked" not in r.stderr and "nanobind" not in r.stderr
     assert read_plan(out).stats.success and "plan written to" in r.stdout
+
+
+def _scene_file(tmp_path, name, body):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(f'name = "{name}"\n[floor]\nbounds = [0.0, 0.0, 6.0, 5.0]\n' + body)
+    return path
+
+
+def test_check_reports_a_waypoint_within_the_clearance_the_scene_requires(tmp_path, capsys):
+    """A post 0.3 m from way-point 0 (centre to platform, radius 0.1 m: a gap of 0.2 m). With a
+    required clearance of 0.5 m no cable can keep it: `check` says so (as `plan` fails); with 0.1 m it
+    is no concern."""
+    body = ('[[obstacles]]\nname = "post-a"\ncenter = [1.8, 1.5]\nradius = 0.1\nheight = 2.0\n'
+            '[[waypoints]]\nposition = [1.5, 1.5, 0.8]\n[[waypoints]]\nposition = [4.0, 3.0, 0.8]\n')
+    tight = _scene_file(tmp_path, "tight", body + "[planner]\nclearance = 0.5\n")
+    assert main(["check", str(tight), "--samples", "500"]) == 1
+    out = capsys.readouterr().out
+    assert "   0 within the required clearance 0.5 m of obstacle 'post-a'" in out
+    assert "not plannable: way-point(s) 0 within the scene's required clearance 0.5 m" in out
+    assert main(["plan", str(tight), "--quiet"]) == 1
+    assert "within the clearance 0.5 m of obstacle 'post-a'" in capsys.readouterr().err
+    loose = _scene_file(tmp_path, "loose", body + "[planner]\nclearance = 0.1\n")
+    assert main(["check", str(loose), "--samples", "500"]) == 0
+    assert "within the required clearance" not in capsys.readouterr().out
+
+
+def test_check_says_when_the_scenes_own_start_fails(tmp_path, capsys):
+    """All four [start] bases on one side of way-point 0: µ < 0 there. The verdict names the [start],
+    not a placement search that did not run."""
+    body = ('[[waypoints]]\nposition = [3.0, 2.5, 0.8]\n[[waypoints]]\nposition = [4.0, 3.0, 0.8]\n'
+            '[start]\nbases = [[0.5, 1.0, 0.0], [0.5, 2.0, 0.0], [0.5, 3.0, 0.0], [0.5, 4.0, 0.0]]\n')
+    assert main(["check", str(_scene_file(tmp_path, "one_side", body)), "--samples", "500"]) == 1
+    out = capsys.readouterr().out
+    assert "not plannable: the scene's [start] placement does not hold the platform at way-point 0" in out
+    assert "placement found for way-point(s) 0" not in out
+
+
+def test_an_unreachable_payload_waypoint_is_reported_unreachable_not_too_heavy(tmp_path, capsys):
+    """A pick in the middle of a 3.6 m table (bases >= 2.05 m away, cables almost flat): no placement
+    holds even the bare platform there, so a payload is not the reason to give."""
+    body = ('[[obstacles]]\nname = "big-table"\ncenter = [3.0, 2.5]\nradius = 1.8\nheight = 0.8\n'
+            '[[waypoints]]\nposition = [0.6, 0.6, 0.8]\ntask = "via"\n'
+            '[[waypoints]]\nposition = [3.0, 2.5, 0.9]\ntask = "pick"\npayload = 0.5\n'
+            '[[waypoints]]\nposition = [5.4, 4.4, 0.8]\ntask = "place"\n')
+    scene = _scene_file(tmp_path, "big_table", body)
+    assert main(["plan", str(scene), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "way-point 1 [3.0, 2.5, 0.9] is unreachable: the placement search found no base placement" in err
+    assert "payload" not in err

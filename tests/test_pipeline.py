@@ -461,3 +461,23 @@ def test_the_pipeline_hands_each_try_the_thresholds_that_failed_before_it(interc
         assert calls[-1][0] == 0.0 and len(calls) >= 2
         taus = [tau for tau, _ in calls]
         assert [lift for _, lift in calls] == [tuple(taus[:j]) for j in range(len(calls))]
+
+
+def test_progress_steps_name_the_threshold_they_count_attempts_at():
+    """The greedy planner counts its attempts afresh at each raised threshold; the progress events say
+    which threshold, so that a count never runs backwards under one label."""
+    events = []
+    scene = load_scene(Path(__file__).parent / "fixtures" / "post_on_the_line.toml")
+    plan_scene(scene, PlanOptions(seed=0), progress=events.append)
+    steps = [e for e in events if e.kind == "step"]
+    assert steps and all(e.what.startswith("µ > ") and e.what.endswith("attempt") for e in steps)
+    last = {}
+    for e in steps:
+        key = (e.segment, e.what)
+        assert e.done >= last.get(key, -1), key
+        last[key] = e.done
+    # several thresholds on some segment (µ as the objective tries them largest first)
+    per_segment = {}
+    for seg, what in last:
+        per_segment.setdefault(seg, set()).add(what)
+    assert max(len(v) for v in per_segment.values()) >= 2
