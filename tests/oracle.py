@@ -330,8 +330,9 @@ def check_plan(plan, scene, *, n_mu: int = 40, seed: int = 0, robots=None) -> li
     scene : mcdpr_ompl.scene.Scene the plan was made for (floor, obstacles, robot, way-points).
     n_mu : number of samples (drawn with ``numpy.random.default_rng(seed)``) whose µ > 0 is checked by
         the LP oracle, on top of the first, the last and the one of smallest stored µ.
-    robots : one robot per segment (a payload changes the platform mass: ``scene.segment_robots()``);
-        default the scene's robot everywhere. The LP of a sample uses its segment's robot.
+    robots : one robot per segment (a payload changes the platform mass); default
+        ``scene.segment_robots()`` where the plan has the scene's segments (no via points added),
+        else the scene's robot everywhere. The LP of a sample uses its segment's robot.
 
     Checks (tolerance 1e-9 m where a length is compared):
 
@@ -466,6 +467,8 @@ def check_plan(plan, scene, *, n_mu: int = 40, seed: int = 0, robots=None) -> li
         out.append(f"mu: stored µ <= 0 at samples {_first(bad)}")
     chosen = _mu_samples(mu, n_mu, seed)
     s_lp = np.empty(chosen.size)
+    if robots is None and seg.size and int(seg.max()) + 1 == len(scene.waypoints) - 1:
+        robots = scene.segment_robots()
     per_seg = np.asarray([rb.platform_mass for rb in robots]) if robots is not None else None
     for m in ([robot.platform_mass] if per_seg is None else np.unique(per_seg)):
         rows = (np.ones(chosen.size, bool) if per_seg is None
