@@ -817,3 +817,20 @@ def test_a_pick_near_the_floor_is_planned_by_the_sampling_planner():
     plan = plan_scene(scene, PlanOptions(planner="ompl", seed=1))
     assert check_plan(plan, scene) == []
     assert plan.samples.platform[:, 2].min() == pytest.approx(0.03)
+
+
+def test_goal_placements_held_only_with_a_base_almost_under_the_platform():
+    """near_exits: way-points 8-10 cm below the exits. The goal pool (random placements, bases at
+    least 0.45 m out, then pooled ones) found none, and the sampling planner failed the scene that
+    the reachability check passes; on the try at the run's floor it now also takes the check's own
+    search (refined by the greedy base search), and the plan passes the oracle."""
+    from pathlib import Path
+
+    from mcdpr_ompl import PlanOptions, load_scene, plan_scene
+    from mcdpr_ompl.placement import waypoint_placements
+    from oracle import check_plan
+    scene = load_scene(Path(__file__).parent / "fixtures" / "near_exits.toml")
+    for bases, mu in waypoint_placements(scene):
+        assert mu > 0
+    plan = plan_scene(scene, PlanOptions(planner="ompl", seed=1))
+    assert check_plan(plan, scene) == []

@@ -45,7 +45,7 @@ from ..evaluator import ValidityEvaluator
 from ..geometry import CollisionChecker, describe
 from ..motion import base_steps, wrap_angle
 from ..options import PlanOptions
-from ..placement import match_slots, pooled_placements, refine_placement, valid_placements
+from ..placement import match_slots, pooled_placements, refine_placement, search_placement, valid_placements
 from ..plan import OmplHistory
 from ..smoothing import RawPath, repair_headings, smooth_path
 from ..statics import capacity_margin
@@ -243,6 +243,13 @@ class OmplSegmentPlanner:
                     # clutter where four random bases are rarely free at once: the pooled search
                     # of the reachability check (bases free one by one, combined per sector)
                     found, g_mu = pooled_placements(strict.checker, q, g, mu_min=mu_min)
+                if found.shape[0] == 0 and task.last_resort:
+                    # a thin set (a platform just below the exits: a base almost under it): on the try at
+                    # the run's floor, the whole search of the reachability check, refined by the greedy
+                    # base search (at raised thresholds it changed plans, for worse as often as not)
+                    b, b_mu, _ = search_placement(strict.checker, q, g, mu_min=mu_min)
+                    if b is not None and b_mu > mu_min:
+                        found, g_mu = b[None], np.array([b_mu])
                 if wish > 0 and found.shape[0] and q is last and g_mu[0] < wish:
                     # the end placement is the next segment's start, whose raised thresholds must lie
                     # below its µ: where no placement found keeps the wish, the best few are raised
