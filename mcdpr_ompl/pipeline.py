@@ -168,7 +168,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     for k in np.flatnonzero(margins <= opts.mu_min):
         if k == 0 and scene.start is not None:
             continue                                  # the start placement's check below names what fails
-        best = f"best µ found {margins[k]:.2f} N" if math.isfinite(margins[k]) else "none is collision-free"
+        best = (f"best µ found {margins[k]:.2f} N" if math.isfinite(margins[k])
+                else "none of the placements tried is collision-free")
         raise PlanningFailed(
             f"segment {max(int(k) - 1, 0)}: way-point {int(k)} {wps[k].tolist()} is unreachable: the placement search "
             f"found no base placement with µ > {opts.mu_min:g} N there ({best}; `mcdpr check` lists every way-point)",
@@ -257,7 +258,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     for k in range(1, wps.shape[0]) if reach is not None else ():
         mu_k, closed = reach[0][k], reach[1]
         if mu_k <= opts.mu_min:
-            best = f"best µ {mu_k:.2f} N" if math.isfinite(mu_k) else "none is collision-free"
+            best = (f"best µ {mu_k:.2f} N" if math.isfinite(mu_k)
+                    else "none of the placements tried is collision-free")
             chosen = "" if scene.start is not None else (" (the scene gives no [start]: the one found at "
                                                          "way-point 0; a [start] with a base there may do)")
             raise PlanningFailed(

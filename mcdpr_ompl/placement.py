@@ -318,7 +318,7 @@ def search_placement(checker: CollisionChecker, platform, rng: np.random.Generat
     none is above ``mu_min``: a way-point whose placements are a thin set is not declared
     unreachable on one unlucky draw; ``allowed`` as there.
 
-    Returns bases (4, 3) or None, their µ [N] (-inf when none is collision-free), and which search
+    Returns bases (4, 3) or None, their µ [N] (-inf when no placement tried is collision-free), and which search
     found them (``"search"`` or ``"pooled search"``).
     """
     bases, mu = best_placement(checker, platform, rng, n=n, refine=True, allowed=allowed)
