@@ -4,7 +4,8 @@
 ``"ompl:<Name>"`` (an OMPL planner of :data:`mcdpr_ompl.options.OMPL_PLANNERS`, e.g.
 ``"ompl:RRTstar"``). The greedy planner's search is deterministic, so it runs **once** per scene
 (with ``seed``, which sets only its start placement search and the post-optimisation's random
-shortcuts: another seed may give another plan); a sampling planner runs ``runs`` times with seeds ``seed, seed + 1, ...``.
+shortcuts: another seed may give another plan); a sampling planner runs ``runs`` times with seeds
+``seed, seed + 1, ...``.
 
 Each run is timed (wall clock around :func:`mcdpr_ompl.pipeline.plan_scene`) and every returned
 plan is **re-verified independently**: :func:`mcdpr_ompl.validation.validate_samples` against the

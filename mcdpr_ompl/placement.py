@@ -251,8 +251,8 @@ def pooled_placements(checker: CollisionChecker, platform, rng: np.random.Genera
     which is rare in clutter; this one needs each base free on its own).
 
     ``n_positions`` random positions in the wide ring around the platform (0.45 m to 2.2 m for the
-    default robot, :func:`_radii`; uniform in area) are kept where a base fits (floor, obstacles); for each of ``rotations`` rotations of
-    four 90° sectors, random combinations of one pooled position per sector (headings aimed at the
+    default robot, :func:`_radii`; uniform in area) are kept where a base fits (floor, obstacles);
+    for each of ``rotations`` rotations of four 90° sectors, random combinations of one pooled position per sector (headings aimed at the
     platform half of the time) are checked against every rule. ``allowed``: as for
     :func:`best_placement` (positions where it is False are not pooled).
 
@@ -318,8 +318,8 @@ def search_placement(checker: CollisionChecker, platform, rng: np.random.Generat
     none is above ``mu_min``: a way-point whose placements are a thin set is not declared
     unreachable on one unlucky draw; ``allowed`` as there.
 
-    Returns bases (4, 3) or None, their µ [N] (-inf when no placement tried is collision-free), and which search
-    found them (``"search"`` or ``"pooled search"``).
+    Returns bases (4, 3) or None, their µ [N] (-inf when no placement tried is collision-free), and
+    which search found them (``"search"`` or ``"pooled search"``).
     """
     bases, mu = best_placement(checker, platform, rng, n=n, refine=True, allowed=allowed)
     how = "search"

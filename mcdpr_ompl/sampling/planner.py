@@ -228,6 +228,7 @@ class OmplSegmentPlanner:
         wish = GOAL_END_MARGIN * task.end_mu
         k = -1
         fallbacks = skipped = 0
+        thin: dict = {}                   # per target: the reachability check's search (the last resort's)
         while queue:
             q, depth = queue[0]
             k += 1
@@ -247,7 +248,9 @@ class OmplSegmentPlanner:
                     # a thin set (a platform just below the exits: a base almost under it): on the try at
                     # the run's floor, the whole search of the reachability check, refined by the greedy
                     # base search (at raised thresholds it changed plans, for worse as often as not)
-                    b, b_mu, _ = search_placement(strict.checker, q, g, mu_min=mu_min)
+                    if tuple(q) not in thin:
+                        thin[tuple(q)] = search_placement(strict.checker, q, g, mu_min=mu_min)
+                    b, b_mu, _ = thin[tuple(q)]
                     if b is not None and b_mu > mu_min:
                         found, g_mu = b[None], np.array([b_mu])
                 if wish > 0 and found.shape[0] and q is last and g_mu[0] < wish:
