@@ -35,7 +35,12 @@ between two drives (:func:`absorb_turns`: each base turns a little before and af
 arcs, instead of every base stopping); it changes headings only (and drops the samples of absorbed
 turns), re-checked. Then :func:`base_shortcuts` gives one base at a time its own direct motion
 between two samples of the plan, the platform and the other bases keeping theirs (partial
-shortcuts: a single base's zigzag or back-and-forth that compound shortcuts had to keep).
+shortcuts: a single base's zigzag or back-and-forth that compound shortcuts had to keep),
+:func:`platform_shortcuts` gives the platform its own straight move (or its own path, retimed)
+between two samples of a segment, timed by the bases, and :func:`coordinated_shortcuts` lets every
+component of a stretch move at once along its own path (:func:`coordinated_shortcut`): where the
+planners moved the bases while the platform was held and then the platform while the bases were
+held (the greedy planner's relays), both happen together where µ allows it.
 
 The **cost** a change must lower is the duration of the time law with the robot's limits
 (:func:`~mcdpr_ompl.timing.path_duration`: speeds, yaw rate, winch speed, accelerations; the
@@ -56,12 +61,13 @@ from .evaluator import ValidityEvaluator
 from .motion import (ARC_HEADING_LIMIT_DEG, IN_PLACE_TOL, drive_reversals, forward_steps, heading_errors, true_runs,
                      wrap_angle)
 from .options import OptimiseOptions
-from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_STEP_DEG, RawPath, smooth_path, turn_samples
+from .smoothing import MAX_PLATFORM_STEP, MAX_STEP, MAX_TURN_MOVING_DEG, MAX_TURN_STEP_DEG, RawPath, smooth_path, turn_samples
 from .timing import path_duration
 
 __all__ = ["OptimisedSegment", "optimise_segment", "direct_motion", "drives_in_reverse", "path_cost", "merge_turns",
            "absorb_turns", "ABSORB_RAMP_SAMPLES", "base_shortcut", "base_shortcuts", "BASE_SHORTCUT_SPAN",
-           "BASE_SHORTCUT_WINDOW", "flip_legs", "relax_headings", "REVERSAL_PENALTY_S"]
+           "BASE_SHORTCUT_WINDOW", "flip_legs", "platform_shortcut", "platform_shortcuts",
+           "PLATFORM_SHORTCUT_SPAN", "PLATFORM_SHORTCUT_WINDOW", "relax_headings", "REVERSAL_PENALTY_S"]
 
 #: Extra cost of one drive reversal [s], beyond the stop the duration already counts.
 REVERSAL_PENALTY_S = 1.0
@@ -561,6 +567,272 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
             out[i:k + 1] = trial
             kept += 1
     return out, kept
+
+
+#: Longest stretch [samples] of a random platform shortcut (:func:`platform_shortcuts`).
+PLATFORM_SHORTCUT_SPAN = 400
+#: Samples on each side of a platform shortcut whose cost it must lower, with its own.
+PLATFORM_SHORTCUT_WINDOW = 60
+
+
+def _platform_steps(w: np.ndarray, dist: float, vp: float, cap: float) -> np.ndarray | None:
+    """Step lengths s (n,) [m] summing to ``dist`` with s_k <= ``cap`` that minimise
+    sum_k max(w_k, s_k / vp): the platform keeps to the bases' step times ``w`` (n,) [s] where it
+    can, and spreads the rest evenly (water-filling); None when n * cap < dist."""
+    n = w.size
+    if dist > n * cap + 1e-12:
+        return None
+    s = np.minimum(cap, vp * w)
+    tot = float(s.sum())
+    if tot >= dist:
+        return s * (dist / tot) if tot > 0.0 else s
+    lo, hi = 0.0, cap / vp
+    for _ in range(60):
+        lam = 0.5 * (lo + hi)
+        if float(np.minimum(cap, vp * np.maximum(w, lam)).sum()) < dist:
+            lo = lam
+        else:
+            hi = lam
+    s = np.minimum(cap, vp * np.maximum(w, hi))
+    return s * (dist / float(s.sum()))
+
+
+def platform_shortcut(bases: np.ndarray, platform: np.ndarray, i: int, k: int, robot, *,
+                      straight: bool = True) -> np.ndarray | None:
+    """The platform's move from sample ``i`` to sample ``k``, timed by the bases, or None.
+
+    The bases keep their samples; the platform moves along the straight line between its positions
+    at ``i`` and ``k`` (``straight``) or along its own path there (retimed), its progress over each
+    step following the time the bases need for that step at full speed (driving or turning), so
+    that it moves while they do rather than before or after them (:func:`_platform_steps`). None
+    when the steps cannot stay within :data:`~mcdpr_ompl.smoothing.MAX_PLATFORM_STEP`.
+    bases (T, 4, 3), platform (T, 3) -> platform positions (k - i + 1, 3), rows 0 and -1 kept.
+    """
+    n = k - i
+    seg = bases[i:k + 1]
+    lin = np.hypot(*np.moveaxis(np.diff(seg[:, :, :2], axis=0), -1, 0)).max(axis=1)     # (n,)
+    yaw = np.abs(wrap_angle(np.diff(seg[:, :, 2], axis=0))).max(axis=1)
+    w = np.maximum(lin / robot.base_speed_max, yaw / robot.base_yaw_rate_max)
+    if straight:
+        a, b = platform[i], platform[k]
+        dist = float(np.linalg.norm(b - a))
+    else:
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(platform[i:k + 1], axis=0), axis=1))])
+        dist = float(arc[-1])
+    steps = _platform_steps(w, dist, robot.platform_speed_max, MAX_PLATFORM_STEP)
+    if steps is None or dist <= 0.0:
+        return None
+    f = np.concatenate([[0.0], np.cumsum(steps)])
+    out = np.empty((n + 1, 3))
+    if straight:
+        out[:] = a + (f / dist)[:, None] * (b - a)
+    else:
+        for c in range(3):
+            out[:, c] = np.interp(f, arc, platform[i:k + 1, c])
+    out[0], out[-1] = platform[i], platform[k]
+    return out
+
+
+def platform_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndarray, evaluator: ValidityEvaluator,
+                       robot, rng: np.random.Generator, tries: int, *, floor: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Partial shortcuts of the platform: it takes its straight move (:func:`platform_shortcut`)
+    between two samples of one segment, the bases keep theirs.
+
+    First each segment whole (way-point to way-point), then its halves, quarters, ... down to
+    :data:`PLATFORM_SHORTCUT_WINDOW` samples (deterministic), then ``tries`` seeded picks from ``rng``
+    of a stretch of at most :data:`PLATFORM_SHORTCUT_SPAN` samples. A change is kept when every
+    changed sample is valid for ``evaluator`` with µ above its own ``floor`` (T,) [N] where given, and
+    the cost (:func:`path_cost`) of the stretch with :data:`PLATFORM_SHORTCUT_WINDOW` samples on
+    each side falls. The way-point samples (each segment's last) are never changed. This lets the
+    platform move while the bases drive where the planners held it still and moved it afterwards
+    (the greedy planner's relays), and straightens its zigzags.
+
+    bases (T, 4, 3), platform (T, 3), segment (T,) int -> platform (T, 3), the number of changes kept.
+    """
+    out = platform.copy()
+    T = out.shape[0]
+    kept = 0
+    w = PLATFORM_SHORTCUT_WINDOW
+
+    def attempt(i, k):
+        if k - i < 2 or segment[i + 1] != segment[k]:
+            return False
+        lo, hi = max(0, i - w), min(T, k + w + 1)
+        base_cost = path_cost(bases[lo:hi], out[lo:hi], robot)
+        for straight in (True, False):
+            new = platform_shortcut(bases, out, i, k, robot, straight=straight)
+            if new is None or np.array_equal(new, out[i:k + 1]):
+                continue
+            win = out[lo:hi].copy()
+            win[i - lo:k - lo + 1] = new
+            if path_cost(bases[lo:hi], win, robot) >= base_cost:
+                continue
+            inner_b, inner_p = bases[i + 1:k], new[1:-1]
+            if not evaluator.valid(inner_b, inner_p).all():
+                continue
+            if floor is not None and not (evaluator.mu(inner_b, inner_p) > floor[i + 1:k]).all():
+                continue
+            out[i:k + 1] = new
+            return True
+        return False
+
+    if T < 4:
+        return out, kept
+    starts = np.concatenate([[0], 1 + np.flatnonzero(np.diff(segment) != 0)])
+    stops = np.concatenate([starts[1:], [T]]) - 1           # each segment's last sample (its way-point)
+    for s0, s1 in zip(starts, stops):
+        i0 = max(0, int(s0) - 1)                            # the previous way-point (or the start)
+        span = int(s1) - i0
+        while span >= w:
+            for i in range(i0, int(s1) - span + 1, span):
+                kept += attempt(i, i + span)
+            span //= 2
+    for _ in range(tries):
+        i = int(rng.integers(0, T - 3))
+        k = int(min(T - 1, i + rng.integers(3, PLATFORM_SHORTCUT_SPAN + 1)))
+        kept += attempt(i, k)
+    return out, kept
+
+
+def _progress(bases: np.ndarray, platform: np.ndarray, robot) -> np.ndarray:
+    """Each component's own time at full speed, accumulated over the samples [s]: (T, 5), columns
+    the four bases (driving or turning, whichever is slower) and the platform; row 0 is 0."""
+    lin = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0))             # (T-1, 4)
+    yaw = np.abs(wrap_angle(np.diff(bases[:, :, 2], axis=0)))
+    tb = np.maximum(lin / robot.base_speed_max, yaw / robot.base_yaw_rate_max)
+    tp = np.linalg.norm(np.diff(platform, axis=0), axis=1) / robot.platform_speed_max
+    return np.concatenate([np.zeros((1, 5)), np.cumsum(np.column_stack([tb, tp]), axis=0)])
+
+
+def _at_progress(cum: np.ndarray, poses: np.ndarray, q: np.ndarray, yaw: bool) -> np.ndarray:
+    """Poses (M, D) of one component at its progress values ``q`` (M,): linear within the step of
+    its samples ``poses`` (T, D) that holds each (``cum`` (T,) nondecreasing; the yaw, last column
+    where ``yaw``, interpolated the short way round)."""
+    T = cum.size
+    n = np.clip(np.searchsorted(cum, q, side="left") - 1, 0, T - 2)
+    lo, hi = cum[n], cum[n + 1]
+    f = np.where(hi > lo, (q - lo) / np.where(hi > lo, hi - lo, 1.0), 1.0)
+    f = np.clip(f, 0.0, 1.0)[:, None]
+    a, b = poses[n], poses[n + 1]
+    d = b - a
+    if yaw:
+        d[:, -1] = wrap_angle(d[:, -1])
+    out = a + f * d
+    if yaw:
+        out[:, -1] = wrap_angle(out[:, -1])
+    return out
+
+
+def coordinated_shortcut(bases: np.ndarray, platform: np.ndarray, i: int, k: int, robot):
+    """The stretch from sample ``i`` to ``k`` with every component's motion spread over it at once.
+
+    Each base and the platform keeps its own path over the stretch (the same poses in the same
+    order), but all of them move together: each component's progress (its own time at full
+    speed, :func:`_progress`) grows in proportion to one common parameter, so that the stretch
+    takes about as long as its slowest component alone instead of the sum of what they did one
+    after the other (the greedy planner's relays: the bases drive while the platform is held, then
+    the platform moves). The samples are a uniform grid of the parameter fine enough for
+    :data:`~mcdpr_ompl.smoothing.MAX_STEP`, :data:`~mcdpr_ompl.smoothing.MAX_PLATFORM_STEP` and
+    :data:`~mcdpr_ompl.smoothing.MAX_TURN_MOVING_DEG` per step, plus the points where a base
+    switches between driving and turning in place (so no step mixes the two).
+    bases (T, 4, 3), platform (T, 3) -> (bases (M + 1, 4, 3), platform (M + 1, 3)) with the end
+    samples kept, or None when nothing moves.
+    """
+    B, P = bases[i:k + 1], platform[i:k + 1]
+    cum = _progress(B, P, robot)                                                        # (n+1, 5)
+    tot = cum[-1]
+    moving = tot > 0.0
+    if not moving.any():
+        return None
+    cap = np.array([min(MAX_STEP / robot.base_speed_max, math.radians(MAX_TURN_MOVING_DEG) / robot.base_yaw_rate_max)] * 4
+                   + [MAX_PLATFORM_STEP / robot.platform_speed_max])
+    m = int(math.ceil(float((tot / cap).max()) - 1e-9))
+    u = [np.linspace(0.0, 1.0, max(m, 1) + 1)]
+    lin = np.hypot(*np.moveaxis(np.diff(B[:, :, :2], axis=0), -1, 0)) > IN_PLACE_TOL    # (n, 4) drives
+    turn = (~lin) & (np.abs(wrap_angle(np.diff(B[:, :, 2], axis=0))) > 0.0)
+    mode = np.where(lin, 1, np.where(turn, 2, 0))
+    for j in range(4):
+        if not moving[j]:
+            continue
+        active = np.flatnonzero(mode[:, j] > 0)
+        if active.size > 1:
+            change = active[1:][mode[active[1:], j] != mode[active[:-1], j]]         # first step of a new mode
+            u.append(cum[change, j] / tot[j])
+    u = np.unique(np.clip(np.concatenate(u), 0.0, 1.0))
+    u = u[np.concatenate([[True], np.diff(u) > 1e-12])]
+    u[-1] = 1.0
+    nb = np.empty((u.size, 4, 3))
+    for j in range(4):
+        nb[:, j] = _at_progress(cum[:, j], B[:, j], u * tot[j], True) if moving[j] else B[0, j]
+    npl = _at_progress(cum[:, 4], P, u * tot[4], False) if moving[4] else np.repeat(P[:1], u.size, axis=0)
+    nb[0], npl[0], nb[-1], npl[-1] = B[0], P[0], B[-1], P[-1]
+    return nb, npl
+
+
+def coordinated_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndarray, evaluator: ValidityEvaluator,
+                          robot, rng: np.random.Generator, tries: int, *, floor: np.ndarray | None = None):
+    """Stretches of one segment whose components move together (:func:`coordinated_shortcut`).
+
+    First each segment whole, then its halves, quarters, ... down to
+    :data:`PLATFORM_SHORTCUT_WINDOW` samples, then ``tries`` seeded picks from ``rng`` of at most
+    :data:`PLATFORM_SHORTCUT_SPAN` samples. A stretch is kept when every new sample is valid for
+    ``evaluator`` with µ above its segment's ``floor`` (S,) [N] where given, every swept base move
+    is free, no base moves off its heading line by more than
+    :data:`~mcdpr_ompl.motion.ARC_HEADING_LIMIT_DEG`, and the cost (:func:`path_cost`) of the
+    stretch falls. Way-point samples are never moved.
+
+    bases (T, 4, 3), platform (T, 3), segment (T,) int -> (bases (T', 4, 3), platform (T', 3),
+    segment (T',), the number of stretches kept).
+    """
+    ob, op, oseg = bases, platform, np.asarray(segment)
+    kept = 0
+
+    def attempt(i, k):
+        nonlocal ob, op, oseg
+        if k - i < 2 or oseg[i + 1] != oseg[k]:
+            return False
+        res = coordinated_shortcut(ob, op, i, k, robot)
+        if res is None:
+            return False
+        nb, npl = res
+        w = PLATFORM_SHORTCUT_WINDOW
+        lo, hi = max(0, i - w), min(ob.shape[0], k + w + 1)
+        if (path_cost(np.concatenate([ob[lo:i], nb, ob[k + 1:hi]]), np.concatenate([op[lo:i], npl, op[k + 1:hi]]), robot)
+                >= path_cost(ob[lo:hi], op[lo:hi], robot)):
+            return False
+        err, _ = heading_errors(nb)
+        if err.size and float(err.max()) > ARC_HEADING_LIMIT_DEG:
+            return False
+        if not evaluator.valid(nb[1:-1], npl[1:-1]).all():
+            return False
+        if floor is not None and not (evaluator.mu(nb[1:-1], npl[1:-1]) > floor[oseg[k]]).all():
+            return False
+        if evaluator.checker.swept_violations(nb[:-1, :, :2], nb[1:, :, :2]).any():
+            return False
+        ob = np.concatenate([ob[:i], nb, ob[k + 1:]])
+        op = np.concatenate([op[:i], npl, op[k + 1:]])
+        oseg = np.concatenate([oseg[:i + 1], np.full(nb.shape[0] - 2, oseg[k]), oseg[k:]])
+        return True
+
+    if ob.shape[0] < 4:
+        return ob, op, oseg, kept
+    for s in np.unique(oseg):
+        idx = np.flatnonzero(oseg == s)
+        span = int(idx[-1]) - max(0, int(idx[0]) - 1)
+        while span >= PLATFORM_SHORTCUT_WINDOW:
+            i = max(0, int(np.flatnonzero(oseg == s)[0]) - 1)
+            while i + span <= int(np.flatnonzero(oseg == s)[-1]):
+                before = ob.shape[0]
+                if attempt(i, i + span):
+                    kept += 1
+                i += span + ob.shape[0] - before
+            span //= 2
+    for _ in range(tries):
+        T = ob.shape[0]
+        i = int(rng.integers(0, T - 3))
+        k = int(min(T - 1, i + rng.integers(3, PLATFORM_SHORTCUT_SPAN + 1)))
+        kept += attempt(i, k)
+    return ob, op, oseg, kept
 
 
 def _motion_ok(evaluator: ValidityEvaluator, bases: np.ndarray, plat: np.ndarray) -> bool:

@@ -365,6 +365,14 @@ class OptimiseOptions:
     base_tries : partial shortcuts per sample of the assembled plan (seeded): one base takes its
         direct motion between two samples, the platform and the other bases keep theirs
         (:func:`~mcdpr_ompl.optimise.base_shortcuts`); 0 turns them off.
+    platform_tries : partial shortcuts of the platform per sample of the assembled plan (seeded,
+        after a deterministic pass over each segment, its halves, quarters, ...): the platform
+        takes a straight move (or its own path, retimed) between two samples of a segment, timed
+        by the bases' motion, the bases keep theirs (:func:`~mcdpr_ompl.optimise.platform_shortcuts`):
+        it moves while they drive where the planners held it; 0 turns them off (the pass too).
+    coordinated_tries : the same for stretches whose components all move together, each along its
+        own path (:func:`~mcdpr_ompl.optimise.coordinated_shortcuts`), where they moved one after
+        the other; 0 turns them off (the pass too).
     plan_floor : once every segment is planned, optimise each segment whose smallest µ lies above the
         plan's smallest again, from the planner's output, with the floor lowered to the plan's
         smallest µ, and keep the result where it is faster: the plan's µ min (the objective)
@@ -378,6 +386,8 @@ class OptimiseOptions:
     smooth: bool = True
     plan_floor: bool = True
     base_tries: float = 2.0
+    platform_tries: float = 0.5
+    coordinated_tries: float = 0.5
 
     def __post_init__(self):
         for name in ("enabled", "smooth", "plan_floor"):
@@ -390,6 +400,10 @@ class OptimiseOptions:
         if (isinstance(self.base_tries, bool) or not isinstance(self.base_tries, (int, float))
                 or not math.isfinite(self.base_tries) or self.base_tries < 0):
             raise InputError(f"optimise.base_tries: must be a number >= 0, got {self.base_tries!r}")
+        for name in ("platform_tries", "coordinated_tries"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise InputError(f"optimise.{name}: must be a number >= 0, got {v!r}")
 
 
 # ------------------------------------------------------------------------------------- auto

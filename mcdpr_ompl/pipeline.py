@@ -32,7 +32,9 @@
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse,
    adjacent in-place turns merged across segment ends, small turns between drives spread into
    arcs (:func:`~.optimise.relax_headings`), one base at a time shortcut
-   (:func:`~.optimise.base_shortcuts`; each
+   (:func:`~.optimise.base_shortcuts`), the platform shortcut alone
+   (:func:`~.optimise.platform_shortcuts`), stretches whose components move together
+   (:func:`~.optimise.coordinated_shortcuts`) (each
    changed sample above its own segment's smallest µ; kept only if no segment's smallest µ drops),
    µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
@@ -55,7 +57,8 @@ from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
-from .optimise import base_shortcuts, optimise_segment, path_cost, relax_headings
+from .optimise import (base_shortcuts, coordinated_shortcuts, optimise_segment, path_cost, platform_shortcuts,
+                       relax_headings)
 from .options import MAX_SEED, PlanOptions
 from .placement import payload_margins, reach_margins, search_placement, waypoint_placements, with_payloads
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
@@ -451,10 +454,22 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         nb, _ = base_shortcuts(nb, npl, relax_ev, scene.robot, np.random.default_rng([opts.seed, 1 << 20]),
                                int(round(opts.optimise.base_tries * nb.shape[0])),
                                floor=seg_floor[seg[origin]] - 1e-9, fixed=forward[origin])
+        # and the platform moves while the bases do, where the planners held it (straight moves)
+        if opts.optimise.platform_tries > 0:
+            npl, _ = platform_shortcuts(nb, npl, seg[origin], relax_ev, scene.robot,
+                                        np.random.default_rng([opts.seed, 1 << 21]),
+                                        int(round(opts.optimise.platform_tries * nb.shape[0])),
+                                        floor=seg_floor[seg[origin]] - 1e-9)
+        nseg = seg[origin]
+        # and the components of a stretch move together where they moved one after the other
+        if opts.optimise.coordinated_tries > 0:
+            nb, npl, nseg, _ = coordinated_shortcuts(nb, npl, nseg, relax_ev, scene.robot,
+                                                     np.random.default_rng([opts.seed, 1 << 22]),
+                                                     int(round(opts.optimise.coordinated_tries * nb.shape[0])),
+                                                     floor=seg_floor - 1e-9)
         # µ depends on the headings (the wheel contacts) and on the shortcut bases' positions: recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = capacity_margin(nb, npl, checker.robot)
-        nseg = seg[origin]
         kept = all(np.any(nseg == r.index) and nmu[nseg == r.index].min() >= seg_floor[r.index] - 1e-9
                    for r in records)
         if kept:

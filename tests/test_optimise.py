@@ -316,7 +316,9 @@ def test_path_cost_counts_reversals_on_top_of_the_duration():
 def test_optimise_options_are_checked():
     from mcdpr_ompl import InputError
     for bad in ({"min_gap": 1}, {"random_tries": -1}, {"enabled": "yes"}, {"smooth": 1}, {"plan_floor": 0},
-                {"base_tries": -0.5}, {"base_tries": True}, {"base_tries": float("nan")}, {"base_tries": "2"}):
+                {"base_tries": -0.5}, {"base_tries": True}, {"base_tries": float("nan")}, {"base_tries": "2"},
+                {"platform_tries": -1}, {"platform_tries": False}, {"coordinated_tries": float("inf")},
+                {"coordinated_tries": "1"}):
         with pytest.raises(InputError):
             OptimiseOptions(**bad)
 
@@ -740,3 +742,186 @@ position = [1.2, 0.6, 0.8]
 [[waypoints]]
 position = [0.2, 1.2, 0.8]
 """
+
+
+# ----------------------------------------------------------- the platform's and the coordinated shortcuts
+def _relay_path():
+    """The greedy planner's relay: the bases drive 0.5 m east while the platform is held at (0, 0),
+    then the platform follows 0.5 m east while the bases are held. One segment, valid throughout."""
+    bases = [_square((0.0, 0.0))]
+    for _ in range(50):
+        b = bases[-1].copy()
+        b[:, 0] += 0.01
+        bases.append(b)
+    bases += [bases[-1].copy() for _ in range(50)]
+    bases = np.array(bases)
+    plat = np.zeros((bases.shape[0], 3))
+    plat[:, 2] = 0.8
+    plat[51:, 0] = np.arange(1, 51) * 0.01
+    return bases, plat
+
+
+def test_the_platform_steps_solve_their_linear_programme():
+    """:func:`_platform_steps` against scipy's LP solver (min sum t_k, t_k >= w_k, t_k >= s_k / vp,
+    sum s_k = d, 0 <= s_k <= cap): the same optimum on random cases, the steps feasible."""
+    from scipy.optimize import linprog
+
+    from mcdpr_ompl.optimise import _platform_steps
+
+    rng = np.random.default_rng(3)
+    vp, cap = 0.3, 0.016
+    solved = 0
+    for _ in range(40):
+        n = int(rng.integers(3, 40))
+        w = np.where(rng.random(n) < 0.4, 0.0, rng.uniform(0.0, 0.2, n))
+        dist = float(rng.uniform(0.0, 1.2) * n * cap)
+        s = _platform_steps(w, dist, vp, cap)
+        c = np.r_[np.zeros(n), np.ones(n)]
+        a_ub = np.block([[np.zeros((n, n)), -np.eye(n)], [np.eye(n) / vp, -np.eye(n)]])
+        res = linprog(c, A_ub=a_ub, b_ub=np.r_[-w, np.zeros(n)], A_eq=np.r_[np.ones(n), np.zeros(n)][None],
+                      b_eq=[dist], bounds=[(0, cap)] * n + [(0, None)] * n, method="highs")
+        if dist > n * cap:
+            assert s is None and res.status == 2
+            continue
+        solved += 1
+        assert s.sum() == pytest.approx(dist, rel=1e-9, abs=1e-12)
+        assert s.min() >= 0.0 and s.max() <= cap + 1e-12
+        assert np.maximum(w, s / vp).sum() == pytest.approx(res.fun, rel=1e-6, abs=1e-9)
+    assert solved >= 20
+
+
+def test_a_held_platform_moves_while_the_bases_drive():
+    from mcdpr_ompl.optimise import platform_shortcut, platform_shortcuts
+    from mcdpr_ompl.smoothing import MAX_PLATFORM_STEP
+
+    bases, plat = _relay_path()
+    robot = OPEN.robot
+    T = bases.shape[0]
+    new = platform_shortcut(bases, plat, 0, T - 1, robot)
+    assert np.array_equal(new[0], plat[0]) and np.array_equal(new[-1], plat[-1])
+    step = np.linalg.norm(np.diff(new, axis=0), axis=1)
+    assert step.max() <= MAX_PLATFORM_STEP + 1e-12
+    assert step[:50].sum() == pytest.approx(0.5)          # all of it while the bases drive
+    assert np.allclose(new[:, 1:], plat[:1, 1:])          # on the straight line
+    ev = _evaluator()
+    mu = capacity_margin(bases, plat, robot)
+    seg = np.zeros(T, dtype=np.int64)
+    out, kept = platform_shortcuts(bases, plat, seg, ev, robot, np.random.default_rng(0), 20,
+                                   floor=np.full(T, mu.min() - 1e-9))
+    assert kept >= 1
+    assert path_duration(bases, out, robot) < 0.75 * path_duration(bases, plat, robot)
+    assert np.array_equal(out[-1], plat[-1]) and np.array_equal(out[0], plat[0])
+    assert (capacity_margin(bases, out, robot) > mu.min() - 1e-9).all()
+    assert not ev.checker.violations(bases, out).any()
+
+
+def test_a_floor_no_platform_move_keeps_leaves_the_platform_alone():
+    from mcdpr_ompl.optimise import platform_shortcuts
+
+    bases, plat = _relay_path()
+    T = bases.shape[0]
+    mu = capacity_margin(bases, plat, OPEN.robot)
+    # every changed sample would need µ above the largest the path ever has
+    out, kept = platform_shortcuts(bases, plat, np.zeros(T, dtype=np.int64), _evaluator(), OPEN.robot,
+                                   np.random.default_rng(0), 50, floor=np.full(T, mu.max() + 1.0))
+    assert kept == 0 and np.array_equal(out, plat)
+
+
+def test_the_platform_keeps_its_way_points():
+    """Two segments: the way-point sample between them never moves, whatever the shortcuts do."""
+    from mcdpr_ompl.optimise import platform_shortcuts
+
+    bases, plat = _relay_path()
+    T = bases.shape[0]
+    seg = np.zeros(T, dtype=np.int64)
+    seg[76:] = 1                                          # sample 75 is the way-point of segment 0
+    mu = capacity_margin(bases, plat, OPEN.robot)
+    out, _ = platform_shortcuts(bases, plat, seg, _evaluator(), OPEN.robot, np.random.default_rng(1), 200,
+                                floor=np.full(T, mu.min() - 1e-9))
+    assert np.array_equal(out[75], plat[75]) and np.array_equal(out[-1], plat[-1])
+    assert not np.array_equal(out, plat)
+
+
+def _one_after_the_other():
+    """Base 1 turns 90 degrees in place and drives 0.3 m north, then base 3 drives 0.3 m east, then
+    the platform moves 0.2 m east; each while everything else is held."""
+    b0 = _square((0.0, 0.0))
+    bases = [b0]
+
+    def step(j, dx=0.0, dy=0.0, dyaw=0.0):
+        b = bases[-1].copy()
+        b[j, 0] += dx
+        b[j, 1] += dy
+        b[j, 2] += dyaw
+        bases.append(b)
+
+    for _ in range(9):
+        step(0, dyaw=math.radians(10.0))
+    for _ in range(30):
+        step(0, dy=0.01)
+    for _ in range(30):
+        step(2, dx=0.01)
+    n_b = len(bases)
+    bases += [bases[-1].copy() for _ in range(20)]
+    bases = np.array(bases)
+    plat = np.zeros((bases.shape[0], 3))
+    plat[:, 2] = 0.8
+    plat[n_b:, 0] = np.arange(1, 21) * 0.01
+    return bases, plat
+
+
+def _on_polyline(points, poly, tol=1e-9):
+    """Each point (M, 2) lies on the polyline (N, 2) (brute force over its pieces)."""
+    a, b = poly[:-1], poly[1:]
+    d = b - a
+    L = np.maximum((d ** 2).sum(axis=1), 1e-300)
+    out = []
+    for p in points:
+        t = np.clip(((p - a) * d).sum(axis=1) / L, 0.0, 1.0)
+        out.append(float(np.hypot(*(a + t[:, None] * d - p).T).min()) <= tol)
+    return np.array(out)
+
+
+def test_a_coordinated_shortcut_keeps_every_path_and_moves_them_together():
+    from mcdpr_ompl.optimise import coordinated_shortcut
+    from mcdpr_ompl.smoothing import MAX_PLATFORM_STEP, MAX_STEP
+
+    bases, plat = _one_after_the_other()
+    robot = OPEN.robot
+    nb, npl = coordinated_shortcut(bases, plat, 0, bases.shape[0] - 1, robot)
+    assert np.array_equal(nb[0], bases[0]) and np.array_equal(nb[-1], bases[-1]) and np.array_equal(npl[-1], plat[-1])
+    for j in range(4):
+        assert _on_polyline(nb[:, j, :2], bases[:, j, :2]).all()
+        moved = np.hypot(*np.diff(nb[:, j, :2], axis=0).T)
+        turned = np.abs(np.diff(np.unwrap(nb[:, j, 2])))
+        assert not ((moved > 1e-9) & (turned > 1e-9) & (np.degrees(turned) > 0.5)).any()   # no step drives and turns
+        assert moved.max() <= MAX_STEP + 1e-12
+    assert np.linalg.norm(np.diff(npl, axis=0), axis=1).max() <= MAX_PLATFORM_STEP + 1e-12
+    err, _ = heading_errors(nb)
+    assert err.max() <= 1e-6
+    # base 1's north drive happens while base 3 drives east and the platform moves
+    k = int(np.flatnonzero(np.abs(nb[:, 2, 0] - bases[0, 2, 0]) > 1e-9)[0])
+    assert nb[k, 0, 1] < bases[-1, 0, 1] and npl[k, 0] > 0.0
+    assert path_duration(nb, npl, robot) < 0.6 * path_duration(bases, plat, robot)
+
+
+def test_coordinated_shortcuts_keep_the_margin_and_the_way_points():
+    from mcdpr_ompl.optimise import coordinated_shortcuts
+
+    bases, plat = _one_after_the_other()
+    robot = OPEN.robot
+    T = bases.shape[0]
+    seg = np.zeros(T, dtype=np.int64)
+    seg[70:] = 1                                          # sample 69 is way-point 1
+    mu = capacity_margin(bases, plat, robot)
+    floor = np.array([mu[:70].min(), mu[70:].min()]) - 1e-9
+    ev = _evaluator()
+    nb, npl, nseg, kept = coordinated_shortcuts(bases, plat, seg, ev, robot, np.random.default_rng(0), 40, floor=floor)
+    assert kept >= 1 and path_duration(nb, npl, robot) < path_duration(bases, plat, robot)
+    last0 = int(np.flatnonzero(nseg == 0)[-1])
+    assert np.array_equal(npl[last0], plat[69]) and np.array_equal(npl[-1], plat[-1])
+    assert (np.diff(nseg) >= 0).all() and set(nseg.tolist()) == {0, 1}
+    nmu = capacity_margin(nb, npl, robot)
+    assert (nmu[nseg == 0] > floor[0]).all() and (nmu[nseg == 1] > floor[1]).all()
+    assert not ev.checker.violations(nb, npl).any()
+    assert not ev.checker.swept_violations(nb[:-1, :, :2], nb[1:, :, :2]).any()
