@@ -633,7 +633,13 @@ def platform_shortcut(bases: np.ndarray, platform: np.ndarray, i: int, k: int, r
     return out
 
 
-def platform_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndarray, evaluator: ValidityEvaluator,
+def _of_segment(evaluator, s) -> ValidityEvaluator:
+    """The evaluator of segment ``s``: ``evaluator`` itself, or its entry ``s`` when it is a sequence
+    (one per segment: each segment's platform mass)."""
+    return evaluator if isinstance(evaluator, ValidityEvaluator) else evaluator[int(s)]
+
+
+def platform_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndarray, evaluator,
                        robot, rng: np.random.Generator, tries: int, *, floor: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Partial shortcuts of the platform: it takes its straight move (:func:`platform_shortcut`)
     between two samples of one segment, the bases keep theirs.
@@ -647,6 +653,9 @@ def platform_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndar
     platform move while the bases drive where the planners held it still and moved it afterwards
     (the greedy planner's relays), and straightens its zigzags.
 
+    ``evaluator`` is a :class:`~mcdpr_ompl.evaluator.ValidityEvaluator` or one per segment (each
+    segment's platform mass); ``robot`` gives the limits of the cost.
+
     bases (T, 4, 3), platform (T, 3), segment (T,) int -> platform (T, 3), the number of changes kept.
     """
     out = platform.copy()
@@ -659,8 +668,9 @@ def platform_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndar
             return False
         lo, hi = max(0, i - w), min(T, k + w + 1)
         base_cost = path_cost(bases[lo:hi], out[lo:hi], robot)
+        ev = _of_segment(evaluator, segment[k])
         for straight in (True, False):
-            new = platform_shortcut(bases, out, i, k, robot, straight=straight)
+            new = platform_shortcut(bases, out, i, k, ev.robot, straight=straight)
             if new is None or np.array_equal(new, out[i:k + 1]):
                 continue
             win = out[lo:hi].copy()
@@ -668,9 +678,9 @@ def platform_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndar
             if path_cost(bases[lo:hi], win, robot) >= base_cost:
                 continue
             inner_b, inner_p = bases[i + 1:k], new[1:-1]
-            if not evaluator.valid(inner_b, inner_p).all():
+            if not ev.valid(inner_b, inner_p).all():
                 continue
-            if floor is not None and not (evaluator.mu(inner_b, inner_p) > floor[i + 1:k]).all():
+            if floor is not None and not (ev.mu(inner_b, inner_p) > floor[i + 1:k]).all():
                 continue
             out[i:k + 1] = new
             return True
@@ -769,7 +779,7 @@ def coordinated_shortcut(bases: np.ndarray, platform: np.ndarray, i: int, k: int
     return nb, npl
 
 
-def coordinated_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndarray, evaluator: ValidityEvaluator,
+def coordinated_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndarray, evaluator,
                           robot, rng: np.random.Generator, tries: int, *, floor: np.ndarray | None = None):
     """Stretches of one segment whose components move together (:func:`coordinated_shortcut`).
 
@@ -780,6 +790,8 @@ def coordinated_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.n
     is free, no base moves off its heading line by more than
     :data:`~mcdpr_ompl.motion.ARC_HEADING_LIMIT_DEG`, and the cost (:func:`path_cost`) of the
     stretch falls. Way-point samples are never moved.
+
+    ``evaluator``: one, or one per segment (as :func:`platform_shortcuts`).
 
     bases (T, 4, 3), platform (T, 3), segment (T,) int -> (bases (T', 4, 3), platform (T', 3),
     segment (T',), the number of stretches kept).
@@ -795,6 +807,7 @@ def coordinated_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.n
         if res is None:
             return False
         nb, npl = res
+        ev = _of_segment(evaluator, oseg[k])
         w = PLATFORM_SHORTCUT_WINDOW
         lo, hi = max(0, i - w), min(ob.shape[0], k + w + 1)
         if (path_cost(np.concatenate([ob[lo:i], nb, ob[k + 1:hi]]), np.concatenate([op[lo:i], npl, op[k + 1:hi]]), robot)
@@ -803,11 +816,11 @@ def coordinated_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.n
         err, _ = heading_errors(nb)
         if err.size and float(err.max()) > ARC_HEADING_LIMIT_DEG:
             return False
-        if not evaluator.valid(nb[1:-1], npl[1:-1]).all():
+        if not ev.valid(nb[1:-1], npl[1:-1]).all():
             return False
-        if floor is not None and not (evaluator.mu(nb[1:-1], npl[1:-1]) > floor[oseg[k]]).all():
+        if floor is not None and not (ev.mu(nb[1:-1], npl[1:-1]) > floor[oseg[k]]).all():
             return False
-        if evaluator.checker.swept_violations(nb[:-1, :, :2], nb[1:, :, :2]).any():
+        if ev.checker.swept_violations(nb[:-1, :, :2], nb[1:, :, :2]).any():
             return False
         ob = np.concatenate([ob[:i], nb, ob[k + 1:]])
         op = np.concatenate([op[:i], npl, op[k + 1:]])

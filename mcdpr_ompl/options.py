@@ -373,6 +373,9 @@ class OptimiseOptions:
     coordinated_tries : the same for stretches whose components all move together, each along its
         own path (:func:`~mcdpr_ompl.optimise.coordinated_shortcuts`), where they moved one after
         the other; 0 turns them off (the pass too).
+    rounds : most rounds of the three partial shortcuts above over the assembled plan (each round
+        opens shortcuts for the next; they stop earlier when a round gains less than
+        :data:`~mcdpr_ompl.pipeline.ROUND_GAIN` of the plan's cost); 0 runs none of them.
     plan_floor : once every segment is planned, optimise each segment whose smallest µ lies above the
         plan's smallest again, from the planner's output, with the floor lowered to the plan's
         smallest µ, and keep the result where it is faster: the plan's µ min (the objective)
@@ -388,6 +391,7 @@ class OptimiseOptions:
     base_tries: float = 2.0
     platform_tries: float = 0.5
     coordinated_tries: float = 0.5
+    rounds: int = 3
 
     def __post_init__(self):
         for name in ("enabled", "smooth", "plan_floor"):
@@ -400,6 +404,8 @@ class OptimiseOptions:
         if (isinstance(self.base_tries, bool) or not isinstance(self.base_tries, (int, float))
                 or not math.isfinite(self.base_tries) or self.base_tries < 0):
             raise InputError(f"optimise.base_tries: must be a number >= 0, got {self.base_tries!r}")
+        if not is_integer(self.rounds) or self.rounds < 0:
+            raise InputError(f"optimise.rounds: must be an integer >= 0, got {self.rounds!r}")
         for name in ("platform_tries", "coordinated_tries"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:

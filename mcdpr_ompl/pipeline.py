@@ -72,6 +72,10 @@ from .waypoints import line_blockers, sealed_off, within_clearance
 __all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "raised_options", "ladder", "Rung",
            "whole_plan_options"]
 
+#: The assembled plan's rounds of partial shortcuts stop when one lowers the plan's cost
+#: (:func:`~.optimise.path_cost`) by less than this share.
+ROUND_GAIN = 0.005
+
 #: ``progress(event)``, called with a :class:`~mcdpr_ompl.task.ProgressEvent` as the run goes.
 Progress = Callable[[ProgressEvent], None]
 
@@ -439,37 +443,49 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     plat = np.concatenate(parts_p)
     seg = np.concatenate(parts_seg)
     mu = segment_margins(bases, plat, seg, robots)
-    if opts.optimise.enabled and not payload:
+    if opts.optimise.enabled:
         # legs driven forward or in reverse, whichever turns less; one turn where a segment's last turn
         # meets the next one's first (every changed sample keeps µ above its own segment's minimum;
-        # one platform mass over the plan)
+        # one platform mass over the plan, so not with a payload)
         t0 = clock()
         seg_floor = np.full(int(seg.max()) + 1, np.inf)
         np.minimum.at(seg_floor, seg, mu)
-        forward = np.array([bool(raw[5]) for raw in raws])[seg]
-        relax_ev = ValidityEvaluator(keeper(min(used)), opts.mu_min)
-        nb, npl, origin = relax_headings(bases, plat, relax_ev, scene.robot, floor=seg_floor[seg] - 1e-9,
-                                         forward_only=forward)
-        # then one base at a time straightens what the compound shortcuts had to keep
-        nb, _ = base_shortcuts(nb, npl, relax_ev, scene.robot, np.random.default_rng([opts.seed, 1 << 20]),
-                               int(round(opts.optimise.base_tries * nb.shape[0])),
-                               floor=seg_floor[seg[origin]] - 1e-9, fixed=forward[origin])
-        # and the platform moves while the bases do, where the planners held it (straight moves)
-        if opts.optimise.platform_tries > 0:
-            npl, _ = platform_shortcuts(nb, npl, seg[origin], relax_ev, scene.robot,
-                                        np.random.default_rng([opts.seed, 1 << 21]),
-                                        int(round(opts.optimise.platform_tries * nb.shape[0])),
-                                        floor=seg_floor[seg[origin]] - 1e-9)
-        nseg = seg[origin]
-        # and the components of a stretch move together where they moved one after the other
-        if opts.optimise.coordinated_tries > 0:
-            nb, npl, nseg, _ = coordinated_shortcuts(nb, npl, nseg, relax_ev, scene.robot,
-                                                     np.random.default_rng([opts.seed, 1 << 22]),
-                                                     int(round(opts.optimise.coordinated_tries * nb.shape[0])),
-                                                     floor=seg_floor - 1e-9)
+        nb, npl, nseg = bases, plat, seg
+        forward = np.array([bool(raw[5]) for raw in raws])              # per segment: the dubins model's
+        if not payload:
+            relax_ev = ValidityEvaluator(keeper(min(used)), opts.mu_min)
+            nb, npl, origin = relax_headings(bases, plat, relax_ev, scene.robot, floor=seg_floor[seg] - 1e-9,
+                                             forward_only=forward[seg])
+            nseg = seg[origin]
+        # then, in rounds while a round still gains (each opens shortcuts for the next): one base at a
+        # time straightens what the compound shortcuts had to keep (not with a payload: one platform
+        # mass), the platform moves while the bases do where the planners held it, and the components
+        # of a stretch move together where they moved one after the other (within a segment: each with
+        # its own platform mass)
+        seg_ev = [ValidityEvaluator(keeper(min(used), r), opts.mu_min) for r in robots]
+        cost = path_cost(nb, npl, scene.robot)
+        for rnd in range(opts.optimise.rounds):
+            if not payload:
+                nb, _ = base_shortcuts(nb, npl, relax_ev, scene.robot, np.random.default_rng([opts.seed, 1 << 20, rnd]),
+                                       int(round(opts.optimise.base_tries * nb.shape[0])),
+                                       floor=seg_floor[nseg] - 1e-9, fixed=forward[nseg])
+            if opts.optimise.platform_tries > 0:
+                npl, _ = platform_shortcuts(nb, npl, nseg, seg_ev, scene.robot,
+                                            np.random.default_rng([opts.seed, 1 << 21, rnd]),
+                                            int(round(opts.optimise.platform_tries * nb.shape[0])),
+                                            floor=seg_floor[nseg] - 1e-9)
+            if opts.optimise.coordinated_tries > 0:
+                nb, npl, nseg, _ = coordinated_shortcuts(nb, npl, nseg, seg_ev, scene.robot,
+                                                         np.random.default_rng([opts.seed, 1 << 22, rnd]),
+                                                         int(round(opts.optimise.coordinated_tries * nb.shape[0])),
+                                                         floor=seg_floor - 1e-9)
+            new_cost = path_cost(nb, npl, scene.robot)
+            gain, cost = cost - new_cost, new_cost
+            if gain < ROUND_GAIN * cost:
+                break
         # µ depends on the headings (the wheel contacts) and on the shortcut bases' positions: recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
-        nmu = capacity_margin(nb, npl, checker.robot)
+        nmu = segment_margins(nb, npl, nseg, robots)
         kept = all(np.any(nseg == r.index) and nmu[nseg == r.index].min() >= seg_floor[r.index] - 1e-9
                    for r in records)
         if kept:

@@ -318,7 +318,7 @@ def test_optimise_options_are_checked():
     for bad in ({"min_gap": 1}, {"random_tries": -1}, {"enabled": "yes"}, {"smooth": 1}, {"plan_floor": 0},
                 {"base_tries": -0.5}, {"base_tries": True}, {"base_tries": float("nan")}, {"base_tries": "2"},
                 {"platform_tries": -1}, {"platform_tries": False}, {"coordinated_tries": float("inf")},
-                {"coordinated_tries": "1"}):
+                {"coordinated_tries": "1"}, {"rounds": -1}, {"rounds": 1.5}, {"rounds": True}):
         with pytest.raises(InputError):
             OptimiseOptions(**bad)
 

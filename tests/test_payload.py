@@ -46,6 +46,22 @@ def _scene(extra_waypoint_keys: str = "", payload: str = "0.5") -> str:
 
 
 # ------------------------------------------------------------------ the scene key
+CARRY_ALL = """
+name = "carry-all-the-way"
+[floor]
+bounds = [0.0, 0.0, 6.0, 5.0]
+[[waypoints]]
+position = [2.0, 2.5, 0.8]
+task = "pick"
+payload = 0.4
+[[waypoints]]
+position = [3.0, 2.5, 0.85]
+[[waypoints]]
+position = [4.0, 2.5, 0.8]
+task = "place"
+"""
+
+
 def test_segment_masses_follow_pick_and_place():
     sc = load_scene(SCENE)
     assert sc.waypoints[0].payload == 0.5
@@ -171,20 +187,7 @@ def test_the_figure_names_the_mass_of_each_segment(planned):
 def test_a_payload_on_every_segment_is_planned_and_checked_with_it():
     # the pick is the first way-point and the place the last: no segment runs empty, so the plan's
     # robots all differ from the scene's (once taken for "no payload": the gate checked 1 kg)
-    sc = parse_scene("""
-name = "carry-all-the-way"
-[floor]
-bounds = [0.0, 0.0, 6.0, 5.0]
-[[waypoints]]
-position = [2.0, 2.5, 0.8]
-task = "pick"
-payload = 0.4
-[[waypoints]]
-position = [3.0, 2.5, 0.85]
-[[waypoints]]
-position = [4.0, 2.5, 0.8]
-task = "place"
-""")
+    sc = parse_scene(CARRY_ALL)
     plan = plan_scene(sc, PlanOptions.from_scene(sc, timings=False))
     assert [s.details.get("platform_mass") for s in plan.segments] == [1.4, 1.4]
     heavy = dataclasses.replace(sc.robot, platform_mass=1.4)
@@ -194,3 +197,24 @@ task = "place"
     # checked as if empty, the stored µ would not match: the gate must see the loaded robot
     light = dataclasses.replace(plan, segments=tuple(dataclasses.replace(s, details={}) for s in plan.segments))
     assert not validate_plan(light, checker).ok
+
+
+def test_the_assembled_loaded_plan_gets_the_platform_and_coordinated_shortcuts():
+    """With a payload the whole-plan passes of the platform alone and of coordinated stretches run
+    too, each segment with its own platform mass: quicker than without them, and every sample
+    holds the loaded platform by an LP oracle."""
+    from mcdpr_ompl.timing import path_duration
+
+    sc = parse_scene(CARRY_ALL)
+    off = plan_scene(sc, PlanOptions.from_scene(sc, timings=False,
+                                                optimise={"platform_tries": 0, "coordinated_tries": 0}))
+    on = plan_scene(sc, PlanOptions.from_scene(sc, timings=False))
+    assert path_duration(on.samples.bases, on.samples.platform, sc.robot) < \
+        path_duration(off.samples.bases, off.samples.platform, sc.robot)
+    assert on.stats.mu_min >= off.stats.mu_min - 1e-9
+    heavy = dataclasses.replace(sc.robot, platform_mass=1.4)
+    s = on.samples
+    assert np.allclose(s.mu, capacity_margin(s.bases, s.platform, heavy))
+    worst = np.argsort(s.mu)[:20]
+    assert (oracle_lp_margin(s.bases[worst], s.platform[worst], heavy) > 0.0).all()
+    assert validate_plan(on, CollisionChecker.from_scene(sc)).ok
