@@ -328,7 +328,10 @@ def open_floor_pair():
     scene = load_scene(scene_path("open_floor"))
     raw = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False, optimise={"enabled": False}))
     opt = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
-    own = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False, optimise={"plan_floor": False}))
+    # rounds=0: no partial shortcuts over the assembled plan (a base's may cross a way-point sample), so that
+    # each segment of ``own`` is the per-segment optimisation of the raw one
+    own = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False,
+                                                   optimise={"plan_floor": False, "rounds": 0}))
     return scene, raw, opt, own
 
 
@@ -371,14 +374,15 @@ def test_the_plan_floor_keeps_the_plans_margin_and_trades_the_rest_for_time():
     robot = scene.robot
     # the partial shortcuts over the assembled plan may raise µ min (never lower it): off here, so that
     # the two plans differ by the second pass alone
+    off = {"base_tries": 0, "platform_tries": 0, "coordinated_tries": 0}
     for seed in range(3):
-        opt = plan_scene(scene, PlanOptions.from_scene(scene, seed=seed, timings=False, optimise={"base_tries": 0}))
+        opt = plan_scene(scene, PlanOptions.from_scene(scene, seed=seed, timings=False, optimise=off))
         lowered = [r for r in opt.segments if r.details["optimise"].get("plan_floor", {}).get("used")]
         if lowered:
             break
     assert lowered
     own = plan_scene(scene, PlanOptions.from_scene(scene, seed=seed, timings=False,
-                                                   optimise={"plan_floor": False, "base_tries": 0}))
+                                                   optimise={"plan_floor": False, **off}))
     assert opt.stats.mu_min == pytest.approx(own.stats.mu_min, abs=1e-6)
     for r in lowered:
         o = own.segments[r.index]
