@@ -575,6 +575,16 @@ PLATFORM_SHORTCUT_SPAN = 400
 PLATFORM_SHORTCUT_WINDOW = 60
 
 
+def _step_times(bases: np.ndarray, platform: np.ndarray, robot) -> np.ndarray:
+    """Each component's own time at full speed over each step [s]: (T-1, 5), columns the four bases
+    (driving or turning, whichever is slower) and the platform."""
+    lin = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0))             # (T-1, 4)
+    yaw = np.abs(wrap_angle(np.diff(bases[:, :, 2], axis=0)))
+    tb = np.maximum(lin / robot.base_speed_max, yaw / robot.base_yaw_rate_max)
+    tp = np.linalg.norm(np.diff(platform, axis=0), axis=1) / robot.platform_speed_max
+    return np.column_stack([tb, tp])
+
+
 def _platform_steps(w: np.ndarray, dist: float, vp: float, cap: float) -> np.ndarray | None:
     """Step lengths s (n,) [m] summing to ``dist`` with s_k <= ``cap`` that minimise
     sum_k max(w_k, s_k / vp): the platform keeps to the bases' step times ``w`` (n,) [s] where it
@@ -609,10 +619,7 @@ def platform_shortcut(bases: np.ndarray, platform: np.ndarray, i: int, k: int, r
     bases (T, 4, 3), platform (T, 3) -> platform positions (k - i + 1, 3), rows 0 and -1 kept.
     """
     n = k - i
-    seg = bases[i:k + 1]
-    lin = np.hypot(*np.moveaxis(np.diff(seg[:, :, :2], axis=0), -1, 0)).max(axis=1)     # (n,)
-    yaw = np.abs(wrap_angle(np.diff(seg[:, :, 2], axis=0))).max(axis=1)
-    w = np.maximum(lin / robot.base_speed_max, yaw / robot.base_yaw_rate_max)
+    w = _step_times(bases[i:k + 1], platform[i:k + 1], robot)[:, :4].max(axis=1)         # (n,) the bases'
     if straight:
         a, b = platform[i], platform[k]
         dist = float(np.linalg.norm(b - a))
@@ -706,12 +713,8 @@ def platform_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndar
 
 def _progress(bases: np.ndarray, platform: np.ndarray, robot) -> np.ndarray:
     """Each component's own time at full speed, accumulated over the samples [s]: (T, 5), columns
-    the four bases (driving or turning, whichever is slower) and the platform; row 0 is 0."""
-    lin = np.hypot(*np.moveaxis(np.diff(bases[:, :, :2], axis=0), -1, 0))             # (T-1, 4)
-    yaw = np.abs(wrap_angle(np.diff(bases[:, :, 2], axis=0)))
-    tb = np.maximum(lin / robot.base_speed_max, yaw / robot.base_yaw_rate_max)
-    tp = np.linalg.norm(np.diff(platform, axis=0), axis=1) / robot.platform_speed_max
-    return np.concatenate([np.zeros((1, 5)), np.cumsum(np.column_stack([tb, tp]), axis=0)])
+    the four bases and the platform (:func:`_step_times`); row 0 is 0."""
+    return np.concatenate([np.zeros((1, 5)), np.cumsum(_step_times(bases, platform, robot), axis=0)])
 
 
 def _at_progress(cum: np.ndarray, poses: np.ndarray, q: np.ndarray, yaw: bool) -> np.ndarray:
