@@ -149,15 +149,14 @@ def signed_steps(bases: np.ndarray) -> np.ndarray:
 
 
 def drive_reversals(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:
-    """Sign changes of each base's forward displacement: bases (T, 4, 3) -> int (4,)."""
-    fwd, length = forward_steps(bases)                                    # (T-1, 4) each
-    moved = length > tol
-    out = np.zeros(bases.shape[1], dtype=np.int64)
-    for j in range(bases.shape[1]):
-        s = np.sign(fwd[moved[:, j], j])
-        s = s[s != 0]
-        out[j] = int(np.count_nonzero(s[1:] != s[:-1]))
-    return out
+    """Sign changes of each base's forward displacement over the steps in which it moves more than
+    ``tol`` [m] (steps of zero forward displacement skipped): bases (T, N, 3) -> int (N,)."""
+    fwd, length = forward_steps(bases)                                    # (T-1, N) each
+    s = np.where(length > tol, np.sign(fwd), 0.0).T                       # (N, T-1), base-major
+    base, step = np.nonzero(s)                                            # base by base, in step order
+    sign = s[base, step]
+    change = (base[1:] == base[:-1]) & (sign[1:] != sign[:-1])
+    return np.bincount(base[1:][change], minlength=bases.shape[1]).astype(np.int64)
 
 
 def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -542,6 +542,7 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
     if T < 4 or tries <= 0:
         return out, kept
     w = BASE_SHORTCUT_WINDOW
+    penalty = REVERSAL_PENALTY_S
     for _ in range(tries):
         j = int(rng.integers(out.shape[1]))
         i = int(rng.integers(0, T - 3))
@@ -558,14 +559,19 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
             continue
         if floor is not None and not (evaluator.mu(inner, p_inner) > floor[i + 1:k]).all():   # µ remembered
             continue
-        if evaluator.checker.swept_violations(trial[:-1, :, :2], trial[1:, :, :2]).any():
-            continue
+        # the cost (path_cost of the window; only base j's reversals change) rejects most picks that
+        # get here, so it comes before the swept check (which hardly ever does)
         lo, hi = max(0, i - w), min(T, k + w + 1)
         win = out[lo:hi].copy()
         win[i - lo:k - lo + 1] = trial
-        if path_cost(win, platform[lo:hi], robot) < path_cost(out[lo:hi], platform[lo:hi], robot):
-            out[i:k + 1] = trial
-            kept += 1
+        before = path_duration(out[lo:hi], platform[lo:hi], robot) + penalty * drive_reversals(out[lo:hi, j:j + 1])[0]
+        after = path_duration(win, platform[lo:hi], robot) + penalty * drive_reversals(win[:, j:j + 1])[0]
+        if after >= before:
+            continue
+        if evaluator.checker.swept_violations(trial[:-1, :, :2], trial[1:, :, :2]).any():
+            continue
+        out[i:k + 1] = trial
+        kept += 1
     return out, kept
 
 

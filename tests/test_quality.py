@@ -33,6 +33,40 @@ def test_reversals_count_sign_changes_of_the_forward_motion_and_skip_turns_in_pl
     assert drive_reversals(_line(np.array(poses))).tolist() == [2, 0, 0, 0]
 
 
+def test_reversals_agree_with_a_step_by_step_count_on_random_paths():
+    """Against a plain loop over bases and steps (its own projection on the step's mean heading):
+    paths of 1 to 40 samples and 1 to 4 bases, with pauses, turns in place and reversals."""
+    rng = np.random.default_rng(7)
+
+    def by_hand(bases, tol=1e-6):
+        counts = []
+        for j in range(bases.shape[1]):
+            last, n = 0, 0
+            for t in range(bases.shape[0] - 1):
+                (x0, y0, a0), (x1, y1, a1) = bases[t, j], bases[t + 1, j]
+                dx, dy = x1 - x0, y1 - y0
+                if math.hypot(dx, dy) <= tol:
+                    continue
+                turn = math.atan2(math.sin(a1 - a0), math.cos(a1 - a0))
+                f = float(dx * math.cos(a0 + 0.5 * turn) + dy * math.sin(a0 + 0.5 * turn))
+                sign = (f > 0) - (f < 0)
+                if sign == 0:
+                    continue
+                n += int(last != 0 and sign != last)
+                last = sign
+            counts.append(n)
+        return counts
+
+    for _ in range(300):
+        T, n = int(rng.integers(1, 41)), int(rng.integers(1, 5))
+        heading = np.cumsum(rng.normal(0, 0.4, (T, n)), axis=0)
+        step = rng.choice([-0.02, 0.0, 0.0, 1e-8, 0.03], size=(T, n))
+        xy = np.cumsum(step[..., None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1), axis=0)
+        bases = np.concatenate([xy, heading[..., None]], axis=-1)
+        got = drive_reversals(bases)
+        assert got.shape == (n,) and got.tolist() == by_hand(bases)
+
+
 def test_clearances_match_distances_worked_out_by_hand():
     robot = Robot()
     r = robot.base_radius
