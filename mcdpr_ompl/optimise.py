@@ -462,6 +462,35 @@ def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
     return b0, p0, o0
 
 
+def relax_headings_by_segment(bases: np.ndarray, platform: np.ndarray, segment: np.ndarray, evaluator, robot,
+                              floor: np.ndarray | None = None, *, forward_only: bool | np.ndarray = False):
+    """:func:`relax_headings` one segment at a time, each with its own evaluator (``evaluator``: one
+    per segment, e.g. each segment's platform mass, or one for all): segment s's samples, from the
+    previous segment's last one (the way-point it starts at). A segment whose pass would change the
+    bases at its first sample or, but for the last segment, at its last one (the way-points where
+    two segments meet) keeps its samples. ``segment`` (T,) int, the samples' segments; the
+    other arguments and the returned bases, platform and origins as for :func:`relax_headings`."""
+    T = bases.shape[0]
+    fwd = forward_only if isinstance(forward_only, np.ndarray) else np.full(T, bool(forward_only))
+    starts = np.concatenate([[0], 1 + np.flatnonzero(np.diff(segment) != 0)])
+    stops = np.concatenate([starts[1:], [T]])
+    parts_b, parts_p, parts_o = [], [], []
+    for a, z in zip(starts.tolist(), stops.tolist()):
+        lo = max(0, a - 1)
+        b, p, o = relax_headings(bases[lo:z], platform[lo:z], _of_segment(evaluator, segment[a]), robot,
+                                 None if floor is None else floor[lo:z], forward_only=fwd[lo:z])
+        o = o + lo
+        if (o[0] == lo and np.array_equal(b[0], bases[lo])
+                and (z == T or (o[-1] == z - 1 and np.array_equal(b[-1], bases[z - 1])))):
+            b, p, o = b[a - lo:], p[a - lo:], o[a - lo:]
+        else:                     # a pass that moved a way-point sample: the segment as it was
+            b, p, o = bases[a:z], platform[a:z], np.arange(a, z)
+        parts_b.append(b)
+        parts_p.append(p)
+        parts_o.append(o)
+    return np.concatenate(parts_b), np.concatenate(parts_p), np.concatenate(parts_o)
+
+
 def _settle_turns(bases, platform, evaluator, robot, floor):
     """:func:`merge_turns`, then :func:`absorb_turns` where that lowers the cost; bases, platform and
     the origin of each sample."""
@@ -472,6 +501,10 @@ def _settle_turns(bases, platform, evaluator, robot, floor):
     return mb, mp, mo
 
 
+#: Least cost gain [s] for which :func:`base_shortcuts` keeps a pick: a change that gains nothing
+#: is not kept on the rounding of two sums (about a quarter of the picks kept on the case study
+#: otherwise).
+BASE_SHORTCUT_GAIN_S = 1e-9
 #: Longest stretch, in samples, that :func:`base_shortcuts` replaces for one base.
 BASE_SHORTCUT_SPAN = 300
 #: Samples on each side of a changed stretch over which :func:`base_shortcuts` compares costs.
@@ -520,7 +553,7 @@ def base_shortcut(bases: np.ndarray, j: int, i: int, k: int, *, forward_only: bo
 
 def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
                    rng: np.random.Generator, tries: int, *, floor: np.ndarray | None = None,
-                   fixed: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+                   fixed: np.ndarray | None = None, segment: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Partial shortcuts: one base at a time takes its direct motion (:func:`base_shortcut`) between
     two samples, the platform and the other bases keep theirs.
 
@@ -528,10 +561,15 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
     :data:`BASE_SHORTCUT_SPAN` samples; a pick is kept when every changed sample is valid for
     ``evaluator`` (collisions and clearances) with µ above its own ``floor`` (T,) [N] where given,
     every swept base move is free, and the cost (:func:`path_cost`) of the stretch with
-    :data:`BASE_SHORTCUT_WINDOW` samples on each side falls. Stretches through ``fixed`` (T,) bool
+    :data:`BASE_SHORTCUT_WINDOW` samples on each side falls by more than
+    :data:`BASE_SHORTCUT_GAIN_S`. Stretches through ``fixed`` (T,) bool
     samples (the ``dubins`` model's segments) are left alone. This straightens the zigzags, loops and
     back-and-forth of a single base that compound shortcuts keep because the platform or another base
     needs its own way there.
+
+    ``evaluator`` is a :class:`~mcdpr_ompl.evaluator.ValidityEvaluator` or one per segment (each
+    segment's platform mass), the latter with ``segment`` (T,) int, the samples' segments: a pick
+    then changes the samples of one segment only.
 
     bases (T, 4, 3), platform (T, 3) -> bases (T, 4, 3) (positions and headings; the first and the
     last sample kept), the number of picks kept.
@@ -549,15 +587,18 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
         k = int(min(T - 1, i + rng.integers(3, BASE_SHORTCUT_SPAN + 1)))
         if fixed is not None and fixed[i:k + 1].any():
             continue
+        if segment is not None and segment[i + 1] != segment[k - 1]:
+            continue
+        ev = _of_segment(evaluator, segment[i + 1]) if segment is not None else evaluator
         new = base_shortcut(out, j, i, k)
         if new is None or np.array_equal(new, out[i:k + 1, j]):
             continue
         trial = out[i:k + 1].copy()
         trial[:, j] = new
         inner, p_inner = trial[1:-1], platform[i + 1:k]
-        if not evaluator.valid(inner, p_inner).all():
+        if not ev.valid(inner, p_inner).all():
             continue
-        if floor is not None and not (evaluator.mu(inner, p_inner) > floor[i + 1:k]).all():   # µ remembered
+        if floor is not None and not (ev.mu(inner, p_inner) > floor[i + 1:k]).all():   # µ remembered
             continue
         # the cost (path_cost of the window; only base j's reversals change) rejects most picks that
         # get here, so it comes before the swept check (which hardly ever does)
@@ -566,9 +607,9 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
         win[i - lo:k - lo + 1] = trial
         before = path_duration(out[lo:hi], platform[lo:hi], robot) + penalty * drive_reversals(out[lo:hi, j:j + 1])[0]
         after = path_duration(win, platform[lo:hi], robot) + penalty * drive_reversals(win[:, j:j + 1])[0]
-        if after >= before:
+        if not after < before - BASE_SHORTCUT_GAIN_S:
             continue
-        if evaluator.checker.swept_violations(trial[:-1, :, :2], trial[1:, :, :2]).any():
+        if ev.checker.swept_violations(trial[:-1, :, :2], trial[1:, :, :2]).any():
             continue
         out[i:k + 1] = trial
         kept += 1

@@ -58,7 +58,7 @@ from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
 from .optimise import (base_shortcuts, coordinated_shortcuts, optimise_segment, path_cost, platform_shortcuts,
-                       relax_headings)
+                       relax_headings, relax_headings_by_segment)
 from .options import MAX_SEED, PlanOptions
 from .placement import payload_margins, reach_margins, search_placement, waypoint_placements, with_payloads
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
@@ -446,29 +446,31 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     if opts.optimise.enabled:
         # legs driven forward or in reverse, whichever turns less; one turn where a segment's last turn
         # meets the next one's first (every changed sample keeps µ above its own segment's minimum;
-        # one platform mass over the plan, so not with a payload)
+        # with a payload segment by segment, each with its own platform mass)
         t0 = clock()
         seg_floor = np.full(int(seg.max()) + 1, np.inf)
         np.minimum.at(seg_floor, seg, mu)
-        nb, npl, nseg = bases, plat, seg
         forward = np.array([bool(raw[5]) for raw in raws])              # per segment: the dubins model's
+        seg_ev = [ValidityEvaluator(keeper(min(used), r), opts.mu_min) for r in robots]
         if not payload:
             relax_ev = ValidityEvaluator(keeper(min(used)), opts.mu_min)
             nb, npl, origin = relax_headings(bases, plat, relax_ev, scene.robot, floor=seg_floor[seg] - 1e-9,
                                              forward_only=forward[seg])
-            nseg = seg[origin]
+        else:
+            nb, npl, origin = relax_headings_by_segment(bases, plat, seg, seg_ev, scene.robot,
+                                                        floor=seg_floor[seg] - 1e-9, forward_only=forward[seg])
+        nseg = seg[origin]
         # then, in rounds while a round still gains (each opens shortcuts for the next): one base at a
-        # time straightens what the compound shortcuts had to keep (not with a payload: one platform
-        # mass), the platform moves while the bases do where the planners held it, and the components
-        # of a stretch move together where they moved one after the other (within a segment: each with
-        # its own platform mass)
-        seg_ev = [ValidityEvaluator(keeper(min(used), r), opts.mu_min) for r in robots]
+        # time straightens what the compound shortcuts had to keep, the platform moves while the bases
+        # do where the planners held it, and the components of a stretch move together where they moved
+        # one after the other (with a payload each within a segment, with its own platform mass)
         cost = path_cost(nb, npl, scene.robot)
         for rnd in range(opts.optimise.rounds):
-            if not payload:
-                nb, _ = base_shortcuts(nb, npl, relax_ev, scene.robot, np.random.default_rng([opts.seed, 1 << 20, rnd]),
-                                       int(round(opts.optimise.base_tries * nb.shape[0])),
-                                       floor=seg_floor[nseg] - 1e-9, fixed=forward[nseg])
+            nb, _ = base_shortcuts(nb, npl, seg_ev if payload else relax_ev, scene.robot,
+                                   np.random.default_rng([opts.seed, 1 << 20, rnd]),
+                                   int(round(opts.optimise.base_tries * nb.shape[0])),
+                                   floor=seg_floor[nseg] - 1e-9, fixed=forward[nseg],
+                                   segment=nseg if payload else None)
             if opts.optimise.platform_tries > 0:
                 npl, _ = platform_shortcuts(nb, npl, nseg, seg_ev, scene.robot,
                                             np.random.default_rng([opts.seed, 1 << 21, rnd]),

@@ -254,6 +254,28 @@ def test_one_base_drops_its_back_and_forth_while_the_others_and_the_platform_kee
     assert n == 0 and np.array_equal(same, bases)
 
 
+def test_base_shortcuts_with_one_evaluator_per_segment_change_each_segment_by_its_own():
+    """Two segments whose base 0 drives back and forth; with one evaluator per segment (as with a
+    payload: each segment's own platform mass) a segment whose evaluator accepts nothing keeps its
+    samples, the other is straightened."""
+    b0, p0 = _one_base_shuffles()
+    b1, p1 = b0[1:].copy(), p0[1:].copy()
+    b1[:, 0, 0] += b0[-1, 0, 0] - b0[0, 0, 0]                    # on from where the first one ended
+    p1[:, 1] += p0[-1, 1]
+    bases, plat = np.concatenate([b0, b1]), np.concatenate([p0, p1])
+    seg = np.repeat([0, 1], [b0.shape[0], b1.shape[0]])
+    ev, nothing = _evaluator(), _evaluator(mu_min=1e6)
+    assert drive_reversals(bases).sum() == 3
+    for evs, changed in (([ev, nothing], 0), ([nothing, ev], 1)):
+        out, kept = base_shortcuts(bases, plat, evs, ev.robot, np.random.default_rng(0), 3000, segment=seg)
+        other = seg != changed
+        assert kept >= 1 and np.array_equal(out[other], bases[other])
+        mine = out[seg == changed]
+        assert drive_reversals(mine).sum() == 0 and (np.diff(mine[:, 0, 0]) >= -1e-12).all()
+        assert np.array_equal(out[:, 1:], bases[:, 1:])
+        assert oracle_lp_margin(out, plat, ev.robot).min() > 0.0
+
+
 def test_a_base_shortcut_needs_samples_for_its_turns_and_its_drive():
     bases = np.repeat(_square((0.0, 0.0))[None], 10, axis=0)
     bases[4:, 1, 2] = math.radians(45.0)                          # base 1 ends turned by 45°
@@ -504,6 +526,38 @@ def test_relax_headings_undoes_a_turn_around_followed_by_reversing():
     assert np.allclose(out_b[:, :, :2], bases[origin][:, :, :2])
     assert path_cost(out_b, out_p, ev.robot) < path_cost(bases, plat, ev.robot)
     assert ev.path_problem(out_b, out_p, capacity_margin(out_b, out_p, ev.robot)) is None
+
+
+def test_the_heading_pass_by_segment_changes_each_segment_by_its_own_evaluator():
+    """The turn-around of the test above in the second of two segments: with one evaluator per
+    segment (as with a payload), an evaluator that accepts nothing keeps its segment's samples, and
+    the first segment's last sample (the way-point the second starts at) stays where it was."""
+    from mcdpr_ompl.optimise import relax_headings_by_segment
+    from mcdpr_ompl.quality import _in_place_turning
+    bases, plat = _out_turn_back()
+    bases[29:, :, 0] = bases[28, :, 0][None] + 0.019 * np.arange(1, 11)[:, None]
+    plat[29:, 0] = 0.019 * np.arange(1, 11)
+    T = bases.shape[0]
+    seg = (np.arange(T) > 5).astype(int)                   # way-point at sample 5, then the turn-around
+    ev, nothing = _evaluator(), _evaluator(mu_min=1e6)
+    same_b, same_p, same_o = relax_headings_by_segment(bases, plat, seg, [ev, nothing], ev.robot)
+    assert np.array_equal(same_b, bases) and np.array_equal(same_p, plat) and np.array_equal(same_o, np.arange(T))
+    out_b, out_p, origin = relax_headings_by_segment(bases, plat, seg, [nothing, ev], ev.robot)
+    assert np.array_equal(out_b[:6], bases[:6]) and np.array_equal(origin[:6], np.arange(6))
+    assert out_b.shape[0] == T - 18 and (origin[6:] > 5).all()
+    assert drive_reversals(out_b).sum() == 0 and _in_place_turning(out_b) == pytest.approx(0.0, abs=1e-9)
+    assert np.allclose(out_b[:, :, :2], bases[origin][:, :, :2]) and np.allclose(out_p, plat[origin])
+    assert oracle_lp_margin(out_b, out_p, ev.robot).min() > 0.0
+    # a third segment on from there (reversing on east): the second one's way-point keeps its bases
+    more = bases[-1][None].repeat(5, axis=0)
+    more[:, :, 0] += 0.019 * np.arange(1, 6)[:, None]
+    b3 = np.concatenate([bases, more])
+    p3 = np.concatenate([plat, plat[-1][None] + np.outer(0.019 * np.arange(1, 6), [1.0, 0.0, 0.0])])
+    s3 = np.concatenate([seg, np.full(5, 2)])
+    out_b, out_p, origin = relax_headings_by_segment(b3, p3, s3, [nothing, ev, ev], ev.robot)
+    assert ev.path_problem(out_b, out_p, capacity_margin(out_b, out_p, ev.robot)) is None
+    for w in (5, T - 1):
+        assert np.array_equal(out_b[np.flatnonzero(origin == w)[-1]], b3[w])
 
 
 def test_flip_legs_keeps_a_turn_that_has_too_few_samples_for_the_other_way():

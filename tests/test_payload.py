@@ -199,15 +199,14 @@ def test_a_payload_on_every_segment_is_planned_and_checked_with_it():
     assert not validate_plan(light, checker).ok
 
 
-def test_the_assembled_loaded_plan_gets_the_platform_and_coordinated_shortcuts():
-    """With a payload the whole-plan passes of the platform alone and of coordinated stretches run
-    too, each segment with its own platform mass: quicker than without them, and every sample
-    holds the loaded platform by an LP oracle."""
+def test_the_assembled_loaded_plan_gets_the_whole_plan_shortcuts():
+    """With a payload the rounds of whole-plan shortcuts (one base, the platform alone, coordinated
+    stretches) run too, each segment with its own platform mass: quicker than without them, and
+    every sample holds the loaded platform by an LP oracle."""
     from mcdpr_ompl.timing import path_duration
 
     sc = parse_scene(CARRY_ALL)
-    off = plan_scene(sc, PlanOptions.from_scene(sc, timings=False,
-                                                optimise={"platform_tries": 0, "coordinated_tries": 0}))
+    off = plan_scene(sc, PlanOptions.from_scene(sc, timings=False, optimise={"rounds": 0}))
     on = plan_scene(sc, PlanOptions.from_scene(sc, timings=False))
     assert path_duration(on.samples.bases, on.samples.platform, sc.robot) < \
         path_duration(off.samples.bases, off.samples.platform, sc.robot)
