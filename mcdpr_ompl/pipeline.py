@@ -31,11 +31,12 @@
    (``OptimiseOptions.plan_floor``) and kept where that is faster;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse,
    adjacent in-place turns merged across segment ends, small turns between drives spread into
-   arcs (:func:`~.optimise.relax_headings`), one base at a time shortcut
+   arcs (:func:`~.optimise.relax_headings`; with a payload segment by segment,
+   :func:`~.optimise.relax_headings_by_segment`), one base at a time shortcut
    (:func:`~.optimise.base_shortcuts`), the platform shortcut alone
    (:func:`~.optimise.platform_shortcuts`), stretches whose components move together
-   (:func:`~.optimise.coordinated_shortcuts`) (each
-   changed sample above its own segment's smallest µ; kept only if no segment's smallest µ drops),
+   (:func:`~.optimise.coordinated_shortcuts`) in rounds (each changed sample above its own
+   segment's smallest µ, with its own segment's platform mass; kept only if no segment's smallest µ drops),
    µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
 
