@@ -462,6 +462,13 @@ def relax_headings(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
     return b0, p0, o0
 
 
+def _segment_runs(segment: np.ndarray) -> list[tuple[int, int]]:
+    """The samples of each segment, ``[(start, stop), ...]`` with ``segment[start:stop]`` one segment's
+    (``segment`` (T,) int, the samples' segments, in order)."""
+    cut = (1 + np.flatnonzero(np.diff(segment) != 0)).tolist()
+    return list(zip([0] + cut, cut + [len(segment)]))
+
+
 def relax_headings_by_segment(bases: np.ndarray, platform: np.ndarray, segment: np.ndarray, evaluator, robot,
                               floor: np.ndarray | None = None, *, forward_only: bool | np.ndarray = False):
     """:func:`relax_headings` one segment at a time, each with its own evaluator (``evaluator``: one
@@ -472,10 +479,8 @@ def relax_headings_by_segment(bases: np.ndarray, platform: np.ndarray, segment: 
     other arguments and the returned bases, platform and origins as for :func:`relax_headings`."""
     T = bases.shape[0]
     fwd = forward_only if isinstance(forward_only, np.ndarray) else np.full(T, bool(forward_only))
-    starts = np.concatenate([[0], 1 + np.flatnonzero(np.diff(segment) != 0)])
-    stops = np.concatenate([starts[1:], [T]])
     parts_b, parts_p, parts_o = [], [], []
-    for a, z in zip(starts.tolist(), stops.tolist()):
+    for a, z in _segment_runs(segment):
         lo = max(0, a - 1)
         b, p, o = relax_headings(bases[lo:z], platform[lo:z], _of_segment(evaluator, segment[a]), robot,
                                  None if floor is None else floor[lo:z], forward_only=fwd[lo:z])
@@ -742,13 +747,12 @@ def platform_shortcuts(bases: np.ndarray, platform: np.ndarray, segment: np.ndar
 
     if T < 4:
         return out, kept
-    starts = np.concatenate([[0], 1 + np.flatnonzero(np.diff(segment) != 0)])
-    stops = np.concatenate([starts[1:], [T]]) - 1           # each segment's last sample (its way-point)
-    for s0, s1 in zip(starts, stops):
-        i0 = max(0, int(s0) - 1)                            # the previous way-point (or the start)
-        span = int(s1) - i0
+    for s0, stop in _segment_runs(segment):
+        s1 = stop - 1                                       # the segment's last sample (its way-point)
+        i0 = max(0, s0 - 1)                                 # the previous way-point (or the start)
+        span = s1 - i0
         while span >= w:
-            for i in range(i0, int(s1) - span + 1, span):
+            for i in range(i0, s1 - span + 1, span):
                 kept += attempt(i, i + span)
             span //= 2
     for _ in range(tries):
