@@ -13,6 +13,7 @@ rules of ``CollisionChecker.violations``) and the widest-path dynamic programme 
 coordination (:func:`widest_path`, a plain-Python double loop otherwise), and for the backward and
 forward passes of the time law (:func:`reachability`, one numpy call per row otherwise) and the
 two-point constraints of the fast duration estimate (:func:`duration_constraints`, about 60 array
+operations per call otherwise), with the drive reversals (:func:`drive_reversals`, about 15 array
 operations per call otherwise): together the cost of every shortcut the post-optimisation weighs.
 
 numba is imported on the first call only (about 0.4 s, plus about 1 s per kernel to compile the first
@@ -31,7 +32,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["mu_small", "obstacle_hits", "config_mask", "widest_path", "reachability", "duration_constraints", "PAIRS", "SMALL_BATCH", "ENABLED"]
+__all__ = ["mu_small", "obstacle_hits", "config_mask", "widest_path", "reachability", "duration_constraints", "drive_reversals", "PAIRS", "SMALL_BATCH", "ENABLED"]
 
 #: generator pairs (j, k) and the two other cables (l, m) of each pair (as in ``statics``)
 PAIRS = np.array([(0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1)],
@@ -304,6 +305,20 @@ def _reach_loop(a, b, cap, x):
     a, b (K, M), cap (K + 1,); fills x (K + 1,)."""
     n_k, n_m = a.shape
     hi = np.empty(n_k + 1)
+    n_up = np.empty(n_k, dtype=np.int64)          # each row's upper lines: index, slope, 1 / b
+    up = np.empty((n_k, n_m), dtype=np.int64)
+    su = np.empty((n_k, n_m))
+    iu = np.empty((n_k, n_m))
+    for k in range(n_k):
+        n = 0
+        for u in range(n_m):
+            bu = b[k, u]
+            if bu > 0.0:
+                up[k, n] = u
+                su[k, n] = -a[k, u] / bu
+                iu[k, n] = 1.0 / bu
+                n += 1
+        n_up[k] = n
     hi[n_k] = cap[n_k]
     for k in range(n_k - 1, -1, -1):
         h = cap[k]
@@ -322,25 +337,21 @@ def _reach_loop(a, b, cap, x):
                         h = v
                 sl = am / -bm
                 il = 1.0 / bm
-                for u in range(n_m):               # the lower line crossing an upper one
-                    bu = b[k, u]
-                    if bu > 0.0:
-                        c = sl - (-a[k, u] / bu)
-                        if c > 0.0:
-                            v = (1.0 / bu - il) / c
-                            if v < h:
-                                h = v
+                for q in range(n_up[k]):           # the lower line crossing an upper one
+                    c = sl - su[k, q]
+                    if c > 0.0:
+                        v = (iu[k, q] - il) / c
+                        if v < h:
+                            h = v
         hi[k] = h
     x[0] = hi[0]
     for k in range(n_k):
         y = hi[k + 1]
         xk = x[k]
-        for m in range(n_m):
-            bm = b[k, m]
-            if bm > 0.0:
-                v = (1.0 - a[k, m] * xk) * (1.0 / bm)
-                if v < y:
-                    y = v
+        for q in range(n_up[k]):
+            v = (1.0 - a[k, up[k, q]] * xk) * iu[k, q]
+            if v < y:
+                y = v
         x[k + 1] = y if y > 0.0 else 0.0
     return x
 
@@ -367,11 +378,23 @@ def _duration_loop(bases, plat, lim, ds, a, b):
     ql = np.empty((n_t, 4))
     qp = np.empty((n_t, 3))
     lin = np.empty(4)
+    f_step = np.empty(n_t)                 # step 0's figures of each input interval, for step 1
+    lin_step = np.empty((n_t, 4))
+    p_step = np.empty((n_t, 3))
     for step in range(2):                  # 0: the rows that move; 1: the intervals between them
         n_pairs = n_t - 1 if step == 0 else n_keep - 1
         for k in range(n_pairs):
             i = k if step == 0 else keep[k]
             t = k + 1 if step == 0 else keep[k + 1]
+            if step == 1 and t == i + 1:   # an input interval: as step 0 found it
+                f = f_step[i]
+                inv = 1.0 / f
+                ds[k] = f
+                for j in range(4):
+                    ql[k, j] = lin_step[i, j] * inv
+                for c in range(3):
+                    qp[k, c] = p_step[i, c] * inv
+                continue
             f = 0.0
             for j in range(4):
                 dx = bases[t, j, 0] - bases[i, j, 0]
@@ -395,6 +418,12 @@ def _duration_loop(bases, plat, lim, ds, a, b):
             pz = plat[t, 2] - plat[i, 2]
             f = max(f, math.sqrt(px * px + py * py + pz * pz) / lim[4])
             if step == 0:
+                f_step[k] = f
+                for j in range(4):
+                    lin_step[k, j] = lin[j]
+                p_step[k, 0] = px
+                p_step[k, 1] = py
+                p_step[k, 2] = pz
                 if f > lim[7]:
                     keep[n_keep] = t
                     n_keep += 1
@@ -454,6 +483,36 @@ def duration_constraints():
     """The compiled :func:`_duration_loop`, compiled on first use; None without numba."""
     return _compiled(_duration_loop, "int64(float64[:, :, ::1], float64[:, ::1], float64[::1], float64[::1], "
                      "float64[:, ::1], float64[:, ::1])")
+
+
+def _reversal_loop(bases, tol, out):
+    """The drive reversals of ``motion.drive_reversals`` (the same step figures, in the same order of
+    operations) for bases (T, N, 3) and ``tol`` [m]; fills out (N,) with each base's sign changes."""
+    n_t, n_b = bases.shape[0], bases.shape[1]
+    two_pi = 2.0 * math.pi
+    for j in range(n_b):
+        prev = 0.0
+        count = 0
+        for t in range(n_t - 1):
+            dx = bases[t + 1, j, 0] - bases[t, j, 0]
+            dy = bases[t + 1, j, 1] - bases[t, j, 1]
+            if not math.sqrt(dx * dx + dy * dy) > tol:
+                continue
+            yaw = bases[t, j, 2] + 0.5 * ((bases[t + 1, j, 2] - bases[t, j, 2] + math.pi) % two_pi - math.pi)
+            fwd = dx * math.cos(yaw) + dy * math.sin(yaw)
+            sign = 1.0 if fwd > 0.0 else (-1.0 if fwd < 0.0 else 0.0)
+            if sign == 0.0:
+                continue
+            if prev != 0.0 and sign != prev:
+                count += 1
+            prev = sign
+        out[j] = count
+    return out
+
+
+def drive_reversals():
+    """The compiled :func:`_reversal_loop`, compiled on first use; None without numba."""
+    return _compiled(_reversal_loop, "int64[::1](float64[:, :, ::1], float64, int64[::1])")
 
 
 def _compiled(func, sig: str):

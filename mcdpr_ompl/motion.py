@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
+
 __all__ = [
     "MOVE_TOL",
     "forward_steps",
@@ -150,7 +152,21 @@ def signed_steps(bases: np.ndarray) -> np.ndarray:
 
 def drive_reversals(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:
     """Sign changes of each base's forward displacement over the steps in which it moves more than
-    ``tol`` [m] (steps of zero forward displacement skipped): bases (T, N, 3) -> int (N,)."""
+    ``tol`` [m] (steps of zero forward displacement skipped): bases (T, N, 3) -> int (N,).
+
+    A compiled loop counts them where numba is available
+    (:func:`~mcdpr_ompl._kernels.drive_reversals`: the same step figures; its sines and cosines
+    are the C library's, so a step whose forward displacement lies within rounding of zero could
+    count otherwise), numpy otherwise (:func:`_drive_reversals_numpy`)."""
+    kernel = _kernels.drive_reversals()
+    if kernel is not None and np.ndim(bases) == 3 and np.shape(bases)[2] == 3 and np.isfinite(tol):
+        return kernel(np.ascontiguousarray(bases, dtype=np.float64), float(tol),
+                      np.zeros(np.shape(bases)[1], dtype=np.int64))
+    return _drive_reversals_numpy(bases, tol)
+
+
+def _drive_reversals_numpy(bases: np.ndarray, tol: float = MOVE_TOL) -> np.ndarray:
+    """:func:`drive_reversals` with numpy alone."""
     fwd, length = forward_steps(bases)                                    # (T-1, N) each
     s = np.where(length > tol, np.sign(fwd), 0.0).T                       # (N, T-1), base-major
     base, step = np.nonzero(s)                                            # base by base, in step order

@@ -106,7 +106,7 @@ def test_only_the_sampling_package_imports_ompl():
 #: The layers of docs/CONTRACTS.md, bottom first: a module may import from earlier layers and from
 #: modules before it in its own layer.
 LAYERS = [
-    ["errors", "robot", "motion", "scenes", "_kernels"],
+    ["errors", "robot", "_kernels", "motion", "scenes"],
     ["options"],
     ["statics", "scene", "geometry", "waypoints", "timing"],
     ["evaluator", "validation"],

@@ -9,6 +9,7 @@ import pytest
 
 from mcdpr_ompl import Robot, load_scene, read_plan
 from mcdpr_ompl.cli import main
+from mcdpr_ompl.motion import _drive_reversals_numpy
 from mcdpr_ompl.quality import clearances, drive_reversals
 from mcdpr_ompl.scenes import path
 
@@ -35,7 +36,8 @@ def test_reversals_count_sign_changes_of_the_forward_motion_and_skip_turns_in_pl
 
 def test_reversals_agree_with_a_step_by_step_count_on_random_paths():
     """Against a plain loop over bases and steps (its own projection on the step's mean heading):
-    paths of 1 to 40 samples and 1 to 4 bases, with pauses, turns in place and reversals."""
+    paths of 1 to 40 samples and 1 to 4 bases, with pauses, turns in place and reversals; the
+    compiled count (the default) and the numpy one both."""
     rng = np.random.default_rng(7)
 
     def by_hand(bases, tol=1e-6):
@@ -65,6 +67,12 @@ def test_reversals_agree_with_a_step_by_step_count_on_random_paths():
         bases = np.concatenate([xy, heading[..., None]], axis=-1)
         got = drive_reversals(bases)
         assert got.shape == (n,) and got.tolist() == by_hand(bases)
+        assert _drive_reversals_numpy(bases).tolist() == got.tolist()      # the compiled loop and numpy
+
+
+def test_reversals_are_counted_by_the_compiled_loop():
+    from mcdpr_ompl import _kernels
+    assert _kernels.drive_reversals() is not None, "numba is a dependency: the compiled loop must be used"
 
 
 def test_clearances_match_distances_worked_out_by_hand():
