@@ -25,7 +25,7 @@ _NAMES = {
     "ValidityEvaluator": "evaluator",
     "GreedyParams": "options", "PlatformParams": "options", "OmplOptions": "options",
     "SmoothingOptions": "options", "MarginOptions": "options", "OptimiseOptions": "options",
-    "AutoOptions": "options", "DEFAULT_CLEARANCE": "options", "PlanOptions": "options",
+    "AutoOptions": "options", "DEFAULT_CLEARANCE": "options", "PlanOptions": "options", "iteration_bound": "options",
     "Plan": "plan", "Samples": "plan", "SegmentRecord": "plan", "PlanStats": "plan", "GreedyHistory": "plan",
     "OmplHistory": "plan", "read_plan": "plan", "write_plan": "plan",
     "SegmentTask": "task", "SegmentPlan": "task", "SegmentPlanner": "task", "Status": "task",

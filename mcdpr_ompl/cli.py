@@ -222,7 +222,7 @@ def _short(names, most: int = 5) -> str:
 
 def _plan_options(args, scene):
     """PlanOptions for ``mcdpr plan``: the scene's ``[planner.*]`` tables, the flags on top."""
-    from .options import PlanOptions
+    from .options import PlanOptions, iteration_bound
 
     greedy, platform, ompl = {}, {}, {}
     if args.base_step is not None:
@@ -243,7 +243,7 @@ def _plan_options(args, scene):
         ompl["simplify"] = False
     if args.log_level == "debug":
         ompl["debug"] = True
-    return PlanOptions.from_scene(scene, planner=args.planner, greedy=greedy, platform=platform, ompl=ompl,
+    opts = PlanOptions.from_scene(scene, planner=args.planner, greedy=greedy, platform=platform, ompl=ompl,
                                   smoothing={"enabled": not args.no_smooth},
                                   margin={"enabled": not args.first_solution},
                                   optimise={"enabled": not args.no_optimise,
@@ -251,6 +251,9 @@ def _plan_options(args, scene):
                                   timings=not args.no_timings, mu_min=args.mu_min,
                                   **({} if args.clearance is None else {"clearance": args.clearance,
                                                                        "clearance_required": True}))
+    # an iteration budget on the command line: the raised tries end on their iterations too (the same
+    # seed and budget, the same plan, on a slow or busy machine as well)
+    return iteration_bound(opts) if args.iterations is not None else opts
 
 
 class _PlanProgress:
@@ -644,9 +647,9 @@ def _interrupt(signum, frame):
 
 # ------------------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    from .options import DEFAULT_CLEARANCE, OMPL_PLANNERS, GreedyParams, OmplOptions, PlatformParams
+    from .options import DEFAULT_CLEARANCE, OMPL_PLANNERS, GreedyParams, MarginOptions, OmplOptions, PlatformParams
 
-    g, o, pp = GreedyParams(), OmplOptions(), PlatformParams()
+    g, o, pp, m = GreedyParams(), OmplOptions(), PlatformParams(), MarginOptions()
     fmt = _HelpFormatter
     p = _Parser(prog="mcdpr", description="Path planning for Mobile Cable-Driven Parallel Robots (MoPICK).",
                 epilog="Exit codes: 0 success, 1 no feasible plan (the segment and the reason are named), 2 invalid input.")
@@ -705,7 +708,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--time-limit", type=_positive_float, metavar="S",
                    help=f"ompl: wall-clock cap per segment [s] (default {o.time_limit:g})")
     c.add_argument("--iterations", type=_positive_int, metavar="N",
-                   help=f"ompl: iteration budget per sub-problem, reproducible (default {o.iterations})")
+                   help=f"ompl: iteration budget per sub-problem (default {o.iterations}); given, the raised-threshold "
+                        f"tries end on their iterations too, not on their {m.trial_time_limit:g} s cap: the same seed "
+                        "and budget give the same plan on any machine, unless --time-limit binds")
     c.add_argument("--base-model", choices=("reeds-shepp", "dubins"),
                    help=f"ompl: base motion, forward and backward or forward only (default {o.base_model})")
     c.add_argument("--turning-radius", type=_positive_float, metavar="M",

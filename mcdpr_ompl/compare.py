@@ -67,7 +67,7 @@ import numpy as np
 from .campaign import Job, Outcome, RunStore, run_jobs
 from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker
-from .options import OBJECTIVES, OMPL_PLANNERS, REFUSED_OMPL_PLANNERS, OmplOptions, PlanOptions, option_dict, replace_options
+from .options import OBJECTIVES, OMPL_PLANNERS, REFUSED_OMPL_PLANNERS, OmplOptions, PlanOptions, iteration_bound, option_dict, replace_options
 from .motion import path_lengths
 from .pipeline import plan_scene
 from .placement import mu_bound
@@ -733,7 +733,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
         if kind != "greedy" and iterations is not None:
             # an iteration-bounded campaign: the raised tries end on their iterations too (their
             # quick wall-clock cap would make the plans depend on the machine's load)
-            opts = replace_options(opts, margin={"trial_time_limit": opts.ompl.time_limit or opts.margin.trial_time_limit})
+            opts = iteration_bound(opts)
         return opts
 
     jobs = []

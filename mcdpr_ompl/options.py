@@ -35,6 +35,7 @@ __all__ = [
     "BASE_MODELS",
     "OBJECTIVES",
     "check_combination",
+    "iteration_bound",
 ]
 
 #: Clearance [m] a plan keeps by default from obstacles (bases and cables) and between bases: a
@@ -620,3 +621,14 @@ def replace_options(opts: PlanOptions, **changes) -> PlanOptions:
             value = replace(current, **value)
         out[name] = value
     return replace(opts, **out)
+
+
+def iteration_bound(opts: PlanOptions) -> PlanOptions:
+    """``opts`` for a run given an iteration budget: the quick raised-threshold tries of
+    :class:`MarginOptions` end on their iterations too, their wall-clock cap
+    (``margin.trial_time_limit``) becoming the segment's (``ompl.time_limit``; unchanged without
+    one). With the cap of a few seconds, a slower or busier machine cuts some of those tries short
+    and plans otherwise; with this, the same seed and iteration budget give the same plan unless
+    the segment's own cap binds. ``mcdpr plan --iterations`` and the iteration-bounded comparisons
+    and campaigns use it."""
+    return replace_options(opts, margin={"trial_time_limit": opts.ompl.time_limit or opts.margin.trial_time_limit})

@@ -508,3 +508,21 @@ def test_an_unreachable_payload_waypoint_is_reported_unreachable_not_too_heavy(t
     err = capsys.readouterr().err
     assert "way-point 1 [3.0, 2.5, 0.9] is unreachable: the placement search found no base placement" in err
     assert "payload" not in err
+
+
+def test_an_iteration_budget_on_the_command_line_bounds_the_raised_tries_by_iterations_too():
+    # `mcdpr plan --iterations N` (as an iteration-bounded comparison): the raised-threshold tries lose
+    # their quick wall-clock cap (it becomes the segment's, --time-limit), so a slow machine cannot cut
+    # them short; without --iterations they keep it
+    from mcdpr_ompl.cli import _plan_options, build_parser
+    from mcdpr_ompl.options import MarginOptions
+
+    scene = load_scene(OPEN)
+    quick = MarginOptions().trial_time_limit
+    args = build_parser().parse_args(["plan", str(OPEN), "--planner", "ompl"])
+    assert _plan_options(args, scene).margin.trial_time_limit == quick
+    args = build_parser().parse_args(["plan", str(OPEN), "--planner", "ompl", "--iterations", "500"])
+    opts = _plan_options(args, scene)
+    assert opts.ompl.iterations == 500 and opts.margin.trial_time_limit == opts.ompl.time_limit > quick
+    args = build_parser().parse_args(["plan", str(OPEN), "--planner", "ompl", "--iterations", "500", "--time-limit", "7"])
+    assert _plan_options(args, scene).margin.trial_time_limit == 7.0

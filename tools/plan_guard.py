@@ -4,7 +4,8 @@
     python tools/plan_guard.py diff DIR_A DIR_B
 
 ``plan`` plans every shipped scene with the greedy planner (seed 0) and ``paper_fig4`` and
-``narrow_gap`` with the sampling planner (seeds 0-2, iteration budget), all with ``--no-timings``,
+``narrow_gap`` with the sampling planner (seeds 0-2, iteration budget: with ``--iterations`` the raised
+tries end on their iterations too, so these plans do not depend on the machine's load), all with ``--no-timings``,
 through the command line of the code in ``--src`` (default: this checkout), and writes one plan file
 per run into OUT_DIR. Running it on two commits in one environment (``git worktree add /tmp/old
 <commit>``, then ``--src /tmp/old``) and then ``diff`` shows whether a change moved any plan:
