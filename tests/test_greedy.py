@@ -397,17 +397,27 @@ def test_the_routed_attempt_is_the_last_resort_and_aims_at_the_failed_thresholds
     the try at the run's floor (``last_resort``), after the straight attempts failed; it is tried at
     the raised thresholds of ``lift_to`` first: its path keeps µ above the highest one it reaches
     (hull oracle). Here the line's blocking is hidden from the planner, so the straight attempts run
-    (and fail: the platform would pass through the post)."""
+    (and fail: the platform would pass through the post). Whether the greedy search keeps 4.0 N or
+    only 2.7 N round the post depends on the machine (the same code reached 4.0 N on one machine and
+    2.7 N on another): either way the higher threshold is tried first and the path keeps the one it
+    records."""
     from mcdpr_ompl import greedy_planner
     from oracle import oracle_hull_mu
     monkeypatch.setattr(greedy_planner, "line_blockers", lambda *a: ())
     scene, planner, task = _post_scene_task(last_resort=False)
     assert not planner.plan(task).solved
     from dataclasses import replace
+    taus, legs = [], planner._legs
+
+    def spy(task, vias, tau, t0):
+        taus.append(tau)
+        return legs(task, vias, tau, t0)
+    monkeypatch.setattr(planner, "_legs", spy)
     out = planner.plan(replace(task, last_resort=True, lift_to=(4.0, 2.7)))
-    assert out.solved and out.details["routed"]["mu_floor"] == 4.0
+    floor = out.details["routed"]["mu_floor"] if out.solved else None
+    assert floor in (4.0, 2.7) and taus[0] == 4.0 and taus[-1] == floor        # highest first, then down
     pick = np.linspace(0, out.bases.shape[0] - 1, 60).astype(int)
-    assert min(oracle_hull_mu(out.bases[k], out.platform[k], scene.robot) for k in pick) > 4.0
+    assert min(oracle_hull_mu(out.bases[k], out.platform[k], scene.robot) for k in pick) > floor
     assert (planner.checker.violations(out.bases, out.platform) == 0).all()
     assert np.allclose(out.platform[-1], task.p_to) and np.allclose(out.bases[0], task.start_bases)
 
