@@ -309,16 +309,24 @@ def _reach_loop(a, b, cap, x):
     up = np.empty((n_k, n_m), dtype=np.int64)
     su = np.empty((n_k, n_m))
     iu = np.empty((n_k, n_m))
+    su_min = np.empty(n_k)                        # and the least of those slopes and of 1 / b
+    iu_min = np.empty(n_k)
     for k in range(n_k):
         n = 0
+        s_lo = np.inf
+        i_lo = np.inf
         for u in range(n_m):
             bu = b[k, u]
             if bu > 0.0:
                 up[k, n] = u
                 su[k, n] = -a[k, u] / bu
                 iu[k, n] = 1.0 / bu
+                s_lo = min(s_lo, su[k, n])
+                i_lo = min(i_lo, iu[k, n])
                 n += 1
         n_up[k] = n
+        su_min[k] = s_lo
+        iu_min[k] = i_lo
     hi[n_k] = cap[n_k]
     for k in range(n_k - 1, -1, -1):
         h = cap[k]
@@ -337,6 +345,12 @@ def _reach_loop(a, b, cap, x):
                         h = v
                 sl = am / -bm
                 il = 1.0 / bm
+                # no crossing of this lower line comes below h: each is (iu - il) / (sl - su) with
+                # iu >= iu_min and 0 < sl - su <= sl - su_min, and rounding is monotone, so none is
+                # below this bound as computed (the same h, fewer divisions)
+                cb = sl - su_min[k]
+                if n_up[k] > 0 and cb > 0.0 and (iu_min[k] - il) / cb >= h:
+                    continue
                 for q in range(n_up[k]):           # the lower line crossing an upper one
                     c = sl - su[k, q]
                     if c > 0.0:

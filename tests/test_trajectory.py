@@ -243,6 +243,24 @@ def test_compiled_and_numpy_profiles_agree_and_start_as_fast_as_a_linear_program
         c[0] = -1.0
         lp = linprog(c, A_ub=A, b_ub=np.ones(K * M), bounds=list(zip(np.zeros(K + 1), cap)), method="highs")
         assert lp.status == 0 and x[0] == pytest.approx(-lp.fun, rel=1e-7, abs=1e-9)
+    # and on the constraint rows of real paths (20 per row, where the compiled pass skips most of the
+    # crossings by a bound): the same profile to the bit
+    robot = Robot()
+    d = synthetic_plan(robot)
+    bases, plat = np.asarray(d["samples"]["bases"], float), np.asarray(d["samples"]["platform"], float)
+    kernel = _kernels.duration_constraints()
+    lim = np.array([robot.exit_height, robot.base_speed_max, robot.base_yaw_rate_max, robot.winch_speed_max,
+                    robot.platform_speed_max, robot.base_accel_max, robot.platform_accel_max, timing.STILL_S])
+    for _ in range(40):
+        i = int(rng.integers(0, bases.shape[0] - 3))
+        j = int(rng.integers(i + 3, min(bases.shape[0], i + 400) + 1))
+        b = np.ascontiguousarray(bases[i:j] + rng.normal(scale=0.002, size=bases[i:j].shape))
+        p = np.ascontiguousarray(plat[i:j] + rng.normal(scale=0.002, size=plat[i:j].shape))
+        ds, a, bb = np.empty(j - i - 1), np.empty((j - i - 1, 20)), np.empty((j - i - 1, 20))
+        n = kernel(b, p, lim, ds, a, bb)
+        cap = np.where(np.arange(n + 1) % (n or 1) == 0, 0.0, 1.0)
+        x = timing._reachability(a[:n], bb[:n], cap)
+        assert x.tobytes() == timing._reachability_numpy(a[:n], bb[:n], cap).tobytes()
 
 
 def test_the_fast_duration_compiled_equals_numpy_and_ignores_repeated_rows():
