@@ -480,8 +480,12 @@ def _duration_loop(bases, plat, lim, ds, a, b):
                     q2 += qbar[c] * qbar[c]
                     d2 += delta[c] * delta[c]
                     qd += qbar[c] * delta[c]
-                Q = math.sqrt(q2)
-                dn = math.sqrt(d2)
+                if dims == 1:              # sqrt(x * x) is |x| to the bit (unless x * x underflows: |x| < 1e-154)
+                    Q = abs(qbar[0])
+                    dn = abs(delta[0])
+                else:
+                    Q = math.sqrt(q2)
+                    dn = math.sqrt(d2)
                 along = qd / Q if Q > 0.0 else dn
                 across = math.sqrt(max(dn * dn - along * along, 0.0))
                 for sg in (1.0, -1.0):
