@@ -594,7 +594,8 @@ def table_options(scene) -> tuple[dict, dict, dict]:
     greedy_known = {f.name for f in fields(GreedyParams)}
     unknown = sorted(set(table) - greedy_known - set(PLATFORM_KEYS))
     if unknown:
-        raise InputError(f"{source}: planner.greedy: unknown key(s) {', '.join(unknown)}")
+        raise InputError(f"{source}: planner.greedy: unknown key(s) {', '.join(unknown)}; known: "
+                         f"{', '.join(sorted(greedy_known | set(PLATFORM_KEYS)))}")
     greedy = {k: v for k, v in table.items() if k in greedy_known}
     platform = {PLATFORM_KEYS[k]: v for k, v in table.items() if k in PLATFORM_KEYS}
     ompl = dict(tables.get("ompl", {}))

@@ -192,7 +192,8 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     db = base_steps(bases)                                                     # (T-1, 4)
     dp = np.linalg.norm(np.diff(plat, axis=0), axis=1)
     bad = np.flatnonzero(db.max(axis=1) > BASE_SPACING + _SPACING_TOL)
-    rep.add("spacing", bad + 1, seg, lambda i: f"a base moves {db[i - 1].max():.4f} m > {BASE_SPACING} m")
+    rep.add("spacing", bad + 1, seg,
+            lambda i: f"base {int(db[i - 1].argmax())} moves {db[i - 1].max():.4f} m > {BASE_SPACING} m")
     bad = np.flatnonzero(dp > PLATFORM_SPACING + _SPACING_TOL)
     rep.add("spacing", bad + 1, seg, lambda i: f"the platform moves {dp[i - 1]:.4f} m > {PLATFORM_SPACING} m")
 
@@ -200,7 +201,7 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     err, _ = heading_errors(bases)
     bad = np.flatnonzero(err.max(axis=1) > HEADING_TOLERANCE_DEG)
     rep.add("heading", bad + 1, seg,
-            lambda i: f"base {int(err[i - 1].argmax()) + 1} moves {err[i - 1].max():.1f} deg off its heading line")
+            lambda i: f"base {int(err[i - 1].argmax())} moves {err[i - 1].max():.1f} deg off its heading line")
 
     # --- collisions
     mask = checker.violations(bases, plat)

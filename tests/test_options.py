@@ -55,13 +55,13 @@ def test_a_base_step_below_min_step_lowers_it_unless_both_are_given():
 
 
 @pytest.mark.parametrize("tables, match", [
-    ("[planner.greedy]\nbase_stepp = 0.3\n", "unknown key.*base_stepp"),
+    ("[planner.greedy]\nbase_stepp = 0.3\n", "unknown key.*base_stepp; known: .*base_step.*platform_step"),
     ("[planner.greedy]\nbase_step = -1.0\n", "base_step"),
     ("[planner.greedy]\nplatform_step = 0.05\n", "platform step"),
     ("[planner.ompl]\nsplits = -1\n", "planner.ompl.splits"),
     ("[planner.ompl]\nplanner = \"PRM\"\n", "not supported"),
     ("[planner.ompl]\nturning_radius = 0.01\n", "turning_radius"),
-    ("[planner.ompl]\nwho = 1\n", "unknown key.*who"),
+    ("[planner.ompl]\nwho = 1\n", "unknown key.*who; known: .*iterations"),
 ])
 def test_bad_tables_are_rejected_alike_by_check_and_plan(tmp_path, capsys, tables, match):
     with pytest.raises(InputError, match=match):

@@ -97,6 +97,18 @@ def test_gate_rejects_sideways_motion(open_plan):
     bad = _corrupt(plan, _sideways)
     rep = validate_plan(bad, CollisionChecker.from_scene(scene))
     assert not rep.ok and "heading" in rep.counts
+    # bases are numbered from 0, as in the plan's arrays, the scene's [start] and the oracle
+    assert all(v.message.startswith("base 2 moves") for v in rep.violations if v.rule == "heading")
+
+
+def test_gate_names_the_base_that_jumps(open_plan):
+    scene, plan = open_plan
+
+    def jump(s):
+        s["bases"][s["t"].size // 2:, 3, 0] += 0.2            # base 3 jumps 0.2 m between two samples
+    rep = validate_samples(_corrupt(plan, jump).samples, scene.waypoint_array, CollisionChecker.from_scene(scene))
+    spacing = [v for v in rep.violations if v.rule == "spacing"]
+    assert spacing and all(v.message.startswith("base 3 moves ") for v in spacing), spacing
 
 
 # ------------------------------------------------------------------------------- the oracle can fail
