@@ -497,6 +497,10 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                                sample_stop=int(np.flatnonzero(seg == r.index)[-1]) + 1,
                                mu_min=float(nmu[seg == r.index].min())) for r in records]
         stage["optimise"] = stage.get("optimise", 0.0) + clock() - t0
+    # µ before and after each segment as the final plan has them (the post-optimisation may have turned
+    # the bases at the way-points): the start placement with the platform at the target, and the last sample
+    records = [replace(r, mu_before=float(capacity_margin(bases[max(r.sample_start - 1, 0)], wps[r.to], robots[r.index])),
+                       mu_after=float(mu[r.sample_stop - 1])) for r in records]
     samples = Samples(np.arange(bases.shape[0], dtype=np.float64), seg, bases, plat, mu)
     t0 = clock()
     report = validate_samples(samples, wps, checker, robots=robots if payload else None)

@@ -84,6 +84,20 @@ def plans(fig4):
     return {m: plan_scene(fig4, PlanOptions(seed=0, timings=False, margin={"enabled": m})) for m in (True, False)}
 
 
+def test_each_segment_record_gives_the_final_plans_mu_before_and_after(plans):
+    # mu_after is µ at the segment's last sample, mu_before the start placement's (the sample before the
+    # segment's first) with the platform at the target way-point, as the final plan has them: the
+    # post-optimisation turns the bases at the way-points after the planners reported theirs
+    from mcdpr_ompl.statics import capacity_margin
+    for plan in plans.values():
+        s = plan.samples
+        for r in plan.segments:
+            assert r.mu_after == s.mu[r.sample_stop - 1], r.index
+            start = s.bases[max(r.sample_start - 1, 0)]
+            assert r.mu_before == pytest.approx(capacity_margin(start, plan.waypoints[r.to], plan.robot), abs=1e-12)
+            assert np.allclose(s.platform[r.sample_stop - 1], plan.waypoints[r.to], atol=1e-9)
+
+
 def test_the_margin_raises_the_smallest_mu_of_the_case_study(fig4, plans):
     raised, first = plans[True], plans[False]
     bound = raised.stats.mu_bound
