@@ -115,6 +115,7 @@ def _cmd_check(args) -> int:
         print(f"             entirely outside the floor, so without effect: {', '.join(outside)}")
     print(f"  way-points {len(scene.waypoints)}")
     unreachable = []
+    loaded = set()                 # way-points held empty but not with a payload
     best = []
     robots = scene.segment_robots()
     found = []
@@ -138,6 +139,7 @@ def _cmd_check(args) -> int:
             best[-1] = min(best[-1], mu_r)          # the bound: what the way-point holds with every mass
             if mu_r <= 0 and i not in unreachable:
                 unreachable.append(i)
+                loaded.add(i)
             mu_r_txt = f"{mu_r:7.2f} N" if math.isfinite(mu_r) else "   none  "
             print(f"     with its payload (platform and load {r.platform_mass:g} kg)   best µ {mu_r_txt} ({how_r})  "
                   f"{'ok' if mu_r > 0 else 'UNREACHABLE'}")
@@ -195,7 +197,10 @@ def _cmd_check(args) -> int:
                       f"can keep it there")
     if unreachable or sealed or cut_off or near:
         given = [i for i in unreachable if i == 0 and scene.start is not None]
-        if given:
+        if given and 0 in loaded:
+            print("not plannable: the scene's [start] placement holds the empty platform at way-point 0 but not "
+                  "with its payload (µ <= 0)")
+        elif given:
             print("not plannable: the scene's [start] placement does not hold the platform at way-point 0 "
                   "(collision or µ <= 0)")
         searched = [i for i in unreachable if i not in given]
@@ -393,15 +398,18 @@ def _cmd_plan(args) -> int:
             tt = f", {sum(s.time_s.values()):.3f} s" if s.time_s else ""
             cl = s.details.get("clearance")
             cl = f", clearance {cl:g} m" if cl is not None else ""
-            # the second pass of the post-optimisation may spend margin above the plan's µ min on speed,
-            # after the segment's progress line was printed
+            # the second pass of the post-optimisation optimises a segment again with the plan's µ min as its
+            # floor, after the segment's progress line was printed
             low = "*" if (s.details.get("optimise") or {}).get("plan_floor", {}).get("used") else ""
             lowered = lowered or bool(low)
             print(f"  segment {s.index}->{s.to}: {s.iterations:3d} iterations, "
                   f"µ {s.mu_before:7.2f} -> {s.mu_after:6.2f} N, min along path {s.mu_min:.2f} N{low}{cl}{tt}")
         if lowered:
-            print("  * after the second pass of the post-optimisation, which spends margin above the plan's µ min "
-                  "on a quicker path (the progress lines gave µ before it)")
+            print("  * optimised again by the second pass of the post-optimisation, its floor lowered to the plan's "
+                  "µ min for a quicker path")
+        if opts.optimise.enabled:
+            print("  (the final plan's figures; a progress line gives its segment before the post-optimisation's "
+                  "passes over the whole plan)")
         st = plan.stats
         tt = f", planning {st.plan_time_s:.3f} s" if st.plan_time_s is not None else ""
         cl = f", planned with a clearance of {st.clearance:g} m" if st.clearance else ""
@@ -470,7 +478,8 @@ def _quality_line(q) -> str:
     duration = f", task duration {q.task_duration:.0f} s" if q.task_duration is not None else ""
     return (f"  quality: µ min {q.mu_min:.2f} N{bound}, µ p5 {q.mu_p5:.2f} N; clearance base-obstacle "
             f"{mm(q.clearance_base_obstacle)}, base-base {mm(q.clearance_base_base)}, cable-obstacle "
-            f"{mm(q.clearance_cable_obstacle)}; drive reversals {q.drive_reversals}, platform detour "
+            f"{mm(q.clearance_cable_obstacle)}, base-wall {mm(q.clearance_base_wall)}; drive reversals "
+            f"{q.drive_reversals}, platform detour "
             f"{q.platform_detour:.2f}, in-place turning {q.in_place_turning:.1f} rad{duration}")
 
 

@@ -496,6 +496,21 @@ def test_check_says_when_the_scenes_own_start_fails(tmp_path, capsys):
     assert "placement found for way-point(s) 0" not in out
 
 
+def test_check_says_when_the_scenes_own_start_fails_only_with_the_payload(tmp_path, capsys):
+    """A [start] round way-point 0 that holds the empty platform (µ > 0) but not with the 0.8 kg it
+    picks there: the verdict says the payload is what fails, not a collision."""
+    body = ('[[waypoints]]\nposition = [1.5, 1.5, 0.85]\ntask = "pick"\npayload = 0.8\n'
+            '[[waypoints]]\nposition = [4.5, 2.0, 0.85]\ntask = "place"\n'
+            '[start]\nbases = [[0.7, 0.7, 0.785], [2.3, 0.7, -0.785], [2.3, 2.3, 0.785], [0.7, 2.3, -0.785]]\n')
+    assert main(["check", str(_scene_file(tmp_path, "tight_start", body)), "--samples", "500"]) == 1
+    out = capsys.readouterr().out
+    lines = [ln for ln in out.splitlines() if ln.lstrip().startswith(("0 pick", "with its payload"))]
+    assert "ok" in lines[0] and "UNREACHABLE" in lines[1], lines        # empty held, loaded not
+    assert ("not plannable: the scene's [start] placement holds the empty platform at way-point 0 but not with "
+            "its payload") in out
+    assert "collision or" not in out
+
+
 def test_an_unreachable_payload_waypoint_is_reported_unreachable_not_too_heavy(tmp_path, capsys):
     """A pick in the middle of a 3.6 m table (bases >= 2.05 m away, cables almost flat): no placement
     holds even the bare platform there, so a payload is not the reason to give."""
