@@ -142,7 +142,7 @@ class RunRecord:
         to the first solution (the rest of ``time_s`` goes to path improvement, smoothing and
         checks); NaN otherwise.
     mu_p5, mu_bound, mu_min_fraction, drive_reversals, platform_detour, clearance_base_obstacle,
-    clearance_base_base, clearance_cable_obstacle : the quality figures of
+    clearance_base_base, clearance_cable_obstacle, clearance_base_wall : the quality figures of
         :func:`mcdpr_ompl.quality.plan_quality` (without the task duration); the bound is the
         scene's, computed once per scene; NaN unless a plan was returned.
     """
@@ -176,6 +176,7 @@ class RunRecord:
     clearance_base_obstacle: float = math.nan
     clearance_base_base: float = math.nan
     clearance_cable_obstacle: float = math.nan
+    clearance_base_wall: float = math.nan
 
 
 #: CSV columns: every RunRecord field except the per-base tuple (its sum and max are columns).
@@ -511,7 +512,7 @@ def _one_run(scene: Scene, checker: CollisionChecker, spec: str, kind: str, opts
                     mu_min_fraction=math.nan if q.mu_min_fraction is None else q.mu_min_fraction,
                     drive_reversals=float(q.drive_reversals), platform_detour=q.platform_detour,
                     clearance_base_obstacle=q.clearance_base_obstacle, clearance_base_base=q.clearance_base_base,
-                    clearance_cable_obstacle=q.clearance_cable_obstacle)
+                    clearance_cable_obstacle=q.clearance_cable_obstacle, clearance_base_wall=q.clearance_base_wall)
     except Exception as exc:  # noqa: BLE001 — an unreadable plan is an invalid plan
         ok, why, vals = False, f"re-check: unreadable plan ({type(exc).__name__}: {exc})", empty
     return RunRecord(**base, **vals, outcome="solved" if ok else "invalid", success=ok, time_s=dt,

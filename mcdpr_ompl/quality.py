@@ -11,7 +11,8 @@ below, so that figures compare across planners and over time:
   achievable margin, blind to bottlenecks between way-points. ``mu_min_fraction`` = µ min / bound.
 - **clearances** [m]: the smallest gap between surfaces over all samples: base footprint to
   obstacle, base to base, and cable segment to obstacle cylinder (cables checked at
-  :data:`CABLE_POINTS` points along each cable).
+  :data:`CABLE_POINTS` points along each cable); also base footprint to the floor's edge (the
+  walls: :func:`wall_clearance`), which the planners' clearance does not cover.
 - **path lengths** [m]: per base (planar) and of the platform (3-D); **detour** = platform path
   length / the sum of the straight 3-D distances between consecutive way-points.
 - **drive reversals**: per base, the sign changes of the signed forward displacement (projected
@@ -32,7 +33,8 @@ import numpy as np
 from .motion import IN_PLACE_TOL, MOVE_TOL, drive_reversals, path_lengths, wrap_angle
 from .placement import mu_bound
 
-__all__ = ["PlanQuality", "plan_quality", "mu_bound", "drive_reversals", "clearances", "MOVE_TOL", "CABLE_POINTS"]
+__all__ = ["PlanQuality", "plan_quality", "mu_bound", "drive_reversals", "clearances", "wall_clearance", "MOVE_TOL",
+           "CABLE_POINTS"]
 
 #: Points per cable at which the cable-obstacle clearance is evaluated.
 CABLE_POINTS = 33
@@ -50,6 +52,7 @@ class PlanQuality:
     clearance_base_obstacle: float
     clearance_base_base: float
     clearance_cable_obstacle: float
+    clearance_base_wall: float
     base_path_length: tuple
     platform_path_length: float
     platform_detour: float
@@ -94,6 +97,15 @@ def clearances(bases: np.ndarray, platform: np.ndarray, centers: np.ndarray, rad
     return base_obs, float(bb.min()), cable_obs
 
 
+def wall_clearance(bases: np.ndarray, bounds, robot) -> float:
+    """Smallest gap [m] between a base footprint and the floor's edge over the samples: bases (T, N, 3),
+    bounds (xmin, ymin, xmax, ymax) [m]; negative where a footprint leaves the floor."""
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    x, y = bases[..., 0], bases[..., 1]
+    gap = np.minimum(np.minimum(x - xmin, xmax - x), np.minimum(y - ymin, ymax - y)) - robot.base_radius
+    return float(gap.min())
+
+
 def plan_quality(plan, scene=None, *, bound: float | None = None, duration: bool = True) -> PlanQuality:
     """The quality figures of ``plan`` (a :class:`~mcdpr_ompl.plan.Plan`).
 
@@ -127,6 +139,7 @@ def plan_quality(plan, scene=None, *, bound: float | None = None, duration: bool
         mu_bound=None if bound is None else float(bound),
         mu_min_fraction=None if not bound or bound <= 0 else mu_min / float(bound),
         clearance_base_obstacle=c[0], clearance_base_base=c[1], clearance_cable_obstacle=c[2],
+        clearance_base_wall=wall_clearance(s.bases, plan.bounds, plan.robot),
         base_path_length=tuple(float(x) for x in lb), platform_path_length=lp,
         platform_detour=lp / straight if straight > 0 else math.nan,
         drive_reversals=int(rev.sum()), drive_reversals_per_base=tuple(int(x) for x in rev),

@@ -49,7 +49,7 @@ CSV_HEADER = ["scene", "scene_path", "planner", "run", "seed", "deterministic", 
               "mu_min", "mu_mean", "base_path_length_total", "base_path_length_max", "platform_path_length",
               "n_samples", "segments", "segments_solved", "failure_segment", "failure_reason",
               "first_solution_s", "mu_p5", "mu_bound", "mu_min_fraction", "drive_reversals", "platform_detour",
-              "clearance_base_obstacle", "clearance_base_base", "clearance_cable_obstacle"]
+              "clearance_base_obstacle", "clearance_base_base", "clearance_cable_obstacle", "clearance_base_wall"]
 
 
 def _options(spec: str, seed: int, **ompl) -> PlanOptions:

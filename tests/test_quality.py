@@ -98,6 +98,20 @@ def test_clearances_match_distances_worked_out_by_hand():
     assert cable_obs == pytest.approx(best, abs=2e-3)
 
 
+def test_the_wall_clearance_is_the_nearest_footprint_to_the_floors_edge():
+    from mcdpr_ompl.quality import wall_clearance
+    robot = Robot()
+    r = robot.base_radius
+    bases = np.array([[[1.0, 1.0, 0.0], [5.0, 1.0, 0.0], [5.0, 4.0, 0.0], [1.0, 4.0, 0.0]],
+                      [[1.0, 1.0, 0.0], [5.0, 1.0, 0.0], [5.0, 4.0, 0.0], [1.0, 4.0 + 0.5, 0.0]]])
+    # the floor [0, 6] x [0, 5]: 1 m from every edge at first, then base 3 0.5 m from the north wall
+    assert wall_clearance(bases, (0.0, 0.0, 6.0, 5.0), robot) == pytest.approx(0.5 - r)
+    assert wall_clearance(bases[:1], (0.0, 0.0, 6.0, 5.0), robot) == pytest.approx(1.0 - r)
+    assert wall_clearance(bases[:1], (0.9, 0.0, 6.0, 5.0), robot) == pytest.approx(0.1 - r)     # west
+    assert wall_clearance(bases[:1], (0.0, 0.0, 5.2, 5.0), robot) == pytest.approx(0.2 - r)     # east
+    assert wall_clearance(bases[:1], (0.0, 1.05, 6.0, 5.0), robot) == pytest.approx(-0.05 - r)  # outside
+
+
 def test_the_bound_of_a_payload_scene_counts_the_payload_where_a_loaded_segment_touches():
     # pick_and_carry: the pick way-point holds less with the payload than empty, so the bound is set there
     from dataclasses import replace
