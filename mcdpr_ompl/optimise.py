@@ -528,27 +528,17 @@ def base_shortcut(bases: np.ndarray, j: int, i: int, k: int, *, forward_only: bo
     a, b = bases[i, j], bases[k, j]
     steps = k - i
     cap = math.radians(MAX_TURN_STEP_DEG)
-    # one base: _chord_headings in Python floats (the same operations, so the same figures, without
-    # numpy's per-call cost on arrays of one)
-    ax, ay, ayaw = float(a[0]), float(a[1]), float(a[2])
-    byaw = float(b[2])
-    dx, dy = float(b[0]) - ax, float(b[1]) - ay
-    dist = float(np.hypot(dx, dy))
+    heading, chord, length = _chord_headings(a[None], b[None], forward_only)
+    mid, d, dist = float(heading[0]), chord[0], float(length[0])
     out = np.repeat(a[None], steps + 1, axis=0)
     out[-1] = b
-    if not dist > IN_PLACE_TOL:                      # a turn in place (or nothing)
-        turn = _wrap(byaw - ayaw)
+    if dist <= IN_PLACE_TOL:                         # a turn in place (or nothing)
+        turn = float(wrap_angle(b[2] - a[2]))
         if abs(turn) > steps * cap + 1e-12:
             return None
         out[1:-1, 2] = wrap_angle(a[2] + turn * np.arange(1, steps) / steps)
         return out
-    chord = float(np.arctan2(dy, dx))               # numpy's, as for arrays (its SIMD loops may round otherwise than libm)
-    mid = chord
-    if not forward_only:
-        rev = _wrap(chord + math.pi)
-        if abs(_wrap(rev - ayaw)) + abs(_wrap(byaw - rev)) < abs(_wrap(chord - ayaw)) + abs(_wrap(byaw - chord)):
-            mid = rev
-    t1, t2 = _wrap(mid - ayaw), _wrap(byaw - mid)
+    t1, t2 = float(wrap_angle(mid - a[2])), float(wrap_angle(b[2] - mid))
     n1 = int(math.ceil(abs(t1) / cap - 1e-12))
     n2 = int(math.ceil(abs(t2) / cap - 1e-12))
     nd = steps - n1 - n2
@@ -557,19 +547,13 @@ def base_shortcut(bases: np.ndarray, j: int, i: int, k: int, *, forward_only: bo
     if n1:
         out[1:n1 + 1, 2] = wrap_angle(a[2] + t1 * np.arange(1, n1 + 1) / n1)
     f = np.arange(1, nd + 1) / nd
-    out[n1 + 1:n1 + nd + 1, 0] = ax + f * dx
-    out[n1 + 1:n1 + nd + 1, 1] = ay + f * dy
+    out[n1 + 1:n1 + nd + 1, :2] = a[:2] + f[:, None] * d
     out[n1 + 1:n1 + nd + 1, 2] = mid
     if n2:
         out[n1 + nd + 1:, :2] = b[:2]
         out[n1 + nd + 1:, 2] = wrap_angle(mid + t2 * np.arange(1, n2 + 1) / n2)
     out[-1] = b
     return out
-
-
-def _wrap(a: float) -> float:
-    """:func:`~mcdpr_ompl.motion.wrap_angle` of one Python float (the same operations) [rad]."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityEvaluator, robot,
