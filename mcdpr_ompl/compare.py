@@ -1,8 +1,8 @@
 """Comparison of planners on scenes: seeded runs, independent re-check, tables and benchmark logs.
 
-:func:`run_comparison` plans every scene with every planner spec — ``"greedy"`` or
+:func:`run_comparison` plans every scene with every planner spec — ``"greedy"``,
 ``"ompl:<Name>"`` (an OMPL planner of :data:`mcdpr_ompl.options.OMPL_PLANNERS`, e.g.
-``"ompl:RRTstar"``). The greedy planner's search is deterministic, so it runs **once** per scene
+``"ompl:RRTstar"``) or ``"auto"`` / ``"auto:<Name>"`` (the ladder). The greedy planner's search is deterministic, so it runs **once** per scene
 (with ``seed``, which sets only its start placement search and the post-optimisation's random
 shortcuts: another seed may give another plan); a sampling planner runs ``runs`` times with seeds
 ``seed, seed + 1, ...``.
@@ -125,7 +125,7 @@ class RunRecord:
     Attributes
     ----------
     scene, scene_path : scene name and file (``Scene.source``).
-    planner : the spec, ``"greedy"`` or ``"ompl:<Name>"``.
+    planner : the spec, ``"greedy"``, ``"ompl:<Name>"`` or ``"auto[:<Name>]"``.
     run : index of the run for this scene and planner (0-based); seed : its seed.
     deterministic : True for the greedy planner (run once).
     outcome : one of :data:`OUTCOMES`; success : ``outcome == "solved"``.
@@ -664,7 +664,7 @@ def run_comparison(scene_paths: Sequence, planners: Sequence[str] = DEFAULT_PLAN
     ----------
     scene_paths : sequence of scene files (or :class:`~mcdpr_ompl.scene.Scene` objects); scene
         names must be unique.
-    planners : planner specs, ``"greedy"`` or ``"ompl:<Name>"`` (:func:`parse_planner_spec`).
+    planners : planner specs, ``"greedy"``, ``"ompl:<Name>"`` or ``"auto[:<Name>]"`` (:func:`parse_planner_spec`).
     runs : seeded runs of each sampling planner per scene (seeds ``seed .. seed + runs - 1``);
         the greedy planner runs once (seed ``seed``).
     time_limit [s], iterations : budget of the sampling planners (see the module doc); None keeps

@@ -498,8 +498,9 @@ class PlanOptions:
     def __post_init__(self):
         if self.planner not in PLANNER_KINDS:
             raise InputError(f"planner: expected 'greedy', 'ompl' or 'auto', got {self.planner!r}")
-        if not is_number(self.mu_min):
-            raise InputError(f"mu_min: expected a finite number [N], got {self.mu_min!r}")
+        if not is_number(self.mu_min) or self.mu_min < 0:
+            raise InputError(f"mu_min: expected a finite number [N] >= 0 (µ > 0 is the validity rule itself), "
+                             f"got {self.mu_min!r}")
         if not is_number(self.clearance) or self.clearance < 0:
             raise InputError(f"clearance: expected a finite number of metres >= 0, got {self.clearance!r}")
         if not isinstance(self.clearance_required, bool):

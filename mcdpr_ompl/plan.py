@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field, replace
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any, Mapping
 
 import numpy as np
@@ -655,6 +655,9 @@ class Plan:
 
 def as_plan(plan: Any) -> Plan:
     """``plan`` itself, or a checked :class:`Plan` read from a plan-format mapping."""
+    if isinstance(plan, (str, PurePath)):
+        raise InputError(f"plan: expected a Plan or a plan-format mapping, got the path {str(plan)!r} (read_plan(path) "
+                         f"reads a plan file; write_plan(path, plan): the path comes first)")
     return plan if isinstance(plan, Plan) else Plan.from_dict(plan)
 
 

@@ -491,6 +491,10 @@ def plot_plan(plan: Plan | dict, out_path, *, dpi: float = 150) -> Path:
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    if not isinstance(out_path, (str, os.PathLike)):
+        raise InputError(f"plot_plan: expected an image file name, got a {type(out_path).__name__}"
+                         + (" (plot_plan(plan, out_path): the plan comes first)" if isinstance(out_path, (Plan, dict))
+                            else ""))
     out = Path(out_path)
     fmt = out.suffix.lower().lstrip(".")
     canvas_types = FigureCanvasAgg.get_supported_filetypes()

@@ -535,7 +535,9 @@ def _check_output_path(path) -> Path:
     try:
         p = Path(path)
     except TypeError:
-        raise InputError(f"recording path: expected a file path, got {path!r}") from None
+        raise InputError(f"recording path: expected a file path, got a {type(path).__name__}"
+                         + (" (write_recording(path, plan): the path comes first)" if isinstance(path, (Plan, dict))
+                            else "")) from None
     if p.suffix.lower() != ".rrd":
         raise InputError(f"recording path {str(p)!r}: the file name must end in .rrd")
     if p.is_dir():

@@ -73,7 +73,11 @@ class ValidationReport:
     def summary(self) -> str:
         if self.ok:
             return "plan valid"
-        parts = ", ".join(f"{k}: {v}" for k, v in sorted(self.counts.items()))
+        counts = dict(self.counts)
+        for v in self.violations:             # the ones added one by one (e.g. the format's) too
+            if v.rule not in self.counts:
+                counts[v.rule] = counts.get(v.rule, 0) + 1
+        parts = ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()))
         return f"plan INVALID ({parts})"
 
 
@@ -242,8 +246,11 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
 
 def validate_plan(plan, checker: CollisionChecker, *, swept: bool = True, robots=None) -> ValidationReport:
     """:func:`validate_samples` of a :class:`~mcdpr_ompl.plan.Plan` against its own way-points
-    (``robots``: one per segment, default the plan's :meth:`~mcdpr_ompl.plan.Plan.segment_robots`)."""
+    (``robots``: one per segment, default the plan's :meth:`~mcdpr_ompl.plan.Plan.segment_robots`:
+    µ is recomputed with the plan's own robot and payloads; the collision rules are ``checker``'s).
+    ``mcdpr verify`` builds ``checker`` from the scene and the plan's robot, with the clearance the
+    plan records (``CollisionChecker.from_scene(scene, base_margin=c, cable_margin=c)`` with
+    ``c = plan.stats.clearance``), and checks the plan's scene name and way-points too."""
     if robots is None and hasattr(plan, "segment_robots"):
-        rs = plan.segment_robots()
-        robots = rs if any(r != plan.robot for r in rs) else None
+        robots = plan.segment_robots()
     return validate_samples(plan.samples, plan.waypoints, checker, swept=swept, robots=robots)

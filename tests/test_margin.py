@@ -33,10 +33,10 @@ def test_a_start_below_a_level_adds_a_threshold_just_below_its_margin():
     assert thresholds(opts, 10.0, 2.1) == pytest.approx([2.0, 0.0])
     assert thresholds(opts, 10.0, 1.0) == pytest.approx([0.85, 0.0])            # above the floor by 0.85
     assert thresholds(opts, 10.0, 100.0) == pytest.approx([6.0, 4.0, 2.0, 0.0])  # the start caps nothing
-    # a start without margin, or a negative floor: nothing above the start's µ
-    neg = PlanOptions(planner="ompl", mu_min=-5.0, margin=m)
-    assert thresholds(neg, 10.0, -1.0) == pytest.approx([-5.0])
-    assert thresholds(neg, 10.0, 2.1) == pytest.approx([2.0, -5.0])
+    # a start without margin: nothing above the start's µ; a negative floor is refused (µ > 0 is the rule)
+    assert thresholds(opts, 10.0, -1.0) == pytest.approx([0.0])
+    with pytest.raises(InputError, match="mu_min"):
+        PlanOptions(planner="ompl", mu_min=-5.0, margin=m)
     off = PlanOptions(planner="ompl", margin={**m, "start_share": 0.0})
     assert thresholds(off, 10.0, 3.5) == pytest.approx([2.0, 0.0])
     greedy = PlanOptions(planner="greedy", margin={**m, "greedy_extra": (0.3,)})  # 6, 4, 3, 2
@@ -185,3 +185,4 @@ def test_the_sampling_planner_ends_a_segment_where_the_next_one_can_keep_the_wis
         ends[end_mu] = float(capacity_margin(out.bases[-1], wps[1], scene.robot))   # µ there, recomputed
     assert ends[0.0] < wish                 # without the wish the end placement holds less ...
     assert ends[wish] > GOAL_END_MARGIN * wish > ends[0.0]     # ... with it, more than asked for
+

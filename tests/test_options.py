@@ -77,7 +77,7 @@ def test_bad_tables_are_rejected_alike_by_check_and_plan(tmp_path, capsys, table
     assert messages[0] == messages[1]
 
 
-@pytest.mark.parametrize("kw", [{"mu_min": math.nan}, {"seed": -1}, {"seed": 2**31}, {"seed": True},
+@pytest.mark.parametrize("kw", [{"mu_min": math.nan}, {"mu_min": -1.0}, {"seed": -1}, {"seed": 2**31}, {"seed": True},
                                 {"planner": "astar"}, {"ompl": {"iterations": 0}}, {"smoothing": {"enabled": 1}}])
 def test_plan_options_are_checked_when_built(kw):
     with pytest.raises(InputError):

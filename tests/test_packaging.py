@@ -145,9 +145,14 @@ def test_imports_point_down_the_layers():
 
 def test_the_readme_python_snippet_runs_from_any_folder(tmp_path):
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = text[text.index("## Python API"):]
-    code = section[section.index("```python") + len("```python"):]
-    code = code[:code.index("```")]
-    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    section = text[text.index("## Python API"):text.index("## Layout")]
+    blocks = section.split("```python")[1:]
+    assert len(blocks) == 2
+    code = "\n".join(b[:b.index("```")] for b in blocks)
+    # the second block's verification: the plan passes with the clearance it records
+    code += "\nassert rep.ok and c > 0 and plan.stats.extra['quality']['mu_min'] == plan.stats.mu_min\n"
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                       env={**os.environ, "MPLBACKEND": "Agg"})
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "paper_fig4.json").stat().st_size > 0 and (tmp_path / "paper_fig4.csv").stat().st_size > 0
+    for name in ("paper_fig4.json", "paper_fig4.csv", "paper_fig4.png", "paper_fig4.rrd"):
+        assert (tmp_path / name).stat().st_size > 0, name

@@ -457,3 +457,16 @@ def test_a_plan_without_segments_shows_mu_along_its_samples(data):
     (line,) = [line for line in ax.lines if line.get_label() == "µ along the samples"]
     np.testing.assert_array_equal(line.get_ydata(), data["samples"]["mu"])
     assert ax.get_xlabel() == "sample index of the plan [samples]"
+
+
+def test_swapped_arguments_of_the_writers_get_a_message_that_says_so(plan, tmp_path):
+    from mcdpr_ompl import write_plan
+    from mcdpr_ompl.recording import write_recording
+    with pytest.raises(InputError, match="the plan comes first"):
+        plot_plan(str(tmp_path / "x.png"), plan)
+    with pytest.raises(InputError, match="the path comes first"):
+        write_plan(plan, str(tmp_path / "x.json"))
+    with pytest.raises(InputError, match="the path comes first") as exc:
+        write_recording(plan, tmp_path / "x.rrd")
+    assert len(str(exc.value)) < 200                      # not the whole plan in the message
+    assert not any(tmp_path.iterdir())

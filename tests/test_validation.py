@@ -201,3 +201,26 @@ def test_oracle_rejects_a_plan_for_other_way_points(open_plan):
     other = parse_scene(text.replace("position = [3.0, 2.5, 0.9]", "position = [3.0, 2.6, 0.9]"))
     problems = check_plan(plan, other)
     assert any(p.startswith("waypoints") for p in problems), problems
+
+
+def test_validate_plan_recomputes_mu_with_the_plans_own_robot(open_plan):
+    # a plan made for a robot with stronger cables, checked with a checker of the default robot: the
+    # collision rules are the checker's, µ is the plan's own (its stored µ agrees)
+    scene, _ = open_plan
+    strong = replace(scene, robot=replace(scene.robot, tension_max=20.0))
+    plan = plan_scene(strong, PlanOptions(planner="greedy", seed=0, timings=False, optimise={"enabled": False},
+                                          margin={"enabled": False}))
+    default_checker = CollisionChecker.from_scene(scene)
+    assert validate_plan(plan, default_checker).ok
+    # µ with the default robot's cables differs from the stored one: validate_samples with that robot says so
+    rep = validate_samples(plan.samples, plan.waypoints, default_checker)
+    assert not rep.ok and "mu-stored" in rep.counts
+
+
+def test_a_reports_summary_names_every_kind_of_violation(open_plan):
+    scene, plan = open_plan
+    s = plan.samples.to_dict()
+    short = {**s, "mu": s["mu"][:-1]}                 # a shape that does not match: a format violation
+    rep = validate_samples(short, plan.waypoints, CollisionChecker.from_scene(scene))
+    assert not rep.ok and all(v.rule == "format" for v in rep.violations)
+    assert "format: 1" in rep.summary()
