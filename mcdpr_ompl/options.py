@@ -325,6 +325,10 @@ class MarginOptions:
     ``mu_min``), a threshold at ``start_share`` of the start's µ is tried first (the previous
     segment ended at a placement with little margin: without it the segment would drop to the next
     level; 0 turns it off).
+    Once the plan is assembled (the sampling planner and ``auto``), the segment that holds the plan's
+    smallest µ is lifted once more, up to ``bottleneck_lifts`` segments in turn, each lift kept where
+    the plan's smallest µ rises more, as a share, than its cost (see ``lift_bottleneck`` in
+    :func:`mcdpr_ompl.pipeline.plan_scene`'s run); 0 turns it off.
     """
 
     enabled: bool = True
@@ -333,6 +337,7 @@ class MarginOptions:
     trial_time_limit: float = 3.0
     greedy_extra: tuple = (0.5, 0.3)
     start_share: float = 0.85
+    bottleneck_lifts: int = 3
 
     def __post_init__(self):
         if not isinstance(self.enabled, bool):
@@ -347,6 +352,8 @@ class MarginOptions:
         if extra is None or not all(is_number(f) and 0 < f < 1 for f in extra):
             raise InputError(f"margin.greedy_extra: must be fractions in (0, 1), got {self.greedy_extra!r}")
         object.__setattr__(self, "greedy_extra", extra)
+        if not is_integer(self.bottleneck_lifts) or self.bottleneck_lifts < 0:
+            raise InputError(f"margin.bottleneck_lifts: must be an integer >= 0, got {self.bottleneck_lifts!r}")
         if not is_integer(self.trial_iterations) or self.trial_iterations < 1:
             raise InputError(f"margin.trial_iterations: must be an integer >= 1, got {self.trial_iterations!r}")
         if not is_number(self.trial_time_limit) or self.trial_time_limit <= 0:

@@ -37,7 +37,13 @@
    (:func:`~.optimise.platform_shortcuts`), stretches whose components move together
    (:func:`~.optimise.coordinated_shortcuts`) in rounds (each changed sample above its own
    segment's smallest µ, with its own segment's platform mass; kept only if no segment's smallest µ drops),
-   µ recomputed, the validation gate (:mod:`.validation`); a plan that fails it is never returned;
+   µ recomputed; with a sampling rung (``ompl``, ``auto``), the bottleneck lift: the segment that
+   holds the plan's smallest µ has its low stretches planned again above it by the sampling
+   planner's lift (its way-point samples kept), is optimised again and polished by the passes above,
+   and is kept where the plan's smallest µ rises by more than :data:`BOTTLENECK_GAIN` and by a larger
+   share than the plan's cost (``MarginOptions.bottleneck_lifts`` segments in turn at most, within
+   :data:`BOTTLENECK_TIME_FACTOR` times ``margin.trial_time_limit``); the validation gate
+   (:mod:`.validation`); a plan that fails it is never returned;
 7. the typed :class:`~mcdpr_ompl.plan.Plan` with its segment records and statistics.
 
 For ``planner="auto"``, a run whose ladder fails after search is followed by one plain run of the
@@ -66,7 +72,7 @@ from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .robot import Robot
 from .scene import Scene, load_scene
 from .statics import capacity_margin
-from .task import ProgressEvent, SegmentPlan, SegmentPlanner, SegmentTask
+from .task import ProgressEvent, SegmentPlan, SegmentPlanner, SegmentTask, Status
 from .validation import segment_margins, validate_samples
 from .waypoints import line_blockers, sealed_off, within_clearance
 
@@ -76,6 +82,19 @@ __all__ = ["plan_scene", "initial_placement", "segment_planner", "thresholds", "
 #: The assembled plan's rounds of partial shortcuts stop when one lowers the plan's cost
 #: (:func:`~.optimise.path_cost`) by less than this share.
 ROUND_GAIN = 0.005
+
+#: The assembled plan's lowest segment is lifted towards this share of the way from its smallest µ
+#: to the least of its end placements' µ (a segment cannot keep more than its ends; see
+#: ``lift_bottleneck`` in :func:`_plan_run`), beside the schedule's levels in between.
+BOTTLENECK_SHARE = 0.97
+#: ... and at most this factor above the next lowest segment's smallest µ (higher gains the plan nothing);
+BOTTLENECK_ABOVE = 1.05
+#: The stage lifts for at most this many times ``margin.trial_time_limit`` (each threshold of a lift within
+#: what is left);
+BOTTLENECK_TIME_FACTOR = 2.0
+#: a lift is kept where it raises the plan's smallest µ by at least this share (and by more than the
+#: share by which it lengthens the plan's cost, :func:`~.optimise.path_cost`).
+BOTTLENECK_GAIN = 0.05
 
 #: ``progress(event)``, called with a :class:`~mcdpr_ompl.task.ProgressEvent` as the run goes.
 Progress = Callable[[ProgressEvent], None]
@@ -497,6 +516,131 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                                sample_stop=int(np.flatnonzero(seg == r.index)[-1]) + 1,
                                mu_min=float(nmu[seg == r.index].min())) for r in records]
         stage["optimise"] = stage.get("optimise", 0.0) + clock() - t0
+    def polish(b, p, first_seg, i, c, forward):
+        """The assembly's passes (turns relaxed, then the rounds of partial shortcuts) on segment
+        ``i`` alone: ``b`` (K, 4, 3), ``p`` (K, 3) from the sample it starts at (segment
+        ``first_seg``'s last, or the plan's first) to its end; every sample keeps the segment's
+        smallest µ, the end points stay. Returns the bases and platform, as they came where the
+        passes would move an end point or lower µ."""
+        ev = ValidityEvaluator(keeper(c, robots[i]), opts.mu_min)
+        floor = float(capacity_margin(b, p, robots[i]).min()) - 1e-9
+        k = b.shape[0]
+        nb, npl, origin = relax_headings(b, p, ev, robots[i], floor=np.full(k, floor), forward_only=forward)
+        if not (origin[0] == 0 and origin[-1] == k - 1 and np.array_equal(nb[0], b[0])
+                and np.array_equal(nb[-1], b[-1])):
+            nb, npl = b, p
+        sseg = np.full(nb.shape[0], i)
+        sseg[0] = first_seg
+        fixed = np.full(nb.shape[0], forward)
+        n_ids = max(i, int(first_seg)) + 1
+        cost = path_cost(nb, npl, robots[i])
+        for rnd in range(opts.optimise.rounds):
+            rng = lambda k: np.random.default_rng([opts.seed, 1 << 23, i, k, rnd])
+            nb, _ = base_shortcuts(nb, npl, ev, robots[i], rng(0), int(round(opts.optimise.base_tries * nb.shape[0])),
+                                   floor=np.full(nb.shape[0], floor), fixed=fixed)
+            if opts.optimise.platform_tries > 0:
+                npl, _ = platform_shortcuts(nb, npl, sseg, ev, robots[i], rng(1),
+                                            int(round(opts.optimise.platform_tries * nb.shape[0])),
+                                            floor=np.full(nb.shape[0], floor))
+            if opts.optimise.coordinated_tries > 0:
+                nb, npl, sseg, _ = coordinated_shortcuts(nb, npl, sseg, ev, robots[i], rng(2),
+                                                         int(round(opts.optimise.coordinated_tries * nb.shape[0])),
+                                                         floor=np.full(n_ids, floor))
+                fixed = np.full(nb.shape[0], forward)
+            new_cost = path_cost(nb, npl, robots[i])
+            gain, cost = cost - new_cost, new_cost
+            if gain < ROUND_GAIN * cost:
+                break
+        if (np.array_equal(nb[0], b[0]) and np.array_equal(nb[-1], b[-1]) and np.array_equal(npl[-1], p[-1])
+                and float(capacity_margin(nb, npl, robots[i]).min()) >= floor):
+            return nb, npl
+        return b, p
+
+    def lift_bottleneck(bases, plat, mu, seg, records, r):
+        """µ as the objective once more, on the assembled plan: the segment that holds its smallest µ
+        is lifted by the sampling rung ``r`` (its stretches below thresholds up to what its end
+        placements allow planned again, :meth:`~.sampling.planner.OmplSegmentPlanner.lift`), optimised
+        again (:func:`~.optimise.optimise_segment`) and spliced in; then the next lowest, at most
+        ``margin.bottleneck_lifts`` times, until the lowest one gains nothing (its own samples
+        between the way-points change, its end points never)."""
+        from .sampling.planner import LIFT_TIME_FACTOR          # (the rung's planner has loaded it)
+        done = set()
+        deadline = clock() + BOTTLENECK_TIME_FACTOR * opts.margin.trial_time_limit
+        for _ in range(opts.margin.bottleneck_lifts):
+            left = deadline - clock()
+            if left <= 0.05:
+                break
+            i = int(seg[int(np.argmin(mu))])
+            if i in done or plan_robot[i] != robots[i]:
+                break
+            done.add(i)
+            idx = np.flatnonzero(seg == i)
+            lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1]) + 1       # the start placement's sample .. the end's
+            b, p, m = bases[lo:hi], plat[lo:hi], capacity_margin(bases[lo:hi], plat[lo:hi], robots[i])
+            cur = float(m.min())
+            # the end points stay: the segment cannot keep more than its start and (but the last) its end
+            cap = min(float(m[0]), float(m[-1]) if i < n_seg - 1 else math.inf)
+            # the plan's smallest µ rises to the next lowest segment's at most: a little above it is enough
+            others = [float(mu[seg == q].min()) for q in range(n_seg) if q != i]
+            second = min(others, default=math.inf)
+            if second <= (1.0 + BOTTLENECK_GAIN) * cur:
+                break                 # another segment holds the plan's µ min about as low: no gain here
+            cap = min(cap, BOTTLENECK_ABOVE * second)
+            levels = {t for t in thresholds(rungs[r].options, bound, math.inf) if cur < t < cap}
+            if math.isfinite(cap) and cap > cur:
+                levels.add(cur + BOTTLENECK_SHARE * (cap - cur))
+            if not levels:
+                break
+            c = used[i]
+            lifter, lo_opts = planner_for(opts.mu_min, c, robots[i], r)
+            # each threshold of the lift within what the stage has left
+            lo_opts = replace(lo_opts, margin=replace(lo_opts.margin, trial_time_limit=min(
+                lo_opts.margin.trial_time_limit, left / LIFT_TIME_FACTOR)))
+            t0 = clock()
+            out = lifter.lift(SegmentTask(i, b[0], wps[i], wps[i + 1], scene_of(robots[i]), lo_opts, clock, None,
+                                          lift_to=tuple(sorted(levels))),
+                              SegmentPlan(Status.SOLVED, b.copy(), p.copy(), m.copy()))
+            note = {"mu_before": cur, "kept": False, "tries": (out.details.get("lift") or {}).get("tries", [])}
+            # kept where the plan's smallest µ rises by BOTTLENECK_GAIN of it at least, and by a larger
+            # share than the plan's cost (the time law's duration and the reversals, path_cost) grows:
+            # a stretch planned again may bring turns and reversals that the passes cannot take out
+            # (the last segment may end at another placement: no segment starts there)
+            gained = (min(float(out.mu.min()), second) > (1.0 + BOTTLENECK_GAIN) * cur
+                      and np.array_equal(out.platform[-1], p[-1])
+                      and (i == n_seg - 1 or np.array_equal(out.bases[-1], b[-1])))
+            if gained:
+                forward = bool(raws[i][5])
+                opt = optimise_segment(out.bases, out.platform, out.mu, ValidityEvaluator(keeper(c, robots[i]),
+                                       opts.mu_min), np.random.default_rng([opts.seed, i, 2]), opts.optimise,
+                                       forward_only=forward)
+                nb, npl = polish(opt.bases, opt.platform, seg[lo], i, c, forward)
+                new_b = _hold_still(np.concatenate([bases[:lo], nb, bases[hi:]]))
+                new_p = np.concatenate([plat[:lo], npl, plat[hi:]])
+                new_s = np.concatenate([seg[:lo], [seg[lo]], np.full(nb.shape[0] - 1, i), seg[hi:]])
+                new_mu = segment_margins(new_b, new_p, new_s, robots)
+                cost, new_cost = path_cost(bases, plat, scene.robot), path_cost(new_b, new_p, scene.robot)
+                mu_gain = float(new_mu.min()) / float(mu.min()) - 1.0
+                note.update(mu_after=float(new_mu[new_s == i].min()), cost_before=cost, cost_after=new_cost)
+                gained = mu_gain >= BOTTLENECK_GAIN and mu_gain > new_cost / cost - 1.0
+                if gained:
+                    bases, plat, seg, mu = new_b, new_p, new_s, new_mu
+                    note["kept"] = True
+            if opts.timings:
+                note["time_s"] = clock() - t0
+            records = [replace(q, sample_start=0 if q.index == 0 else int(np.flatnonzero(seg == q.index)[0]),
+                               sample_stop=int(np.flatnonzero(seg == q.index)[-1]) + 1,
+                               mu_min=float(mu[seg == q.index].min()),
+                               details={**q.details, "bottleneck_lift": note} if q.index == i else q.details)
+                       for q in records]
+            if not gained:
+                break
+        return bases, plat, mu, seg, records
+
+    lifter_rung = next((k for k, g in enumerate(rungs) if g.options.planner == "ompl" and g.raise_mu), None)
+    if opts.margin.enabled and opts.optimise.enabled and lifter_rung is not None and opts.margin.bottleneck_lifts:
+        t0 = clock()
+        bases, plat, mu, seg, records = lift_bottleneck(bases, plat, mu, seg, records, lifter_rung)
+        stage["bottleneck_lift"] = clock() - t0
     # µ before and after each segment as the final plan has them (the post-optimisation may have turned
     # the bases at the way-points): the start placement with the platform at the target, and the last sample
     records = [replace(r, mu_before=float(capacity_margin(bases[max(r.sample_start - 1, 0)], wps[r.to], robots[r.index])),

@@ -248,7 +248,8 @@ def test_auto_lifts_a_greedy_segment_that_keeps_less_than_the_top_threshold(monk
     monkeypatch.setattr(pipeline, "thresholds",
                         lambda o, bound, mu_start: [o.mu_min] if o.planner == "greedy" else real(o, bound, mu_start))
     scene = parse_scene(FLOOR)
-    opts = PlanOptions(planner="auto", seed=3, timings=False, ompl={"iterations": 2000})
+    # (without the bottleneck lift of the assembled plan, which would lift the plain plan too)
+    opts = PlanOptions(planner="auto", seed=3, timings=False, ompl={"iterations": 2000}, margin={"bottleneck_lifts": 0})
     plain = plan_scene(scene, replace(opts, auto={"lift_greedy": False}))
     lifted = plan_scene(scene, opts)
     assert not any("lift_of" in t for t in plain.segments[0].details["margin_trials"])

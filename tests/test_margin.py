@@ -186,3 +186,53 @@ def test_the_sampling_planner_ends_a_segment_where_the_next_one_can_keep_the_wis
     assert ends[0.0] < wish                 # without the wish the end placement holds less ...
     assert ends[wish] > GOAL_END_MARGIN * wish > ends[0.0]     # ... with it, more than asked for
 
+
+def test_the_plans_lowest_segment_is_lifted_once_assembled(monkeypatch):
+    # every raised try fails and the floor's path comes without the planner's own lift: the plan
+    # keeps its first solution's low µ, unless the assembled plan's lowest segment is lifted
+    from dataclasses import replace as dc_replace
+    from mcdpr_ompl import pipeline
+    from mcdpr_ompl.task import SegmentPlan
+    real = pipeline.segment_planner
+
+    def first_solutions(scene, opts, checker):
+        inner = real(scene, opts, checker)
+
+        class FloorOnly:
+            label, checker = inner.label, inner.checker
+
+            def plan(self, task):
+                if task.options.mu_min > 0:
+                    return SegmentPlan.failed("stand-in: raised tries fail", "stand-in")
+                return inner.plan(dc_replace(task, lift_to=()))
+
+            def __getattr__(self, name):
+                return getattr(inner, name)
+        return FloorOnly()
+
+    monkeypatch.setattr(pipeline, "segment_planner", first_solutions)
+    scene = load_scene(path("open_floor"))
+    plans = {n: plan_scene(scene, PlanOptions(planner="ompl", seed=1, timings=False, margin={"bottleneck_lifts": n}))
+             for n in (0, 3)}
+    low, lifted = plans[0], plans[3]
+    assert all("bottleneck_lift" not in r.details for r in low.segments)
+    notes = [r.details["bottleneck_lift"] for r in lifted.segments if "bottleneck_lift" in r.details]
+    assert notes and notes[0]["kept"] and notes[0]["mu_after"] > notes[0]["mu_before"]
+    # the lift raised the plan's smallest µ, checked by the LP oracle at each plan's worst sample
+    assert lifted.stats.mu_min > 1.05 * low.stats.mu_min
+    lp = [oracle_lp_margin(p.samples.bases[k:k + 1], p.samples.platform[k:k + 1], p.robot)[0]
+          for p in (low, lifted) for k in [int(np.argmin(p.samples.mu))]]
+    assert lp[1] > lp[0]
+    assert check_plan(lifted, scene) == []
+    # the way-points' samples are where they were: only the segments' insides changed
+    for p in (low, lifted):
+        for r in p.segments:
+            assert np.allclose(p.samples.platform[r.sample_stop - 1], p.waypoints[r.to], atol=1e-9)
+
+
+def test_the_bottleneck_lift_is_an_option():
+    assert MarginOptions().bottleneck_lifts == 3
+    with pytest.raises(InputError, match="bottleneck_lifts"):
+        MarginOptions(bottleneck_lifts=-1)
+    with pytest.raises(InputError, match="bottleneck_lifts"):
+        MarginOptions(bottleneck_lifts=1.5)
