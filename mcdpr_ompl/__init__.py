@@ -21,6 +21,7 @@ _NAMES = {
     "capacity_margin_dynamic": "statics", "capacity_margin_wrench": "statics", "required_force": "statics",
     "tension_caps_from_tipping": "statics", "tension_distribution": "statics", "TensionDistribution": "statics",
     "Scene": "scene", "Obstacle": "scene", "Waypoint": "scene", "load_scene": "scene", "parse_scene": "scene",
+    "check_scene": "scene",
     "CollisionChecker": "geometry", "Rule": "geometry",
     "ValidityEvaluator": "evaluator",
     "GreedyParams": "options", "PlatformParams": "options", "OmplOptions": "options",

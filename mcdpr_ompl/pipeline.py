@@ -70,7 +70,7 @@ from .options import MAX_SEED, PlanOptions
 from .placement import payload_margins, reach_margins, search_placement, waypoint_placements, with_payloads
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .robot import Robot
-from .scene import Scene, load_scene
+from .scene import Scene, check_scene, load_scene
 from .statics import capacity_margin
 from .task import ProgressEvent, SegmentPlan, SegmentPlanner, SegmentTask, Status
 from .validation import segment_margins, validate_samples
@@ -122,6 +122,8 @@ def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
+    else:
+        check_scene(scene)            # one built in code: the rules of a scene file
     if opts is None:
         opts = PlanOptions.from_scene(scene)
     if not isinstance(opts, PlanOptions):

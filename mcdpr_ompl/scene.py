@@ -37,7 +37,8 @@ import numpy as np
 from .errors import InputError, SceneError
 from .robot import Robot
 
-__all__ = ["Obstacle", "Waypoint", "Scene", "load_scene", "parse_scene", "TASKS", "DEFAULT_OBSTACLE_HEIGHT"]
+__all__ = ["Obstacle", "Waypoint", "Scene", "load_scene", "parse_scene", "check_scene", "TASKS",
+           "DEFAULT_OBSTACLE_HEIGHT"]
 
 #: Allowed values of a way-point's ``task``.
 TASKS = ("pick", "place", "via")
@@ -258,6 +259,45 @@ def parse_scene(text: str, source: str = "<string>") -> Scene:
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{source}: not valid TOML: {exc}") from None
     return _Parser(source).scene(doc)
+
+
+def check_scene(scene: Scene) -> Scene:
+    """A :class:`Scene` built in code, checked with the rules :func:`parse_scene` applies to a file.
+
+    Returns ``scene`` itself. Raises :class:`SceneError` naming the key and the rule (as for a file:
+    ``"<source>: waypoints[0].position: ..."``), also for parts that are not :class:`Obstacle`,
+    :class:`Waypoint` and :class:`~mcdpr_ompl.robot.Robot` objects. :func:`~mcdpr_ompl.pipeline.plan_scene`
+    calls it on every scene it is given."""
+    if not isinstance(scene, Scene):
+        raise SceneError(f"expected a Scene, got {type(scene).__name__}")
+    source = scene.source if isinstance(scene.source, str) else "<Scene>"
+
+    def plain(v):
+        if hasattr(v, "tolist"):                       # numpy arrays and scalars
+            v = v.tolist()
+        if isinstance(v, (tuple, list)):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        return v
+
+    try:
+        if not isinstance(scene.robot, Robot):
+            raise TypeError(f"robot is a {type(scene.robot).__name__}, not a Robot")
+        rd = scene.robot.to_dict()
+        doc = {"name": scene.name, "description": scene.description, "floor": {"bounds": plain(scene.bounds)},
+               "robot": {k: plain(rd[k]) for k in Robot.parameter_names()},
+               "obstacles": [{"name": o.name, "center": plain(o.center), "radius": plain(o.radius),
+                              "height": plain(o.height)} for o in scene.obstacles],
+               "waypoints": [{"position": plain(w.position), **({} if w.task is None else {"task": w.task}),
+                              **({} if w.payload is None else {"payload": plain(w.payload)})} for w in scene.waypoints],
+               "planner": plain(dict(scene.planner or {}))}
+        if scene.start is not None:
+            doc["start"] = {"bases": plain(scene.start)}
+    except (AttributeError, TypeError) as exc:
+        raise SceneError(f"{source}: not a scene of Obstacle, Waypoint and Robot objects ({exc})") from None
+    _Parser(source).scene(doc)
+    return scene
 
 
 # ---------------------------------------------------------------------------------- parser

@@ -400,3 +400,24 @@ def test_boxed_in_ring_is_closed_and_too_tight_for_two_bases():
     span = np.linalg.norm(pts[:, None] - pts[None], axis=-1).max()
     assert span < 2 * r
     assert math.isclose(float(np.linalg.norm(c.mean(axis=0) - target[:2])), 0.0, abs_tol=1e-3)
+
+
+def test_a_scene_built_in_code_is_checked_with_the_files_rules():
+    from dataclasses import replace
+    from mcdpr_ompl import plan_scene
+    from mcdpr_ompl.scene import check_scene
+    scene = load_scene(SCENES / "open_floor.toml")
+    assert check_scene(scene) is scene
+    w0 = scene.waypoints[0]
+    bad = {
+        "obstacles[0].radius": replace(scene, obstacles=(Obstacle("t", (1.0, 1.0), -0.4, 0.7),)),
+        "outside the floor": replace(scene, waypoints=(Waypoint((99.0, 0.5, 0.8)),) + scene.waypoints[1:]),
+        "at least two": replace(scene, waypoints=(w0,)),
+        "only a way-point with task": replace(scene, waypoints=(Waypoint(w0.position, "via", 1.0),) + scene.waypoints[1:]),
+        "not a scene of": replace(scene, obstacles=((1.0, 2.0),)),
+    }
+    for rule, s in bad.items():
+        with pytest.raises(SceneError, match=re.escape(rule)):
+            check_scene(s)
+        with pytest.raises(InputError, match=re.escape(rule)):   # plan_scene refuses it before planning
+            plan_scene(s)
