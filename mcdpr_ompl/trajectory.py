@@ -586,9 +586,14 @@ def time_parameterise(plan: Plan | dict, robot: Robot, *, dwell: float = 0.0,
         bad = np.abs(mu - ref) > _MU_RTOL * (1.0 + np.abs(ref))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
+            own = as_plan(plan).robot if isinstance(plan, (Plan, dict)) else None
+            why = ("its samples were changed after planning (with the plan's own robot; `mcdpr verify` or "
+                   "validate_plan lists the rules the plan breaks)" if own is not None and own == robot else
+                   "the plan was made for another robot (use Robot.from_dict(plan['robot'])) or its samples were "
+                   "changed after planning")
             raise InputError(
                 f"plan.samples.mu[{int(sample[i])}] = {ref[i]:.6g} N but the capacity margin with the given robot is "
-                f"{mu[i]:.6g} N: the plan was made for another robot (use Robot.from_dict(plan['robot']))")
+                f"{mu[i]:.6g} N: {why}")
     return Trajectory(
         t=t, bases=fb, platform=fp,
         base_speed=v_lin[e], yaw_rate=v_yaw[e], cable_length=rl[e], cable_length_rate=v_len[e],

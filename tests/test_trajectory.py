@@ -666,6 +666,12 @@ def test_bad_inputs_raise_clear_errors(tmp_path):
         time_parameterise(bad, robot)
     with pytest.raises(InputError, match="another robot"):
         time_parameterise(plan, Robot(tension_max=12.0))
+    # the plan's own robot, a sample changed after planning: not blamed on the robot
+    moved = json.loads(json.dumps(plan))
+    moved["samples"]["bases"][len(moved["samples"]["bases"]) // 2][0][0] += 0.2
+    with pytest.raises(InputError, match="changed after planning") as exc:
+        time_parameterise(moved, Robot.from_dict(plan["robot"]))
+    assert "another robot" not in str(exc.value)
     with pytest.raises(InputError, match=r"^plan\.samples: missing or not a mapping"):
         time_parameterise({"samples": "none"}, robot)
     with pytest.raises(InputError, match=r"^plan\.samples: no samples"):
