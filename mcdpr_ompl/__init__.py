@@ -29,7 +29,7 @@ _NAMES = {
     "AutoOptions": "options", "DEFAULT_CLEARANCE": "options", "PlanOptions": "options", "iteration_bound": "options",
     "Plan": "plan", "Samples": "plan", "SegmentRecord": "plan", "PlanStats": "plan", "GreedyHistory": "plan",
     "OmplHistory": "plan", "read_plan": "plan", "write_plan": "plan",
-    "SegmentTask": "task", "SegmentPlan": "task", "SegmentPlanner": "task", "Status": "task",
+    "SegmentTask": "task", "SegmentPlan": "task", "SegmentPlanner": "task", "Status": "task", "ProgressEvent": "task",
     "optimise_segment": "optimise", "path_duration": "timing",
     "plan_scene": "pipeline", "ladder": "pipeline", "Rung": "pipeline",
     "sealed_off": "waypoints", "line_blockers": "waypoints",
@@ -38,8 +38,10 @@ _NAMES = {
     "CampaignSpec": "compare", "load_campaign_spec": "compare", "run_identity": "compare",
     "Job": "campaign", "Outcome": "campaign", "RunStore": "campaign", "run_jobs": "campaign",
     "campaign_scenes": "random_scene",
-    "plan_quality": "quality", "PlanQuality": "quality",
+    "plan_quality": "quality", "PlanQuality": "quality", "mu_bound": "quality",
     "time_parameterise": "trajectory", "export_trajectory": "trajectory", "write_trajectory": "trajectory",
+    "Trajectory": "trajectory",
+    "plot_plan": "plotting", "write_recording": "recording",
 }
 
 __all__ = ["__version__", *_NAMES]
