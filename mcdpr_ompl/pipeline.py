@@ -553,8 +553,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             gain, cost = cost - new_cost, new_cost
             if gain < ROUND_GAIN * cost:
                 break
-        if (np.array_equal(nb[0], b[0]) and np.array_equal(nb[-1], b[-1]) and np.array_equal(npl[-1], p[-1])
-                and float(capacity_margin(nb, npl, robots[i]).min()) >= floor):
+        if (np.array_equal(nb[0], b[0]) and np.array_equal(nb[-1], b[-1]) and np.array_equal(npl[0], p[0])
+                and np.array_equal(npl[-1], p[-1]) and float(capacity_margin(nb, npl, robots[i]).min()) >= floor):
             return nb, npl
         return b, p
 
@@ -624,6 +624,10 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 mu_gain = float(new_mu.min()) / float(mu.min()) - 1.0
                 note.update(mu_after=float(new_mu[new_s == i].min()), cost_before=cost, cost_after=new_cost)
                 gained = mu_gain >= BOTTLENECK_GAIN and mu_gain > new_cost / cost - 1.0
+                if gained:
+                    # the gate's rules on the candidate: a lift never turns a plan into a rejected one
+                    cand = Samples(np.arange(new_b.shape[0], dtype=np.float64), new_s, new_b, new_p, new_mu)
+                    gained = validate_samples(cand, wps, checker, robots=robots if payload else None).ok
                 if gained:
                     bases, plat, seg, mu = new_b, new_p, new_s, new_mu
                     note["kept"] = True
