@@ -536,8 +536,10 @@ def test_as_plan_and_the_module_functions(greedy_plan, tmp_path):
     from_json = as_plan(json.loads(text))
     assert isinstance(from_arrays, Plan) and from_arrays is not p
     assert from_arrays.to_json() == from_json.to_json() == text
-    with pytest.raises(InputError, match=r"^plan: expected a dict, got str$"):
+    with pytest.raises(InputError, match=r"^plan: expected a Plan or a plan-format mapping, got the path 'plan\.json'"):
         as_plan("plan.json")
+    with pytest.raises(InputError, match=r"^plan: expected a dict, got int$"):
+        as_plan(3)
     # read_plan / write_plan / plan_to_json: the Plan's methods, for a Plan or a mapping
     assert plan_to_json(p) == plan_to_json(json.loads(text)) == text
     out = write_plan(tmp_path / "a.json", json.loads(text))
