@@ -486,27 +486,10 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         # time straightens what the compound shortcuts had to keep, the platform moves while the bases
         # do where the planners held it, and the components of a stretch move together where they moved
         # one after the other (with a payload each within a segment, with its own platform mass)
-        cost = path_cost(nb, npl, scene.robot)
-        for rnd in range(opts.optimise.rounds):
-            nb, _ = base_shortcuts(nb, npl, seg_ev if payload else relax_ev, scene.robot,
-                                   np.random.default_rng([opts.seed, 1 << 20, rnd]),
-                                   int(round(opts.optimise.base_tries * nb.shape[0])),
-                                   floor=seg_floor[nseg] - 1e-9, fixed=forward[nseg],
-                                   segment=nseg if payload else None)
-            if opts.optimise.platform_tries > 0:
-                npl, _ = platform_shortcuts(nb, npl, nseg, seg_ev, scene.robot,
-                                            np.random.default_rng([opts.seed, 1 << 21, rnd]),
-                                            int(round(opts.optimise.platform_tries * nb.shape[0])),
-                                            floor=seg_floor[nseg] - 1e-9)
-            if opts.optimise.coordinated_tries > 0:
-                nb, npl, nseg, _ = coordinated_shortcuts(nb, npl, nseg, seg_ev, scene.robot,
-                                                         np.random.default_rng([opts.seed, 1 << 22, rnd]),
-                                                         int(round(opts.optimise.coordinated_tries * nb.shape[0])),
-                                                         floor=seg_floor - 1e-9)
-            new_cost = path_cost(nb, npl, scene.robot)
-            gain, cost = cost - new_cost, new_cost
-            if gain < ROUND_GAIN * cost:
-                break
+        nb, npl, nseg = _shortcut_rounds(nb, npl, nseg, seg_ev if payload else relax_ev, seg_ev, scene.robot,
+                                         seg_floor - 1e-9, forward, opts,
+                                         lambda kind, rnd: np.random.default_rng([opts.seed, 1 << (20 + kind), rnd]),
+                                         by_segment=payload)
         # µ depends on the headings (the wheel contacts) and on the shortcut bases' positions: recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = segment_margins(nb, npl, nseg, robots)
@@ -533,26 +516,10 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             nb, npl = b, p
         sseg = np.full(nb.shape[0], i)
         sseg[0] = first_seg
-        fixed = np.full(nb.shape[0], forward)
         n_ids = max(i, int(first_seg)) + 1
-        cost = path_cost(nb, npl, robots[i])
-        for rnd in range(opts.optimise.rounds):
-            rng = lambda k: np.random.default_rng([opts.seed, 1 << 23, i, k, rnd])
-            nb, _ = base_shortcuts(nb, npl, ev, robots[i], rng(0), int(round(opts.optimise.base_tries * nb.shape[0])),
-                                   floor=np.full(nb.shape[0], floor), fixed=fixed)
-            if opts.optimise.platform_tries > 0:
-                npl, _ = platform_shortcuts(nb, npl, sseg, ev, robots[i], rng(1),
-                                            int(round(opts.optimise.platform_tries * nb.shape[0])),
-                                            floor=np.full(nb.shape[0], floor))
-            if opts.optimise.coordinated_tries > 0:
-                nb, npl, sseg, _ = coordinated_shortcuts(nb, npl, sseg, ev, robots[i], rng(2),
-                                                         int(round(opts.optimise.coordinated_tries * nb.shape[0])),
-                                                         floor=np.full(n_ids, floor))
-                fixed = np.full(nb.shape[0], forward)
-            new_cost = path_cost(nb, npl, robots[i])
-            gain, cost = cost - new_cost, new_cost
-            if gain < ROUND_GAIN * cost:
-                break
+        nb, npl, _ = _shortcut_rounds(nb, npl, sseg, ev, ev, robots[i], np.full(n_ids, floor),
+                                      np.full(n_ids, forward), opts,
+                                      lambda kind, rnd: np.random.default_rng([opts.seed, 1 << 23, i, kind, rnd]))
         if (np.array_equal(nb[0], b[0]) and np.array_equal(nb[-1], b[-1]) and np.array_equal(npl[0], p[0])
                 and np.array_equal(npl[-1], p[-1]) and float(capacity_margin(nb, npl, robots[i]).min()) >= floor):
             return nb, npl
@@ -670,6 +637,36 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 tasks=tuple(w.task for w in scene.waypoints), bounds=np.asarray(scene.bounds, dtype=np.float64),
                 obstacles=tuple(Obstacle(o.name, tuple(o.center), o.radius, o.height) for o in scene.obstacles),
                 samples=samples, segments=tuple(records), stats=stats)
+
+
+
+def _shortcut_rounds(bases, plat, seg, base_ev, seg_ev, robot, floor, fixed, opts: PlanOptions, rng, *,
+                     by_segment: bool = False):
+    """The rounds of partial shortcuts, while a round still gains :data:`ROUND_GAIN` of the plan's
+    cost (each opens shortcuts for the next): one base at a time (``base_ev``; ``by_segment``: each
+    within its segment), the platform while the bases move (``seg_ev``, one evaluator or one per
+    segment), and the components of a stretch together. ``bases`` (T, 4, 3), ``plat`` (T, 3),
+    ``seg`` (T,) segment ids; ``floor`` and ``fixed`` (forward only) per segment id; ``rng(kind,
+    round)`` the generator of pass ``kind`` (0 bases, 1 platform, 2 coordinated). Returns the bases,
+    platform and segment ids (the coordinated shortcuts change the number of samples)."""
+    cost = path_cost(bases, plat, robot)
+    for rnd in range(opts.optimise.rounds):
+        bases, _ = base_shortcuts(bases, plat, base_ev, robot, rng(0, rnd),
+                                  int(round(opts.optimise.base_tries * bases.shape[0])),
+                                  floor=floor[seg], fixed=fixed[seg], segment=seg if by_segment else None)
+        if opts.optimise.platform_tries > 0:
+            plat, _ = platform_shortcuts(bases, plat, seg, seg_ev, robot, rng(1, rnd),
+                                         int(round(opts.optimise.platform_tries * bases.shape[0])),
+                                         floor=floor[seg])
+        if opts.optimise.coordinated_tries > 0:
+            bases, plat, seg, _ = coordinated_shortcuts(bases, plat, seg, seg_ev, robot, rng(2, rnd),
+                                                        int(round(opts.optimise.coordinated_tries * bases.shape[0])),
+                                                        floor=floor)
+        new_cost = path_cost(bases, plat, robot)
+        gain, cost = cost - new_cost, new_cost
+        if gain < ROUND_GAIN * cost:
+            break
+    return bases, plat, seg
 
 
 @dataclass(frozen=True)

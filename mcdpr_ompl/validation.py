@@ -48,7 +48,8 @@ class Violation:
 
 @dataclass
 class ValidationReport:
-    """Result of :func:`validate_samples`: ``ok`` and the violations, first ones first (capped per rule)."""
+    """Result of :func:`validate_samples`: ``ok``, the violations, first ones first (capped per rule),
+    and ``counts``, every violation's rule counted (also those past the cap)."""
 
     violations: list[Violation] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
@@ -67,17 +68,18 @@ class ValidationReport:
             seg = int(segment[i]) if 0 <= i < len(segment) else -1
             self.violations.append(Violation(rule, i, seg, fmt(i)))
 
+    def append(self, v: Violation) -> None:
+        """One violation found on its own (a plan-wide rule, e.g. the format's), counted too."""
+        self.counts[v.rule] = self.counts.get(v.rule, 0) + 1
+        self.violations.append(v)
+
     def first(self, n: int = 10) -> list[Violation]:
         return sorted(self.violations, key=lambda v: (v.sample, v.rule))[:n]
 
     def summary(self) -> str:
         if self.ok:
             return "plan valid"
-        counts = dict(self.counts)
-        for v in self.violations:             # the ones added one by one (e.g. the format's) too
-            if v.rule not in self.counts:
-                counts[v.rule] = counts.get(v.rule, 0) + 1
-        parts = ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()))
+        parts = ", ".join(f"{k}: {v}" for k, v in sorted(self.counts.items()))
         return f"plan INVALID ({parts})"
 
 
@@ -148,14 +150,14 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
         seg = np.asarray(get("segment"))
         t = np.asarray(get("t"), dtype=np.float64)
     except (AttributeError, KeyError, TypeError, ValueError) as exc:
-        rep.violations.append(Violation("format", -1, -1, f"samples unreadable: {exc}"))
+        rep.append(Violation("format", -1, -1, f"samples unreadable: {exc}"))
         return rep
     wps = np.asarray(waypoints, dtype=np.float64)
     T = plat.shape[0] if plat.ndim == 2 else 0
     shapes_ok = (bases.shape == (T, 4, 3) and plat.shape == (T, 3) and mu.shape == (T,) and seg.shape == (T,)
                  and t.shape == (T,) and T >= 2 and wps.ndim == 2 and wps.shape[1] == 3 and wps.shape[0] >= 2)
     if not shapes_ok:
-        rep.violations.append(Violation("format", -1, -1,
+        rep.append(Violation("format", -1, -1,
                                         f"inconsistent shapes: bases {bases.shape}, platform {plat.shape}, mu {mu.shape}, "
                                         f"segment {seg.shape}, t {t.shape}, waypoints {wps.shape}"))
         return rep
@@ -165,7 +167,7 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
         return rep
     if not np.issubdtype(seg.dtype, np.integer):
         if not np.all(np.mod(seg, 1) == 0):
-            rep.violations.append(Violation("format", -1, -1, "segment indices must be integers"))
+            rep.append(Violation("format", -1, -1, "segment indices must be integers"))
             return rep
         seg = seg.astype(np.int64)
 
@@ -175,20 +177,20 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     bad = np.flatnonzero((dseg < 0) | (dseg > 1))
     rep.add("order", bad + 1, seg, lambda i: f"segment index jumps from {seg[i - 1]} to {seg[i]}")
     if seg[0] != 0 or seg[-1] != n_seg - 1 or np.any(seg < 0) or np.any(seg >= n_seg):
-        rep.violations.append(Violation("order", -1, int(seg[-1]),
+        rep.append(Violation("order", -1, int(seg[-1]),
                                         f"segments must run 0..{n_seg - 1}, got {int(seg.min())}..{int(seg.max())}"))
     bad_t = np.flatnonzero(np.diff(t) <= 0.0)
     rep.add("time", bad_t + 1, seg, lambda i: f"t does not increase ({t[i - 1]} -> {t[i]})")
     if np.linalg.norm(plat[0] - wps[0]) > _WAYPOINT_TOL:
-        rep.violations.append(Violation("waypoint", 0, 0, f"first sample {plat[0].tolist()} is not way-point 0 {wps[0].tolist()}"))
+        rep.append(Violation("waypoint", 0, 0, f"first sample {plat[0].tolist()} is not way-point 0 {wps[0].tolist()}"))
     for i in range(n_seg):
         idx = np.flatnonzero(seg == i)
         if idx.size == 0:
-            rep.violations.append(Violation("waypoint", -1, i, f"segment {i} has no samples: way-point {i + 1} skipped"))
+            rep.append(Violation("waypoint", -1, i, f"segment {i} has no samples: way-point {i + 1} skipped"))
             continue
         last = idx[-1]
         if np.linalg.norm(plat[last] - wps[i + 1]) > _WAYPOINT_TOL:
-            rep.violations.append(Violation(
+            rep.append(Violation(
                 "waypoint", int(last), i,
                 f"segment {i} ends at {np.round(plat[last], 6).tolist()}, not at way-point {i + 1} {wps[i + 1].tolist()}"))
 
@@ -222,7 +224,7 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     else:
         robots = tuple(robots)
         if len(robots) != n_seg:
-            rep.violations.append(Violation("format", -1, -1, f"{len(robots)} robots for {n_seg} segments"))
+            rep.append(Violation("format", -1, -1, f"{len(robots)} robots for {n_seg} segments"))
             return rep
         mu_true = segment_margins(bases, plat, np.clip(seg, 0, n_seg - 1), robots)
         for i in range(n_seg - 1):
@@ -233,7 +235,7 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
                 k = int(idx[-1])
                 m = float(capacity_margin(bases[k], plat[k], robots[i + 1]))
                 if m <= 0.0:
-                    rep.violations.append(Violation(
+                    rep.append(Violation(
                         "mu", k, i + 1, f"µ = {m:.4f} N <= 0 at way-point {i + 1} with the platform mass "
                                         f"{robots[i + 1].platform_mass:g} kg of segment {i + 1}"))
     bad = np.flatnonzero(mu_true <= 0.0)

@@ -223,4 +223,13 @@ def test_a_reports_summary_names_every_kind_of_violation(open_plan):
     short = {**s, "mu": s["mu"][:-1]}                 # a shape that does not match: a format violation
     rep = validate_samples(short, plan.waypoints, CollisionChecker.from_scene(scene))
     assert not rep.ok and all(v.rule == "format" for v in rep.violations)
-    assert "format: 1" in rep.summary()
+    assert "format: 1" in rep.summary() and rep.counts == {"format": 1}
+    # every violation is counted where it is found, the plan-wide ones too: the counts add up to the
+    # violations listed (none is past the per-rule cap here)
+    last = plan.samples.segment == plan.samples.segment.max()
+    cut = {k: np.asarray(v)[~last] for k, v in s.items()}        # the last segment's samples dropped
+    rep = validate_samples(cut, plan.waypoints, CollisionChecker.from_scene(scene))
+    rules = [v.rule for v in rep.violations]
+    assert "waypoint" in rules and "order" in rules
+    assert rep.counts == {r: rules.count(r) for r in set(rules)}
+    assert all(f"{r}: {rules.count(r)}" in rep.summary() for r in set(rules))
