@@ -326,8 +326,9 @@ class MarginOptions:
     segment ended at a placement with little margin: without it the segment would drop to the next
     level; 0 turns it off).
     Once the plan is assembled (the sampling planner and ``auto``), the segment that holds the plan's
-    smallest µ is lifted once more, up to ``bottleneck_lifts`` segments in turn, each lift kept where
-    the plan's smallest µ rises more, as a share, than its cost (see ``lift_bottleneck`` in
+    smallest µ is lifted once more (with the segments within 5 % of it, as one group), up to
+    ``bottleneck_lifts`` segments in turn, each lift kept where the plan's smallest µ rises more, as
+    a share, than its cost (see ``lift_bottleneck`` in
     :func:`mcdpr_ompl.pipeline.plan_scene`'s run); 0 turns it off.
     """
 

@@ -39,7 +39,8 @@
    segment's smallest µ, with its own segment's platform mass; kept only if no segment's smallest µ drops),
    µ recomputed; with a sampling rung (``ompl``, ``auto``), the bottleneck lift: the segment that
    holds the plan's smallest µ has its low stretches planned again above it by the sampling
-   planner's lift (its way-point samples kept), is optimised again and polished by the passes above,
+   planner's lift (its way-point samples kept), is optimised again and polished by the passes above
+   (with the segments whose smallest µ lies within :data:`BOTTLENECK_GAIN` of it, as one group),
    and is kept where the plan's smallest µ rises by more than :data:`BOTTLENECK_GAIN` and by a larger
    share than the plan's cost (``MarginOptions.bottleneck_lifts`` segments in turn at most, within
    :data:`BOTTLENECK_TIME_FACTOR` times ``margin.trial_time_limit``); the validation gate
@@ -525,71 +526,103 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             return nb, npl
         return b, p
 
+    def lift_one(bases, plat, seg, i, level, second, share, r, deadline):
+        """Segment ``i`` of the plan lifted (its stretches below thresholds up to what its end
+        placements allow, at most :data:`BOTTLENECK_ABOVE` x ``second``, planned again), optimised
+        again and polished; ``share`` of the time left. Returns (bases, plat, seg, note), the arrays
+        None where its µ min does not rise above ``level`` (its end points stay), the note too where
+        no threshold lies between its µ min and what it can keep."""
+        from .sampling.planner import LIFT_TIME_FACTOR          # (the rung's planner has loaded it)
+        idx = np.flatnonzero(seg == i)
+        lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1]) + 1       # the start placement's sample .. the end's
+        b, p, m = bases[lo:hi], plat[lo:hi], capacity_margin(bases[lo:hi], plat[lo:hi], robots[i])
+        cur = float(m.min())
+        note = {"mu_before": cur, "kept": False}
+        # the end points stay: the segment cannot keep more than its start and (but the last) its end
+        cap = min(float(m[0]), float(m[-1]) if i < n_seg - 1 else math.inf, BOTTLENECK_ABOVE * second)
+        levels = {t for t in thresholds(rungs[r].options, bound, math.inf) if cur < t < cap}
+        if math.isfinite(cap) and cap > cur:
+            levels.add(cur + BOTTLENECK_SHARE * (cap - cur))
+        if not levels:
+            return None, None, None, None
+        c = used[i]
+        lifter, lo_opts = planner_for(opts.mu_min, c, robots[i], r)
+        # each threshold of the lift within its share of what the stage has left
+        lo_opts = replace(lo_opts, margin=replace(lo_opts.margin, trial_time_limit=min(
+            lo_opts.margin.trial_time_limit, share * (deadline - clock()) / LIFT_TIME_FACTOR)))
+        out = lifter.lift(SegmentTask(i, b[0], wps[i], wps[i + 1], scene_of(robots[i]), lo_opts, clock, None,
+                                      lift_to=tuple(sorted(levels))),
+                          SegmentPlan(Status.SOLVED, b.copy(), p.copy(), m.copy()))
+        note["tries"] = (out.details.get("lift") or {}).get("tries", [])
+        # (the last segment may end at another placement: no segment starts there)
+        if not (float(out.mu.min()) > level and np.array_equal(out.platform[-1], p[-1])
+                and (i == n_seg - 1 or np.array_equal(out.bases[-1], b[-1]))):
+            return None, None, None, note
+        forward = bool(raws[i][5])
+        opt = optimise_segment(out.bases, out.platform, out.mu, ValidityEvaluator(keeper(c, robots[i]), opts.mu_min),
+                               np.random.default_rng([opts.seed, i, 2]), opts.optimise, forward_only=forward)
+        nb, npl = polish(opt.bases, opt.platform, seg[lo], i, c, forward)
+        new_b = _hold_still(np.concatenate([bases[:lo], nb, bases[hi:]]))
+        new_p = np.concatenate([plat[:lo], npl, plat[hi:]])
+        new_s = np.concatenate([seg[:lo], [seg[lo]], np.full(nb.shape[0] - 1, i), seg[hi:]])
+        return new_b, new_p, new_s, note
+
+    def end_cap(bases, plat, seg, i):
+        """The most segment ``i`` of the plan can keep with its end points fixed: µ at its start
+        placement's sample and (but the last) at its end one [N]."""
+        idx = np.flatnonzero(seg == i)
+        lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1])
+        m = capacity_margin(bases[[lo, hi]], plat[[lo, hi]], robots[i])
+        return min(float(m[0]), float(m[1]) if i < n_seg - 1 else math.inf)
+
     def lift_bottleneck(bases, plat, mu, seg, records, r):
         """µ as the objective once more, on the assembled plan: the segment that holds its smallest µ
         is lifted by the sampling rung ``r`` (its stretches below thresholds up to what its end
         placements allow planned again, :meth:`~.sampling.planner.OmplSegmentPlanner.lift`), optimised
-        again (:func:`~.optimise.optimise_segment`) and spliced in; then the next lowest, at most
-        ``margin.bottleneck_lifts`` times, until the lowest one gains nothing (its own samples
-        between the way-points change, its end points never)."""
-        from .sampling.planner import LIFT_TIME_FACTOR          # (the rung's planner has loaded it)
+        again (:func:`~.optimise.optimise_segment`) and spliced in, together with every other segment
+        whose µ min lies within :data:`BOTTLENECK_GAIN` of it (the plan's smallest µ rises only if they
+        all do); then the next lowest, ``margin.bottleneck_lifts`` segments at most, until a lift gains
+        nothing (a segment's own samples between the way-points change, its end points never)."""
         done = set()
         deadline = clock() + BOTTLENECK_TIME_FACTOR * opts.margin.trial_time_limit
-        for _ in range(opts.margin.bottleneck_lifts):
-            left = deadline - clock()
-            if left <= 0.05:
+        while len(done) < opts.margin.bottleneck_lifts:
+            if deadline - clock() <= 0.05:
                 break
             i = int(seg[int(np.argmin(mu))])
-            if i in done or plan_robot[i] != robots[i]:
-                break
-            done.add(i)
+            seg_mu = [float(mu[seg == q].min()) for q in range(n_seg)]
             idx = np.flatnonzero(seg == i)
-            lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1]) + 1       # the start placement's sample .. the end's
-            b, p, m = bases[lo:hi], plat[lo:hi], capacity_margin(bases[lo:hi], plat[lo:hi], robots[i])
-            cur = float(m.min())
-            # the end points stay: the segment cannot keep more than its start and (but the last) its end
-            cap = min(float(m[0]), float(m[-1]) if i < n_seg - 1 else math.inf)
-            # the plan's smallest µ rises to the next lowest segment's at most: a little above it is enough
-            others = [float(mu[seg == q].min()) for q in range(n_seg) if q != i]
-            second = min(others, default=math.inf)
-            if second <= (1.0 + BOTTLENECK_GAIN) * cur:
-                break                 # another segment holds the plan's µ min about as low: no gain here
-            cap = min(cap, BOTTLENECK_ABOVE * second)
-            levels = {t for t in thresholds(rungs[r].options, bound, math.inf) if cur < t < cap}
-            if math.isfinite(cap) and cap > cur:
-                levels.add(cur + BOTTLENECK_SHARE * (cap - cur))
-            if not levels:
-                break
-            c = used[i]
-            lifter, lo_opts = planner_for(opts.mu_min, c, robots[i], r)
-            # each threshold of the lift within what the stage has left
-            lo_opts = replace(lo_opts, margin=replace(lo_opts.margin, trial_time_limit=min(
-                lo_opts.margin.trial_time_limit, left / LIFT_TIME_FACTOR)))
+            lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1]) + 1
+            cur = float(capacity_margin(bases[lo:hi], plat[lo:hi], robots[i]).min())
+            level = (1.0 + BOTTLENECK_GAIN) * cur
+            # the segments that hold the plan's µ min about as low rise together, or the plan's does not
+            group = [i] + sorted((q for q in range(n_seg) if q != i and seg_mu[q] <= level), key=lambda q: seg_mu[q])
+            second = min((seg_mu[q] for q in range(n_seg) if q not in group), default=math.inf)
+            if (len(done) + len(group) > opts.margin.bottleneck_lifts
+                    or any(q in done or plan_robot[q] != robots[q] for q in group)
+                    or any(end_cap(bases, plat, seg, q) <= level for q in group)):
+                break                 # (a segment whose end placements hold no more cannot rise above the level)
+            done.update(group)
             t0 = clock()
-            out = lifter.lift(SegmentTask(i, b[0], wps[i], wps[i + 1], scene_of(robots[i]), lo_opts, clock, None,
-                                          lift_to=tuple(sorted(levels))),
-                              SegmentPlan(Status.SOLVED, b.copy(), p.copy(), m.copy()))
-            note = {"mu_before": cur, "kept": False, "tries": (out.details.get("lift") or {}).get("tries", [])}
-            # kept where the plan's smallest µ rises by BOTTLENECK_GAIN of it at least, and by a larger
-            # share than the plan's cost (the time law's duration and the reversals, path_cost) grows:
-            # a stretch planned again may bring turns and reversals that the passes cannot take out
-            # (the last segment may end at another placement: no segment starts there)
-            gained = (min(float(out.mu.min()), second) > (1.0 + BOTTLENECK_GAIN) * cur
-                      and np.array_equal(out.platform[-1], p[-1])
-                      and (i == n_seg - 1 or np.array_equal(out.bases[-1], b[-1])))
-            if gained:
-                forward = bool(raws[i][5])
-                opt = optimise_segment(out.bases, out.platform, out.mu, ValidityEvaluator(keeper(c, robots[i]),
-                                       opts.mu_min), np.random.default_rng([opts.seed, i, 2]), opts.optimise,
-                                       forward_only=forward)
-                nb, npl = polish(opt.bases, opt.platform, seg[lo], i, c, forward)
-                new_b = _hold_still(np.concatenate([bases[:lo], nb, bases[hi:]]))
-                new_p = np.concatenate([plat[:lo], npl, plat[hi:]])
-                new_s = np.concatenate([seg[:lo], [seg[lo]], np.full(nb.shape[0] - 1, i), seg[hi:]])
+            new_b, new_p, new_s, new_mu, notes = bases, plat, seg, mu, {}
+            for k, q in enumerate(group):
+                new_b, new_p, new_s, note = lift_one(new_b, new_p, new_s, q, level, second, 1.0 / (len(group) - k),
+                                                     r, deadline)
+                if note is not None:
+                    notes[q] = note
+                if new_b is None:
+                    break
                 new_mu = segment_margins(new_b, new_p, new_s, robots)
+            if not notes:
+                break                 # no threshold between the bottleneck's µ and what it can keep
+            gained = new_b is not None
+            if gained:
                 cost, new_cost = path_cost(bases, plat, scene.robot), path_cost(new_b, new_p, scene.robot)
                 mu_gain = float(new_mu.min()) / float(mu.min()) - 1.0
-                note.update(mu_after=float(new_mu[new_s == i].min()), cost_before=cost, cost_after=new_cost)
+                for q in group:
+                    notes[q].update(mu_after=float(new_mu[new_s == q].min()), cost_before=cost, cost_after=new_cost)
+                # kept where the plan's smallest µ rises by BOTTLENECK_GAIN of it at least, and by a larger
+                # share than the plan's cost (the time law's duration and the reversals, path_cost) grows:
+                # a stretch planned again may bring turns and reversals that the passes cannot take out
                 gained = mu_gain >= BOTTLENECK_GAIN and mu_gain > new_cost / cost - 1.0
                 if gained:
                     # the gate's rules on the candidate: a lift never turns a plan into a rejected one
@@ -597,13 +630,19 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                     gained = validate_samples(cand, wps, checker, robots=robots if payload else None).ok
                 if gained:
                     bases, plat, seg, mu = new_b, new_p, new_s, new_mu
-                    note["kept"] = True
+                    for q in group:
+                        notes[q]["kept"] = True
             if opts.timings:
-                note["time_s"] = clock() - t0
+                for q in notes:
+                    notes[q]["time_s"] = clock() - t0
+            if len(group) > 1:
+                for q in notes:
+                    notes[q]["with"] = [g for g in group if g != q]
             records = [replace(q, sample_start=0 if q.index == 0 else int(np.flatnonzero(seg == q.index)[0]),
                                sample_stop=int(np.flatnonzero(seg == q.index)[-1]) + 1,
                                mu_min=float(mu[seg == q.index].min()),
-                               details={**q.details, "bottleneck_lift": note} if q.index == i else q.details)
+                               details={**q.details, "bottleneck_lift": notes[q.index]} if q.index in notes
+                               else q.details)
                        for q in records]
             if not gained:
                 break

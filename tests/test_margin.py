@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mcdpr_ompl import InputError, PlanOptions, load_scene, plan_scene
-from mcdpr_ompl.options import MarginOptions
+from mcdpr_ompl.options import MarginOptions, iteration_bound
 from mcdpr_ompl.pipeline import ladder, raised_options, thresholds
 from mcdpr_ompl.scenes import path
 from oracle import check_plan, oracle_lp_margin
@@ -187,9 +187,9 @@ def test_the_sampling_planner_ends_a_segment_where_the_next_one_can_keep_the_wis
     assert ends[wish] > GOAL_END_MARGIN * wish > ends[0.0]     # ... with it, more than asked for
 
 
-def test_the_plans_lowest_segment_is_lifted_once_assembled(monkeypatch):
-    # every raised try fails and the floor's path comes without the planner's own lift: the plan
-    # keeps its first solution's low µ, unless the assembled plan's lowest segment is lifted
+def _first_solutions_only(monkeypatch):
+    """Every raised try fails and the floor's path comes without the planner's own lift: a plan
+    keeps its first solutions' low µ, unless the assembled plan's lowest segments are lifted."""
     from dataclasses import replace as dc_replace
     from mcdpr_ompl import pipeline
     from mcdpr_ompl.task import SegmentPlan
@@ -211,6 +211,10 @@ def test_the_plans_lowest_segment_is_lifted_once_assembled(monkeypatch):
         return FloorOnly()
 
     monkeypatch.setattr(pipeline, "segment_planner", first_solutions)
+
+
+def test_the_plans_lowest_segment_is_lifted_once_assembled(monkeypatch):
+    _first_solutions_only(monkeypatch)
     scene = load_scene(path("open_floor"))
     plans = {n: plan_scene(scene, PlanOptions(planner="ompl", seed=1, timings=False, margin={"bottleneck_lifts": n}))
              for n in (0, 3)}
@@ -228,6 +232,32 @@ def test_the_plans_lowest_segment_is_lifted_once_assembled(monkeypatch):
     for p in (low, lifted):
         for r in p.segments:
             assert np.allclose(p.samples.platform[r.sample_stop - 1], p.waypoints[r.to], atol=1e-9)
+
+
+def test_segments_about_as_low_as_the_lowest_are_lifted_together(monkeypatch):
+    # the case study's first solutions (seed 2): once the lowest segment is lifted, two segments hold the
+    # plan's µ min within 5 % of each other; lifting one alone gains the plan nothing, the two together do
+    _first_solutions_only(monkeypatch)
+    scene = load_scene(path("paper_fig4"))
+    # (the raised tries on their iterations: no wall-clock cap, the same plans under any load)
+    plans = {n: plan_scene(scene, iteration_bound(PlanOptions(planner="ompl", seed=2, timings=False,
+                                                              margin={"bottleneck_lifts": n})))
+             for n in (1, 3)}
+    one, more = plans[1], plans[3]
+    groups = [r for r in more.segments if "with" in r.details.get("bottleneck_lift", {})]
+    assert len(groups) >= 2 and all(r.details["bottleneck_lift"]["kept"] for r in groups)
+    assert {r.index for r in groups} == {q for r in groups for q in r.details["bottleneck_lift"]["with"]}
+    # before the group's lift its segments lay within 5 % of each other, below the plan's µ min since
+    before = [r.details["bottleneck_lift"]["mu_before"] for r in groups]
+    assert max(before) <= 1.05 * min(before) * (1 + 1e-9) and max(before) < more.stats.mu_min
+    assert all(r.mu_min > 1.05 * min(before) for r in groups)
+    # one lift (the first, lowest segment) left the plan at the pair's µ; the group's lift raised it more
+    assert more.stats.mu_min > 1.05 * one.stats.mu_min
+    assert one.stats.mu_min <= max(before) * (1 + 1e-9)
+    lp = [oracle_lp_margin(p.samples.bases[k:k + 1], p.samples.platform[k:k + 1], p.robot)[0]
+          for p in (one, more) for k in [int(np.argmin(p.samples.mu))]]
+    assert lp[1] > 1.05 * lp[0]
+    assert check_plan(more, scene) == []
 
 
 def test_the_bottleneck_lift_is_an_option():
