@@ -41,7 +41,7 @@
    holds the plan's smallest µ has its low stretches planned again above it by the sampling
    planner's lift (its way-point samples kept), is optimised again and polished by the passes above
    (with the segments whose smallest µ lies within :data:`BOTTLENECK_GAIN` of it, as one group),
-   and is kept where the plan's smallest µ rises by more than :data:`BOTTLENECK_GAIN` and by a larger
+   and is kept where the plan's smallest µ rises by :data:`BOTTLENECK_GAIN` or more and by a larger
    share than the plan's cost (``MarginOptions.bottleneck_lifts`` segments in turn at most, within
    :data:`BOTTLENECK_TIME_FACTOR` times ``margin.trial_time_limit``); the validation gate
    (:mod:`.validation`); a plan that fails it is never returned;
@@ -529,7 +529,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     def lift_one(bases, plat, seg, i, level, second, share, r, deadline):
         """Segment ``i`` of the plan lifted (its stretches below thresholds up to what its end
         placements allow, at most :data:`BOTTLENECK_ABOVE` x ``second``, planned again), optimised
-        again and polished; ``share`` of the time left. Returns (bases, plat, seg, note), the arrays
+        again and polished; each threshold of the lift within ``share`` of the stage's time left
+        (a soft budget: the optimisation and the passes are not timed). Returns (bases, plat, seg, note), the arrays
         None where its µ min does not rise above ``level`` (its end points stay), the note too where
         no threshold lies between its µ min and what it can keep."""
         from .sampling.planner import LIFT_TIME_FACTOR          # (the rung's planner has loaded it)
@@ -605,6 +606,9 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             t0 = clock()
             new_b, new_p, new_s, new_mu, notes = bases, plat, seg, mu, {}
             for k, q in enumerate(group):
+                if deadline - clock() <= 0.05:
+                    new_b = None      # the stage's time is up: the group fails, the plan stays
+                    break
                 new_b, new_p, new_s, note = lift_one(new_b, new_p, new_s, q, level, second, 1.0 / (len(group) - k),
                                                      r, deadline)
                 if note is not None:
@@ -676,7 +680,6 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 tasks=tuple(w.task for w in scene.waypoints), bounds=np.asarray(scene.bounds, dtype=np.float64),
                 obstacles=tuple(Obstacle(o.name, tuple(o.center), o.radius, o.height) for o in scene.obstacles),
                 samples=samples, segments=tuple(records), stats=stats)
-
 
 
 def _shortcut_rounds(bases, plat, seg, base_ev, seg_ev, robot, floor, fixed, opts: PlanOptions, rng, *,

@@ -49,7 +49,8 @@ class Violation:
 @dataclass
 class ValidationReport:
     """Result of :func:`validate_samples`: ``ok``, the violations, first ones first (capped per rule),
-    and ``counts``, every violation's rule counted (also those past the cap)."""
+    and ``counts``, every violation's rule counted (also those past the cap). Violations come in
+    through :meth:`add` (per sample) and :meth:`append` (plan-wide), which keep the counts."""
 
     violations: list[Violation] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
@@ -158,8 +159,8 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
                  and t.shape == (T,) and T >= 2 and wps.ndim == 2 and wps.shape[1] == 3 and wps.shape[0] >= 2)
     if not shapes_ok:
         rep.append(Violation("format", -1, -1,
-                                        f"inconsistent shapes: bases {bases.shape}, platform {plat.shape}, mu {mu.shape}, "
-                                        f"segment {seg.shape}, t {t.shape}, waypoints {wps.shape}"))
+                             f"inconsistent shapes: bases {bases.shape}, platform {plat.shape}, mu {mu.shape}, "
+                             f"segment {seg.shape}, t {t.shape}, waypoints {wps.shape}"))
         return rep
     finite = np.isfinite(bases).all(axis=(1, 2)) & np.isfinite(plat).all(axis=1) & np.isfinite(mu) & np.isfinite(t)
     if not finite.all():
@@ -178,7 +179,7 @@ def validate_samples(samples: dict, waypoints: np.ndarray, checker: CollisionChe
     rep.add("order", bad + 1, seg, lambda i: f"segment index jumps from {seg[i - 1]} to {seg[i]}")
     if seg[0] != 0 or seg[-1] != n_seg - 1 or np.any(seg < 0) or np.any(seg >= n_seg):
         rep.append(Violation("order", -1, int(seg[-1]),
-                                        f"segments must run 0..{n_seg - 1}, got {int(seg.min())}..{int(seg.max())}"))
+                             f"segments must run 0..{n_seg - 1}, got {int(seg.min())}..{int(seg.max())}"))
     bad_t = np.flatnonzero(np.diff(t) <= 0.0)
     rep.add("time", bad_t + 1, seg, lambda i: f"t does not increase ({t[i - 1]} -> {t[i]})")
     if np.linalg.norm(plat[0] - wps[0]) > _WAYPOINT_TOL:

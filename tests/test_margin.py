@@ -3,6 +3,7 @@ scene's µ bound first, the user's --mu-min last; --first-solution keeps the fir
 
 from __future__ import annotations
 
+import time
 
 import numpy as np
 import pytest
@@ -258,6 +259,37 @@ def test_segments_about_as_low_as_the_lowest_are_lifted_together(monkeypatch):
           for p in (one, more) for k in [int(np.argmin(p.samples.mu))]]
     assert lp[1] > 1.05 * lp[0]
     assert check_plan(more, scene) == []
+
+
+def test_a_group_whose_time_runs_out_leaves_the_plan_as_it_was(monkeypatch):
+    # the same case, with the stage's clock jumping past its deadline while the group's first member is
+    # optimised (as a slow machine may): the group is given up, the plan is the one lift's
+    import sys
+    import types
+    from mcdpr_ompl import pipeline
+    _first_solutions_only(monkeypatch)
+    scene = load_scene(path("paper_fig4"))
+    options = {n: iteration_bound(PlanOptions(planner="ompl", seed=2, timings=False, margin={"bottleneck_lifts": n}))
+               for n in (1, 3)}
+    one = plan_scene(scene, options[1])
+    offset, lifts = [0.0], []
+    monkeypatch.setattr(pipeline, "time", types.SimpleNamespace(perf_counter=lambda: time.perf_counter() + offset[0]))
+    real = pipeline.optimise_segment
+
+    def optimise(*args, **kw):
+        if sys._getframe(1).f_code.co_name == "lift_one":
+            lifts.append(1)
+            if len(lifts) == 2:           # the first lift is the lowest segment's alone, the second a group's
+                offset[0] += 1e4
+        return real(*args, **kw)
+    monkeypatch.setattr(pipeline, "optimise_segment", optimise)
+    late = plan_scene(scene, options[3])
+    assert len(lifts) == 2                # the group's second member was not lifted
+    notes = [r.details["bottleneck_lift"] for r in late.segments if "with" in r.details.get("bottleneck_lift", {})]
+    assert len(notes) == 1 and not notes[0]["kept"]
+    for k in ("bases", "platform", "mu", "segment"):
+        assert np.array_equal(getattr(late.samples, k), getattr(one.samples, k))
+    assert check_plan(late, scene) == []
 
 
 def test_the_bottleneck_lift_is_an_option():
