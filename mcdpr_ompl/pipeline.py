@@ -530,9 +530,9 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         """Segment ``i`` of the plan lifted (its stretches below thresholds up to what its end
         placements allow, at most :data:`BOTTLENECK_ABOVE` x ``second``, planned again), optimised
         again and polished; each threshold of the lift within ``share`` of the stage's time left
-        (a soft budget: the optimisation and the passes are not timed). Returns (bases, plat, seg, note), the arrays
-        None where its µ min does not rise above ``level`` (its end points stay), the note too where
-        no threshold lies between its µ min and what it can keep."""
+        (a soft budget: the optimisation and the passes are not timed). Returns (bases, plat, seg,
+        note), the arrays None where its µ min does not rise above ``level`` (its end points stay),
+        the note too where no threshold lies between its µ min and what it can keep."""
         from .sampling.planner import LIFT_TIME_FACTOR          # (the rung's planner has loaded it)
         idx = np.flatnonzero(seg == i)
         lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1]) + 1       # the start placement's sample .. the end's
