@@ -534,13 +534,11 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         note), the arrays None where its µ min does not rise above ``level`` (its end points stay),
         the note too where no threshold lies between its µ min and what it can keep."""
         from .sampling.planner import LIFT_TIME_FACTOR          # (the rung's planner has loaded it)
-        idx = np.flatnonzero(seg == i)
-        lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1]) + 1       # the start placement's sample .. the end's
-        b, p, m = bases[lo:hi], plat[lo:hi], capacity_margin(bases[lo:hi], plat[lo:hi], robots[i])
+        lo, hi, m = span(bases, plat, seg, i)
+        b, p = bases[lo:hi], plat[lo:hi]
         cur = float(m.min())
         note = {"mu_before": cur, "kept": False}
-        # the end points stay: the segment cannot keep more than its start and (but the last) its end
-        cap = min(float(m[0]), float(m[-1]) if i < n_seg - 1 else math.inf, BOTTLENECK_ABOVE * second)
+        cap = min(end_cap(m, i), BOTTLENECK_ABOVE * second)
         levels = {t for t in thresholds(rungs[r].options, bound, math.inf) if cur < t < cap}
         if math.isfinite(cap) and cap > cur:
             levels.add(cur + BOTTLENECK_SHARE * (cap - cur))
@@ -568,13 +566,17 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         new_s = np.concatenate([seg[:lo], [seg[lo]], np.full(nb.shape[0] - 1, i), seg[hi:]])
         return new_b, new_p, new_s, note
 
-    def end_cap(bases, plat, seg, i):
-        """The most segment ``i`` of the plan can keep with its end points fixed: µ at its start
-        placement's sample and (but the last) at its end one [N]."""
+    def span(bases, plat, seg, i):
+        """Segment ``i`` of the plan: (lo, hi, m), its samples ``bases[lo:hi]`` from its start
+        placement's (the previous segment's last) to its end placement's, and µ there (hi - lo,) [N]."""
         idx = np.flatnonzero(seg == i)
-        lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1])
-        m = capacity_margin(bases[[lo, hi]], plat[[lo, hi]], robots[i])
-        return min(float(m[0]), float(m[1]) if i < n_seg - 1 else math.inf)
+        lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1]) + 1
+        return lo, hi, capacity_margin(bases[lo:hi], plat[lo:hi], robots[i])
+
+    def end_cap(m, i):
+        """The most segment ``i`` (µ ``m`` along its :func:`span`) can keep with its end points fixed:
+        µ at its start placement and (but the last segment's) at its end placement [N]."""
+        return min(float(m[0]), float(m[-1]) if i < n_seg - 1 else math.inf)
 
     def lift_bottleneck(bases, plat, mu, seg, records, r):
         """µ as the objective once more, on the assembled plan: the segment that holds its smallest µ
@@ -591,16 +593,14 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 break
             i = int(seg[int(np.argmin(mu))])
             seg_mu = [float(mu[seg == q].min()) for q in range(n_seg)]
-            idx = np.flatnonzero(seg == i)
-            lo, hi = max(int(idx[0]) - 1, 0), int(idx[-1]) + 1
-            cur = float(capacity_margin(bases[lo:hi], plat[lo:hi], robots[i]).min())
+            cur = float(span(bases, plat, seg, i)[2].min())
             level = (1.0 + BOTTLENECK_GAIN) * cur
             # the segments that hold the plan's µ min about as low rise together, or the plan's does not
             group = [i] + sorted((q for q in range(n_seg) if q != i and seg_mu[q] <= level), key=lambda q: seg_mu[q])
             second = min((seg_mu[q] for q in range(n_seg) if q not in group), default=math.inf)
             if (len(done) + len(group) > opts.margin.bottleneck_lifts
                     or any(q in done or plan_robot[q] != robots[q] for q in group)
-                    or any(end_cap(bases, plat, seg, q) <= level for q in group)):
+                    or any(end_cap(span(bases, plat, seg, q)[2], q) <= level for q in group)):
                 break                 # (a segment whose end placements hold no more cannot rise above the level)
             done.update(group)
             t0 = clock()
