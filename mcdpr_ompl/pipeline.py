@@ -371,7 +371,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                             lambda done, total, what, tau=tau, c=c: report(
                                 done, total, f"µ > {tau:.2f} N" + (f", clearance {c:g} m" if c else "") + f": {what}"))
                     out = p.plan(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), o, clock, step,
-                                             end_mu=end_mu, lift_to=tuple(missed), last_resort=tau == opts.mu_min))
+                                             end_mu=end_mu, lift_to=tuple(missed), last_resort=tau == opts.mu_min,
+                                             final=i == n_seg - 1))
                     if out.solved:
                         break
                     missed.append(tau)
@@ -406,7 +407,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 t0 = clock()
                 lifter, lo = planner_for(opts.mu_min, c, rob, r + 1)
                 out = lifter.lift(SegmentTask(i, cur, wps[i], wps[i + 1], scene_of(rob), lo, clock, report,
-                                              end_mu=end_mu, lift_to=tuple(above)), out)
+                                              end_mu=end_mu, lift_to=tuple(above), final=i == n_seg - 1), out)
                 trials.append({"rung": rungs[r + 1].name, "lift_of": rung.name, "clearance": c,
                                "mu_before": mu_was, "mu_after": float(out.mu.min()),
                                **({"time_s": clock() - t0} if opts.timings else {})})
@@ -550,7 +551,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         lo_opts = replace(lo_opts, margin=replace(lo_opts.margin, trial_time_limit=min(
             lo_opts.margin.trial_time_limit, share * (deadline - clock()) / LIFT_TIME_FACTOR)))
         out = lifter.lift(SegmentTask(i, b[0], wps[i], wps[i + 1], scene_of(robots[i]), lo_opts, clock, None,
-                                      lift_to=tuple(sorted(levels))),
+                                      lift_to=tuple(sorted(levels)), final=i == n_seg - 1),
                           SegmentPlan(Status.SOLVED, b.copy(), p.copy(), m.copy()))
         note["tries"] = (out.details.get("lift") or {}).get("tries", [])
         # (the last segment may end at another placement: no segment starts there)

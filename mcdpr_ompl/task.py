@@ -64,6 +64,8 @@ class SegmentTask:
         planner may spend more there to find a path at all (the greedy planner's routed attempt).
     goal_label : what messages call ``p_to`` ("" : ``"way-point i+1"``; the legs of the greedy
         planner's routed attempt end at via points).
+    final : no segment starts where this one ends (the plan's last): where a planner chooses the
+        end placement anew, only this segment's µ depends on it.
     """
 
     index: int
@@ -78,6 +80,7 @@ class SegmentTask:
     lift_to: tuple = ()
     last_resort: bool = True
     goal_label: str = ""
+    final: bool = False
 
     def step(self, done: int, total: int, what: str) -> None:
         """Report progress inside the segment (nothing without a ``report`` callback)."""

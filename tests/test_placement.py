@@ -209,3 +209,35 @@ def test_large_bases_get_a_search_ring_that_fits_them():
     hc = CollisionChecker.from_scene(huge)
     bases, mu, _ = search_placement(hc, huge.waypoint_array[0], np.random.default_rng(0))
     assert bases is None and mu == -math.inf
+
+
+def test_the_lifts_new_end_placements_come_from_the_pooled_search_where_random_ones_find_none():
+    """Where the lift plans the plan's last stretch again with a new end placement (random scene 401's
+    place on a table by the wall: four random bases are rarely free at once there), the placements
+    come from the pooled search: every one valid at the lift's threshold (brute-force cable check, LP
+    oracle), where the random search finds none. Before, the lift's pool was empty there and its
+    sampling plan kept 0.11 N at that place (2 % of the scene's bound). An inner segment's end (the
+    next one's start) keeps the random search alone."""
+    from mcdpr_ompl.evaluator import ValidityEvaluator
+    from mcdpr_ompl.placement import pooled_placements
+    from mcdpr_ompl.random_scene import generate
+    from mcdpr_ompl.scene import parse_scene
+    from mcdpr_ompl.sampling.planner import _end_placements
+    from mcdpr_ompl.statics import capacity_margin
+    scene = parse_scene(generate(401, 4, 3))
+    checker = CollisionChecker.from_scene(scene)
+    p = scene.waypoint_array[2]
+    _, pooled_mu = pooled_placements(checker, p, np.random.default_rng(0), mu_min=0.0)
+    tau = 0.5 * float(pooled_mu[0])
+    at_tau = ValidityEvaluator(checker, tau)
+    assert valid_placements(checker, p, np.random.default_rng(1), n=2000, mu_min=tau, aim=True)[0].shape[0] == 0
+    near = np.array([[p[0] + 1.0, p[1], 0.0], [p[0], p[1] + 1.0, 0.0], [p[0] - 1.0, p[1], 0.0], [p[0], p[1] - 1.0, 0.0]])
+    assert _end_placements(at_tau, p, near, np.random.default_rng(1), 20).shape[0] == 0    # an inner segment's
+    found = _end_placements(at_tau, p, near, np.random.default_rng(1), 20, pooled=True)       # the plan's last
+    assert found.shape[0] >= 1 and found.shape[1:] == (4, 3)
+    pp = np.broadcast_to(p, (found.shape[0], 3))
+    assert (checker.violations(found, pp) == 0).all()
+    assert (capacity_margin(found, pp, scene.robot) > tau).all()
+    assert (oracle_lp_margin(found, pp, scene.robot) > 0).all()
+    assert not cable_hits(found, pp, [(*o.center, o.radius, o.height) for o in scene.obstacles],
+                          scene.robot.exit_height, 400).any()

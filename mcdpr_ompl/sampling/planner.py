@@ -176,7 +176,8 @@ class OmplSegmentPlanner:
             at_tau = ValidityEvaluator(strict.checker, tau)
             deadline = clock() + LIFT_TIME_FACTOR * m.trial_time_limit
             new_b, new_p = _lifted(b, plat, mu, at_tau, robot, quick, deadline, clock, self.checker.bounds,
-                                   seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1))
+                                   seed=(int(opts.seed) + 1000 * task.index + 7919 * (j + 1)) % (2**32 - 1),
+                                   pooled=task.final)
             why = None
             if new_b is not None:
                 new_mu = capacity_margin(new_b, new_p, robot)
@@ -388,9 +389,11 @@ def platform_z_range(zs, exit_height: float, *, below: float, above: float) -> t
     return lo, hi
 
 
-def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline, clock, floor_bounds, *, seed):
+def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline, clock, floor_bounds, *, seed,
+            pooled=False):
     """``bases`` (K, 4, 3), ``plat`` (K, 3) with every stretch of µ <= τ (``at_tau.mu_min``) planned
-    again at µ > τ (see :meth:`OmplSegmentPlanner._lift`) -> (bases, platform), or (None, reason)."""
+    again at µ > τ (see :meth:`OmplSegmentPlanner._lift`) -> (bases, platform), or (None, reason).
+    ``pooled``: a new end placement may come from the pooled search (:func:`_end_placements`)."""
     tau = at_tau.mu_min
     k_last = bases.shape[0] - 1
     ok = at_tau.valid(bases, plat)
@@ -428,7 +431,7 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
                 z_range=platform_z_range(zs, robot.exit_height, below=0.2, above=0.2),
                 valid_batch=at_tau.valid, mu_batch=at_tau.mu,
                 goal_bases_sampler=(lambda g, n, goal=goal: goal[None]) if not free_end else
-                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n)),
+                (lambda g, n, near=bases[a]: _end_placements(at_tau, plat[-1], near, g, n, pooled=pooled)),
                 base_margin=options.base_box or None)
             res = plan_segment(problem, options, seed=(seed + 31 * n_pieces) % (2**32 - 1), mu_min=tau,
                                time_limit=left)
@@ -462,13 +465,19 @@ def _lifted(bases, plat, mu, at_tau: ValidityEvaluator, robot, options, deadline
     return np.concatenate(parts_b), np.concatenate(parts_p)
 
 
-def _end_placements(at_tau: ValidityEvaluator, p, near, rng, n):
+def _end_placements(at_tau: ValidityEvaluator, p, near, rng, n, *, pooled=False):
     """Placements for the segment's last platform position ``p`` (3,) valid at the lift's threshold
-    (the best few raised by a short greedy climb), slots matched to ``near`` (4, 3), the least base
-    travel first -> (<= n, 4, 3). (Preferring the next segment's wish here, µ >= 1.25 end_mu, was
+    (random ones; with ``pooled``, where none is free, the pooled search's, as for the goal pool; the
+    best few raised by a short greedy climb), slots matched to ``near`` (4, 3), the least base travel
+    first -> (<= n, 4, 3). ``pooled`` is for the plan's last segment (``SegmentTask.final``): the
+    pooled search's placements, bases free one by one and combined per sector, made a poorer start
+    for the next segment (pick_and_carry seed 2: 53 -> 40 % of the bound; seed 3: 52 -> 62 %). (Preferring the next segment's wish here, µ >= 1.25 end_mu, was
     measured: far placements that the stretch then fails to reach; custom_robot seeds 1 and 3 kept
     12 and 11 % of the bound instead of 26 and 24 %.)"""
     found, mu = valid_placements(at_tau.checker, p, rng, n=max(2000, 100 * n), mu_min=at_tau.mu_min, aim=True)
+    if found.shape[0] == 0 and pooled:
+        # clutter where four random bases are rarely free at once: the pooled search, as the goal pool's
+        found, mu = pooled_placements(at_tau.checker, p, rng, mu_min=at_tau.mu_min)
     found, mu = _climbed(at_tau.checker, p, found, mu)
     found, moved = match_slots(found, near)
     return found[np.argsort(moved, kind="stable")[:n]]
