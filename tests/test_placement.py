@@ -231,7 +231,8 @@ def test_the_lifts_new_end_placements_come_from_the_pooled_search_where_random_o
     tau = 0.5 * float(pooled_mu[0])
     at_tau = ValidityEvaluator(checker, tau)
     assert valid_placements(checker, p, np.random.default_rng(1), n=2000, mu_min=tau, aim=True)[0].shape[0] == 0
-    near = np.array([[p[0] + 1.0, p[1], 0.0], [p[0], p[1] + 1.0, 0.0], [p[0] - 1.0, p[1], 0.0], [p[0], p[1] - 1.0, 0.0]])
+    near = np.array([[p[0] + 1.0, p[1], 0.0], [p[0], p[1] + 1.0, 0.0],
+                     [p[0] - 1.0, p[1], 0.0], [p[0], p[1] - 1.0, 0.0]])
     assert _end_placements(at_tau, p, near, np.random.default_rng(1), 20).shape[0] == 0    # an inner segment's
     found = _end_placements(at_tau, p, near, np.random.default_rng(1), 20, pooled=True)       # the plan's last
     assert found.shape[0] >= 1 and found.shape[1:] == (4, 3)

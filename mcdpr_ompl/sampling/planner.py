@@ -469,11 +469,12 @@ def _end_placements(at_tau: ValidityEvaluator, p, near, rng, n, *, pooled=False)
     """Placements for the segment's last platform position ``p`` (3,) valid at the lift's threshold
     (random ones; with ``pooled``, where none is free, the pooled search's, as for the goal pool; the
     best few raised by a short greedy climb), slots matched to ``near`` (4, 3), the least base travel
-    first -> (<= n, 4, 3). ``pooled`` is for the plan's last segment (``SegmentTask.final``): the
-    pooled search's placements, bases free one by one and combined per sector, made a poorer start
-    for the next segment (pick_and_carry seed 2: 53 -> 40 % of the bound; seed 3: 52 -> 62 %). (Preferring the next segment's wish here, µ >= 1.25 end_mu, was
-    measured: far placements that the stretch then fails to reach; custom_robot seeds 1 and 3 kept
-    12 and 11 % of the bound instead of 26 and 24 %.)"""
+    first -> (<= n, 4, 3). ``pooled`` is for the plan's last segment (``SegmentTask.final``): at an
+    inner segment's end, the next segment's start, the pooled search's placements (bases free one by
+    one, combined per sector) changed the next segment both ways (measured for every segment:
+    pick_and_carry seed 2 53 -> 40 % of the bound, seed 3 52 -> 62 %). (Preferring the next
+    segment's wish here, µ >= 1.25 end_mu, was measured: far placements that the stretch then fails
+    to reach; custom_robot seeds 1 and 3 kept 12 and 11 % of the bound instead of 26 and 24 %.)"""
     found, mu = valid_placements(at_tau.checker, p, rng, n=max(2000, 100 * n), mu_min=at_tau.mu_min, aim=True)
     if found.shape[0] == 0 and pooled:
         # clutter where four random bases are rarely free at once: the pooled search, as the goal pool's
