@@ -186,7 +186,7 @@ class GreedySegmentPlanner:
                 return SegmentPlan.failed(f"{head} crosses {', '.join(wall)}, taller than the cable exits",
                                           "a leg of the route crosses a tall obstacle")
             leg = self._straight(replace(task, start_bases=cur, p_from=pts[k], p_to=pts[k + 1], options=opts,
-                                         end_mu=task.end_mu if last else 0.0,
+                                         end_mu=task.end_mu if last else 0.0, final=task.final and last,
                                          goal_label=task.goal_label if last else f"via point {k + 1}"), ev,
                                  what=f"routed leg {k + 1} of {len(pts) - 1} (µ > {tau:.2f} N), attempt")
             if not leg.solved:

@@ -586,7 +586,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         again (:func:`~.optimise.optimise_segment`) and spliced in, together with every other segment
         whose µ min lies within :data:`BOTTLENECK_GAIN` of it (the plan's smallest µ rises only if they
         all do); then the next lowest, ``margin.bottleneck_lifts`` segments at most, until a lift gains
-        nothing (a segment's own samples between the way-points change, its end points never)."""
+        nothing (a segment's own samples between the way-points change, its end points never but the
+        last segment's end placement)."""
         done = set()
         deadline = clock() + BOTTLENECK_TIME_FACTOR * opts.margin.trial_time_limit
         while len(done) < opts.margin.bottleneck_lifts:

@@ -377,6 +377,43 @@ def test_the_lift_plans_the_low_stretch_of_a_solved_segment_again_above_the_thre
     assert "lift" not in kept.details and np.array_equal(kept.platform, plat)
 
 
+def test_only_the_plans_last_segment_is_planned_and_lifted_as_final(tmp_path, monkeypatch, intercept_segment_plans):
+    """SegmentTask.final (a new end placement there may come from the pooled search) reaches the
+    sampling planner for the plan's last segment only, in its tries and in its lift (the lift's
+    ``pooled``)."""
+    import time
+    from mcdpr_ompl.sampling import planner as planner_module
+    from mcdpr_ompl.sampling.planner import OmplSegmentPlanner
+    from mcdpr_ompl.task import SegmentPlan, SegmentTask, Status
+    scene = load_scene(SCENES / "open_floor.toml")
+    seen, pooled, real_lifted = [], [], planner_module._lifted
+
+    def lifted_spy(*args, **kw):
+        pooled.append(kw.get("pooled"))
+        return real_lifted(*args, **kw)
+    monkeypatch.setattr(planner_module, "_lifted", lifted_spy)
+    intercept_segment_plans(lambda task: seen.append((task.index, task.final)))
+    plan_scene(scene, PlanOptions.from_scene(scene, planner="ompl", seed=1, timings=False,
+                                             ompl={"iterations": 3000}))
+    n = len(scene.waypoints) - 1
+    assert {i for i, _ in seen} == set(range(n)) and n >= 2
+    assert {i for i, final in seen if final} == {n - 1}
+    # the lift hands task.final on as pooled, both ways
+    p0, p1 = np.array([2.8, 3.0, 0.8]), np.array([3.2, 3.0, 0.8])
+    two = _two_waypoint_scene(tmp_path, p0, p1, SQUARE_START)
+    opts = PlanOptions(planner="ompl", seed=3, timings=False, ompl={"iterations": 300})
+    planner = OmplSegmentPlanner(two, opts, CollisionChecker.from_scene(two))
+    plat = p0 + np.linspace(0.0, 1.0, 40)[:, None] * (p1 - p0)
+    bases = np.repeat(np.asarray(SQUARE_START)[None], plat.shape[0], axis=0)
+    mu = capacity_margin(bases, plat, two.robot)
+    pooled.clear()
+    for final in (True, False):
+        task = SegmentTask(0, bases[0], p0, p1, two, opts, time.perf_counter, lift_to=(float(mu.min()) + 0.5,),
+                           final=final)
+        planner.lift(task, SegmentPlan(Status.SOLVED, bases.copy(), plat.copy(), mu.copy()))
+    assert pooled[:1] == [True] and pooled[-1] is False and set(pooled) == {True, False}
+
+
 def test_the_lift_tries_a_failed_threshold_again_once_the_path_has_risen_towards_it(tmp_path, monkeypatch):
     """A threshold that failed from a low path (here: a stretch planner out of time at 4 N) is tried once
     more after the bisection below it raised the path at least half-way to it: fewer, shorter stretches
