@@ -18,7 +18,8 @@
    one that finds no such placement fails at once;
 4. one :class:`~mcdpr_ompl.task.SegmentTask` per way-point pair, from where the bases stopped,
    with the clearance (``opts.clearance``; a preferred one dropped where the segment cannot keep
-   it) and µ as the objective: the segment is tried with the validity threshold raised to fractions
+   it; where the segment before it dropped it and ended within it, its bases first move on to a
+   nearby placement that keeps it, :func:`~.placement.clear_placement`) and µ as the objective: the segment is tried with the validity threshold raised to fractions
    of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last, by each rung of the ladder in
    turn; a segment that fails at ``mu_min`` on every rung raises :class:`~mcdpr_ompl.errors.PlanningFailed`
    naming it, the reason and a diagnosis, with the run so far (``partial``, ``success`` False);
@@ -31,8 +32,8 @@
    (``OptimiseOptions.plan_floor``) and kept where that is faster;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse,
    adjacent in-place turns merged across segment ends, small turns between drives spread into
-   arcs (:func:`~.optimise.relax_headings`; with a payload segment by segment,
-   :func:`~.optimise.relax_headings_by_segment`), one base at a time shortcut
+   arcs (:func:`~.optimise.relax_headings`; with a payload, or where the segments' clearances
+   differ, segment by segment, :func:`~.optimise.relax_headings_by_segment`, each with its own), one base at a time shortcut
    (:func:`~.optimise.base_shortcuts`), the platform shortcut alone
    (:func:`~.optimise.platform_shortcuts`), stretches whose components move together
    (:func:`~.optimise.coordinated_shortcuts`) in rounds (each changed sample above its own
@@ -65,10 +66,11 @@ from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
-from .optimise import (base_shortcuts, coordinated_shortcuts, optimise_segment, path_cost, platform_shortcuts,
-                       relax_headings, relax_headings_by_segment)
+from .optimise import (base_shortcut, base_shortcuts, coordinated_shortcuts, optimise_segment, path_cost,
+                       platform_shortcuts, relax_headings, relax_headings_by_segment)
 from .options import MAX_SEED, PlanOptions
-from .placement import payload_margins, reach_margins, search_placement, waypoint_placements, with_payloads
+from .placement import (clear_placement, payload_margins, reach_margins, search_placement, waypoint_placements,
+                        with_payloads)
 from .plan import Obstacle, Plan, PlanStats, Samples, SegmentRecord
 from .robot import Robot
 from .scene import Scene, check_scene, load_scene
@@ -99,6 +101,12 @@ BOTTLENECK_GAIN = 0.05
 
 #: ``progress(event)``, called with a :class:`~mcdpr_ompl.task.ProgressEvent` as the run goes.
 Progress = Callable[[ProgressEvent], None]
+
+
+#: The share of the previous segment's smallest µ that the move to a placement with the preferred
+#: clearance keeps (pipeline's ``clear_start``): where that segment's smallest µ is at its end (the
+#: placement the next segment starts from, which caps the next one's µ anyway), any move loses a little.
+CLEAR_MU_SHARE = 0.97
 
 
 def plan_scene(scene: Scene | str | PathLike, opts: PlanOptions | None = None, *,
@@ -315,9 +323,59 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     plan_robot, starts, sizes = list(robots), [], []
     raws = []                         # per segment: the planner's output before the post-optimisation, c, robot,
     #                                   forward only (a sampling rung with the dubins model)
+    def clear_start(i, cur):
+        """Where segment i - 1 was planned with a smaller clearance than the preferred one and ended within
+        the preferred one, its bases move on, the platform held at way-point i, to a nearby placement
+        that keeps it (:func:`~.placement.clear_placement`), where segment i's own clearance then allows:
+        without it the smaller clearance would pass from segment to segment. The move is appended to
+        segment i - 1 (valid with its clearance, µ above :data:`CLEAR_MU_SHARE` of its smallest, driven as
+        its own model drives: forward only for the ``dubins`` one). Returns the bases segment i starts
+        from."""
+        c_prev, c = used[-1], levels[0]
+        if (payload or c <= c_prev or not keeper(c).violations(cur, wps[i])
+                or within_clearance(scene, wps[i], c) or within_clearance(scene, wps[i + 1], c)):
+            return cur
+        prev = records[-1]
+        floor = max(opts.mu_min, CLEAR_MU_SHARE * prev.mu_min)
+        new, mu_new = clear_placement(keeper(c), wps[i], cur, np.random.default_rng([opts.seed, i, 47]),
+                                      above=floor)
+        if new is None:
+            return cur
+        forward = raws[-1][5]
+        for k in range(2, 200):
+            path = np.repeat(cur[None], k + 1, axis=0)
+            path[-1] = new
+            for j in np.flatnonzero(np.any(cur != new, axis=1)):
+                leg = base_shortcut(path, int(j), 0, k, forward_only=forward)
+                if leg is None:
+                    break
+                path[:, j] = leg
+            else:
+                break
+        else:
+            return cur
+        plat = np.repeat(wps[i][None], k + 1, axis=0)
+        mu = capacity_margin(path, plat, robots[i - 1])
+        if not ValidityEvaluator(keeper(c_prev), floor).path_ok(path, plat, mu):
+            return cur
+        nonlocal n_before
+        parts_b[-1] = np.concatenate([parts_b[-1], path[1:]])
+        parts_p[-1] = np.concatenate([parts_p[-1], plat[1:]])
+        parts_seg[-1] = np.concatenate([parts_seg[-1], np.full(k, i - 1)])
+        rb, rp, rmu, *rest = raws[-1]
+        raws[-1] = (np.concatenate([rb, path[1:]]), np.concatenate([rp, plat[1:]]), np.concatenate([rmu, mu[1:]]),
+                    *rest)
+        sizes[-1] += k
+        n_before += k
+        records[-1] = replace(prev, sample_stop=prev.sample_stop + k, mu_min=min(prev.mu_min, float(mu.min())),
+                              details={**(prev.details or {}), "cleared": {"clearance": c, "samples": k, "mu": mu_new}})
+        return new
+
     i = 0
     while i < n_seg:
         tell("segment", i)
+        if i > 0:
+            cur = clear_start(i, cur)
         report = (lambda done, total, what, i=i: tell("step", i, done=done, total=total, what=what)) if progress else None
         trials = []
         rob = plan_robot[i]
@@ -475,8 +533,13 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         seg_floor = np.full(int(seg.max()) + 1, np.inf)
         np.minimum.at(seg_floor, seg, mu)
         forward = np.array([bool(raw[5]) for raw in raws])              # per segment: the dubins model's
-        seg_ev = [ValidityEvaluator(keeper(min(used), r), opts.mu_min) for r in robots]
-        if not payload:
+        # where segments were planned with different clearances (a preferred one dropped where it could
+        # not be kept), each keeps its own: the passes then go segment by segment, as with a payload
+        mixed = len(set(used)) > 1
+        by_segment = payload or mixed
+        seg_ev = [ValidityEvaluator(keeper(used[k] if mixed else min(used), r), opts.mu_min)
+                  for k, r in enumerate(robots)]
+        if not by_segment:
             relax_ev = ValidityEvaluator(keeper(min(used)), opts.mu_min)
             nb, npl, origin = relax_headings(bases, plat, relax_ev, scene.robot, floor=seg_floor[seg] - 1e-9,
                                              forward_only=forward[seg])
@@ -488,10 +551,10 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         # time straightens what the compound shortcuts had to keep, the platform moves while the bases
         # do where the planners held it, and the components of a stretch move together where they moved
         # one after the other (with a payload each within a segment, with its own platform mass)
-        nb, npl, nseg = _shortcut_rounds(nb, npl, nseg, seg_ev if payload else relax_ev, seg_ev, scene.robot,
+        nb, npl, nseg = _shortcut_rounds(nb, npl, nseg, seg_ev if by_segment else relax_ev, seg_ev, scene.robot,
                                          seg_floor - 1e-9, forward, opts,
                                          lambda kind, rnd: np.random.default_rng([opts.seed, 1 << (20 + kind), rnd]),
-                                         by_segment=payload)
+                                         by_segment=by_segment)
         # µ depends on the headings (the wheel contacts) and on the shortcut bases' positions: recompute,
         # and keep the relaxed plan only if no segment loses margin (as the per-segment optimisation)
         nmu = segment_margins(nb, npl, nseg, robots)

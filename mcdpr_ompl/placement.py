@@ -20,7 +20,7 @@ from .motion import wrap_angle
 __all__ = ["random_placements", "aim_headings", "match_slots", "valid_placements", "best_placement", "segment_placement",
            "mu_bound", "bound_margins", "payload_margins", "with_payloads", "waypoint_margins", "waypoint_placement",
            "search_placement", "pooled_placement", "pooled_placements", "refine_placement", "reach_margins",
-           "REACH_DRAWS", "ESCALATION_DRAWS", "waypoint_placements"]
+           "clear_placement", "CLEAR_REACH", "REACH_DRAWS", "ESCALATION_DRAWS", "waypoint_placements"]
 
 #: Seeded draws of the placement search, restricted to where the bases can drive, before
 #: :func:`reach_margins` reports nothing at a way-point.
@@ -194,6 +194,44 @@ def refine_placement(checker: CollisionChecker, p, best: np.ndarray, best_mu: fl
     if res.mu[-1] > best_mu and (allowed is None or allowed(res.keyframes[-1][:, :2]).all()):
         return res.keyframes[-1], float(res.mu[-1])
     return best, best_mu
+
+
+#: How far [m] :func:`clear_placement` moves the bases: the rings it tries, nearest first.
+CLEAR_REACH = (0.05, 0.1, 0.2)
+
+
+def clear_placement(checker: CollisionChecker, platform, bases, rng: np.random.Generator, *, n: int = 600,
+                    above: float = -math.inf) -> tuple[np.ndarray | None, float]:
+    """A placement near ``bases`` (4, 3) that ``checker`` passes, with the platform at ``platform`` (3,):
+    where a segment planned with a smaller clearance ended, one the next segment can start from with
+    the larger one of ``checker``.
+
+    ``n`` seeded random moves per ring of :data:`CLEAR_REACH`, nearest ring first: each base stays
+    (with probability one half) or moves by up to the ring's radius, keeping its heading. Of the
+    first ring with a collision-free move whose µ is above ``above`` [N], the one of largest µ.
+
+    Returns
+    -------
+    bases : ndarray (4, 3) or None when no ring has one; mu : float [N] (-inf when None).
+    """
+    from .statics import capacity_margin
+    p = np.asarray(platform, dtype=np.float64)
+    b = np.asarray(bases, dtype=np.float64)
+    for reach in CLEAR_REACH:
+        r = reach * np.sqrt(rng.random((n, b.shape[0])))
+        a = rng.uniform(-math.pi, math.pi, (n, b.shape[0]))
+        moves = rng.random((n, b.shape[0])) < 0.5
+        cand = np.repeat(b[None], n, axis=0)
+        cand[..., 0] += np.where(moves, r * np.cos(a), 0.0)
+        cand[..., 1] += np.where(moves, r * np.sin(a), 0.0)
+        cand = cand[checker.violations(cand, np.broadcast_to(p, (n, 3))) == 0]
+        if cand.shape[0] == 0:
+            continue
+        mu = capacity_margin(cand, np.broadcast_to(p, (cand.shape[0], 3)), checker.robot)
+        k = int(np.argmax(mu))
+        if mu[k] > above:
+            return cand[k], float(mu[k])
+    return None, -math.inf
 
 
 def segment_placement(checker: CollisionChecker, p_start, p_goal, rng: np.random.Generator, *, n: int = 3000,

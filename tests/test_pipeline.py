@@ -518,3 +518,79 @@ def test_progress_steps_name_the_threshold_they_count_attempts_at():
     for seg, what in last:
         per_segment.setdefault(seg, set()).add(what)
     assert max(len(v) for v in per_segment.values()) >= 2
+
+
+def _gaps(bases, platform, scene, n_points=400):
+    """Brute force, per sample: the smallest base-obstacle, base-base and cable-obstacle gaps [m]
+    (cable points every 1/400 of its length; a point inside a cylinder counts its depth, negative)."""
+    r, h_exit = scene.robot.base_radius, scene.robot.exit_height
+    xy = bases[:, :, :2]
+    obs = [(np.asarray(o.center, float), o.radius, o.height) for o in scene.obstacles]
+    base_obs = np.min([np.linalg.norm(xy - c, axis=-1).min(axis=1) - rad - r for c, rad, _ in obs], axis=0)
+    pairs = [(j, k) for j in range(4) for k in range(j + 1, 4)]
+    base_base = np.min([np.linalg.norm(xy[:, j] - xy[:, k], axis=-1) - 2 * r for j, k in pairs], axis=0)
+    s = np.linspace(0.0, 1.0, n_points)[:, None]
+    cable = np.full(bases.shape[0], np.inf)
+    for t in range(bases.shape[0]):
+        for j in range(4):
+            a = np.array([*xy[t, j], h_exit])
+            pts = a + s * (platform[t] - a)
+            for c, rad, hgt in obs:
+                dr = np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1]) - rad
+                dz = pts[:, 2] - hgt
+                gap = np.where((dr > 0) | (dz > 0), np.hypot(np.maximum(dr, 0), np.maximum(dz, 0)),
+                               np.maximum(dr, dz))
+                cable[t] = min(cable[t], float(gap.min()))
+    return base_obs, base_base, cable
+
+
+def test_segments_planned_with_different_clearances_each_keep_their_own_through_the_whole_plan_passes(monkeypatch):
+    """Where the preferred clearance is dropped on one segment (here the last way-point is 1 cm above a
+    table), the whole-plan passes (turns relaxed, rounds of partial shortcuts) check every segment at
+    its own clearance, segment by segment, not at the plan's smallest: on random scene 401 they had
+    brought two bases of a segment planned at 3 cm into contact. The final plan keeps each segment's
+    recorded clearance, by brute-force geometry."""
+    from mcdpr_ompl import pipeline
+    scene = load_scene(ROOT / "tests" / "fixtures" / "mixed_clearance.toml")
+    calls, real = [], pipeline._shortcut_rounds
+
+    def spy(bases, plat, seg, base_ev, seg_ev, *args, by_segment=False, **kw):
+        calls.append((base_ev, seg_ev, by_segment))
+        return real(bases, plat, seg, base_ev, seg_ev, *args, by_segment=by_segment, **kw)
+    monkeypatch.setattr(pipeline, "_shortcut_rounds", spy)
+    plan = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False))
+    levels = [r.details["clearance"] for r in plan.segments]
+    assert levels == [0.03, 0.0] and plan.stats.clearance == 0.0
+    whole = [c for c in calls if isinstance(c[1], list)]           # the assembled plan's call
+    assert len(whole) == 1
+    base_ev, seg_ev, by_segment = whole[0]
+    assert by_segment and base_ev is seg_ev
+    assert [(ev.checker.base_margin, ev.checker.cable_margin) for ev in seg_ev] == [(c, c) for c in levels]
+    S = plan.samples
+    for k, c in enumerate(levels):
+        m = S.segment == k
+        gaps = _gaps(S.bases[m], S.platform[m], scene)
+        assert min(float(g.min()) for g in gaps) >= c - 2e-3, (k, [float(g.min()) for g in gaps])
+
+
+def test_a_segment_after_one_planned_without_the_preferred_clearance_starts_clear_and_keeps_it():
+    """Random scene 502: the first segment is planned without the preferred 3 cm and ends within it.
+    Its bases then move on (the platform held at way-point 1) to a nearby placement that keeps 3 cm,
+    so the next segments are planned with it (they were not: the smaller clearance passed from
+    segment to segment, bases 1-4 mm from the obstacles all the way). Checked by brute-force
+    geometry and by the oracle."""
+    scene = load_scene(ROOT / "tests" / "fixtures" / "clearance_cascade.toml")
+    plan = plan_scene(scene, PlanOptions.from_scene(scene, seed=0, timings=False, margin={"enabled": False}))
+    levels = [r.details["clearance"] for r in plan.segments]
+    assert levels == [0.0, 0.03, 0.03]
+    moved = plan.segments[0].details["cleared"]
+    assert moved["clearance"] == 0.03 and moved["samples"] >= 2
+    S = plan.samples
+    end = int(np.flatnonzero(S.segment == 0)[-1])            # way-point 1, where segment 1 starts
+    assert np.allclose(S.platform[end], scene.waypoints[1].position)
+    assert min(float(g.min()) for g in _gaps(S.bases[end:end + 1], S.platform[end:end + 1], scene)) >= 0.03 - 2e-3
+    for k, c in enumerate(levels):
+        m = S.segment == k
+        gaps = _gaps(S.bases[m], S.platform[m], scene)
+        assert min(float(g.min()) for g in gaps) >= c - 2e-3, (k, [float(g.min()) for g in gaps])
+    assert check_plan(plan, scene) == []

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from mcdpr_ompl import CollisionChecker, load_scene
-from mcdpr_ompl.placement import aim_headings, match_slots, random_placements, segment_placement, valid_placements
+from mcdpr_ompl.placement import (CLEAR_REACH, aim_headings, clear_placement, match_slots, random_placements,
+                                  segment_placement, valid_placements)
 from oracle import cable_hits, oracle_hull_mu, oracle_lp_margin
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
@@ -242,3 +243,40 @@ def test_the_lifts_new_end_placements_come_from_the_pooled_search_where_random_o
     assert (oracle_lp_margin(found, pp, scene.robot) > 0).all()
     assert not cable_hits(found, pp, [(*o.center, o.radius, o.height) for o in scene.obstacles],
                           scene.robot.exit_height, 400).any()
+
+
+def test_clear_placement_moves_the_bases_a_little_to_a_placement_that_keeps_the_larger_clearance():
+    """A placement with a base 1 cm from a post (valid without a clearance, not with 3 cm): the
+    placement found keeps 3 cm by brute force (base circles, 2,000 points on each cable), moves each
+    base by at most the widest ring and keeps every heading, and its µ (the oracle's hull of the
+    wrench set; the LP's tension margin positive) is the one returned, above the floor asked for; None
+    where the floor asked for is above what any nearby placement holds."""
+    from mcdpr_ompl import Robot
+    from mcdpr_ompl.scene import parse_scene
+    scene = parse_scene('name = "t"\n[floor]\nbounds = [0.0, 0.0, 4.0, 4.0]\n[[obstacles]]\nname = "post"\n'
+                        'center = [0.8, 0.8]\nradius = 0.1\nheight = 2.0\n[[waypoints]]\n'
+                        'position = [2.0, 2.0, 0.8]\n[[waypoints]]\nposition = [2.4, 2.4, 0.8]\n')
+    robot = Robot()
+    p = np.array([2.0, 2.0, 0.8])
+    bases = np.array([[1.16, 0.8, 0.9], [3.0, 1.0, 0.67], [3.0, 3.0, 0.9], [1.0, 3.0, 0.9]])
+    assert CollisionChecker.from_scene(scene).violations(bases, p) == 0
+    wide = CollisionChecker.from_scene(scene, base_margin=0.03, cable_margin=0.03)
+    assert wide.violations(bases, p) != 0
+    mu0 = float(oracle_hull_mu(bases, p, robot))
+    new, mu = clear_placement(wide, p, bases, np.random.default_rng(0), above=0.9 * mu0)
+    assert new is not None
+    gap = np.hypot(new[:, 0] - 0.8, new[:, 1] - 0.8) - 0.1 - robot.base_radius
+    assert gap.min() >= 0.03 - 1e-9
+    pairs = [(j, k) for j in range(4) for k in range(j + 1, 4)]
+    assert min(np.hypot(*(new[j, :2] - new[k, :2])) - 2 * robot.base_radius for j, k in pairs) >= 0.03
+    s = np.linspace(0.0, 1.0, 2000)[:, None]
+    for j in range(4):
+        pts = np.array([*new[j, :2], robot.exit_height]) + s * (p - np.array([*new[j, :2], robot.exit_height]))
+        outside = np.hypot(pts[:, 0] - 0.8, pts[:, 1] - 0.8) - 0.1
+        assert outside.min() >= 0.03 - 1e-3
+    assert np.hypot(*(new - bases)[:, :2].T).max() <= max(CLEAR_REACH) + 1e-12
+    assert np.array_equal(new[:, 2], bases[:, 2])
+    hull = float(oracle_hull_mu(new, p, robot))
+    assert hull == pytest.approx(mu, abs=1e-6) and hull > 0.9 * mu0
+    assert oracle_lp_margin(new[None], p[None], robot)[0] > 0
+    assert clear_placement(wide, p, bases, np.random.default_rng(0), above=mu0 + 5.0) == (None, -math.inf)
