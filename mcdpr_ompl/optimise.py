@@ -573,8 +573,10 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
     needs its own way there.
 
     ``evaluator`` is a :class:`~mcdpr_ompl.evaluator.ValidityEvaluator` or one per segment (each
-    segment's platform mass), the latter with ``segment`` (T,) int, the samples' segments: a pick
-    then changes the samples of one segment only.
+    segment's platform mass or clearance), the latter with ``segment`` (T,) int, the samples'
+    segments: a pick then changes the samples of one segment only, and where it changes that
+    segment's last (a way-point, where the next one starts) the next segment's evaluator must pass
+    it too, with the move from it.
 
     bases (T, 4, 3), platform (T, 3) -> bases (T, 4, 3) (positions and headings; the first and the
     last sample kept), the number of picks kept.
@@ -605,6 +607,13 @@ def base_shortcuts(bases: np.ndarray, platform: np.ndarray, evaluator: ValidityE
             continue
         if floor is not None and not (ev.mu(inner, p_inner) > floor[i + 1:k]).all():   # µ remembered
             continue
+        if segment is not None and segment[k] != segment[k - 1]:
+            # the stretch ends on a way-point sample (its segment's last), where the next segment
+            # starts: that one's own rules (its clearance, its platform mass) hold there too
+            nxt = _of_segment(evaluator, segment[k])
+            if not nxt.valid(trial[-2:-1], platform[k - 1:k]).all() or \
+                    nxt.checker.swept_violations(trial[-2:-1, :, :2], trial[-1:, :, :2]).any():
+                continue
         # the cost (path_cost of the window; only base j's reversals change) rejects most picks that
         # get here, so it comes before the swept check (which hardly ever does)
         lo, hi = max(0, i - w), min(T, k + w + 1)

@@ -18,8 +18,9 @@
    one that finds no such placement fails at once;
 4. one :class:`~mcdpr_ompl.task.SegmentTask` per way-point pair, from where the bases stopped,
    with the clearance (``opts.clearance``; a preferred one dropped where the segment cannot keep
-   it; where the segment before it dropped it and ended within it, its bases first move on to a
-   nearby placement that keeps it, :func:`~.placement.clear_placement`) and µ as the objective: the segment is tried with the validity threshold raised to fractions
+   it; where the segment before it dropped it and ended within it, the preferred one is tried from a
+   nearby placement that keeps it, :func:`~.placement.clear_placement`, the move there appended to
+   the segment before where that succeeds) and µ as the objective: the segment is tried with the validity threshold raised to fractions
    of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last, by each rung of the ladder in
    turn; a segment that fails at ``mu_min`` on every rung raises :class:`~mcdpr_ompl.errors.PlanningFailed`
    naming it, the reason and a diagnosis, with the run so far (``partial``, ``success`` False);
@@ -31,7 +32,7 @@
    all are solved, each segment above the plan's smallest µ is optimised again down to it
    (``OptimiseOptions.plan_floor``) and kept where that is faster;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse,
-   adjacent in-place turns merged across segment ends, small turns between drives spread into
+   adjacent in-place turns merged across segment ends (not segment by segment, below), small turns between drives spread into
    arcs (:func:`~.optimise.relax_headings`; with a payload, or where the segments' clearances
    differ, segment by segment, :func:`~.optimise.relax_headings_by_segment`, each with its own), one base at a time shortcut
    (:func:`~.optimise.base_shortcuts`), the platform shortcut alone
@@ -104,7 +105,7 @@ Progress = Callable[[ProgressEvent], None]
 
 
 #: The share of the previous segment's smallest µ that the move to a placement with the preferred
-#: clearance keeps (pipeline's ``clear_start``): where that segment's smallest µ is at its end (the
+#: clearance keeps (``clearing_move`` in :func:`plan_scene`'s run): where that segment's smallest µ is at its end (the
 #: placement the next segment starts from, which caps the next one's µ anyway), any move loses a little.
 CLEAR_MU_SHARE = 0.97
 
@@ -323,24 +324,24 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     plan_robot, starts, sizes = list(robots), [], []
     raws = []                         # per segment: the planner's output before the post-optimisation, c, robot,
     #                                   forward only (a sampling rung with the dubins model)
-    def clear_start(i, cur):
+    def clearing_move(i, cur):
         """Where segment i - 1 was planned with a smaller clearance than the preferred one and ended within
-        the preferred one, its bases move on, the platform held at way-point i, to a nearby placement
-        that keeps it (:func:`~.placement.clear_placement`), where segment i's own clearance then allows:
-        without it the smaller clearance would pass from segment to segment. The move is appended to
-        segment i - 1 (valid with its clearance, µ above :data:`CLEAR_MU_SHARE` of its smallest, driven as
-        its own model drives: forward only for the ``dubins`` one). Returns the bases segment i starts
-        from."""
+        the preferred one: a move of its bases, the platform held at way-point i, to a nearby placement
+        that keeps it (:func:`~.placement.clear_placement`), valid with segment i - 1's clearance, µ above
+        :data:`CLEAR_MU_SHARE` of its smallest, driven as its own model drives (forward only for the
+        ``dubins`` one). Segment i is then tried with the preferred clearance from there; only where that
+        solves it is the move appended to segment i - 1 (:func:`commit_move`): without it the smaller
+        clearance would pass from segment to segment. None where no such move is needed or found; else
+        (bases (k + 1, 4, 3), platform (k + 1, 3), µ (k + 1,), the clearance, µ of the placement)."""
         c_prev, c = used[-1], levels[0]
         if (payload or c <= c_prev or not keeper(c).violations(cur, wps[i])
                 or within_clearance(scene, wps[i], c) or within_clearance(scene, wps[i + 1], c)):
-            return cur
-        prev = records[-1]
-        floor = max(opts.mu_min, CLEAR_MU_SHARE * prev.mu_min)
+            return None
+        floor = max(opts.mu_min, CLEAR_MU_SHARE * records[-1].mu_min)
         new, mu_new = clear_placement(keeper(c), wps[i], cur, np.random.default_rng([opts.seed, i, 47]),
                                       above=floor)
         if new is None:
-            return cur
+            return None
         forward = raws[-1][5]
         for k in range(2, 200):
             path = np.repeat(cur[None], k + 1, axis=0)
@@ -353,12 +354,19 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             else:
                 break
         else:
-            return cur
+            return None
         plat = np.repeat(wps[i][None], k + 1, axis=0)
         mu = capacity_margin(path, plat, robots[i - 1])
         if not ValidityEvaluator(keeper(c_prev), floor).path_ok(path, plat, mu):
-            return cur
+            return None
+        return path, plat, mu, c, mu_new
+
+    def commit_move(i, move):
+        """Append :func:`clearing_move`'s move to segment i - 1 (its samples, planner output, record)."""
         nonlocal n_before
+        path, plat, mu, c, mu_new = move
+        k = path.shape[0] - 1
+        prev = records[-1]
         parts_b[-1] = np.concatenate([parts_b[-1], path[1:]])
         parts_p[-1] = np.concatenate([parts_p[-1], plat[1:]])
         parts_seg[-1] = np.concatenate([parts_seg[-1], np.full(k, i - 1)])
@@ -367,20 +375,25 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                     *rest)
         sizes[-1] += k
         n_before += k
+        details = {**prev.details, "cleared": {"clearance": c, "samples": k, "mu": mu_new}}
+        if "optimise" in details:
+            # the segment as it stands now: the cost its second pass (plan_floor) must beat
+            whole_b = np.concatenate([starts[i - 1][None], parts_b[-1]])
+            whole_p = np.concatenate([wps[i - 1][None], parts_p[-1]])
+            details["optimise"] = {**details["optimise"], "cost_after": path_cost(whole_b, whole_p, plan_robot[i - 1])}
         records[-1] = replace(prev, sample_stop=prev.sample_stop + k, mu_min=min(prev.mu_min, float(mu.min())),
-                              details={**(prev.details or {}), "cleared": {"clearance": c, "samples": k, "mu": mu_new}})
-        return new
+                              details=details)
 
     i = 0
     while i < n_seg:
         tell("segment", i)
-        if i > 0:
-            cur = clear_start(i, cur)
+        move = clearing_move(i, cur) if i > 0 else None
         report = (lambda done, total, what, i=i: tell("step", i, done=done, total=total, what=what)) if progress else None
         trials = []
         rob = plan_robot[i]
         starts[i:] = [cur]
         mu_start = float(capacity_margin(cur, wps[i], robots[i]))
+        stop, mu_stop = cur, mu_start          # where segment i - 1 stopped (a move may start it elsewhere)
         if payload and mu_start <= opts.mu_min:
             if i > 0 and plan_robot[i - 1] == robots[i - 1] != robots[i]:
                 plan_robot[i - 1] = robots[i]
@@ -403,6 +416,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         # segment ends at): a wish for where the planner picks the end placement
         end_mu = max(thresholds(opts, bound, math.inf)) if i < n_seg - 1 and opts.margin.enabled else 0.0
         wall = line_blockers(scene, wps[i], wps[i + 1])
+        moved = False
         for r, rung in enumerate(rungs):
             if wall and len(rungs) > 1 and rung.options.planner == "greedy":
                 # the greedy climb and its platform path follow the straight line, which a tall obstacle
@@ -414,6 +428,10 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                 failures.append((rung, SegmentPlan.failed(f"segment {i}: greedy {why}", why)))
                 continue
             for c in levels:
+                # with the preferred clearance from where the move to a placement that keeps it ends
+                moved = move is not None and c == levels[0]
+                cur, mu_start = (move[0][-1], float(capacity_margin(move[0][-1], wps[i], robots[i]))) if moved \
+                    else (stop, mu_stop)
                 # a preferred clearance that the segment's start or target cannot have is skipped
                 if c != levels[-1] and (keeper(c).violations(cur, wps[i]) or within_clearance(scene, wps[i + 1], c)):
                     if r == 0:
@@ -453,8 +471,11 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             message = _failure_message(i, failures, margins, wps, scene, n_rungs=len(rungs))
             tell("failed", i, message=message)
             partial = _partial_plan(scene, opts, wps, parts_b, parts_p, parts_seg, records, robots, bound, i,
-                                    message, failures, trials, cur, margins)
+                                    message, failures, trials, stop, margins)
             raise PlanningFailed(message, segment=i, reason=failures[-1][1].reason, partial=partial)
+        if moved:
+            commit_move(i, move)
+        starts[i] = cur
         if (opts.auto.lift_greedy and rung.options.planner == "greedy" and r + 1 < len(rungs)
                 and rungs[r + 1].raise_mu):
             # greedy's segment keeps less than the ladder's top: the sampling planner's lift raises its

@@ -983,3 +983,29 @@ def test_coordinated_shortcuts_keep_the_margin_and_the_way_points():
     assert (nmu[nseg == 0] > floor[0]).all() and (nmu[nseg == 1] > floor[1]).all()
     assert not ev.checker.violations(nb, npl).any()
     assert not ev.checker.swept_violations(nb[:-1, :, :2], nb[1:, :, :2]).any()
+
+
+def test_base_shortcuts_by_segment_keep_a_way_point_sample_the_next_segments_rules_refuse():
+    """One base zigzags towards a way-point sample (segment 0's last) and drives straight on in segment
+    1. With one evaluator per segment, a pick that would move the way-point sample must pass the next
+    segment's evaluator too (its clearance, its platform mass): here that one refuses everything, so
+    the way-point sample stays exactly where it was while the zigzag before it is straightened."""
+    scene = parse_scene('name = "t"\n[floor]\nbounds = [0.0, 0.0, 6.0, 6.0]\n[[waypoints]]\n'
+                        'position = [3.0, 3.0, 0.8]\n[[waypoints]]\nposition = [3.1, 3.0, 0.8]\n')
+    checker = CollisionChecker.from_scene(scene)
+    T, wp = 20, 9
+    bases = np.repeat(np.array([[1.0, 1.0, 0.0], [5.0, 1.0, 0.0], [5.0, 5.0, 0.0], [1.0, 5.0, 0.0]])[None], T, axis=0)
+    x = np.linspace(1.0, 1.6, T)
+    bases[:, 0, 0] = x
+    bases[:wp + 1, 0, 1] = 1.0 + 0.04 * (np.arange(wp + 1) % 2)        # a zigzag, the way-point sample off the line
+    platform = np.repeat(np.array([[3.0, 3.0, 0.8]]), T, axis=0)
+    segment = np.array([0] * (wp + 1) + [1] * (T - wp - 1))
+    evs = [ValidityEvaluator(checker, -1e9), ValidityEvaluator(checker, 1e9)]   # the second refuses all
+    out, kept = base_shortcuts(bases, platform, evs, scene.robot, np.random.default_rng(3), 20000,
+                               segment=segment)
+    assert kept > 0 and not np.array_equal(out[1:wp, 0], bases[1:wp, 0])
+    assert np.array_equal(out[wp], bases[wp])
+    # with the next segment's evaluator accepting too, the way-point sample is straightened as well
+    out2, _ = base_shortcuts(bases, platform, [evs[0], evs[0]], scene.robot, np.random.default_rng(3), 20000,
+                             segment=segment)
+    assert not np.array_equal(out2[wp], bases[wp])

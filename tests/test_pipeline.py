@@ -570,13 +570,13 @@ def test_segments_planned_with_different_clearances_each_keep_their_own_through_
     for k, c in enumerate(levels):
         m = S.segment == k
         gaps = _gaps(S.bases[m], S.platform[m], scene)
-        assert min(float(g.min()) for g in gaps) >= c - 2e-3, (k, [float(g.min()) for g in gaps])
+        assert min(float(g.min()) for g in gaps) >= c - 1e-6, (k, [float(g.min()) for g in gaps])
 
 
 def test_a_segment_after_one_planned_without_the_preferred_clearance_starts_clear_and_keeps_it():
     """Random scene 502: the first segment is planned without the preferred 3 cm and ends within it.
-    Its bases then move on (the platform held at way-point 1) to a nearby placement that keeps 3 cm,
-    so the next segments are planned with it (they were not: the smaller clearance passed from
+    The next one is planned with 3 cm from a nearby placement that keeps it, the move there (the
+    platform held at way-point 1) appended to the first; so the next segments keep 3 cm (they were not: the smaller clearance passed from
     segment to segment, bases 1-4 mm from the obstacles all the way). Checked by brute-force
     geometry and by the oracle."""
     scene = load_scene(ROOT / "tests" / "fixtures" / "clearance_cascade.toml")
@@ -584,13 +584,13 @@ def test_a_segment_after_one_planned_without_the_preferred_clearance_starts_clea
     levels = [r.details["clearance"] for r in plan.segments]
     assert levels == [0.0, 0.03, 0.03]
     moved = plan.segments[0].details["cleared"]
-    assert moved["clearance"] == 0.03 and moved["samples"] >= 2
+    assert moved["clearance"] == 0.03 and moved["mu"] >= 0.97 * plan.segments[0].mu_min - 1e-9
     S = plan.samples
     end = int(np.flatnonzero(S.segment == 0)[-1])            # way-point 1, where segment 1 starts
     assert np.allclose(S.platform[end], scene.waypoints[1].position)
-    assert min(float(g.min()) for g in _gaps(S.bases[end:end + 1], S.platform[end:end + 1], scene)) >= 0.03 - 2e-3
+    assert min(float(g.min()) for g in _gaps(S.bases[end:end + 1], S.platform[end:end + 1], scene)) >= 0.03 - 1e-6
     for k, c in enumerate(levels):
         m = S.segment == k
         gaps = _gaps(S.bases[m], S.platform[m], scene)
-        assert min(float(g.min()) for g in gaps) >= c - 2e-3, (k, [float(g.min()) for g in gaps])
+        assert min(float(g.min()) for g in gaps) >= c - 1e-6, (k, [float(g.min()) for g in gaps])
     assert check_plan(plan, scene) == []
