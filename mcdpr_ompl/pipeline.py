@@ -20,8 +20,8 @@
    with the clearance (``opts.clearance``; a preferred one dropped where the segment cannot keep
    it; where the segment before it dropped it and ended within it, the preferred one is tried from a
    nearby placement that keeps it, :func:`~.placement.clear_placement`, the move there appended to
-   the segment before where that succeeds) and µ as the objective: the segment is tried with the validity threshold raised to fractions
-   of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last, by each rung of the ladder in
+   the segment before where that succeeds) and µ as the objective: the segment is tried with the
+   validity threshold raised to fractions of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last, by each rung of the ladder in
    turn; a segment that fails at ``mu_min`` on every rung raises :class:`~mcdpr_ompl.errors.PlanningFailed`
    naming it, the reason and a diagnosis, with the run so far (``partial``, ``success`` False);
    for ``auto``, a segment greedy solved with a smallest µ below the first sampling rung's highest
@@ -32,9 +32,10 @@
    all are solved, each segment above the plan's smallest µ is optimised again down to it
    (``OptimiseOptions.plan_floor``) and kept where that is faster;
 6. assembly: the samples (parked bases held exactly still), legs driven forward or in reverse,
-   adjacent in-place turns merged across segment ends (not segment by segment, below), small turns between drives spread into
-   arcs (:func:`~.optimise.relax_headings`; with a payload, or where the segments' clearances
-   differ, segment by segment, :func:`~.optimise.relax_headings_by_segment`, each with its own), one base at a time shortcut
+   adjacent in-place turns merged across segment ends (not segment by segment, below), small
+   turns between drives spread into arcs (:func:`~.optimise.relax_headings`; with a payload, or
+   where the segments' clearances differ, segment by segment,
+   :func:`~.optimise.relax_headings_by_segment`, each with its own), one base at a time shortcut
    (:func:`~.optimise.base_shortcuts`), the platform shortcut alone
    (:func:`~.optimise.platform_shortcuts`), stretches whose components move together
    (:func:`~.optimise.coordinated_shortcuts`) in rounds (each changed sample above its own
@@ -105,8 +106,9 @@ Progress = Callable[[ProgressEvent], None]
 
 
 #: The share of the previous segment's smallest µ that the move to a placement with the preferred
-#: clearance keeps (``clearing_move`` in :func:`plan_scene`'s run): where that segment's smallest µ is at its end (the
-#: placement the next segment starts from, which caps the next one's µ anyway), any move loses a little.
+#: clearance keeps (``clearing_move`` in :func:`plan_scene`'s run): where that segment's smallest µ
+#: is at its end (the placement the next segment starts from, which caps the next one's µ anyway),
+#: any move loses a little.
 CLEAR_MU_SHARE = 0.97
 
 
@@ -380,7 +382,8 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
             # the segment as it stands now: the cost its second pass (plan_floor) must beat
             whole_b = np.concatenate([starts[i - 1][None], parts_b[-1]])
             whole_p = np.concatenate([wps[i - 1][None], parts_p[-1]])
-            details["optimise"] = {**details["optimise"], "cost_after": path_cost(whole_b, whole_p, plan_robot[i - 1])}
+            details["optimise"] = {**details["optimise"],
+                                   "cost_after": path_cost(whole_b, whole_p, plan_robot[i - 1])}
         records[-1] = replace(prev, sample_stop=prev.sample_stop + k, mu_min=min(prev.mu_min, float(mu.min())),
                               details=details)
 
