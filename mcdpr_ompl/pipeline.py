@@ -68,7 +68,7 @@ from .errors import InputError, PlanningFailed
 from .geometry import CollisionChecker, describe
 from .motion import base_steps, path_lengths, true_runs
 from .evaluator import ValidityEvaluator
-from .optimise import (base_shortcut, base_shortcuts, coordinated_shortcuts, optimise_segment, path_cost,
+from .optimise import (base_shortcuts, coordinated_shortcuts, direct_motion, optimise_segment, path_cost,
                        platform_shortcuts, relax_headings, relax_headings_by_segment)
 from .options import MAX_SEED, PlanOptions
 from .placement import (clear_placement, payload_margins, reach_margins, search_placement, waypoint_placements,
@@ -329,9 +329,10 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
     def clearing_move(i, cur):
         """Where segment i - 1 was planned with a smaller clearance than the preferred one and ended within
         the preferred one: a move of its bases, the platform held at way-point i, to a nearby placement
-        that keeps it (:func:`~.placement.clear_placement`), valid with segment i - 1's clearance, µ above
-        :data:`CLEAR_MU_SHARE` of its smallest, driven as its own model drives (forward only for the
-        ``dubins`` one). Segment i is then tried with the preferred clearance from there; only where that
+        that keeps it (:func:`~.placement.clear_placement`), by the direct motion of the post-optimisation
+        (:func:`~.optimise.direct_motion`: every base turns onto its chord, drives it and turns back;
+        forward only for the ``dubins`` model), valid with segment i - 1's clearance, µ above
+        :data:`CLEAR_MU_SHARE` of its smallest. Segment i is then tried with the preferred clearance from there; only where that
         solves it is the move appended to segment i - 1 (:func:`commit_move`): without it the smaller
         clearance would pass from segment to segment. None where no such move is needed or found; else
         (bases (k + 1, 4, 3), platform (k + 1, 3), µ (k + 1,), the clearance, µ of the placement)."""
@@ -344,20 +345,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
                                       above=floor)
         if new is None:
             return None
-        forward = raws[-1][5]
-        for k in range(2, 200):
-            path = np.repeat(cur[None], k + 1, axis=0)
-            path[-1] = new
-            for j in np.flatnonzero(np.any(cur != new, axis=1)):
-                leg = base_shortcut(path, int(j), 0, k, forward_only=forward)
-                if leg is None:
-                    break
-                path[:, j] = leg
-            else:
-                break
-        else:
-            return None
-        plat = np.repeat(wps[i][None], k + 1, axis=0)
+        path, plat = direct_motion(cur, wps[i], new, wps[i], forward_only=raws[-1][5])
         mu = capacity_margin(path, plat, robots[i - 1])
         if not ValidityEvaluator(keeper(c_prev), floor).path_ok(path, plat, mu):
             return None

@@ -199,6 +199,30 @@ def unit(angle):
     return np.stack([np.cos(angle), np.sin(angle)], axis=-1)
 
 
+def brute_gaps(bases, platform, scene, n_points=400):
+    """(base-obstacle, base-base, cable-obstacle) smallest surface gaps [m] over the samples, by
+    sampling each cable at n_points points and measuring each point's Euclidean distance to each
+    cylinder (a point inside one counts its depth, negative). bases (T, 4, 3), platform (T, 3)."""
+    b, p = np.asarray(bases, dtype=np.float64), np.asarray(platform, dtype=np.float64)
+    r, H = scene.robot.base_radius, scene.robot.exit_height
+    base_obs = cable_obs = math.inf
+    s = np.linspace(0.0, 1.0, n_points)[:, None, None]
+    for o in scene.obstacles:
+        d = np.hypot(b[:, :, 0] - o.center[0], b[:, :, 1] - o.center[1]) - o.radius - r
+        base_obs = min(base_obs, float(d.min()))
+        for j in range(4):
+            a = np.concatenate([b[:, j, :2], np.full((b.shape[0], 1), H)], axis=1)
+            pts = a[None] + s * (p - a)[None]                                      # (P, T, 3)
+            dr = np.hypot(pts[..., 0] - o.center[0], pts[..., 1] - o.center[1]) - o.radius
+            dz = pts[..., 2] - o.height
+            gap = np.where((dr > 0) | (dz > 0), np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0)),
+                           np.maximum(dr, dz))
+            cable_obs = min(cable_obs, float(gap.min()))
+    pair = min(float((np.hypot(*(b[:, i, :2] - b[:, k, :2]).T) - 2 * r).min())
+               for i in range(4) for k in range(i + 1, 4))
+    return base_obs, pair, cable_obs
+
+
 def circle_points(center, radius, n=1000):
     ang = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     return np.asarray(center)[..., None, :] + radius * unit(ang)

@@ -4,9 +4,7 @@ checked by ``mcdpr verify``, against brute-force distances that share no code wi
 from __future__ import annotations
 
 import json
-import math
 
-import numpy as np
 import pytest
 
 from mcdpr_ompl import PlanOptions, PlanningFailed, parse_scene, plan_scene
@@ -14,6 +12,7 @@ from mcdpr_ompl.cli import main
 from mcdpr_ompl.errors import SceneError
 from mcdpr_ompl.plan import read_plan, write_plan
 
+from oracle import brute_gaps as oracle_gaps
 from oracle import check_plan
 
 # a pillar beside the straight line between the way-points, a table to pick from
@@ -45,24 +44,8 @@ def _scene(pick_z=0.95, extra=""):
 
 
 def brute_gaps(plan, scene, n_points=400):
-    """(base-obstacle, base-base, cable-obstacle) smallest surface gaps [m] over the samples, by
-    sampling each cable at n_points points and measuring each point's distance to each cylinder."""
-    b, p = plan.samples.bases, plan.samples.platform
-    r, H = scene.robot.base_radius, scene.robot.exit_height
-    base_obs = cable_obs = math.inf
-    for o in scene.obstacles:
-        d = np.hypot(b[:, :, 0] - o.center[0], b[:, :, 1] - o.center[1]) - o.radius - r
-        base_obs = min(base_obs, float(d.min()))
-        s = np.linspace(0.0, 1.0, n_points)[:, None, None]
-        for j in range(4):
-            a = np.concatenate([b[:, j, :2], np.full((b.shape[0], 1), H)], axis=1)
-            pts = a[None] + s * (p - a)[None]                                      # (P, T, 3)
-            dr = np.maximum(np.hypot(pts[..., 0] - o.center[0], pts[..., 1] - o.center[1]) - o.radius, 0.0)
-            dz = np.maximum(pts[..., 2] - o.height, 0.0)
-            cable_obs = min(cable_obs, float(np.hypot(dr, dz).min()))
-    pair = min(float((np.hypot(*(b[:, i, :2] - b[:, k, :2]).T) - 2 * r).min())
-               for i in range(4) for k in range(i + 1, 4))
-    return base_obs, pair, cable_obs
+    """The oracle's brute-force gaps (:func:`oracle.brute_gaps`) over the plan's samples."""
+    return oracle_gaps(plan.samples.bases, plan.samples.platform, scene, n_points)
 
 
 @pytest.fixture(scope="module")

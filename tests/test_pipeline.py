@@ -18,7 +18,7 @@ from mcdpr_ompl.cli import main
 from mcdpr_ompl.motion import heading_errors
 from mcdpr_ompl.pipeline import _hold_still
 from mcdpr_ompl.sampling import GOAL_MU_WORTH, SegmentResult
-from oracle import check_plan
+from oracle import brute_gaps, check_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "scenes"
@@ -520,30 +520,6 @@ def test_progress_steps_name_the_threshold_they_count_attempts_at():
     assert max(len(v) for v in per_segment.values()) >= 2
 
 
-def _gaps(bases, platform, scene, n_points=400):
-    """Brute force, per sample: the smallest base-obstacle, base-base and cable-obstacle gaps [m]
-    (cable points every 1/400 of its length; a point inside a cylinder counts its depth, negative)."""
-    r, h_exit = scene.robot.base_radius, scene.robot.exit_height
-    xy = bases[:, :, :2]
-    obs = [(np.asarray(o.center, float), o.radius, o.height) for o in scene.obstacles]
-    base_obs = np.min([np.linalg.norm(xy - c, axis=-1).min(axis=1) - rad - r for c, rad, _ in obs], axis=0)
-    pairs = [(j, k) for j in range(4) for k in range(j + 1, 4)]
-    base_base = np.min([np.linalg.norm(xy[:, j] - xy[:, k], axis=-1) - 2 * r for j, k in pairs], axis=0)
-    s = np.linspace(0.0, 1.0, n_points)[:, None]
-    cable = np.full(bases.shape[0], np.inf)
-    for t in range(bases.shape[0]):
-        for j in range(4):
-            a = np.array([*xy[t, j], h_exit])
-            pts = a + s * (platform[t] - a)
-            for c, rad, hgt in obs:
-                dr = np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1]) - rad
-                dz = pts[:, 2] - hgt
-                gap = np.where((dr > 0) | (dz > 0), np.hypot(np.maximum(dr, 0), np.maximum(dz, 0)),
-                               np.maximum(dr, dz))
-                cable[t] = min(cable[t], float(gap.min()))
-    return base_obs, base_base, cable
-
-
 def test_segments_planned_with_different_clearances_each_keep_their_own_through_the_whole_plan_passes(monkeypatch):
     """Where the preferred clearance is dropped on one segment (here the last way-point is 1 cm above a
     table), the whole-plan passes (turns relaxed, rounds of partial shortcuts) check every segment at
@@ -569,8 +545,8 @@ def test_segments_planned_with_different_clearances_each_keep_their_own_through_
     S = plan.samples
     for k, c in enumerate(levels):
         m = S.segment == k
-        gaps = _gaps(S.bases[m], S.platform[m], scene)
-        assert min(float(g.min()) for g in gaps) >= c - 1e-6, (k, [float(g.min()) for g in gaps])
+        gaps = brute_gaps(S.bases[m], S.platform[m], scene)
+        assert min(gaps) >= c - 1e-6, (k, gaps)
 
 
 def test_a_segment_after_one_planned_without_the_preferred_clearance_starts_clear_and_keeps_it():
@@ -588,9 +564,9 @@ def test_a_segment_after_one_planned_without_the_preferred_clearance_starts_clea
     S = plan.samples
     end = int(np.flatnonzero(S.segment == 0)[-1])            # way-point 1, where segment 1 starts
     assert np.allclose(S.platform[end], scene.waypoints[1].position)
-    assert min(float(g.min()) for g in _gaps(S.bases[end:end + 1], S.platform[end:end + 1], scene)) >= 0.03 - 1e-6
+    assert min(brute_gaps(S.bases[end:end + 1], S.platform[end:end + 1], scene)) >= 0.03 - 1e-6
     for k, c in enumerate(levels):
         m = S.segment == k
-        gaps = _gaps(S.bases[m], S.platform[m], scene)
-        assert min(float(g.min()) for g in gaps) >= c - 1e-6, (k, [float(g.min()) for g in gaps])
+        gaps = brute_gaps(S.bases[m], S.platform[m], scene)
+        assert min(gaps) >= c - 1e-6, (k, gaps)
     assert check_plan(plan, scene) == []
