@@ -21,8 +21,8 @@
    it; where the segment before it dropped it and ended within it, the preferred one is tried from a
    nearby placement that keeps it, :func:`~.placement.clear_placement`, the move there appended to
    the segment before where that succeeds) and µ as the objective: the segment is tried with the
-   validity threshold raised to fractions of the scene's µ bound first (:func:`thresholds`), ``mu_min`` last, by each rung of the ladder in
-   turn; a segment that fails at ``mu_min`` on every rung raises :class:`~mcdpr_ompl.errors.PlanningFailed`
+   validity threshold raised to fractions of the scene's µ bound first (:func:`thresholds`),
+   ``mu_min`` last, by each rung of the ladder in turn; a segment that fails at ``mu_min`` on every rung raises :class:`~mcdpr_ompl.errors.PlanningFailed`
    naming it, the reason and a diagnosis, with the run so far (``partial``, ``success`` False);
    for ``auto``, a segment greedy solved with a smallest µ below the first sampling rung's highest
    threshold is lifted by that rung (``AutoOptions.lift_greedy``: its low stretches planned again
@@ -332,9 +332,9 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         that keeps it (:func:`~.placement.clear_placement`), by the direct motion of the post-optimisation
         (:func:`~.optimise.direct_motion`: every base turns onto its chord, drives it and turns back;
         forward only for the ``dubins`` model), valid with segment i - 1's clearance, µ above
-        :data:`CLEAR_MU_SHARE` of its smallest. Segment i is then tried with the preferred clearance from there; only where that
-        solves it is the move appended to segment i - 1 (:func:`commit_move`): without it the smaller
-        clearance would pass from segment to segment. None where no such move is needed or found; else
+        :data:`CLEAR_MU_SHARE` of its smallest. Segment i is then tried with the preferred clearance
+        from there; only where that solves it is the move appended to segment i - 1
+        (:func:`commit_move`): without it the smaller clearance would pass from segment to segment. None where no such move is needed or found; else
         (bases (k + 1, 4, 3), platform (k + 1, 3), µ (k + 1,), the clearance, µ of the placement)."""
         c_prev, c = used[-1], levels[0]
         if (payload or c <= c_prev or not keeper(c).violations(cur, wps[i])
@@ -549,8 +549,7 @@ def _plan_run(scene: Scene, opts: PlanOptions, progress: Progress | None, t_star
         # not be kept), each keeps its own: the passes then go segment by segment, as with a payload
         mixed = len(set(used)) > 1
         by_segment = payload or mixed
-        seg_ev = [ValidityEvaluator(keeper(used[k] if mixed else min(used), r), opts.mu_min)
-                  for k, r in enumerate(robots)]
+        seg_ev = [ValidityEvaluator(keeper(used[k], r), opts.mu_min) for k, r in enumerate(robots)]
         if not by_segment:
             relax_ev = ValidityEvaluator(keeper(min(used)), opts.mu_min)
             nb, npl, origin = relax_headings(bases, plat, relax_ev, scene.robot, floor=seg_floor[seg] - 1e-9,
